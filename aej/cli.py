@@ -1,0 +1,244 @@
+"""``aej-run``: follow task paths with the extended-Jacobian methods.
+
+Examples:
+  aej-run tasks/paper_test1.yaml                       # the task's own method
+  aej-run tasks/paper_test1.yaml tasks/paper_test2.yaml --method fixed,adaptive-grid
+  aej-run tasks/paper_test2.yaml --method fixed --out results/circle
+  aej-run ci-map planar_4p --at d1=-0.74,d3=2,d4=1,d6=2 --step 0.05
+
+Writes DIR/<method>/summary.json, trajectory.csv and PNG plots per method (DIR is
+--out, or results/<task>; with several tasks DIR/<task>/<method>), and prints
+the methods side by side. Exit codes: 0 every point solved, 1 a path stopped
+at a point it could not solve (what was solved is written), 2 invalid input,
+130 interrupted (what was solved is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import write_text
+from .errors import AejError, SpecError
+from .driver import follow
+from .methods import METHODS, make_method
+from .model import load_model
+from .report import comparison_table, summarize, write_run
+from .tasks import initial_posture, load_task, parse_methods, targets_of
+
+
+def _run_parser():
+    p = argparse.ArgumentParser(
+        prog="aej-run", description="Follow task paths with the adaptive extended Jacobian.",
+        epilog=__doc__.split("\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("tasks", nargs="+", type=Path, help="task YAML files")
+    p.add_argument("--method", default=None,
+                   help=f"comma-separated methods (default: the task's); one of {', '.join(METHODS)}")
+    p.add_argument("--out", type=Path, default=None, help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table")
+    p.add_argument("--generated", type=Path, default=None,
+                   help="directory of generated models (default: the project's generated/)")
+    return p
+
+
+class _Progress:
+    """A tqdm bar on a terminal; a start and an end line otherwise."""
+
+    def __init__(self, label, total, quiet):
+        self.bar = None
+        self.label = label
+        self.quiet = quiet
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
+
+    def __call__(self, count):
+        if self.bar is not None:
+            self.bar.update(count)
+
+    def close(self, result):
+        if self.bar is not None:
+            self.bar.close()
+        if not self.quiet:
+            state = "done" if result.complete else "STOPPED"
+            print(f"{self.label}: {result.solved}/{len(result.targets)} points in "
+                  f"{result.elapsed_s:.2f} s ({state})", file=sys.stderr)
+
+
+def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=None):
+    """Solve one task with each method; returns (summaries, interrupted)."""
+    task = load_task(task_path)
+    model = load_model(task.robot, generated)
+    targets = targets_of(task, model)
+    q0 = initial_posture(task, model, targets[0])
+    methods = methods or task.methods
+    summaries, results, interrupted = [], [], False
+    for name in methods:
+        method = make_method(name, model, task.settings)
+        progress = _Progress(f"{task.name} {name}", len(targets), quiet)
+        result = follow(model, method, targets, q0, progress)
+        progress.close(result)
+        summary = summarize(model, task, result, task.settings, task.ci_warning)
+        run_dir = out_dir / name
+        write_run(run_dir, model, result, summary)
+        if summary["points_below_ci_warning"] and not quiet:
+            print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
+                  f"with CI below {task.ci_warning:g}", file=sys.stderr)
+        if plots and result.solved:
+            _plots(model, task, result, run_dir)
+        summaries.append(summary)
+        results.append(result)
+        if result.failure and result.failure.get("reason") == "interrupted":
+            interrupted = True
+            break
+    table = comparison_table(task, summaries)
+    write_text(out_dir / "table.txt", table + "\n")
+    write_text(out_dir / "compare.json", json.dumps(
+        {"task": task.name, "robot": model.name, "methods": summaries,
+         "reference": task.reference or None}, indent=2, allow_nan=False) + "\n")
+    if plots and len(results) > 1:
+        from .plots import plot_compare_ci
+        plot_compare_ci(results, out_dir / "compare_ci.png", task.name)
+    if not quiet:
+        print(table)
+        print()
+    return summaries, interrupted
+
+
+def _plots(model, task, result, run_dir):
+    from . import plots
+
+    title = f"{task.name} ({result.method})"
+    plots.plot_joints(model, result, run_dir / "joints.png", title)
+    plots.plot_ci(model, result, run_dir / "ci.png", title)
+    plots.plot_coefficients(model, result, run_dir / "coefficients.png", title)
+    held = {j: v for j, v in task.initial.items() if v != "auto"}
+    plots.plot_path(model, result, run_dir / "path.png", title, held)
+
+
+def run_main(argv):
+    args = _run_parser().parse_args(argv)
+    methods = parse_methods(args.method, lambda m: SpecError(f"--method: {m}")) if args.method else None
+    for path in args.tasks:
+        if not path.is_file():
+            raise SpecError(f"{path}: no such task file")
+    code = 0
+    for path in args.tasks:
+        if args.out is None:
+            out_dir = Path("results") / path.stem
+        else:
+            out_dir = args.out / path.stem if len(args.tasks) > 1 else args.out
+        summaries, interrupted = run_task(path, methods, out_dir, not args.no_plots,
+                                          args.quiet, args.generated)
+        if interrupted:
+            print("aej-run: interrupted; the points solved so far are written", file=sys.stderr)
+            return 130
+        if any(not s["complete"] for s in summaries):
+            code = 1
+    return code
+
+
+def _assignments(text, names, option):
+    values = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        key, sep, value = part.partition("=")
+        key = key.strip()
+        if not sep or key not in names:
+            raise SpecError(f"{option}: expected name=value pairs with names from "
+                            f"{', '.join(names)}, got {part!r}")
+        try:
+            values[key] = float(value)
+        except ValueError:
+            raise SpecError(f"{option}: {key}: {value!r} is not a number") from None
+        if not np.isfinite(values[key]):
+            raise SpecError(f"{option}: {key}: {value!r} is not a finite number")
+    return values
+
+
+def ci_map_main(argv):
+    p = argparse.ArgumentParser(
+        prog="aej-run ci-map",
+        description="CI over the coefficient box at one posture (the paper's Fig. 1).",
+        epilog="example: aej-run ci-map planar_4p --at d1=-0.74,d3=2,d4=1,d6=2 --step 0.05")
+    p.add_argument("robot", help="robot name or robot YAML file")
+    p.add_argument("--at", required=True, help="the posture: every joint as name=value, comma-separated")
+    p.add_argument("--x", default=None, help="task position guess, for robots with no forward map")
+    p.add_argument("--coefficients", default=None,
+                   help="the one or two coefficients to vary (others at their fixed values)")
+    p.add_argument("--step", type=float, default=0.05, help="grid step (default 0.05)")
+    p.add_argument("--out", type=Path, default=Path("results/ci_map"), help="output directory")
+    p.add_argument("--generated", type=Path, default=None)
+    args = p.parse_args(argv)
+    from .conditioning import ci_of
+    from .plots import plot_ci_map
+    from .search import grid_values
+
+    model = load_model(args.robot, args.generated)
+    at = _assignments(args.at, model.joints, "--at")
+    missing = [j for j in model.joints if j not in at]
+    if missing:
+        raise SpecError(f"--at: give every joint; missing {', '.join(missing)}")
+    q = np.array([at[j] for j in model.joints])
+    names = [c.name for c in model.coefficients]
+    chosen = names[:2] if args.coefficients is None else [
+        c.strip() for c in args.coefficients.split(",") if c.strip()]
+    if not 1 <= len(chosen) <= 2 or any(c not in names for c in chosen):
+        raise SpecError(f"--coefficients: name one or two of {', '.join(names)}")
+    if not args.step > 0:
+        raise SpecError("--step: must be a positive number")
+    guess = None
+    if args.x is not None:
+        xs = _assignments(args.x, model.task, "--x")
+        guess = np.array([xs.get(t, 0.0) for t in model.task])
+    elif not model.has_forward:
+        raise SpecError(f"{model.name} has no forward map: give --x with a task position guess")
+    x = model.task_position(q, guess)
+    if not np.all(np.isfinite(x)):
+        raise SpecError(f"--at: the posture has no real task position (x = {x})")
+    index = [names.index(c) for c in chosen]
+    axes = [grid_values(model.coefficients[i].low, model.coefficients[i].high, args.step)
+            for i in index]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    f = np.tile(model.fixed_coefficients(), (mesh[0].size, 1))
+    for k, i in enumerate(index):
+        f[:, i] = mesh[k].ravel()
+    _, J_q, rows = model.linearize(x, q)
+    ci = ci_of(model, J_q, rows, f).reshape(mesh[0].shape)
+    best = np.unravel_index(int(np.argmax(ci)), ci.shape)
+    best_values = [axes[k][best[k]] for k in range(len(index))] + [float(ci[best])]
+    args.out.mkdir(parents=True, exist_ok=True)
+    lines = [",".join(chosen + ["ci"])]
+    lines += [",".join(repr(float(v)) for v in list(f[k, index]) + [ci.ravel()[k]])
+              for k in range(f.shape[0])]
+    write_text(args.out / "ci_map.csv", "\n".join(lines) + "\n")
+    posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q))
+    plot_ci_map(model, chosen, axes, ci, args.out / "ci_map.png",
+                f"{model.name}: CI at {posture}", best_values)
+    where = ", ".join(f"{c}={v:g}" for c, v in zip(chosen, best_values))
+    print(f"{model.name} at {posture}: max CI {best_values[-1]:.6g} at {where} "
+          f"(step {args.step:g}); min CI {float(ci.min()):.3g}")
+    print(f"wrote {args.out / 'ci_map.png'} and {args.out / 'ci_map.csv'}")
+    return 0
+
+
+def main(argv=None):
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if argv and argv[0] == "ci-map":
+            return ci_map_main(argv[1:])
+        return run_main(argv)
+    except AejError as exc:
+        print(f"aej-run: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("aej-run: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,34 @@
+"""One exception hierarchy, caught once by the command-line tools.
+
+``SpecError`` is a mistake in a user's file (exit code 2); ``SolveError`` is a
+path the solver could not follow (exit code 1). Both carry a one-line message
+that names where the problem is and what is allowed.
+"""
+
+
+class AejError(Exception):
+    """Base of every error aej reports to a user."""
+
+    exit_code = 1
+
+
+class SpecError(AejError):
+    """Invalid input: a robot or task file, an option, or a stale model."""
+
+    exit_code = 2
+
+
+class StaleModelError(SpecError):
+    """A generated model no longer matches the robot file it came from."""
+
+
+class SolveError(AejError):
+    """A path point could not be solved; the points before it are kept."""
+
+    exit_code = 1
+
+
+def located(where, key, message):
+    """Format ``file:line: key: message``, leaving out the parts not known."""
+    parts = [p for p in (where, key) if p]
+    return ": ".join(parts + [message])

@@ -1,0 +1,59 @@
+"""Resolved-motion steps toward one target (Eq. 4 discretized, Section 2).
+
+With the coefficients f held, repeat
+    J_eq(q) dq = [J_x(x(q), q) (target - x(q)); 0],   q <- q + dq
+until max|dq| <= tolerance. The zero rows keep dh = 0 to first order, so the
+secondary tasks h(q) = e are followed while the task position moves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conditioning import extended_jacobian
+
+
+class PointFailure(Exception):
+    """One target could not be reached; carries why and what was reached."""
+
+    def __init__(self, reason, q=None, iterations=0):
+        super().__init__(reason)
+        self.reason = reason
+        self.q = q
+        self.iterations = iterations
+
+
+@dataclass
+class Reached:
+    q: np.ndarray
+    x: np.ndarray
+    iterations: int
+
+
+def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None):
+    """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``."""
+    q = np.array(q, dtype=float)
+    target = np.asarray(target, dtype=float)
+    zeros = np.zeros(model.r)
+    x = x_guess
+    for iteration in range(1, max_iterations + 1):
+        x = model.task_position(q, x)
+        if not np.all(np.isfinite(x)):
+            raise PointFailure("the task position x(q) is not real at the iterate: the step "
+                               "left the mechanism's workspace", q, iteration)
+        J_x, J_q, rows = model.linearize(x, q)
+        J_eq = extended_jacobian(J_q, model.constraint_jacobian(rows, f))
+        rhs = np.concatenate([J_x @ (target - x), zeros])
+        try:
+            dq = np.linalg.solve(J_eq, rhs)
+        except np.linalg.LinAlgError:
+            raise PointFailure("the extended Jacobian is singular", q, iteration) from None
+        if not np.all(np.isfinite(dq)):
+            raise PointFailure("the joint step is not finite", q, iteration)
+        q = q + dq
+        if np.max(np.abs(dq)) <= tolerance:
+            return Reached(q, x, iteration)
+    raise PointFailure(f"no convergence in {max_iterations} iterations "
+                       f"(last max|dq| = {np.max(np.abs(dq)):.3g})", q, max_iterations)

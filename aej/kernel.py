@@ -1,0 +1,43 @@
+"""Calling CasADi functions from Python without per-call conversions.
+
+A ``Kernel`` binds numpy arrays to a CasADi function's buffer interface once;
+a call copies the inputs in, runs the function, and leaves the outputs in
+preallocated arrays (dense, in the shapes the function declares). This costs a
+fraction of a microsecond where an ordinary call costs tens.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Kernel:
+    """A CasADi function bound to fixed numpy input and output buffers."""
+
+    def __init__(self, function):
+        self.function = function
+        self.name = function.name()
+        self._buffer, self._evaluate = function.buffer()
+        self.inputs = []
+        for i in range(function.n_in()):
+            if function.nnz_in(i) != function.numel_in(i):
+                raise ValueError(f"{self.name}: input {i} must be dense")
+            array = np.zeros(function.numel_in(i))
+            self._buffer.set_arg(i, memoryview(array))
+            self.inputs.append(array)
+        self.outputs = []
+        for i in range(function.n_out()):
+            rows, cols = function.size_out(i)
+            if function.nnz_out(i) != rows * cols:
+                raise ValueError(f"{self.name}: output {i} must be dense")
+            flat = np.zeros(rows * cols)
+            self._buffer.set_res(i, memoryview(flat))
+            # CasADi stores column by column: view the flat buffer as (rows, cols).
+            self.outputs.append(flat.reshape(cols, rows).T if cols > 1 else flat)
+
+    def __call__(self, *args):
+        """Evaluate at ``args``; returns the output arrays (overwritten by the next call)."""
+        for array, value in zip(self.inputs, args):
+            array[:] = value
+        self._evaluate()
+        return self.outputs

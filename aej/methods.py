@@ -1,0 +1,87 @@
+"""The solution methods, by name, all driven point by point by ``aej.driver``.
+
+- ``fixed``: the classic extended Jacobian, every coefficient at its ``fixed`` value.
+- ``adaptive-grid``: the paper's algorithm (Section 3.2, Fig. 2) exactly: at each
+  point, the CI on the full coefficient grid at the current posture, the first
+  maximum taken, then resolved-motion steps with those coefficients.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .conditioning import ci_of
+from .errors import SpecError
+from .integrate import resolve
+from .search import GridSearch
+
+
+@dataclass
+class SolverSettings:
+    """Settings shared by every method (task file ``solver`` section)."""
+
+    tolerance: float = 1e-10
+    max_iterations: int = 100
+
+
+@dataclass
+class PointResult:
+    q: np.ndarray
+    x: np.ndarray
+    f: np.ndarray
+    ci: float
+    iterations: int
+
+
+class ExtendedJacobianMethod:
+    """Choose coefficients at the current posture, then resolve to the target."""
+
+    name = ""
+
+    def __init__(self, model, settings):
+        self.model = model
+        self.settings = settings
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        raise NotImplementedError
+
+    def solve_point(self, q, x, target, f_previous):
+        model = self.model
+        _, J_q, rows = model.linearize(x, q)
+        f = self.choose(q, x, J_q, rows, f_previous)
+        reached = resolve(model, q, target, f, self.settings.tolerance,
+                          self.settings.max_iterations, x)
+        x_new = model.task_position(reached.q, x)
+        _, J_q, rows = model.linearize(x_new, reached.q)
+        ci = float(ci_of(model, J_q, rows, f))
+        return PointResult(reached.q, x_new, f, ci, reached.iterations)
+
+
+class Fixed(ExtendedJacobianMethod):
+    name = "fixed"
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        return self.model.fixed_coefficients()
+
+
+class AdaptiveGrid(ExtendedJacobianMethod):
+    name = "adaptive-grid"
+
+    def __init__(self, model, settings):
+        super().__init__(model, settings)
+        self.search = GridSearch(model)
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        f, _ = self.search.best(J_q, rows)
+        return f
+
+
+METHODS = {cls.name: cls for cls in (Fixed, AdaptiveGrid)}
+
+
+def make_method(name, model, settings):
+    if name not in METHODS:
+        raise SpecError(f"unknown method '{name}'; methods: {', '.join(METHODS)}")
+    return METHODS[name](model, settings)

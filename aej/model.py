@@ -1,0 +1,167 @@
+"""Loading a generated robot model and evaluating it numerically.
+
+``load_model`` finds ``generated/<robot>.py``, checks that it was generated
+from the robot file as it is now (its recorded SHA-256), builds its CasADi
+functions, and wraps them as a ``Model`` with numpy methods for the quantities
+of the method: F(x, q), J_x, J_q, the constraint rows A_0 + sum_j f_j A_j, and
+the task position x(q).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .errors import SolveError, SpecError, StaleModelError
+from .kernel import Kernel
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+GENERATED_DIR = PROJECT_ROOT / "generated"
+ROBOTS_DIR = PROJECT_ROOT / "robots"
+
+
+@dataclass(frozen=True)
+class Coefficient:
+    name: str
+    low: float
+    high: float
+    step: float
+    fixed: float
+
+
+class Model:
+    """Numeric model of one robot, built from its generated module."""
+
+    def __init__(self, module, path=None):
+        meta = module.METADATA
+        self.module = module
+        self.path = path
+        self.name = meta["name"]
+        self.joints = tuple(meta["joints"])
+        self.task = tuple(meta["task"])
+        self.coefficients = tuple(
+            Coefficient(c["name"], c["range"][0], c["range"][1], c["step"], c["fixed"])
+            for c in meta["coefficients"])
+        self.eliminate = tuple(self.joints.index(j) for j in meta["eliminate"])
+        self.keep = tuple(i for i in range(len(self.joints)) if i not in self.eliminate)
+        self.configurations = {k: np.array([v[j] for j in self.joints])
+                               for k, v in meta["configurations"].items()}
+        self.limits = dict(meta["limits"])
+        self.has_forward = bool(meta["has_forward"])
+        self.functions = module.build()
+        self.n, self.m = len(self.joints), len(self.task)
+        self.r, self.p = self.n - self.m, len(self.coefficients)
+        self._closure = Kernel(self.functions["closure"])
+        self._rows = Kernel(self.functions["constraint_rows"])
+        self._jacobians = Kernel(self.functions["jacobians"])
+        self._forward = Kernel(self.functions["forward"]) if self.has_forward else None
+        self._linearization = Kernel(self._linearization_function())
+
+    # -- composed CasADi functions ------------------------------------------
+    def _linearization_function(self):
+        """(x, q) -> J_x, J_q, A_0..A_p in one evaluation."""
+        x, q = ca.SX.sym("x", self.m), ca.SX.sym("q", self.n)
+        J_x, J_q = self.functions["jacobians"](x, q)
+        rows = self.functions["constraint_rows"](q)
+        rows = list(rows) if isinstance(rows, (list, tuple)) else [rows]
+        names = ["J_x", "J_q"] + [f"A_{k}" for k in range(len(rows))]
+        return ca.Function(f"{self.name}_linearization", [x, q], [J_x, J_q] + rows,
+                           ["x", "q"], names)
+
+    # -- numeric evaluation ----------------------------------------------------
+    def fixed_coefficients(self):
+        return np.array([c.fixed for c in self.coefficients])
+
+    def closure(self, x, q):
+        """F(x, q), a fresh array."""
+        return self._closure(x, q)[0].copy()
+
+    def linearize(self, x, q):
+        """J_x, J_q and the stacked constraint rows A (p+1, r, n), fresh arrays."""
+        out = self._linearization(x, q)
+        return out[0].copy(), out[1].copy(), np.stack([np.atleast_2d(a) for a in out[2:]]).reshape(
+            self.p + 1, self.r, self.n)
+
+    def constraint_jacobian(self, rows, f):
+        """dh/dq = A_0 + sum_j f_j A_j for one coefficient vector (r, n)."""
+        return rows[0] + np.tensordot(f, rows[1:], axes=1)
+
+    def task_position(self, q, x_guess=None, tolerance=1e-13, max_iterations=50):
+        """x(q): the forward map where the robot has one, else Newton on F(x, q) = 0 for x."""
+        if self._forward is not None:
+            return self._forward(q)[0].copy()
+        if x_guess is None:
+            raise SolveError(f"{self.name}: no forward map and no previous task position to "
+                             f"start Newton from")
+        x = np.array(x_guess, dtype=float)
+        for _ in range(max_iterations):
+            F = self._closure(x, q)[0]
+            J_x = self._jacobians(x, q)[0]
+            try:
+                dx = np.linalg.solve(J_x, -F)
+            except np.linalg.LinAlgError:
+                raise SolveError(f"{self.name}: J_x is singular while solving F(x, q) = 0 "
+                                 f"for x") from None
+            x += dx
+            if not np.all(np.isfinite(x)):
+                break
+            if np.max(np.abs(dx)) <= tolerance * (1.0 + np.max(np.abs(x))):
+                return x
+        raise SolveError(f"{self.name}: F(x, q) = 0 could not be solved for x at "
+                         f"q = {np.array2string(np.asarray(q), precision=6)}")
+
+
+def _hash(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _robot_name_of(yaml_path):
+    from .schema import Field
+    from .yamlio import load_yaml
+
+    document = load_yaml(yaml_path)
+    root = Field(document)
+    if not isinstance(document.data, dict):
+        raise document.error((), "a robot file is a mapping")
+    return root["name"].name()
+
+
+def load_model(robot, generated_dir=None, check_source=True):
+    """Load the model of ``robot``: a robot name, or the path of its YAML file."""
+    generated_dir = Path(generated_dir) if generated_dir else GENERATED_DIR
+    robot = str(robot)
+    yaml_path = None
+    if robot.endswith((".yaml", ".yml")):
+        yaml_path = Path(robot)
+        if not yaml_path.is_file():
+            raise SpecError(f"{robot}: no such robot file")
+        name = _robot_name_of(yaml_path)
+    else:
+        name = robot
+    module_path = generated_dir / f"{name}.py"
+    if not module_path.is_file():
+        known = sorted(p.stem for p in generated_dir.glob("*.py") if p.stem != "__init__")
+        hint = f"; known robots: {', '.join(known)}" if known else ""
+        raise SpecError(f"robot '{name}': no generated model {module_path.name} in "
+                        f"{generated_dir}; run `aej-gen robots/{name}.yaml`{hint}")
+    spec = importlib.util.spec_from_file_location(f"aej_generated_{name}", module_path)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # a broken or hand-edited generated file
+        raise SpecError(f"{module_path}: cannot load generated model ({exc}); "
+                        f"regenerate it with aej-gen") from None
+    if check_source:
+        source = yaml_path or (PROJECT_ROOT / module.SOURCE)
+        if not Path(source).is_file():
+            raise StaleModelError(f"{module_path.name} was generated from {module.SOURCE}, "
+                                  f"which is missing; regenerate from the robot file with aej-gen")
+        if _hash(source) != module.SOURCE_SHA256:
+            raise StaleModelError(f"{module_path.name} is stale: {source} changed since it was "
+                                  f"generated; run `aej-gen {source}`")
+    return Model(module, module_path)

@@ -1,0 +1,169 @@
+"""Task paths: the sequence of targets P_k the end-effector must pass through.
+
+- ``raster``: zig-zag rows over a rectangle (test 1): two task coordinates take
+  ``[start, end]``; the first varies along a row, the second from row to row,
+  both by ``linspace`` with the ends included; odd rows run start -> end, even
+  rows back. Other task coordinates take one number.
+- ``circle``: ``center``, ``radius``, ``laps``, ``points``; angles
+  ``linspace(0, 2 pi laps, points)`` counter-clockwise from angle 0, in the
+  plane of the first two task coordinates (or the two named in ``plane``).
+- ``points``: an inline list ``points: [[...], ...]`` or a CSV ``file`` (with a
+  header naming the task coordinates, or m numeric columns).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .schema import Field
+
+PATH_KINDS = ("raster", "circle", "points")
+MAX_POINTS = 10_000_000
+
+
+def raster(along, across, rows, per_row, constants, task):
+    """Targets (rows * per_row, m) of a zig-zag raster; see module docstring."""
+    xs = np.linspace(along[1][0], along[1][1], per_row)
+    ys = np.linspace(across[1][0], across[1][1], rows)
+    out = np.zeros((rows * per_row, len(task)))
+    for name, value in constants.items():
+        out[:, task.index(name)] = value
+    a, b = task.index(along[0]), task.index(across[0])
+    for i, y in enumerate(ys):
+        row = slice(i * per_row, (i + 1) * per_row)
+        out[row, a] = xs if i % 2 == 0 else xs[::-1]
+        out[row, b] = y
+    return out
+
+
+def circle(center, radius, laps, points, plane):
+    """Targets (points, m) on a circle; ``plane`` holds the two coordinate indices."""
+    angles = np.linspace(0.0, 2.0 * math.pi * laps, points)
+    out = np.tile(np.asarray(center, dtype=float), (points, 1))
+    out[:, plane[0]] += radius * np.cos(angles)
+    out[:, plane[1]] += radius * np.sin(angles)
+    return out
+
+
+def read_path(field: Field, task, base_dir):
+    """Targets (N, m) from a task file's ``path`` section."""
+    m = len(task)
+    field.mapping(("kind",), _ALL_PATH_KEYS + tuple(task))
+    kind = field["kind"].string(PATH_KINDS)
+    if kind == "raster":
+        return _read_raster(field, task)
+    if kind == "circle":
+        field.mapping(("kind", "center", "radius", "laps", "points"), ("plane",))
+        center = [item.number() for item in field["center"].elements(m, m)]
+        radius = field["radius"].number(exclusive_minimum=0.0)
+        laps = field["laps"].number(exclusive_minimum=0.0)
+        points = field["points"].integer(2, MAX_POINTS)
+        plane = (0, 1)
+        if field["plane"].present:
+            names = [item.string(task) for item in field["plane"].elements(2, 2)]
+            if names[0] == names[1]:
+                raise field["plane"].error("name two different task coordinates")
+            plane = (task.index(names[0]), task.index(names[1]))
+        elif m < 2:
+            raise field.error("a circle needs at least two task coordinates")
+        return circle(center, radius, laps, points, plane)
+    field.mapping(("kind",), ("points", "file"))
+    if field["points"].present == field["file"].present:
+        raise field.error("give either 'points' (an inline list) or 'file' (a CSV file)")
+    if field["points"].present:
+        rows = [[v.number() for v in row.elements(m, m)]
+                for row in field["points"].elements(1, MAX_POINTS)]
+        return np.array(rows, dtype=float)
+    return _read_csv(field["file"], task, base_dir)
+
+
+_ALL_PATH_KEYS = ("rows", "points_per_row", "center", "radius", "laps", "points", "plane", "file")
+
+
+def _read_raster(field, task):
+    along, across, constants = None, None, {}
+    allowed = set(task)
+    # A two-coordinate task may use the keys x and y whatever its coordinates are called.
+    alias = {}
+    if len(task) == 2 and "x" not in task and "y" not in task:
+        alias = {"x": task[0], "y": task[1]}
+        allowed |= set(alias)
+    for key, item in field.items():
+        if key in ("kind", "rows", "points_per_row"):
+            continue
+        if key not in allowed:
+            raise item.error(f"unknown key; a raster takes rows, points_per_row and the task "
+                             f"coordinates {', '.join(task)}")
+        name = alias.get(key, key)
+        if isinstance(item.value, list):
+            pair = (name, tuple(v.number() for v in item.elements(2, 2)))
+            if along is None:
+                along = pair
+            elif across is None:
+                across = pair
+            else:
+                raise item.error("a raster varies exactly two task coordinates; give the "
+                                 "others one number")
+        else:
+            constants[name] = item.number()
+    if across is None:
+        raise field.error("a raster needs two task coordinates given as [start, end] "
+                          "(the first varies along a row)")
+    missing = [t for t in task if t not in constants and t not in (along[0], across[0])]
+    if missing:
+        raise field.error(f"raster: give a value for task coordinate(s) {', '.join(missing)}")
+    rows = field["rows"].integer(1, MAX_POINTS)
+    per_row = field["points_per_row"].integer(1, MAX_POINTS)
+    if rows * per_row > MAX_POINTS:
+        raise field.error(f"raster of {rows * per_row} points; at most {MAX_POINTS}")
+    return raster(along, across, rows, per_row, constants, list(task))
+
+
+def _read_csv(item, task, base_dir):
+    name = item.string()
+    path = Path(name) if Path(name).is_absolute() else Path(base_dir) / name
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
+    except OSError as exc:
+        raise item.error(f"cannot read {path}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise item.error(f"{path}: not a readable CSV file ({exc})") from None
+    if not rows:
+        raise item.error(f"{path}: no points")
+    header = [c.strip() for c in rows[0]]
+    columns, first_line = list(range(len(task))), 1
+    if set(header) == set(task) and len(header) == len(task):
+        columns, first_line = [header.index(t) for t in task], 2
+        rows = rows[1:]
+    elif any(_not_number(c) for c in header):
+        raise item.error(f"{path}:1: header must name the task coordinates "
+                         f"{', '.join(task)}, got {', '.join(header)}")
+    out = np.empty((len(rows), len(task)))
+    for i, row in enumerate(rows):
+        line = i + first_line
+        if len(row) != len(task):
+            raise item.error(f"{path}:{line}: expected {len(task)} columns, got {len(row)}")
+        for j, c in enumerate(columns):
+            try:
+                value = float(row[c])
+            except ValueError:
+                raise item.error(f"{path}:{line}: {row[c]!r} is not a number") from None
+            if not math.isfinite(value):
+                raise item.error(f"{path}:{line}: {row[c]!r} is not a finite number")
+            out[i, j] = value
+    if len(out) == 0:
+        raise item.error(f"{path}: no points")
+    return out
+
+
+def _not_number(text):
+    try:
+        float(text)
+        return False
+    except ValueError:
+        return True

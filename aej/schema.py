@@ -1,0 +1,149 @@
+"""Typed reading of YAML documents, with messages that point at the mistake.
+
+``Field`` walks a ``Document`` one key at a time; each accessor checks the type
+of the value and raises a ``SpecError`` naming file, line, key path, the bad
+value and what is allowed. Booleans are never numbers here: ``yes`` in a YAML
+1.1 file reads as ``True``, and silently taking it as ``1.0`` would be wrong.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import re
+
+from .yamlio import Document
+
+_IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+MAX_NAME_LENGTH = 64
+
+# Names an expression may use as functions or constants; user symbols may not shadow them.
+FUNCTION_NAMES = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "exp", "log")
+CONSTANT_NAMES = ("pi",)
+RESERVED_NAMES = frozenset(FUNCTION_NAMES + CONSTANT_NAMES + ("e", "ca", "np", "math"))
+
+_MISSING = object()
+
+
+def _show(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class Field:
+    """The value at one key path of a document."""
+
+    def __init__(self, document: Document, keys=(), value=_MISSING):
+        self.document = document
+        self.keys = tuple(keys)
+        self.value = document.data if value is _MISSING and not keys else value
+
+    # -- navigation -------------------------------------------------------
+    def error(self, message):
+        return self.document.error(self.keys, message)
+
+    @property
+    def present(self):
+        return self.value is not _MISSING
+
+    def mapping(self, required=(), optional=()):
+        """Check this is a mapping with only the allowed keys and all required ones."""
+        if not isinstance(self.value, dict):
+            raise self.error(f"expected a mapping, got {_show(self.value)}")
+        allowed = tuple(required) + tuple(optional)
+        for key in self.value:
+            if key not in allowed:
+                raise self.document.error(self.keys + (key,),
+                                          f"unknown key; allowed: {', '.join(allowed)}")
+        for key in required:
+            if key not in self.value:
+                raise self.error(f"missing key '{key}'")
+        return self
+
+    def __getitem__(self, key):
+        value = self.value.get(key, _MISSING) if isinstance(self.value, dict) else _MISSING
+        return Field(self.document, self.keys + (key,), value)
+
+    def items(self):
+        if not isinstance(self.value, dict):
+            raise self.error(f"expected a mapping, got {_show(self.value)}")
+        return [(key, self[key]) for key in self.value]
+
+    def elements(self, min_length=0, max_length=None):
+        if not isinstance(self.value, list):
+            raise self.error(f"expected a list, got {_show(self.value)}")
+        n = len(self.value)
+        if n < min_length or (max_length is not None and n > max_length):
+            want = (f"exactly {min_length}" if min_length == max_length
+                    else f"at least {min_length}" if max_length is None
+                    else f"{min_length} to {max_length}")
+            raise self.error(f"expected a list of {want} items, got {n}")
+        return [Field(self.document, self.keys + (i,), v) for i, v in enumerate(self.value)]
+
+    # -- scalars ----------------------------------------------------------
+    def default(self, value):
+        """This field, or ``value`` in its place when the key is absent."""
+        return self if self.present else Field(self.document, self.keys, value)
+
+    def number(self, minimum=None, maximum=None, exclusive_minimum=None):
+        value = self.value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"expected a number, got {_show(value)}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(f"expected a finite number, got {_show(self.value)}")
+        if minimum is not None and value < minimum:
+            raise self.error(f"must be at least {minimum}, got {_show(self.value)}")
+        if exclusive_minimum is not None and value <= exclusive_minimum:
+            raise self.error(f"must be greater than {exclusive_minimum}, got {_show(self.value)}")
+        if maximum is not None and value > maximum:
+            raise self.error(f"must be at most {maximum}, got {_show(self.value)}")
+        return value
+
+    def integer(self, minimum=None, maximum=None):
+        value = self.value
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(f"expected a whole number, got {_show(value)}")
+        if minimum is not None and value < minimum:
+            raise self.error(f"must be at least {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise self.error(f"must be at most {maximum}, got {value}")
+        return value
+
+    def boolean(self):
+        if not isinstance(self.value, bool):
+            raise self.error(f"expected true or false, got {_show(self.value)}")
+        return self.value
+
+    def string(self, choices=None, max_length=10_000):
+        value = self.value
+        if not isinstance(value, str):
+            raise self.error(f"expected a string, got {_show(value)}")
+        if len(value) > max_length:
+            raise self.error(f"string of {len(value)} characters; at most {max_length} allowed")
+        if choices is not None and value not in choices:
+            raise self.error(f"got {_show(value)}; allowed: {', '.join(choices)}")
+        return value
+
+    def name(self):
+        """An identifier usable as a symbol: letters, digits, '_', not reserved."""
+        value = self.value
+        if not isinstance(value, str) or not _IDENTIFIER.match(value) or len(value) > MAX_NAME_LENGTH:
+            raise self.error(f"{_show(value)} is not a valid name; names start with a letter and "
+                             f"hold letters, digits and '_' (at most {MAX_NAME_LENGTH} characters)")
+        check_name(value, self.error)
+        return value
+
+    def number_pair(self, increasing=True):
+        a, b = (item.number() for item in self.elements(2, 2))
+        if increasing and not a < b:
+            raise self.error(f"expected [low, high] with low < high, got {_show(self.value)}")
+        return a, b
+
+
+def check_name(value, error):
+    """Refuse Python keywords and names the expression language reserves."""
+    if keyword.iskeyword(value) or keyword.issoftkeyword(value):
+        raise error(f"{value!r} is a Python keyword and cannot be a name")
+    if value in RESERVED_NAMES:
+        raise error(f"{value!r} is reserved (function or constant name); choose another name")

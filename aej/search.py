@@ -1,0 +1,59 @@
+"""Choosing the coefficients f of the constraint functions at a posture.
+
+``GridSearch`` is the paper's first step (Section 3.2, Fig. 2): the CI on the
+full grid of every coefficient's range (ends included, at its step), taking the
+first maximum in ascending order of the coefficients as listed (the first one
+varies slowest). All candidates combine numerically from one evaluation of the
+constraint rows A_0..A_p, since dh/dq is affine in f.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .conditioning import ci_of
+
+TIE_TOLERANCE = 1e-12
+
+
+def grid_values(low, high, step):
+    """low, low + step, ... up to high, with high itself always included."""
+    count = int(np.floor((high - low) / step + 1e-9))
+    values = low + step * np.arange(count + 1)
+    if high - values[-1] > 1e-9 * max(1.0, abs(high)):
+        values = np.append(values, high)
+    values[-1] = min(values[-1], high)
+    return values
+
+
+def coefficient_grid(coefficients, step=None):
+    """All grid candidates, shape (N, p), in itertools.product order."""
+    axes = [grid_values(c.low, c.high, step or c.step) for c in coefficients]
+    return np.array(list(itertools.product(*axes)), dtype=float)
+
+
+class GridSearch:
+    """Exhaustive CI maximization over a fixed coefficient grid."""
+
+    def __init__(self, model, step=None):
+        self.model = model
+        self.candidates = coefficient_grid(model.coefficients, step)
+
+    def best(self, J_q, rows):
+        """(f, CI) of the first grid maximum at the posture with these J_q and rows."""
+        ci = ci_of(self.model, J_q, rows, self.candidates)
+        k = first_maximum(ci)
+        return self.candidates[k].copy(), float(ci[k])
+
+
+def first_maximum(ci, tie=TIE_TOLERANCE):
+    """Index of the first value within ``tie`` of the maximum.
+
+    Where a coefficient has no effect at a posture (its basis function's
+    gradient vanishes), the CI is the same for all its values in exact
+    arithmetic but differs in the last bits numerically; without a tolerance
+    the choice among them would be decided by rounding.
+    """
+    return int(np.argmax(ci >= np.max(ci) - tie))

@@ -1,0 +1,145 @@
+"""Task files: which robot, which path, from which posture, with which solver.
+
+    robot: planar_4p              # a robot name (generated/<name>.py) or a robot YAML path
+    path: {kind: raster, ...}     # see aej.paths
+    initial: {d1: 1.065, d4: 0.0} # joints not given are solved from F(first target, q) = 0
+    guess: {d3: 1.0, d6: 1.0}     # optional start for that solve (default: the robot's home)
+    solver: {method: adaptive-grid, tolerance: 1.0e-10, max_iterations: 100}
+    reference: {...}              # optional published figures printed beside ours
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SpecError
+from .methods import METHODS, SolverSettings
+from .paths import read_path
+from .schema import Field
+from .yamlio import load_yaml
+
+TASK_KEYS_REQUIRED = ("robot", "path")
+TASK_KEYS_OPTIONAL = ("description", "initial", "guess", "solver", "reference")
+SOLVER_KEYS = ("method", "tolerance", "max_iterations", "ci_warning")
+REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
+
+
+@dataclass
+class TaskSpec:
+    path: str
+    name: str
+    robot: str
+    description: str
+    path_field: Field
+    initial: dict
+    guess: dict
+    methods: list
+    settings: SolverSettings
+    ci_warning: float
+    reference: dict = field(default_factory=dict)
+    initial_field: Field | None = None
+
+
+def load_task(path) -> TaskSpec:
+    """Read and validate a task file (the path itself is read once the robot is known)."""
+    document = load_yaml(path)
+    root = Field(document)
+    if document.data is None:
+        raise document.error((), "empty file; a task file needs keys robot and path")
+    root.mapping(TASK_KEYS_REQUIRED, TASK_KEYS_OPTIONAL)
+    robot = root["robot"].string(max_length=4096)
+    if robot.endswith((".yaml", ".yml")) and not Path(robot).is_absolute():
+        robot = str(Path(path).parent / robot)
+    elif not robot.endswith((".yaml", ".yml")):
+        root["robot"].name()
+    description = root["description"].string() if root["description"].present else ""
+    initial = {}
+    if root["initial"].present:
+        for key, item in root["initial"].items():
+            initial[key] = "auto" if item.value == "auto" else item.number()
+    guess = {key: item.number() for key, item in root["guess"].items()} if root["guess"].present else {}
+
+    solver = root["solver"].default({}).mapping((), SOLVER_KEYS)
+    methods = ["adaptive-grid"]
+    if solver["method"].present:
+        methods = parse_methods(solver["method"].string(), solver["method"].error)
+    settings = SolverSettings(
+        tolerance=solver["tolerance"].default(1e-10).number(exclusive_minimum=0.0),
+        max_iterations=solver["max_iterations"].default(100).integer(1, 100_000),
+    )
+    ci_warning = solver["ci_warning"].default(0.0).number(minimum=0.0, maximum=1.0)
+
+    reference = {}
+    if root["reference"].present:
+        ref = root["reference"].mapping((), ("source", "methods"))
+        reference["source"] = ref["source"].string() if ref["source"].present else "reference"
+        reference["methods"] = {}
+        if ref["methods"].present:
+            for name, item in ref["methods"].items():
+                if name not in METHODS:
+                    raise item.error(f"unknown method; methods: {', '.join(METHODS)}")
+                item.mapping((), REFERENCE_METRICS)
+                reference["methods"][name] = {k: v.number() for k, v in item.items()}
+    return TaskSpec(path=str(path), name=Path(path).stem, robot=robot, description=description,
+                    path_field=root["path"], initial=initial, guess=guess, methods=methods,
+                    settings=settings, ci_warning=ci_warning, reference=reference,
+                    initial_field=root["initial"])
+
+
+def parse_methods(text, error):
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise error("name at least one method")
+    for name in names:
+        if name not in METHODS:
+            raise error(f"unknown method '{name}'; methods: {', '.join(METHODS)}")
+    return names
+
+
+def targets_of(task: TaskSpec, model):
+    """The task's targets (N, m) for ``model``'s task coordinates."""
+    return read_path(task.path_field, list(model.task), Path(task.path).parent)
+
+
+def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_iterations=100):
+    """q0: the given joints, the others solved from F(first target, q) = 0 by Newton."""
+    where = task.initial_field
+    for name in task.initial:
+        if name not in model.joints:
+            raise where[name].error(f"'{name}' is not a joint of {model.name}; "
+                                    f"joints: {', '.join(model.joints)}")
+        if task.initial[name] == "auto":
+            raise where[name].error("'auto' is not supported by this version; give a number")
+    for name in task.guess:
+        if name not in model.joints:
+            raise SpecError(f"{task.path}: guess.{name}: not a joint of {model.name}")
+    q = model.configurations.get("home", np.ones(model.n)).astype(float).copy()
+    for i, j in enumerate(model.joints):
+        if j in task.guess:
+            q[i] = task.guess[j]
+        if j in task.initial:
+            q[i] = task.initial[j]
+    free = [i for i, j in enumerate(model.joints) if j not in task.initial]
+    target = np.asarray(first_target, dtype=float)
+    residual = np.inf
+    for _ in range(max_iterations):
+        F = model.closure(target, q)
+        residual = float(np.linalg.norm(F))
+        if not np.isfinite(residual):
+            break
+        if residual <= tolerance:
+            return q
+        if not free:
+            break
+        _, J_q, _ = model.linearize(target, q)
+        # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
+        step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
+        q[free] += step
+    given = ", ".join(f"{k}={v:g}" for k, v in task.initial.items()) or "none"
+    raise (where or Field(load_yaml(task.path))).error(
+        f"initial posture ({given}) cannot satisfy the closure at the first target "
+        f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
+        f"joints or the guess")

@@ -1,0 +1,114 @@
+"""``aej-gen``: generate the CasADi model module of each robot file.
+
+Examples:
+  aej-gen robots/planar_4p.yaml        # write generated/planar_4p.py
+  aej-gen --all                        # every robots/*.yaml
+  aej-gen --check                      # exit 1 and list modules not in step with robots/
+  aej-gen robots/my_arm.yaml --out /tmp/models
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import os
+import sys
+from pathlib import Path
+
+from aej.atomic import write_text
+from aej.errors import AejError, SpecError
+
+from .derive import derive
+from .render import display_path, render
+from .spec import load_robot
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+ROBOTS_DIR = PROJECT_ROOT / "robots"
+GENERATED_DIR = PROJECT_ROOT / "generated"
+
+
+def generate(path):
+    """``(name, source text)`` of the generated module for the robot file at ``path``."""
+    spec = load_robot(path)
+    shown = display_path(path, PROJECT_ROOT)
+    if not Path(path).resolve().is_relative_to(PROJECT_ROOT):
+        shown = os.path.abspath(path)
+    return spec.name, render(derive(spec), shown)
+
+
+def robot_files(directory=ROBOTS_DIR):
+    return sorted(Path(directory).glob("*.yaml"))
+
+
+def check(files, out_dir):
+    """Names of modules in ``out_dir`` that differ from what ``files`` generate, with reasons."""
+    stale, expected = [], set()
+    for path in files:
+        name, text = generate(path)
+        expected.add(f"{name}.py")
+        target = Path(out_dir) / f"{name}.py"
+        if not target.exists():
+            stale.append(f"{target.name}: missing (from {display_path(path, PROJECT_ROOT)})")
+            continue
+        current = target.read_text(encoding="utf-8")
+        if current != text:
+            changed = sum(1 for line in difflib.unified_diff(current.splitlines(), text.splitlines())
+                          if line[:1] in "+-" and line[:3] not in ("+++", "---"))
+            stale.append(f"{target.name}: out of date with {display_path(path, PROJECT_ROOT)} "
+                         f"({changed} lines differ)")
+    for orphan in sorted(Path(out_dir).glob("*.py")):
+        if orphan.name not in expected and orphan.name != "__init__.py":
+            stale.append(f"{orphan.name}: no robot file generates it")
+    return stale
+
+
+def parser():
+    p = argparse.ArgumentParser(
+        prog="aej-gen", description=__doc__.split("\n\n")[0],
+        epilog=__doc__.split("\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("robots", nargs="*", type=Path, help="robot YAML files")
+    p.add_argument("--all", action="store_true", help="every robots/*.yaml of the project")
+    p.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 and list the modules that are stale")
+    p.add_argument("--out", type=Path, default=None,
+                   help="directory for the modules (default: the project's generated/)")
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    out_dir = args.out or GENERATED_DIR
+    try:
+        files = list(args.robots)
+        if args.all or (args.check and not files):
+            files = robot_files()
+        if not files:
+            raise SpecError("aej-gen: name robot files, or use --all or --check")
+        for path in files:
+            if not Path(path).is_file():
+                raise SpecError(f"{path}: no such robot file")
+        if args.check:
+            stale = check(files, out_dir)
+            for line in stale:
+                print(f"stale: {line}")
+            if stale:
+                print(f"{len(stale)} generated module(s) stale; run `aej-gen --all`", file=sys.stderr)
+                return 1
+            print(f"{len(files)} generated module(s) in step")
+            return 0
+        for path in files:
+            name, text = generate(path)
+            target = Path(out_dir) / f"{name}.py"
+            write_text(target, text)
+            print(f"wrote {display_path(target, Path.cwd())}")
+        return 0
+    except AejError as exc:
+        print(f"aej-gen: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("aej-gen: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,182 @@
+"""Parsing formulas from untrusted files into sympy, by a whitelist.
+
+The text is parsed by Python's own parser into a syntax tree (nothing is run),
+and the tree is walked node by node: numbers, declared names, ``+ - * / **``,
+unary signs, calls of a fixed set of functions, and ``pi``. Every other kind of
+node (attributes, subscripts, lambdas, comprehensions, strings, comparisons,
+keyword arguments, ...) is refused. Limits on length, depth, node count and
+exponent size refuse ``9**9**9`` or a megabyte of text before any work is done.
+Nothing here calls ``eval``, ``exec``, ``sympify`` or ``parse_expr``.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+
+import sympy
+
+MAX_LENGTH = 5000
+MAX_NODES = 2000
+MAX_DEPTH = 60
+MAX_EXPONENT = 64
+MAX_INTEGER = 10**15
+
+FUNCTIONS = {
+    "sin": (sympy.sin, 1),
+    "cos": (sympy.cos, 1),
+    "tan": (sympy.tan, 1),
+    "asin": (sympy.asin, 1),
+    "acos": (sympy.acos, 1),
+    "atan": (sympy.atan, 1),
+    "atan2": (sympy.atan2, 2),
+    "sqrt": (sympy.sqrt, 1),
+    "exp": (sympy.exp, 1),
+    "log": (sympy.log, 1),
+}
+CONSTANTS = {"pi": sympy.pi}
+
+
+class ExpressionError(ValueError):
+    """A formula that is not in the allowed language; the message says why."""
+
+
+_BINARY = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+}
+
+
+def parse_expression(text, symbols):
+    """Parse ``text`` into a sympy expression over ``symbols`` (name -> sympy object).
+
+    Raises ``ExpressionError`` with a short reason for anything outside the
+    whitelist or over the limits.
+    """
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise ExpressionError(f"expected a formula (text or number), got {type(text).__name__}")
+    if not isinstance(text, str):
+        text = repr(text)
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(f"formula of {len(text)} characters; at most {MAX_LENGTH} allowed")
+    if not text.strip():
+        raise ExpressionError("empty formula")
+    if _paren_depth(text) > MAX_DEPTH:
+        raise ExpressionError(f"formula nested too deeply (more than {MAX_DEPTH} parentheses)")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExpressionError(f"not a valid formula: {exc.msg}") from None
+    except (RecursionError, MemoryError, ValueError):
+        raise ExpressionError("formula too complex to parse") from None
+    count = sum(1 for _ in ast.walk(tree))
+    if count > MAX_NODES:
+        raise ExpressionError(f"formula has {count} terms; at most {MAX_NODES} allowed")
+    expr = _Walker(symbols).visit(tree.body, 0)
+    if expr.has(sympy.zoo, sympy.oo, -sympy.oo, sympy.nan):
+        raise ExpressionError("formula evaluates to an infinite or undefined value")
+    return expr
+
+
+class _Walker:
+    def __init__(self, symbols):
+        self.symbols = symbols
+
+    def visit(self, node, depth):
+        if depth > MAX_DEPTH:
+            raise ExpressionError(f"formula nested more than {MAX_DEPTH} levels deep")
+        depth += 1
+        if isinstance(node, ast.Constant):
+            return self._constant(node.value)
+        if isinstance(node, ast.Name):
+            return self._name(node.id)
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            operand = self.visit(node.operand, depth)
+            return -operand if isinstance(node.op, ast.USub) else operand
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            left = self.visit(node.left, depth)
+            right = self.visit(node.right, depth)
+            if isinstance(node.op, ast.Div) and right == 0:
+                raise ExpressionError("division by zero")
+            return _BINARY[type(node.op)](left, right)
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            base = self.visit(node.left, depth)
+            exponent = self.visit(node.right, depth)
+            if exponent.is_number:
+                if abs(float(exponent)) > MAX_EXPONENT:
+                    raise ExpressionError(f"exponent {exponent} too large; at most "
+                                          f"{MAX_EXPONENT} in absolute value")
+                if base == 0 and float(exponent) < 0:
+                    raise ExpressionError("zero raised to a negative power")
+                if base.is_number and base != 0 and (
+                        abs(float(exponent)) * math.log10(abs(complex(base))) > 300):
+                    raise ExpressionError("constant power too large (beyond 1e300)")
+            return base ** exponent
+        if isinstance(node, ast.Call):
+            return self._call(node, depth)
+        raise ExpressionError(f"{_describe(node)} is not allowed; use numbers, declared names, "
+                              f"+ - * / **, and {', '.join(FUNCTIONS)}, pi")
+
+    def _constant(self, value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ExpressionError(f"constant {value!r} is not allowed; only numbers")
+        if isinstance(value, int):
+            if abs(value) > MAX_INTEGER:
+                raise ExpressionError(f"integer {value} too large; at most {MAX_INTEGER:.0e}")
+            return sympy.Integer(value)
+        if not math.isfinite(value):
+            raise ExpressionError(f"number {value!r} is not finite")
+        return sympy.Float(value)
+
+    def _name(self, name):
+        if name in self.symbols:
+            return self.symbols[name]
+        if name in CONSTANTS:
+            return CONSTANTS[name]
+        if name in FUNCTIONS:
+            raise ExpressionError(f"function '{name}' used without a call")
+        raise ExpressionError(f"unknown name '{name}'; declared names: "
+                              f"{', '.join(sorted(self.symbols)) or '(none)'}")
+
+    def _call(self, node, depth):
+        if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+            what = node.func.id if isinstance(node.func, ast.Name) else _describe(node.func)
+            raise ExpressionError(f"call of '{what}' is not allowed; functions: "
+                                  f"{', '.join(FUNCTIONS)}")
+        function, arity = FUNCTIONS[node.func.id]
+        if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
+            raise ExpressionError(f"'{node.func.id}' takes plain arguments only")
+        if len(node.args) != arity:
+            raise ExpressionError(f"'{node.func.id}' takes {arity} argument(s), "
+                                  f"got {len(node.args)}")
+        return function(*(self.visit(a, depth) for a in node.args))
+
+
+def _paren_depth(text):
+    depth = deepest = 0
+    for char in text:
+        if char in "([{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in ")]}":
+            depth -= 1
+    return deepest
+
+
+def _describe(node):
+    names = {
+        ast.Attribute: "attribute access", ast.Subscript: "indexing", ast.Lambda: "lambda",
+        ast.ListComp: "a comprehension", ast.GeneratorExp: "a comprehension",
+        ast.SetComp: "a comprehension", ast.DictComp: "a comprehension",
+        ast.JoinedStr: "an f-string", ast.Compare: "a comparison", ast.BoolOp: "and/or",
+        ast.IfExp: "if/else", ast.NamedExpr: "assignment", ast.Starred: "unpacking",
+        ast.List: "a list", ast.Tuple: "a tuple", ast.Dict: "a dict", ast.Set: "a set",
+        ast.Await: "await", ast.Yield: "yield", ast.YieldFrom: "yield",
+    }
+    if isinstance(node, ast.BinOp):
+        return f"operator {type(node.op).__name__}"
+    if isinstance(node, ast.UnaryOp):
+        return f"operator {type(node.op).__name__}"
+    return names.get(type(node), type(node).__name__)

@@ -1,0 +1,237 @@
+"""Robot files: read, validate, and turn into typed objects with sympy formulas.
+
+A robot file describes a mechanism as data (see README, "Robot files"). Sizes
+are derived from the formulas, never trusted from the file: m is the number of
+task coordinates and closure equations, n the number of joints, r = n - m the
+number of constraint functions. Every mistake raises a ``SpecError`` naming
+file, line, key path, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, field
+
+import sympy
+
+from aej.schema import Field
+from aej.yamlio import load_yaml
+
+from .expressions import ExpressionError, parse_expression
+
+TOP_KEYS_REQUIRED = ("name", "joints", "task", "closure", "constraints", "coefficients")
+TOP_KEYS_OPTIONAL = ("description", "parameters", "forward", "conditioning",
+                     "configurations", "limits")
+COEFFICIENT_KEYS = ("range", "step", "fixed")
+
+
+@dataclass(frozen=True)
+class Coefficient:
+    """An adaptive coefficient f_j: its search box, grid step and fixed baseline value."""
+
+    name: str
+    low: float
+    high: float
+    step: float
+    fixed: float
+
+
+@dataclass
+class RobotSpec:
+    """A validated robot file, with its formulas as sympy expressions."""
+
+    name: str
+    path: str
+    source_sha256: str
+    description: str
+    joints: tuple
+    task: tuple
+    coefficients: tuple
+    parameters: dict
+    closure: list
+    forward: dict | None
+    constraints: list
+    eliminate: tuple
+    configurations: dict
+    limits: dict
+    symbols: dict = field(repr=False)
+
+    @property
+    def n(self):
+        return len(self.joints)
+
+    @property
+    def m(self):
+        return len(self.task)
+
+    @property
+    def r(self):
+        return self.n - self.m
+
+
+def source_sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def load_robot(path, text=None) -> RobotSpec:
+    """Read and validate the robot file at ``path``."""
+    path = os.fspath(path)
+    document = load_yaml(path, text)
+    if text is None:
+        with open(path, "rb") as handle:
+            raw = handle.read()
+    else:
+        raw = text.encode("utf-8")
+    root = Field(document)
+    if document.data is None:
+        raise document.error((), "empty file; a robot file is a mapping with keys "
+                                 + ", ".join(TOP_KEYS_REQUIRED))
+    root.mapping(TOP_KEYS_REQUIRED, TOP_KEYS_OPTIONAL)
+
+    name = root["name"].name()
+    description = root["description"].string() if root["description"].present else ""
+    declared = {}  # name -> key path where it was declared
+
+    def declare(item_field, kind):
+        value = item_field.name()
+        if value in declared:
+            raise item_field.error(f"name '{value}' is already declared as {declared[value]}")
+        declared[value] = kind
+        return value
+
+    parameters = {}
+    if root["parameters"].present:
+        for key, item in root["parameters"].items():
+            declare(Field(document, item.keys, key), "a parameter")
+            parameters[key] = item.number()
+    joints = tuple(declare(item, "a joint") for item in root["joints"].elements(1, 64))
+    task = tuple(declare(item, "a task coordinate") for item in root["task"].elements(1, 64))
+    n, m = len(joints), len(task)
+    if n <= m:
+        raise root["joints"].error(f"a redundant robot needs more joints than task coordinates; "
+                                   f"got {n} joints for {m} task coordinates")
+    r = n - m
+
+    coefficients = []
+    for key, item in root["coefficients"].items():
+        declare(Field(document, item.keys, key), "a coefficient")
+        coefficients.append(_coefficient(key, item))
+    if not coefficients:
+        raise root["coefficients"].error("at least one adaptive coefficient is needed")
+
+    numbers = {k: sympy.Float(v) for k, v in parameters.items()}
+    q_syms = {j: sympy.Symbol(j, real=True) for j in joints}
+    x_syms = {t: sympy.Symbol(t, real=True) for t in task}
+    f_syms = {c.name: sympy.Symbol(c.name, real=True) for c in coefficients}
+
+    def formula(item, allowed, what):
+        try:
+            return parse_expression(item.value, allowed)
+        except ExpressionError as exc:
+            raise item.error(f"{exc} (in {what})") from None
+
+    closure_scope = {**numbers, **q_syms, **x_syms}
+    _count_ok(root["closure"], m, "closure equations", f"one per task coordinate, m = {m}")
+    closure = [formula(item, closure_scope, "a closure equation; names: joints, task, parameters")
+               for item in root["closure"].elements(m, m)]
+
+    forward = None
+    if root["forward"].present:
+        forward = {}
+        scope = {**numbers, **q_syms}
+        for key, item in root["forward"].items():
+            if key not in task:
+                raise Field(document, item.keys).error(
+                    f"'{key}' is not a task coordinate; forward entries are: {', '.join(task)}")
+            expr = formula(item, scope, "a forward entry; names: joints, parameters, earlier entries")
+            forward[key] = expr
+            scope = {**scope, key: expr}
+        missing = [t for t in task if t not in forward]
+        if missing:
+            raise root["forward"].error(f"missing entries for task coordinates: {', '.join(missing)}")
+        forward = {t: forward[t] for t in task}
+
+    constraint_scope = {**numbers, **q_syms, **f_syms}
+    _count_ok(root["constraints"], r, "constraint functions",
+              f"r = n - m = {n} - {m} = {r}")
+    constraints = []
+    for item in root["constraints"].elements(r, r):
+        expr = formula(item, constraint_scope, "a constraint; names: joints, coefficients, parameters")
+        _check_affine(item, expr, list(f_syms.values()))
+        constraints.append(expr)
+    used = set().union(*(e.free_symbols for e in constraints))
+    for c in coefficients:
+        if f_syms[c.name] not in used:
+            raise root["coefficients"][c.name].error(
+                f"coefficient '{c.name}' appears in no constraint function")
+
+    eliminate = ()
+    if root["conditioning"].present:
+        cond = root["conditioning"].mapping((), ("eliminate",))
+        if cond["eliminate"].present:
+            items = cond["eliminate"].elements()
+            if len(items) != r:
+                raise cond["eliminate"].error(f"name exactly r = {r} joints to eliminate, got {len(items)}")
+            names = []
+            for item in items:
+                value = item.name()
+                if value not in joints:
+                    raise item.error(f"'{value}' is not a joint; joints: {', '.join(joints)}")
+                if value in names:
+                    raise item.error(f"joint '{value}' listed twice")
+                names.append(value)
+            eliminate = tuple(names)
+
+    limits = {}
+    if root["limits"].present:
+        for key, item in root["limits"].items():
+            if key not in joints:
+                raise Field(document, item.keys).error(
+                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
+            limits[key] = item.number_pair()
+
+    configurations = {}
+    if root["configurations"].present:
+        for key, item in root["configurations"].items():
+            Field(document, item.keys, key).name()
+            item.mapping(joints)
+            configurations[key] = {j: item[j].number() for j in joints}
+
+    return RobotSpec(
+        name=name, path=path, source_sha256=source_sha256(raw), description=description,
+        joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
+        closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
+        configurations=configurations, limits=limits,
+        symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
+                 "f": [f_syms[c.name] for c in coefficients]},
+    )
+
+
+def _count_ok(item, expected, what, why):
+    if not isinstance(item.value, list):
+        raise item.error(f"expected a list of {what}, got {str(item.value)[:60]!r}")
+    if len(item.value) != expected:
+        raise item.error(f"expected {expected} {what} ({why}), got {len(item.value)}")
+
+
+def _coefficient(name, item):
+    item.mapping(COEFFICIENT_KEYS)
+    low, high = item["range"].number_pair()
+    step = item["step"].number(exclusive_minimum=0.0)
+    fixed = item["fixed"].number()
+    if not low <= fixed <= high:
+        raise item["fixed"].error(f"fixed value {fixed:g} is outside the range [{low:g}, {high:g}]")
+    if (high - low) / step > 1e6:
+        raise item["step"].error(f"step {step:g} makes more than a million grid values over "
+                                 f"[{low:g}, {high:g}]")
+    return Coefficient(name, low, high, step, fixed)
+
+
+def _check_affine(item, expr, coefficient_symbols):
+    """h_i(q) must be affine in the coefficients: dh/df_j may not depend on any f."""
+    for f in coefficient_symbols:
+        slope = sympy.diff(expr, f)
+        if slope.free_symbols & set(coefficient_symbols):
+            raise item.error(f"constraint is not affine in the coefficients "
+                             f"(d/d{f} still depends on {sorted(map(str, slope.free_symbols & set(coefficient_symbols)))})")
