@@ -9,8 +9,8 @@ Examples:
 Writes DIR/<method>/summary.json, trajectory.csv and PNG plots per method (DIR is
 --out, or results/<task>; with several tasks DIR/<task>/<method>), and prints
 the methods side by side. Exit codes: 0 every point solved, 1 a path stopped
-at a point it could not solve (what was solved is written), 2 invalid input,
-130 interrupted (what was solved is written).
+at a point it could not solve (what was solved is written; --allow-incomplete
+makes this 0), 2 invalid input, 130 interrupted (what was solved is written).
 """
 
 from __future__ import annotations
@@ -41,6 +41,9 @@ def _run_parser():
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table")
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="exit 0 even when a method stops at a point it cannot solve (the table "
+                        "and summary.json still report it); for comparison runs")
     p.add_argument("--generated", type=Path, default=None,
                    help="directory of generated models (default: the project's generated/)")
     return p
@@ -138,7 +141,7 @@ def run_main(argv):
         if interrupted:
             print("aej-run: interrupted; the points solved so far are written", file=sys.stderr)
             return 130
-        if any(not s["complete"] for s in summaries):
+        if any(not s["complete"] for s in summaries) and not args.allow_incomplete:
             code = 1
     return code
 

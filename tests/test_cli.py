@@ -1,0 +1,91 @@
+"""aej-run end to end on short paths."""
+
+import csv
+import json
+
+import pytest
+
+from aej import cli
+
+SUMMARY_KEYS = {"robot", "task", "method", "points", "solved_points", "gci", "ci_min", "ci_max",
+                "time_per_point_s", "max_closure_residual", "joint_step_min", "joint_step_max",
+                "coefficient_min", "coefficient_max", "iterations_total", "failure"}
+
+
+def _task(tmp_path, text, name="short.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+SHORT = """
+robot: planar_4p
+path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 1.3692307692307693], rows: 2, points_per_row: 40}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: adaptive-grid, tolerance: 1.0e-10, max_iterations: 100}
+"""
+
+
+def test_run_writes_summary_trajectory_plots_and_table(tmp_path, capsys):
+    task = _task(tmp_path, SHORT)
+    out = tmp_path / "out"
+    code = cli.main([str(task), "--method", "fixed,adaptive-grid", "--out", str(out)])
+    printed = capsys.readouterr().out
+    for method in ("fixed", "adaptive-grid"):
+        summary = json.loads((out / method / "summary.json").read_text())
+        assert SUMMARY_KEYS <= set(summary)
+        assert summary["method"] == method and summary["points"] == 80
+        rows = list(csv.DictReader((out / method / "trajectory.csv").open()))
+        assert len(rows) == summary["solved_points"]
+        assert {"index", "target_x", "target_y", "d1", "d3", "d4", "d6", "f4", "f6", "ci",
+                "iterations", "residual"} <= set(rows[0])
+        if summary["solved_points"]:
+            ci = [float(r["ci"]) for r in rows]
+            assert summary["gci"] == pytest.approx(sum(ci) / len(ci), rel=1e-12)
+            assert max(float(r["residual"]) for r in rows) <= 1e-9
+            for png in ("joints.png", "ci.png", "coefficients.png", "path.png"):
+                assert (out / method / png).stat().st_size > 1000
+    adaptive = json.loads((out / "adaptive-grid" / "summary.json").read_text())
+    assert adaptive["solved_points"] == 80 and adaptive["failure"] is None
+    fixed = json.loads((out / "fixed" / "summary.json").read_text())
+    # From Fig. 4's posture the fixed coefficients (1, -1) lose the path at point 5.
+    assert fixed["failure"]["point"] == 5 and fixed["solved_points"] == 5
+    assert code == 1
+    assert "fixed" in printed and "adaptive-grid" in printed and "GCI" in printed
+    assert json.loads((out / "compare.json").read_text())["task"] == "short"
+
+
+def test_ci_map_command(tmp_path, capsys):
+    out = tmp_path / "map"
+    assert cli.main(["ci-map", "planar_4p", "--at", "d1=-0.74,d3=2,d4=1,d6=2", "--step", "0.05",
+                     "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "max CI 0.98" in text
+    assert (out / "ci_map.png").stat().st_size > 1000
+    lines = (out / "ci_map.csv").read_text().splitlines()
+    assert lines[0] == "f4,f6,ci" and len(lines) == 1 + 161 * 161
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["ci-map", "planar_4p", "--at", "d1=1,d3=2"], "give every joint"),
+    (["ci-map", "planar_4p", "--at", "d1=x,d3=2,d4=1,d6=2"], "not a number"),
+    (["ci-map", "nosuchrobot", "--at", "d1=1"], "no generated model"),
+    (["--method", "magic", "tasks/paper_test1.yaml"], "unknown method 'magic'"),
+    (["nosuchtask.yaml"], "no such task file"),
+])
+def test_bad_arguments_exit_2_with_one_line(argv, message, capsys, root, monkeypatch):
+    monkeypatch.chdir(root)
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_points_path_from_csv(tmp_path):
+    (tmp_path / "targets.csv").write_text("y,x\n1.4,-0.2675\n1.4,-0.2264\n1.4,-0.1854\n")
+    task = _task(tmp_path, SHORT.replace(
+        "path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 1.3692307692307693], rows: 2, "
+        "points_per_row: 40}", "path: {kind: points, file: targets.csv}"))
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 0
+    rows = list(csv.DictReader((out / "adaptive-grid" / "trajectory.csv").open()))
+    assert [float(r["target_x"]) for r in rows] == [-0.2675, -0.2264, -0.1854]

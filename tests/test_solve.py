@@ -1,0 +1,102 @@
+"""Following paths: the pose reached, the GCI, and what happens on failure."""
+
+import numpy as np
+import pytest
+
+from aej.conditioning import ci_of
+from aej.driver import follow
+from aej.integrate import PointFailure, resolve
+from aej.methods import SolverSettings, make_method
+from aej.paths import circle, raster
+from aej.search import grid_values
+
+SETTINGS = SolverSettings(tolerance=1e-10, max_iterations=100)
+
+
+def _start(model, target, d1=1.065, d4=0.0):
+    x, y = target
+    return np.array([d1, np.hypot(y, d1 - x), d4, np.hypot(y, x - d4)])
+
+
+# The paper's method does not reach every point of every path (see README); these
+# stretches of the paper's own paths are ones it does follow from Fig. 4's posture.
+STRETCHES = {
+    "fixed": circle([0.5325, 0.8], 0.5, 0.25, 60, (0, 1)),
+    "adaptive-grid": raster(("x", (-0.2675, 1.3325)), ("y", (1.4, 0.2)), 40, 40, {},
+                            ["x", "y"])[:120],
+}
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive-grid"])
+def test_paths_reach_every_target(model, method):
+    targets = STRETCHES[method]
+    result = follow(model, make_method(method, model, SETTINGS), targets, _start(model, targets[0]))
+    assert result.complete, result.failure
+    for target, q in zip(targets, result.q):
+        assert np.linalg.norm(model.closure(target, q)) <= 1e-9
+        assert np.linalg.norm(model.task_position(q) - target) <= 1e-9
+    assert max(result.residual) <= 1e-9
+
+
+def test_point_ci_is_the_ci_at_the_reached_posture(model):
+    targets = STRETCHES["adaptive-grid"][:40]
+    result = follow(model, make_method("adaptive-grid", model, SETTINGS), targets,
+                    _start(model, targets[0]))
+    assert result.complete
+    for q, f, ci in zip(result.q, result.f, result.ci):
+        _, J_q, rows = model.linearize(model.task_position(q), q)
+        assert ci == pytest.approx(float(ci_of(model, J_q, rows, f)), abs=1e-14)
+    assert np.mean(result.ci) == pytest.approx(sum(result.ci) / len(result.ci))
+
+
+def test_adaptive_grid_coefficients_lie_on_the_grid(model):
+    targets = STRETCHES["adaptive-grid"][:20]
+    result = follow(model, make_method("adaptive-grid", model, SETTINGS), targets,
+                    _start(model, targets[0]))
+    grid = grid_values(-4, 4, 0.5)
+    for f in result.f:
+        assert all(np.min(np.abs(grid - v)) < 1e-15 for v in f)
+
+
+def test_resolve_keeps_the_constraint_functions_to_first_order(model):
+    q0 = _start(model, (0.5, 1.0))
+    f = model.fixed_coefficients()
+    h = model.functions["constraints"]
+    reached = resolve(model, q0, np.array([0.51, 1.0]), f, 1e-12, 50)
+    change = np.ravel(np.array(h(reached.q, f)) - np.array(h(q0, f)))
+    assert np.max(np.abs(change)) < 1e-3  # O(|dx|^2) drift, dx = 0.01
+    assert np.linalg.norm(model.task_position(reached.q) - [0.51, 1.0]) < 1e-10
+
+
+def test_unreachable_target_is_reported_and_earlier_points_kept(model):
+    targets = np.array([[0.5, 1.0], [0.52, 1.0], [0.5, -0.5]])
+    result = follow(model, make_method("fixed", model, SETTINGS), targets,
+                    _start(model, targets[0]))
+    assert result.solved == 2
+    assert result.failure["point"] == 2
+    assert result.failure["target"] == [0.5, -0.5]
+    assert result.failure["reason"]
+    assert not result.complete
+
+
+def test_resolve_raises_when_iterations_run_out(model):
+    q0 = _start(model, (0.5, 1.0))
+    with pytest.raises(PointFailure, match="no convergence in 1 iterations"):
+        resolve(model, q0, np.array([0.9, 0.5]), model.fixed_coefficients(), 1e-12, 1)
+
+
+def test_raster_order_matches_the_paper():
+    t = raster(("x", (-0.2675, 1.3325)), ("y", (1.4, 0.2)), 40, 40, {}, ["x", "y"])
+    assert t.shape == (1600, 2)
+    np.testing.assert_allclose(t[0], [-0.2675, 1.4])     # upper-left corner
+    np.testing.assert_allclose(t[39], [1.3325, 1.4])     # first row left to right
+    np.testing.assert_allclose(t[40], [1.3325, 1.4 - 1.2 / 39])  # second row right to left
+    np.testing.assert_allclose(t[-1], [-0.2675, 0.2])    # 40 rows: ends bottom-left
+
+
+def test_circle_is_counter_clockwise_from_angle_zero():
+    t = circle([0.5325, 0.8], 0.5, 12, 4000, (0, 1))
+    np.testing.assert_allclose(t[0], [1.0325, 0.8])
+    np.testing.assert_allclose(t[-1], [1.0325, 0.8], atol=1e-12)
+    assert t[1, 1] > 0.8  # moving up first: counter-clockwise
+    np.testing.assert_allclose(np.hypot(t[:, 0] - 0.5325, t[:, 1] - 0.8), 0.5)
