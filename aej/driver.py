@@ -8,6 +8,7 @@ index, target, reason, residual, coefficients, iterations).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -46,28 +47,36 @@ def follow(model, method, targets, q0, progress=None):
     x = model.task_position(q, targets[0])
     f = model.fixed_coefficients()
     start = time.perf_counter()
+    method.begin(targets)
+    k = 0
     try:
-        for k, target in enumerate(targets):
+        while k < len(targets):
             try:
-                point = method.solve_point(q, x, target, f)
+                points = method.solve_points(q, x, k, f)
             except PointFailure as failure:
-                result.failure = _failure(model, k, target, failure.reason, failure.q,
+                result.failure = _failure(model, k, targets[k], failure.reason, failure.q,
                                           x, f, failure.iterations)
                 break
-            residual = float(np.linalg.norm(model.closure(target, point.q)))
-            if not (np.all(np.isfinite(point.q)) and np.isfinite(point.ci)
-                    and np.isfinite(residual)):
-                result.failure = _failure(model, k, target, "a non-finite value was produced",
-                                          point.q, x, point.f, point.iterations)
+            for point in points:
+                residual = point.residual
+                if residual is None:
+                    residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
+                if not (math.isfinite(residual) and math.isfinite(point.ci)
+                        and np.isfinite(point.q).all()):
+                    result.failure = _failure(model, k, targets[k], "a non-finite value was "
+                                              "produced", point.q, x, point.f, point.iterations)
+                    break
+                q, x, f = point.q, point.x, point.f
+                result.q.append(q)
+                result.f.append(f)
+                result.ci.append(point.ci)
+                result.iterations.append(point.iterations)
+                result.residual.append(residual)
+                k += 1
+            if result.failure:
                 break
-            q, x, f = point.q, point.x, point.f
-            result.q.append(q)
-            result.f.append(f)
-            result.ci.append(point.ci)
-            result.iterations.append(point.iterations)
-            result.residual.append(residual)
             if progress is not None:
-                progress(1)
+                progress(len(points))
     except KeyboardInterrupt:
         k = result.solved
         result.failure = {"point": k, "target": targets[k].tolist() if k < len(targets) else None,

@@ -38,6 +38,8 @@ class Kernel:
     def __call__(self, *args):
         """Evaluate at ``args``; returns the output arrays (overwritten by the next call)."""
         for array, value in zip(self.inputs, args):
+            if getattr(value, "ndim", 1) > 1:
+                value = value.ravel(order="F")  # CasADi's column-major layout
             array[:] = value
         self._evaluate()
         return self.outputs

@@ -24,6 +24,7 @@ class SolverSettings:
 
     tolerance: float = 1e-10
     max_iterations: int = 100
+    compile: bool = True            # build native kernels (else interpreted CasADi)
 
 
 @dataclass
@@ -33,6 +34,7 @@ class PointResult:
     f: np.ndarray
     ci: float
     iterations: int
+    residual: float | None = None   # |F(target, q)| where the method computed it
 
 
 class ExtendedJacobianMethod:
@@ -47,6 +49,18 @@ class ExtendedJacobianMethod:
     def choose(self, q, x, J_q, rows, f_previous):
         raise NotImplementedError
 
+    def begin(self, targets):
+        """Called once with every target of the path before the first point."""
+        self.targets = np.asarray(targets, dtype=float)
+
+    def solve_points(self, q, x, k, f_previous):
+        """Solve point ``k`` (and possibly more after it); a list of results."""
+        return [self.solve_point(q, x, self.targets[k], f_previous)]
+
+    def report(self):
+        """Method-specific figures for the summary."""
+        return {}
+
     def solve_point(self, q, x, target, f_previous):
         model = self.model
         _, J_q, rows = model.linearize(x, q)
@@ -59,8 +73,10 @@ class ExtendedJacobianMethod:
         return PointResult(reached.q, x_new, f, ci, reached.iterations)
 
 
-class Fixed(ExtendedJacobianMethod):
-    name = "fixed"
+class FixedPlain(ExtendedJacobianMethod):
+    """Fixed coefficients through the plain numpy RMC (the reference for ``fixed``)."""
+
+    name = "fixed-plain"
 
     def choose(self, q, x, J_q, rows, f_previous):
         return self.model.fixed_coefficients()
@@ -78,10 +94,18 @@ class AdaptiveGrid(ExtendedJacobianMethod):
         return f
 
 
-METHODS = {cls.name: cls for cls in (Fixed, AdaptiveGrid)}
+METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive")
+METHODS = dict.fromkeys(METHOD_NAMES)
+
+
+def method_class(name):
+    from .adaptive import Adaptive, Fixed
+
+    return {"fixed": Fixed, "adaptive-grid": AdaptiveGrid, "adaptive": Adaptive,
+            "fixed-plain": FixedPlain}[name]
 
 
 def make_method(name, model, settings):
     if name not in METHODS:
         raise SpecError(f"unknown method '{name}'; methods: {', '.join(METHODS)}")
-    return METHODS[name](model, settings)
+    return method_class(name)(model, settings)

@@ -1,0 +1,458 @@
+"""The ``adaptive`` method: continuous, warm-started coefficient search, compiled.
+
+Per point, one call of a compiled CasADi kernel does the whole work: up to
+``unroll`` resolved-motion iterations, and before each one a few projected
+Newton steps on the coefficients f at the current iterate, warm-started from
+the previous point's f. The CI is therefore maximized at the posture finally
+reached, which is the posture whose CI the point reports.
+
+The objective is psi = k det(S^T S)^(1/k) / tr(S^T S), the ratio of the
+geometric to the arithmetic mean of the squared singular values of the k x k
+conditioning matrix S (the Schur complement, or J_eq). psi is smooth, 1 exactly
+where CI = 1 and 0 exactly where CI = 0. For k = 2 it equals 2 CI / (1 + CI^2),
+a strictly increasing function of the CI, so its maximizer is exactly the CI's;
+for k > 2 the maximizers can differ, and the CI reported is always the exact
+sigma_min / sigma_max. Newton steps fall back to scaled gradient steps where
+the Hessian is not negative definite, and each step is the best of three
+lengths, projected onto the coefficient box.
+
+The kernel runs over chunks of points in one call (CasADi ``mapaccum``); the
+cleanly solved prefix of a chunk is kept. At the first point (and wherever the
+CI falls below ``global_below``, at most once per ``cooldown`` points) a global
+pass ranks coefficient candidates over the box, nearest the previous ones
+first among the near-best, and a lookahead follows the next ``lookahead``
+points from each of the best few: the one with the highest mean CI there is
+taken. Greedy CI maximization at each point is myopic (coefficients that buy
+the best CI now can lead to postures where later points are ill-conditioned);
+the lookahead aims at the GCI of the task instead.
+
+When a point is not reached (no convergence, a non-finite value, or psi
+collapsing on the way), fallbacks in order: the other global candidates, plain
+RMC with the previous and with the fixed coefficients, then the step split
+into 2, 4, ... sub-steps. Only when all of these fail does the point fail.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compile_function
+from .conditioning import ci_of
+from .integrate import PointFailure, resolve
+from .kernel import Kernel
+from .methods import ExtendedJacobianMethod, PointResult
+from .search import coefficient_grid
+
+PSI_FLOOR = 1e-8
+RESIDUAL_BOUND = 1e-10
+
+
+@dataclass
+class AdaptiveOptions:
+    unroll: int = 8                 # RMC iterations inside one kernel call
+    coefficient_steps: int = 2      # Newton steps on f before each RMC iteration
+    global_below: float = 0.5       # global pass + lookahead when the CI falls below this
+    cooldown: int = 16              # points between two such passes
+    lookahead: int = 32             # points followed from each candidate
+    lookahead_candidates: int = 4   # global candidates tried by the lookahead
+    near_best: float = 0.02         # global candidates within this CI of the best compete
+    max_global_candidates: int = 4096
+    chunk: int = 64                 # points per kernel call
+    max_substeps: int = 16
+    compile: bool = True
+
+
+# -- symbolic pieces ---------------------------------------------------------------
+
+def conditioning_matrix_sx(model, J_q, H):
+    if not model.eliminate:
+        return ca.vertcat(J_q, H)
+    a, b = list(model.eliminate), list(model.keep)
+    return J_q[:, b] - ca.mtimes(J_q[:, a], ca.solve(H[:, a], H[:, b]))
+
+
+def log_psi_sx(S):
+    """log psi(S) and the exact CI where k <= 2 (else psi)."""
+    k = S.shape[0]
+    trace = ca.sumsqr(S)
+    if k == 1:
+        return ca.SX(0.0), ca.SX(1.0), ca.SX(1.0)
+    if k <= 3:
+        log_det_sq = ca.log(ca.det(S) ** 2 + 1e-300)
+    else:
+        _, R = ca.qr(S)
+        log_det_sq = ca.sum1(ca.log(ca.diag(R) ** 2 + 1e-300))
+    log_psi = np.log(k) + log_det_sq / k - ca.log(trace + 1e-300)
+    psi = ca.exp(log_psi)
+    if k == 2:
+        det = ca.det(S)
+        sigma_max_sq = (trace + ca.sqrt(ca.fmax(trace ** 2 - 4 * det ** 2, 0))) / 2
+        ci = ca.fabs(det) / (sigma_max_sq + 1e-300)
+    else:
+        ci = psi
+    return log_psi, psi, ci
+
+
+def _rows_matrix(rows, f):
+    H = rows[0]
+    for j in range(f.shape[0]):
+        H = H + f[j] * rows[j + 1]
+    return H
+
+
+def _objective_function(model):
+    """(f, J_q, A_0..A_p) -> log psi, gradient, Hessian."""
+    f = ca.SX.sym("f", model.p)
+    J_q = ca.SX.sym("J_q", model.m, model.n)
+    rows = [ca.SX.sym(f"A_{k}", model.r, model.n) for k in range(model.p + 1)]
+    log_psi, _, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f)))
+    hessian, gradient = ca.hessian(log_psi, f)
+    return ca.Function(f"{model.name}_log_psi", [f, J_q] + rows, [log_psi, gradient, hessian])
+
+
+def _improve(objective, f, J_q, rows, low, high, steps):
+    p = f.shape[0]
+    for _ in range(steps):
+        value, gradient, hessian = objective(f, J_q, *rows)
+        newton = ca.solve(-hessian + 1e-12 * ca.DM.eye(p), gradient)
+        scaled = gradient / (ca.norm_fro(hessian) + 1e-12)
+        # Newton where it climbs (the Hessian is negative definite along it).
+        climbs = ca.logic_and(ca.dot(gradient, newton) > 0,
+                              ca.dot(newton, ca.mtimes(hessian, newton)) < 0)
+        direction = ca.if_else(climbs, newton, scaled)
+        best_f, best_value = f, value
+        for length in (1.0, 0.5, 0.125):
+            candidate = ca.fmin(ca.fmax(f + length * direction, low), high)
+            candidate_value = objective(candidate, J_q, *rows)[0]
+            better = candidate_value > best_value
+            best_f = ca.if_else(better, candidate, best_f)
+            best_value = ca.if_else(better, candidate_value, best_value)
+        f = best_f
+    return f
+
+
+def point_function(model, tolerance, unroll, coefficient_steps):
+    """The per-point kernel: (q, f, x_guess, target) -> q, f, x, ci, iterations, ...
+
+    Outputs: ``q``, ``f``, ``x`` (task position reached), ``ci`` (exact for
+    k <= 2, else psi), ``iterations`` (RMC steps taken), ``converged``
+    (max|dq| <= tolerance at the last step taken), ``psi_min`` (smallest psi of
+    the matrices inverted on the way), ``residual`` (|F(target, q)|). The first
+    three outputs match the first three inputs, so that ``mapaccum`` chains it.
+    """
+    n, m, r, p = model.n, model.m, model.r, model.p
+    fn = model.functions
+    q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+    low = ca.DM([c.low for c in model.coefficients])
+    high = ca.DM([c.high for c in model.coefficients])
+    objective = _objective_function(model) if coefficient_steps else None
+
+    def position(q, x):
+        if model.has_forward:
+            return fn["forward"](q)
+        for _ in range(4):
+            J_x, _ = fn["jacobians"](x, q)
+            x = x - ca.solve(J_x, fn["closure"](x, q))
+        return x
+
+    def constraint_rows(q):
+        rows = fn["constraint_rows"](q)
+        return list(rows) if isinstance(rows, (list, tuple)) else [rows]
+
+    q, f, x = q0, f0, x_guess
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    zeros = ca.DM.zeros(r)
+    for _ in range(unroll):
+        x = position(q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        rows = constraint_rows(q)
+        if coefficient_steps:
+            f = ca.if_else(active, _improve(objective, f, J_q, rows, low, high,
+                                            coefficient_steps), f)
+        H = _rows_matrix(rows, f)
+        _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), zeros))
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    x = position(q, x)
+    _, J_q = fn["jacobians"](x, q)
+    _, _, ci = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(constraint_rows(q), f)))
+    residual = ca.norm_2(fn["closure"](target, q))
+    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_point"
+    return ca.Function(name, [q0, f0, x_guess, target],
+                       [q, f, x, ci, iterations, 1 - active, psi_min, residual],
+                       ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next", "ci", "iterations", "converged", "psi_min",
+                        "residual"])
+
+
+def psi_function(model, count):
+    """(candidates (p x count), J_q, A_0..A_p) -> psi of each candidate (1 x count)."""
+    f = ca.SX.sym("f", model.p)
+    J_q = ca.SX.sym("J_q", model.m, model.n)
+    rows = [ca.SX.sym(f"A_{k}", model.r, model.n) for k in range(model.p + 1)]
+    _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f)))
+    single = ca.Function(f"{model.name}_psi", [f, J_q] + rows, [psi])
+    return single.map(f"{model.name}_psi_{count}", "serial", count,
+                      list(range(1, model.p + 3)), [])
+
+
+def exact_ci_from_psi(psi):
+    """For k = 2: psi = 2 CI / (1 + CI^2), so CI = psi / (1 + sqrt(1 - psi^2))."""
+    psi = np.clip(psi, 0.0, 1.0)
+    return psi / (1.0 + np.sqrt(1.0 - psi * psi))
+
+
+class Kernels:
+    """The compiled kernels of one method: single point, chunk, lookahead, global pass."""
+
+    def __init__(self, model, tolerance, options, coefficient_steps, global_count=0):
+        point = point_function(model, tolerance, options.unroll, coefficient_steps)
+        self.chunk_size = options.chunk
+        compiled = []
+        self.point, c = compile_function(point, options.compile)
+        compiled.append(c)
+        chunk, c = compile_function(point.mapaccum(f"{point.name()}_chunk", options.chunk, 3),
+                                    options.compile)
+        compiled.append(c)
+        self.chunk = Kernel(chunk)
+        self.single = Kernel(self.point)
+        self.look = None
+        if coefficient_steps and options.lookahead:
+            look, c = compile_function(point.mapaccum(f"{point.name()}_look", options.lookahead, 3),
+                                       options.compile)
+            compiled.append(c)
+            self.look = Kernel(look)
+        self.psi = None
+        if global_count:
+            psi, c = compile_function(psi_function(model, global_count), options.compile)
+            compiled.append(c)
+            self.psi = Kernel(psi)
+        self.compiled = all(compiled)
+        self.exact_ci = (model.m if model.eliminate else model.n) <= 2
+
+    def run(self, kernel, q, f, x, targets):
+        """Chained kernel over ``targets`` (count x m, padded with the last one)."""
+        count = kernel.function.size_in(3)[1]
+        block = np.empty((targets.shape[1], count))
+        block[:, : len(targets)] = targets.T
+        block[:, len(targets):] = targets[-1][:, None]
+        out = kernel(q, f, x, block)
+        return [np.array(o, copy=True).reshape(o.shape[0] if o.ndim > 1 else 1, -1) for o in out]
+
+
+def accepted_prefix(out, limit):
+    """How many leading points of a chained kernel result were solved cleanly."""
+    converged, psi_min, residual = out[5][0, :limit], out[6][0, :limit], out[7][0, :limit]
+    ok = (converged > 0.5) & (psi_min > PSI_FLOOR) & (residual <= RESIDUAL_BOUND)
+    bad = np.flatnonzero(~ok)
+    return int(bad[0]) if bad.size else limit
+
+
+class BatchedMethod(ExtendedJacobianMethod):
+    """A method that solves runs of points in one compiled call."""
+
+    def begin(self, targets):
+        self.targets = np.asarray(targets, dtype=float)
+
+    def _chunk_results(self, out, count):
+        model = self.model
+        results = []
+        for j in range(count):
+            q, f, x = out[0][:, j], out[1][:, j], out[2][:, j]
+            ci = float(out[3][0, j])
+            if not self.kernels.exact_ci:
+                _, J_q, rows = model.linearize(x, q)
+                ci = float(ci_of(model, J_q, rows, f))
+            results.append(PointResult(q.copy(), x.copy(), f.copy(), ci, int(out[4][0, j]),
+                                       float(out[7][0, j])))
+        return results
+
+
+class Fixed(BatchedMethod):
+    """Fixed coefficients, compiled; points the kernel does not finish go to plain RMC."""
+
+    name = "fixed"
+
+    def __init__(self, model, settings, options=None):
+        super().__init__(model, settings)
+        self.options = options or AdaptiveOptions(compile=settings.compile)
+        self.kernels = Kernels(model, settings.tolerance, self.options, 0)
+        self.f = model.fixed_coefficients()
+
+    def solve_points(self, q, x, k, f_previous):
+        count = min(self.kernels.chunk_size, len(self.targets) - k)
+        out = self.kernels.run(self.kernels.chunk, q, self.f, x, self.targets[k:k + count])
+        good = accepted_prefix(out, count)
+        if good:
+            return self._chunk_results(out, good)
+        return [super().solve_point(q, x, self.targets[k], f_previous)]
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        return self.f
+
+
+class Adaptive(BatchedMethod):
+    """Continuous CI maximization along the path, with global passes and fallbacks."""
+
+    name = "adaptive"
+
+    def __init__(self, model, settings, options=None):
+        super().__init__(model, settings)
+        self.options = options or AdaptiveOptions(compile=settings.compile)
+        self.candidates = self._global_candidates()
+        exact = (model.m if model.eliminate else model.n) == 2
+        self.kernels = Kernels(model, settings.tolerance, self.options, self.options.coefficient_steps,
+                               len(self.candidates) if exact else 0)
+        self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
+        self.worst_point_s = 0.0
+        self.quiet_until = -1
+
+    def _global_candidates(self):
+        model, o = self.model, self.options
+        size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
+                        for c in model.coefficients], dtype=float)
+        if size <= o.max_global_candidates:
+            return coefficient_grid(model.coefficients)
+        # Too many coefficients for a grid: a fixed, seeded sample of the box.
+        rng = np.random.default_rng(0)
+        count = 64 + 16 * model.p
+        low = np.array([c.low for c in model.coefficients])
+        high = np.array([c.high for c in model.coefficients])
+        return np.vstack([low + (high - low) * rng.random((count, model.p)),
+                          model.fixed_coefficients()])
+
+    def _candidate_ci(self, q, x):
+        model = self.model
+        _, J_q, rows = model.linearize(x, q)
+        if self.kernels.psi is not None:
+            psi = self.kernels.psi(self.candidates.T, J_q, *rows)[0]
+            return exact_ci_from_psi(np.ravel(psi))
+        return ci_of(model, J_q, rows, self.candidates)
+
+    def global_pass(self, q, x, f_previous, count=1):
+        """Start coefficients: the near-best candidates, nearest the previous f first."""
+        model = self.model
+        ci = self._candidate_ci(q, x)
+        best = float(np.max(ci))
+        near = np.flatnonzero(ci >= best - self.options.near_best)
+        span = np.array([c.high - c.low for c in model.coefficients])
+        distance = np.linalg.norm((self.candidates[near] - f_previous) / span, axis=1)
+        ranked = list(near[np.argsort(distance, kind="stable")][:count])
+        if len(ranked) < count:
+            chosen = set(ranked)
+            ranked += [k for k in np.argsort(-ci, kind="stable")[: 2 * count]
+                       if k not in chosen][: count - len(ranked)]
+        return [self.candidates[k].copy() for k in ranked]
+
+    def _lookahead(self, q, x, k, starts):
+        """The start whose chained run over the next points has the highest mean CI."""
+        if self.kernels.look is None or len(starts) == 1:
+            return starts[0]
+        horizon = min(self.options.lookahead, len(self.targets) - k)
+        scores = []
+        for f in starts:
+            out = self.kernels.run(self.kernels.look, q, f, x, self.targets[k:k + horizon])
+            good = accepted_prefix(out, horizon)
+            scores.append(float(np.sum(out[3][0, :good])) / horizon)
+        return starts[int(np.argmax(scores))]
+
+    def _single(self, q, x, target, f_start):
+        out = self.kernels.single(q, f_start, x, target)
+        if out[5][0] > 0.5 and out[6][0] > PSI_FLOOR and out[7][0] <= RESIDUAL_BOUND:
+            return [np.array(o, copy=True).reshape(-1, 1) for o in out]
+        return None
+
+    def solve_points(self, q, x, k, f_previous):
+        o = self.options
+        count = min(o.chunk, len(self.targets) - k)
+        if k > 0:
+            out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
+            good = accepted_prefix(out, count)
+            if k + good > self.quiet_until:
+                low = np.flatnonzero(out[3][0, :good] < o.global_below)
+                low = low[low + k > self.quiet_until]
+                if low.size:
+                    good = int(low[0]) + 1  # keep the low point; the pass starts after it
+                    self.quiet_until = k + good + o.cooldown
+            if good:
+                return self._chunk_results(out, good)
+        return [self._event(q, x, k, f_previous)]
+
+    def _event(self, q, x, k, f_previous):
+        """Global pass + lookahead, then the fallbacks, for the point ``k``."""
+        import time
+
+        start = time.perf_counter()
+        target = self.targets[k]
+        self.fallbacks["global_pass"] += 1
+        starts = self.global_pass(q, x, f_previous, self.options.lookahead_candidates)
+        starts.append(np.array(f_previous, dtype=float))
+        first = self._lookahead(q, x, k, starts)
+        out = self._single(q, x, target, first)
+        if out is None:
+            out = self._fallbacks(q, x, target, f_previous, starts)
+        if out is None:
+            raise PointFailure(
+                f"not reached with the continuous search from {len(starts)} global candidates, "
+                f"plain RMC with the previous and the fixed coefficients, or up to "
+                f"{self.options.max_substeps} sub-steps", q, 0)
+        self.quiet_until = max(self.quiet_until, k + self.options.cooldown)
+        result = self._chunk_results(out, 1)[0]
+        self.worst_point_s = max(self.worst_point_s, time.perf_counter() - start)
+        return result
+
+    def _fallbacks(self, q, x, target, f_previous, starts):
+        for f_start in starts:
+            self.fallbacks["candidates"] += 1
+            out = self._single(q, x, target, f_start)
+            if out is not None:
+                return out
+        for f_fixed in (f_previous, self.model.fixed_coefficients()):
+            self.fallbacks["plain_rmc"] += 1
+            try:
+                reached = resolve(self.model, q, target, f_fixed, self.settings.tolerance,
+                                  self.settings.max_iterations, x)
+            except PointFailure:
+                continue
+            x_new = self.model.task_position(reached.q, x)
+            residual = float(np.linalg.norm(self.model.closure(target, reached.q)))
+            _, J_q, rows = self.model.linearize(x_new, reached.q)
+            ci = float(ci_of(self.model, J_q, rows, f_fixed))
+            return [np.reshape(v, (-1, 1)) for v in (reached.q, np.array(f_fixed, dtype=float),
+                                                    x_new, ci, reached.iterations, 1.0, 1.0,
+                                                    residual)]
+        pieces = 2
+        while pieces <= self.options.max_substeps:
+            self.fallbacks["substeps"] += 1
+            out = self._substeps(q, x, target, f_previous, pieces)
+            if out is not None:
+                return out
+            pieces *= 2
+        return None
+
+    def _substeps(self, q, x, target, f_previous, pieces):
+        start_x, f, total, out = np.array(x, dtype=float), f_previous, 0, None
+        for k in range(1, pieces + 1):
+            waypoint = start_x + (np.asarray(target) - start_x) * k / pieces
+            out = None
+            for f_start in [f] + self.global_pass(q, x, f, 3):
+                out = self._single(q, x, waypoint, f_start)
+                if out is not None:
+                    break
+            if out is None:
+                return None
+            q, f, x = out[0][:, 0], out[1][:, 0], out[2][:, 0]
+            total += int(out[4][0, 0])
+        out[4][0, 0] = total
+        return out
+
+    def report(self):
+        return {"fallbacks": dict(self.fallbacks), "compiled": self.kernels.compiled,
+                "worst_event_s": self.worst_point_s}
