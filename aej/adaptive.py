@@ -305,7 +305,8 @@ class Adaptive(BatchedMethod):
 
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
-        self.options = options or AdaptiveOptions(compile=settings.compile)
+        self.options = options or AdaptiveOptions(compile=settings.compile,
+                                                  **(settings.adaptive or {}))
         self.candidates = self._global_candidates()
         exact = (model.m if model.eliminate else model.n) == 2
         self.kernels = Kernels(model, settings.tolerance, self.options, self.options.coefficient_steps,

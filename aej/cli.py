@@ -78,8 +78,22 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
     task = load_task(task_path)
     model = load_model(task.robot, generated)
     targets = targets_of(task, model)
-    q0 = initial_posture(task, model, targets[0])
     methods = methods or task.methods
+    start_report = None
+    if any(v == "auto" for v in task.initial.values()):
+        from .start import search_start
+
+        searcher = make_method("adaptive", model, task.settings)
+        if not quiet:
+            print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
+                  file=sys.stderr)
+        q0, start_report = search_start(task, model, targets, searcher)
+        if not quiet:
+            found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, q0))
+            print(f"{task.name}: start posture {found} (score {start_report['best_score']:.5f} "
+                  f"over {start_report['candidates_tried']} candidates)", file=sys.stderr)
+    else:
+        q0 = initial_posture(task, model, targets[0])
     summaries, results, interrupted = [], [], False
     for name in methods:
         method = make_method(name, model, task.settings)
@@ -87,6 +101,9 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
         result = follow(model, method, targets, q0, progress)
         progress.close(result)
         summary = summarize(model, task, result, task.settings, task.ci_warning)
+        summary.update(method.report())
+        if start_report is not None:
+            summary["initial_search"] = start_report
         run_dir = out_dir / name
         write_run(run_dir, model, result, summary)
         if summary["points_below_ci_warning"] and not quiet:
@@ -111,6 +128,10 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
         print(table)
         print()
     return summaries, interrupted
+
+
+def auto_names(task):
+    return [j for j, v in task.initial.items() if v == "auto"]
 
 
 def _plots(model, task, result, run_dir):

@@ -4,6 +4,8 @@
 - ``adaptive-grid``: the paper's algorithm (Section 3.2, Fig. 2) exactly: at each
   point, the CI on the full coefficient grid at the current posture, the first
   maximum taken, then resolved-motion steps with those coefficients.
+- ``adaptive-grid-rmc``: the same grid search repeated at every RMC iteration.
+- ``adaptive``: continuous, compiled coefficient search (``aej.adaptive``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 
 from .conditioning import ci_of
 from .errors import SpecError
-from .integrate import resolve
+from .integrate import PointFailure, resolve
 from .search import GridSearch
 
 
@@ -25,6 +27,8 @@ class SolverSettings:
     tolerance: float = 1e-10
     max_iterations: int = 100
     compile: bool = True            # build native kernels (else interpreted CasADi)
+    grid_step: float | None = None  # grid methods: one step for every coefficient
+    adaptive: dict | None = None    # options of the adaptive method (AdaptiveOptions)
 
 
 @dataclass
@@ -87,22 +91,54 @@ class AdaptiveGrid(ExtendedJacobianMethod):
 
     def __init__(self, model, settings):
         super().__init__(model, settings)
-        self.search = GridSearch(model)
+        self.search = GridSearch(model, settings.grid_step)
 
     def choose(self, q, x, J_q, rows, f_previous):
         f, _ = self.search.best(J_q, rows)
         return f
 
 
-METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive")
+class AdaptiveGridRmc(AdaptiveGrid):
+    """The grid search repeated at every RMC iteration, not only once per point."""
+
+    name = "adaptive-grid-rmc"
+
+    def solve_point(self, q, x, target, f_previous):
+        model, settings = self.model, self.settings
+        q = np.array(q, dtype=float)
+        zeros = np.zeros(model.r)
+        for iteration in range(1, settings.max_iterations + 1):
+            x = model.task_position(q, x)
+            if not np.all(np.isfinite(x)):
+                raise PointFailure("the task position x(q) is not real at the iterate", q,
+                                   iteration)
+            J_x, J_q, rows = model.linearize(x, q)
+            f, _ = self.search.best(J_q, rows)
+            J_eq = np.vstack([J_q, model.constraint_jacobian(rows, f)])
+            try:
+                dq = np.linalg.solve(J_eq, np.concatenate([J_x @ (target - x), zeros]))
+            except np.linalg.LinAlgError:
+                raise PointFailure("the extended Jacobian is singular", q, iteration) from None
+            if not np.all(np.isfinite(dq)):
+                raise PointFailure("the joint step is not finite", q, iteration)
+            q = q + dq
+            if np.max(np.abs(dq)) <= settings.tolerance:
+                x = model.task_position(q, x)
+                _, J_q, rows = model.linearize(x, q)
+                return PointResult(q, x, f, float(ci_of(model, J_q, rows, f)), iteration)
+        raise PointFailure(f"no convergence in {settings.max_iterations} iterations", q,
+                           settings.max_iterations)
+
+
+METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive-grid-rmc", "adaptive")
 METHODS = dict.fromkeys(METHOD_NAMES)
 
 
 def method_class(name):
     from .adaptive import Adaptive, Fixed
 
-    return {"fixed": Fixed, "adaptive-grid": AdaptiveGrid, "adaptive": Adaptive,
-            "fixed-plain": FixedPlain}[name]
+    return {"fixed": Fixed, "adaptive-grid": AdaptiveGrid, "adaptive-grid-rmc": AdaptiveGridRmc,
+            "adaptive": Adaptive, "fixed-plain": FixedPlain}[name]
 
 
 def make_method(name, model, settings):

@@ -22,8 +22,17 @@ from .schema import Field
 from .yamlio import load_yaml
 
 TASK_KEYS_REQUIRED = ("robot", "path")
-TASK_KEYS_OPTIONAL = ("description", "initial", "guess", "solver", "reference")
-SOLVER_KEYS = ("method", "tolerance", "max_iterations", "ci_warning")
+TASK_KEYS_OPTIONAL = ("description", "initial", "initial_search", "guess", "solver", "reference")
+SOLVER_KEYS = ("method", "tolerance", "max_iterations", "ci_warning", "compile", "grid_step",
+               "adaptive")
+ADAPTIVE_KEYS = {  # key: (kind, minimum, maximum)
+    "global_below": ("number", 0.0, 1.0), "cooldown": ("integer", 0, 10**6),
+    "lookahead": ("integer", 0, 4096), "lookahead_candidates": ("integer", 1, 64),
+    "near_best": ("number", 0.0, 1.0), "unroll": ("integer", 1, 64),
+    "coefficient_steps": ("integer", 0, 16), "chunk": ("integer", 1, 4096),
+    "max_substeps": ("integer", 1, 1024),
+}
+INITIAL_SEARCH_KEYS = ("bounds", "grid", "refinements")
 REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
 
 
@@ -41,6 +50,8 @@ class TaskSpec:
     ci_warning: float
     reference: dict = field(default_factory=dict)
     initial_field: Field | None = None
+    initial_search: dict = field(default_factory=dict)
+    initial_search_field: Field | None = None
 
 
 def load_task(path) -> TaskSpec:
@@ -63,12 +74,22 @@ def load_task(path) -> TaskSpec:
     guess = {key: item.number() for key, item in root["guess"].items()} if root["guess"].present else {}
 
     solver = root["solver"].default({}).mapping((), SOLVER_KEYS)
-    methods = ["adaptive-grid"]
+    methods = ["adaptive"]
     if solver["method"].present:
         methods = parse_methods(solver["method"].string(), solver["method"].error)
+    adaptive = {}
+    if solver["adaptive"].present:
+        for key, item in solver["adaptive"].mapping((), tuple(ADAPTIVE_KEYS)).items():
+            kind, low, high = ADAPTIVE_KEYS[key]
+            adaptive[key] = (item.number(low, high) if kind == "number"
+                             else item.integer(low, high))
     settings = SolverSettings(
         tolerance=solver["tolerance"].default(1e-10).number(exclusive_minimum=0.0),
         max_iterations=solver["max_iterations"].default(100).integer(1, 100_000),
+        compile=solver["compile"].default(True).boolean(),
+        grid_step=(solver["grid_step"].number(exclusive_minimum=0.0)
+                   if solver["grid_step"].present else None),
+        adaptive=adaptive,
     )
     ci_warning = solver["ci_warning"].default(0.0).number(minimum=0.0, maximum=1.0)
 
@@ -83,10 +104,18 @@ def load_task(path) -> TaskSpec:
                     raise item.error(f"unknown method; methods: {', '.join(METHODS)}")
                 item.mapping((), REFERENCE_METRICS)
                 reference["methods"][name] = {k: v.number() for k, v in item.items()}
+    initial_search = {}
+    if root["initial_search"].present:
+        search = root["initial_search"].mapping((), INITIAL_SEARCH_KEYS)
+        if search["bounds"].present:
+            initial_search["bounds"] = {k: v.number_pair() for k, v in search["bounds"].items()}
+        initial_search["grid"] = search["grid"].default(5).integer(2, 101)
+        initial_search["refinements"] = search["refinements"].default(2).integer(0, 10)
     return TaskSpec(path=str(path), name=Path(path).stem, robot=robot, description=description,
                     path_field=root["path"], initial=initial, guess=guess, methods=methods,
                     settings=settings, ci_warning=ci_warning, reference=reference,
-                    initial_field=root["initial"])
+                    initial_field=root["initial"], initial_search=initial_search,
+                    initial_search_field=root["initial_search"])
 
 
 def parse_methods(text, error):
@@ -104,15 +133,41 @@ def targets_of(task: TaskSpec, model):
     return read_path(task.path_field, list(model.task), Path(task.path).parent)
 
 
-def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_iterations=100):
-    """q0: the given joints, the others solved from F(first target, q) = 0 by Newton."""
+def auto_joints(task: TaskSpec, model):
+    """The joints the task leaves to the start search, with their bounds."""
+    names = [j for j, v in task.initial.items() if v == "auto"]
+    bounds = {}
+    given = task.initial_search.get("bounds", {})
+    for name in given:
+        if name not in names:
+            raise task.initial_search_field["bounds"][name].error(
+                f"'{name}' is not an 'auto' joint of initial; auto joints: {', '.join(names)}")
+    for name in names:
+        if name in given:
+            bounds[name] = given[name]
+        elif name in model.limits:
+            bounds[name] = tuple(model.limits[name])
+        else:
+            raise task.initial_field[name].error(
+                f"'auto' needs bounds: give initial_search.bounds.{name} or joint limits in the "
+                f"robot file")
+    return bounds
+
+
+def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_iterations=100,
+                    assigned=None):
+    """q0: the given joints, the others solved from F(first target, q) = 0 by Newton.
+
+    ``assigned`` gives values for the 'auto' joints (the start search sets them).
+    """
     where = task.initial_field
+    assigned = assigned or {}
     for name in task.initial:
         if name not in model.joints:
             raise where[name].error(f"'{name}' is not a joint of {model.name}; "
                                     f"joints: {', '.join(model.joints)}")
-        if task.initial[name] == "auto":
-            raise where[name].error("'auto' is not supported by this version; give a number")
+        if task.initial[name] == "auto" and name not in assigned:
+            raise where[name].error("'auto' joints are chosen by the start search")
     for name in task.guess:
         if name not in model.joints:
             raise SpecError(f"{task.path}: guess.{name}: not a joint of {model.name}")
@@ -121,7 +176,7 @@ def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_it
         if j in task.guess:
             q[i] = task.guess[j]
         if j in task.initial:
-            q[i] = task.initial[j]
+            q[i] = assigned.get(j, task.initial[j])
     free = [i for i, j in enumerate(model.joints) if j not in task.initial]
     target = np.asarray(first_target, dtype=float)
     residual = np.inf
@@ -138,7 +193,7 @@ def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_it
         # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
         step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
         q[free] += step
-    given = ", ".join(f"{k}={v:g}" for k, v in task.initial.items()) or "none"
+    given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
     raise (where or Field(load_yaml(task.path))).error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "

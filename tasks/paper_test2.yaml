@@ -4,7 +4,7 @@ robot: planar_4p
 description: Paper test 2, twelve laps of a circle
 path: {kind: circle, center: [0.5325, 0.8], radius: 0.5, laps: 12, points: 4000}
 initial: {d1: 1.065, d4: 0.0}
-solver: {method: adaptive-grid, tolerance: 1.0e-10, max_iterations: 100}
+solver: {method: adaptive, tolerance: 1.0e-10, max_iterations: 100}
 reference:
   source: paper
   methods:

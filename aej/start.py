@@ -1,0 +1,64 @@
+"""Choosing the start posture: the self-motion at the first target with the best GCI.
+
+With ``initial: {d1: auto, d4: auto}`` the given-as-auto joints are searched
+inside their bounds (``initial_search.bounds``, else the robot's joint limits):
+a grid of ``grid`` values per joint, then ``refinements`` rounds of a 3-point
+grid at half the spacing around the best so far. Each candidate solves the
+other joints at the first target and follows the whole task; its score is the
+sum of the CI over the solved points divided by the number of points (so an
+incomplete run counts its unsolved points as CI 0).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .driver import follow
+from .errors import SpecError
+from .tasks import auto_joints, initial_posture
+
+
+def search_start(task, model, targets, method, progress=None):
+    """(q0, report) for the task's 'auto' joints, followed with ``method``."""
+    bounds = auto_joints(task, model)
+    names = list(bounds)
+    grid = task.initial_search.get("grid", 5)
+    refinements = task.initial_search.get("refinements", 2)
+    tried = {}
+
+    def score(values):
+        key = tuple(round(v, 12) for v in values)
+        if key in tried:
+            return tried[key][0]
+        try:
+            q0 = initial_posture(task, model, targets[0], assigned=dict(zip(names, values)))
+        except SpecError:
+            tried[key] = (-1.0, None, None)
+            return -1.0
+        result = follow(model, method, targets, q0)
+        value = float(np.sum(result.ci)) / len(targets)
+        tried[key] = (value, q0, result)
+        if progress is not None:
+            progress(1)
+        return value
+
+    axes = [np.linspace(lo, hi, grid) for lo, hi in bounds.values()]
+    spacing = np.array([(hi - lo) / (grid - 1) for lo, hi in bounds.values()])
+    best = max(itertools.product(*axes), key=score)
+    for _ in range(refinements):
+        spacing = spacing / 2
+        low = np.array([lo for lo, _ in bounds.values()])
+        high = np.array([hi for _, hi in bounds.values()])
+        local = [sorted({float(np.clip(b - s, lo, hi)), float(b), float(np.clip(b + s, lo, hi))})
+                 for b, s, lo, hi in zip(best, spacing, low, high)]
+        best = max(itertools.product(*local), key=score)
+    value, q0, result = tried[tuple(round(v, 12) for v in best)]
+    if q0 is None:
+        raise SpecError(f"{task.path}: initial_search: no candidate start posture satisfies "
+                        f"the closure at the first target")
+    report = {"auto_joints": {n: float(v) for n, v in zip(names, best)},
+              "bounds": {n: list(b) for n, b in bounds.items()},
+              "candidates_tried": len(tried), "best_score": value}
+    return q0, report
