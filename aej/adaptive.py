@@ -47,18 +47,25 @@ from .methods import ExtendedJacobianMethod, PointResult
 from .search import coefficient_grid
 
 PSI_FLOOR = 1e-8
+PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
 RESIDUAL_BOUND = 1e-10
 
 
 @dataclass
 class AdaptiveOptions:
-    unroll: int = 8                 # RMC iterations inside one kernel call
-    coefficient_steps: int = 2      # Newton steps on f before each RMC iteration
+    unroll: int = 6                 # RMC iterations inside one kernel call
+    coefficient_steps: int = 2      # Newton steps on f before each of the first RMC iterations
+    improve_iterations: int = 3     # ... of this many; then ``final_steps`` at the posture reached
+    final_steps: int = 2
+    newton_limit: int = 6           # above this many coefficients: gradient steps (O(p))
     global_below: float = 0.5       # global pass + lookahead when the CI falls below this
     cooldown: int = 16              # points between two such passes
-    lookahead: int = 32             # points followed from each candidate
+    lookahead: int = 64             # points followed from each candidate
     lookahead_candidates: int = 4   # global candidates tried by the lookahead
+    lookahead_every: int = 0        # also run the pass every this many points (0: never)
     near_best: float = 0.02         # global candidates within this CI of the best compete
+    switch_margin: float = 0.02     # a pass leaves the current f only for this much mean CI more
+    proximal: float = 1e-3          # weight of -|(f - f_previous)/span|^2 in the path objective
     max_global_candidates: int = 4096
     chunk: int = 64                 # points per kernel call
     max_substeps: int = 16
@@ -103,29 +110,63 @@ def _rows_matrix(rows, f):
     return H
 
 
-def _objective_function(model):
-    """(f, J_q, A_0..A_p) -> log psi, gradient, Hessian."""
+def _objective_function(model, newton, proximal=0.0):
+    """(f, J_q, A_0..A_p, f_anchor) -> log psi - proximal |(f - f_anchor)/span|^2, gradient[, Hessian]."""
     f = ca.SX.sym("f", model.p)
+    anchor = ca.SX.sym("f_anchor", model.p)
     J_q = ca.SX.sym("J_q", model.m, model.n)
     rows = [ca.SX.sym(f"A_{k}", model.r, model.n) for k in range(model.p + 1)]
     log_psi, _, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f)))
-    hessian, gradient = ca.hessian(log_psi, f)
-    return ca.Function(f"{model.name}_log_psi", [f, J_q] + rows, [log_psi, gradient, hessian])
+    if proximal:
+        span = ca.DM([c.high - c.low for c in model.coefficients])
+        log_psi = log_psi - proximal * ca.sumsqr((f - anchor) / span)
+    rows = rows + [anchor]
+    if newton:
+        hessian, gradient = ca.hessian(log_psi, f)
+        outputs = [log_psi, gradient, hessian]
+    else:
+        outputs = [log_psi, ca.gradient(log_psi, f)]
+    return ca.Function(f"{model.name}_log_psi", [f, J_q] + rows, outputs)
 
 
-def _improve(objective, f, J_q, rows, low, high, steps):
+def _improve(objective, f, J_q, rows, low, high, steps, newton, anchor=None):
+    """``steps`` projected ascent steps on log psi, each the best of five candidates.
+
+    Coefficients at a bound whose gradient points out of the box are held
+    (Bertsekas' projected Newton): the Newton system is solved on the free
+    ones only. Candidates: the Newton step at lengths 1, 1/2, 1/8 (where the
+    reduced Hessian makes it an ascent direction), and the gradient step on
+    the free coefficients scaled to a tenth and a fortieth of the box; each is
+    projected onto the box and the best is kept if it improves. With
+    ``newton`` false only the gradient candidates are tried, so that the cost
+    is linear in the number of coefficients.
+    """
     p = f.shape[0]
+    span = ca.DM(high - low)
+    eps = 1e-12 * span
+    rows = list(rows) + [f if anchor is None else anchor]
     for _ in range(steps):
-        value, gradient, hessian = objective(f, J_q, *rows)
-        newton = ca.solve(-hessian + 1e-12 * ca.DM.eye(p), gradient)
-        scaled = gradient / (ca.norm_fro(hessian) + 1e-12)
-        # Newton where it climbs (the Hessian is negative definite along it).
-        climbs = ca.logic_and(ca.dot(gradient, newton) > 0,
-                              ca.dot(newton, ca.mtimes(hessian, newton)) < 0)
-        direction = ca.if_else(climbs, newton, scaled)
+        if newton:
+            value, gradient, hessian = objective(f, J_q, *rows)
+        else:
+            value, gradient = objective(f, J_q, *rows)
+        held = ca.logic_or(ca.logic_and(f <= low + eps, gradient < 0),
+                           ca.logic_and(f >= high - eps, gradient > 0))
+        free = 1 - held
+        gradient_free = free * gradient
+        candidates = []
+        if newton:
+            reduced = ca.diag(free) @ hessian @ ca.diag(free) - ca.diag(held)
+            step = ca.solve(-reduced + 1e-12 * ca.DM.eye(p), gradient_free)
+            climbs = ca.logic_and(ca.dot(gradient_free, step) > 0,
+                                  ca.dot(step, ca.mtimes(hessian, step)) < 0)
+            step = ca.if_else(climbs, step, ca.DM.zeros(p))
+            candidates += [length * step for length in (1.0, 0.5, 0.125)]
+        direction = span * gradient_free / (ca.norm_inf(gradient_free) + 1e-300)
+        candidates += [0.1 * direction, 0.025 * direction]
         best_f, best_value = f, value
-        for length in (1.0, 0.5, 0.125):
-            candidate = ca.fmin(ca.fmax(f + length * direction, low), high)
+        for move in candidates:
+            candidate = ca.fmin(ca.fmax(f + move, low), high)
             candidate_value = objective(candidate, J_q, *rows)[0]
             better = candidate_value > best_value
             best_f = ca.if_else(better, candidate, best_f)
@@ -134,7 +175,8 @@ def _improve(objective, f, J_q, rows, low, high, steps):
     return f
 
 
-def point_function(model, tolerance, unroll, coefficient_steps):
+def point_function(model, tolerance, unroll, coefficient_steps, newton_limit=6,
+                   improve_iterations=None, final_steps=0, proximal=0.0):
     """The per-point kernel: (q, f, x_guess, target) -> q, f, x, ci, iterations, ...
 
     Outputs: ``q``, ``f``, ``x`` (task position reached), ``ci`` (exact for
@@ -149,7 +191,8 @@ def point_function(model, tolerance, unroll, coefficient_steps):
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     low = ca.DM([c.low for c in model.coefficients])
     high = ca.DM([c.high for c in model.coefficients])
-    objective = _objective_function(model) if coefficient_steps else None
+    newton = model.p <= newton_limit
+    objective = _objective_function(model, newton, proximal) if coefficient_steps else None
 
     def position(q, x):
         if model.has_forward:
@@ -166,15 +209,21 @@ def point_function(model, tolerance, unroll, coefficient_steps):
     q, f, x = q0, f0, x_guess
     active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
     zeros = ca.DM.zeros(r)
-    for _ in range(unroll):
+    improve_iterations = unroll if improve_iterations is None else improve_iterations
+    for iteration in range(unroll):
         x = position(q, x)
         J_x, J_q = fn["jacobians"](x, q)
         rows = constraint_rows(q)
-        if coefficient_steps:
+        if coefficient_steps and iteration < improve_iterations:
             f = ca.if_else(active, _improve(objective, f, J_q, rows, low, high,
-                                            coefficient_steps), f)
+                                            coefficient_steps, newton, f0), f)
         H = _rows_matrix(rows, f)
         _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
+        if model.eliminate:
+            # The Schur complement cannot see the eliminated block H_a degenerate (for the
+            # paper's robot, d1 -> 0): watch the matrix actually inverted as well.
+            _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
+            psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), zeros))
         q = q + active * dq
@@ -182,7 +231,12 @@ def point_function(model, tolerance, unroll, coefficient_steps):
         active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
     x = position(q, x)
     _, J_q = fn["jacobians"](x, q)
-    _, _, ci = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(constraint_rows(q), f)))
+    rows = constraint_rows(q)
+    if coefficient_steps and final_steps:
+        # Polish f at the posture reached: the coefficients the point reports and the
+        # next point starts from.
+        f = _improve(objective, f, J_q, rows, low, high, final_steps, newton, f0)
+    _, _, ci = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f)))
     residual = ca.norm_2(fn["closure"](target, q))
     name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_point"
     return ca.Function(name, [q0, f0, x_guess, target],
@@ -213,7 +267,9 @@ class Kernels:
     """The compiled kernels of one method: single point, chunk, lookahead, global pass."""
 
     def __init__(self, model, tolerance, options, coefficient_steps, global_count=0):
-        point = point_function(model, tolerance, options.unroll, coefficient_steps)
+        point = point_function(model, tolerance, options.unroll, coefficient_steps,
+                               options.newton_limit, options.improve_iterations,
+                               options.final_steps, options.proximal)
         self.chunk_size = options.chunk
         compiled = []
         self.point, c = compile_function(point, options.compile)
@@ -244,7 +300,8 @@ class Kernels:
         block[:, : len(targets)] = targets.T
         block[:, len(targets):] = targets[-1][:, None]
         out = kernel(q, f, x, block)
-        return [np.array(o, copy=True).reshape(o.shape[0] if o.ndim > 1 else 1, -1) for o in out]
+        return [np.array(o, copy=True).reshape(kernel.function.size_out(i), order="F")
+                for i, o in enumerate(out)]
 
 
 def accepted_prefix(out, limit):
@@ -255,11 +312,36 @@ def accepted_prefix(out, limit):
     return int(bad[0]) if bad.size else limit
 
 
+def healthy(out, j):
+    """Point ``j`` stopped short of convergence but nothing went wrong on the way."""
+    return (out[5][0, j] < 0.5 and out[6][0, j] > PSI_FLOOR
+            and bool(np.isfinite(out[0][:, j]).all()) and np.isfinite(out[7][0, j]))
+
+
 class BatchedMethod(ExtendedJacobianMethod):
     """A method that solves runs of points in one compiled call."""
 
     def begin(self, targets):
         self.targets = np.asarray(targets, dtype=float)
+
+    def _continue(self, out, j, target):
+        """Go on iterating point ``j`` of a chained result from where the kernel stopped."""
+        q, f, x = out[0][:, j], out[1][:, j], out[2][:, j]
+        total = int(out[4][0, j])
+        while total < self.settings.max_iterations:
+            more = self.kernels.single(q, f, x, target)
+            step = [np.array(o, copy=True).reshape(-1, 1) for o in more]
+            total += int(step[4][0, 0])
+            if step[6][0, 0] <= PSI_FLOOR or not np.isfinite(step[0]).all():
+                return None
+            if step[5][0, 0] > 0.5 and step[7][0, 0] <= RESIDUAL_BOUND and \
+                    total <= self.settings.max_iterations:
+                step[4][0, 0] = total
+                return step
+            if step[4][0, 0] == 0:
+                return None
+            q, f, x = step[0][:, 0], step[1][:, 0], step[2][:, 0]
+        return None
 
     def _chunk_results(self, out, count):
         model = self.model
@@ -292,6 +374,10 @@ class Fixed(BatchedMethod):
         good = accepted_prefix(out, count)
         if good:
             return self._chunk_results(out, good)
+        if healthy(out, 0):
+            more = self._continue(out, 0, self.targets[k])
+            if more is not None:
+                return self._chunk_results(more, 1)
         return [super().solve_point(q, x, self.targets[k], f_previous)]
 
     def choose(self, q, x, J_q, rows, f_previous):
@@ -313,7 +399,9 @@ class Adaptive(BatchedMethod):
                                len(self.candidates) if exact else 0)
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
         self.worst_point_s = 0.0
-        self.quiet_until = -1
+        self.quiet_until = 0
+        self.pass_due = False
+        self.next_periodic = 0
 
     def _global_candidates(self):
         model, o = self.model, self.options
@@ -362,28 +450,42 @@ class Adaptive(BatchedMethod):
             out = self.kernels.run(self.kernels.look, q, f, x, self.targets[k:k + horizon])
             good = accepted_prefix(out, horizon)
             scores.append(float(np.sum(out[3][0, :good])) / horizon)
+        # The last start is the current f: keep it unless another is clearly better.
+        scores[-1] += self.options.switch_margin
         return starts[int(np.argmax(scores))]
 
     def _single(self, q, x, target, f_start):
-        out = self.kernels.single(q, f_start, x, target)
-        if out[5][0] > 0.5 and out[6][0] > PSI_FLOOR and out[7][0] <= RESIDUAL_BOUND:
-            return [np.array(o, copy=True).reshape(-1, 1) for o in out]
+        out = [np.array(o, copy=True).reshape(-1, 1)
+               for o in self.kernels.single(q, f_start, x, target)]
+        if out[5][0, 0] > 0.5 and out[6][0, 0] > PSI_FLOOR and out[7][0, 0] <= RESIDUAL_BOUND:
+            return out
+        if healthy(out, 0):
+            return self._continue(out, 0, target)
         return None
 
     def solve_points(self, q, x, k, f_previous):
         o = self.options
         count = min(o.chunk, len(self.targets) - k)
-        if k > 0:
+        if o.lookahead_every and k >= self.next_periodic:
+            self.pass_due = True
+            self.next_periodic = k + o.lookahead_every
+        if k > 0 and not self.pass_due:
+            if o.lookahead_every:
+                count = min(count, self.next_periodic - k)
             out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
             good = accepted_prefix(out, count)
-            if k + good > self.quiet_until:
-                low = np.flatnonzero(out[3][0, :good] < o.global_below)
-                low = low[low + k > self.quiet_until]
-                if low.size:
-                    good = int(low[0]) + 1  # keep the low point; the pass starts after it
-                    self.quiet_until = k + good + o.cooldown
+            low = np.flatnonzero(out[3][0, :good] < o.global_below)
+            low = low[low + k >= self.quiet_until]
+            if low.size:
+                good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
+                self.pass_due = True
             if good:
                 return self._chunk_results(out, good)
+            if healthy(out, 0):
+                more = self._continue(out, 0, self.targets[k])
+                if more is not None:
+                    return self._chunk_results(more, 1)
+        self.pass_due = False
         return [self._event(q, x, k, f_previous)]
 
     def _event(self, q, x, k, f_previous):
@@ -404,7 +506,7 @@ class Adaptive(BatchedMethod):
                 f"not reached with the continuous search from {len(starts)} global candidates, "
                 f"plain RMC with the previous and the fixed coefficients, or up to "
                 f"{self.options.max_substeps} sub-steps", q, 0)
-        self.quiet_until = max(self.quiet_until, k + self.options.cooldown)
+        self.quiet_until = k + 1 + self.options.cooldown
         result = self._chunk_results(out, 1)[0]
         self.worst_point_s = max(self.worst_point_s, time.perf_counter() - start)
         return result
@@ -457,3 +559,16 @@ class Adaptive(BatchedMethod):
     def report(self):
         return {"fallbacks": dict(self.fallbacks), "compiled": self.kernels.compiled,
                 "worst_event_s": self.worst_point_s}
+
+
+def maximizer_function(model, steps):
+    """(f_start, J_q, A_0..A_p) -> f after ``steps`` projected ascent steps on log psi."""
+    newton = model.p <= AdaptiveOptions.newton_limit
+    objective = _objective_function(model, newton, 0.0)
+    f = ca.SX.sym("f", model.p)
+    J_q = ca.SX.sym("J_q", model.m, model.n)
+    rows = [ca.SX.sym(f"A_{k}", model.r, model.n) for k in range(model.p + 1)]
+    low = ca.DM([c.low for c in model.coefficients])
+    high = ca.DM([c.high for c in model.coefficients])
+    best = _improve(objective, f, J_q, rows, low, high, steps, newton)
+    return ca.Function(f"{model.name}_maximize_{steps}", [f, J_q] + rows, [best])
