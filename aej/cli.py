@@ -94,6 +94,12 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
                   f"over {start_report['candidates_tried']} candidates)", file=sys.stderr)
     else:
         q0 = initial_posture(task, model, targets[0])
+    from .tasks import check_eliminate
+
+    with np.errstate(all="ignore"):
+        x0 = model.task_position(q0, targets[0])
+    if np.all(np.isfinite(x0)):
+        check_eliminate(model, q0, x0, task)
     summaries, results, interrupted = [], [], False
     for name in methods:
         method = make_method(name, model, task.settings)

@@ -44,11 +44,18 @@ def follow(model, method, targets, q0, progress=None):
     targets = np.asarray(targets, dtype=float)
     result = PathResult(method=method.name, targets=targets, q0=np.array(q0, dtype=float))
     q = np.array(q0, dtype=float)
-    x = model.task_position(q, targets[0])
     f = model.fixed_coefficients()
     start = time.perf_counter()
+    singular = start_singularity(model, q, targets[0])
+    if singular:
+        result.failure = _failure(model, 0, targets[0], singular, q, None, f, 0)
+        result.elapsed_s = time.perf_counter() - start
+        return result
+    x = model.task_position(q, targets[0])
     method.begin(targets)
     k = 0
+    quiet = np.errstate(all="ignore")  # non-finite values are detected and reported below
+    quiet.__enter__()
     try:
         while k < len(targets):
             try:
@@ -88,8 +95,33 @@ def follow(model, method, targets, q0, progress=None):
         k = result.solved
         result.failure = _failure(model, k, targets[min(k, len(targets) - 1)], str(exc),
                                   q, x, f, 0)
+    finally:
+        quiet.__exit__(None, None, None)
     result.elapsed_s = time.perf_counter() - start
     return result
+
+
+def start_singularity(model, q, target, limit=1e-12):
+    """Why the start posture is singular, or None: x(q) undefined, J_x or J_q losing rank."""
+    with np.errstate(all="ignore"):
+        try:
+            x = model.task_position(q, target)
+        except Exception as exc:  # noqa: BLE001 - reported, not raised
+            return f"singular start: the task position cannot be computed ({exc})"
+        if not np.all(np.isfinite(x)):
+            return ("singular start: the task position x(q) is not defined at the start posture "
+                    "(the joints do not determine it)")
+        J_x, J_q, _ = model.linearize(x, q)
+    for name, matrix, meaning in (("J_x", J_x, "the joints do not determine the task position"),
+                                  ("J_q", J_q, "a singularity of the mechanism")):
+        if not np.all(np.isfinite(matrix)):
+            return f"singular start: {name} is not finite at the start posture"
+        sigma = np.linalg.svd(matrix, compute_uv=False)
+        if sigma[0] == 0 or sigma[-1] / sigma[0] < limit:
+            return (f"singular start: {name} loses rank at the start posture "
+                    f"(sigma_min/sigma_max = {sigma[-1] / sigma[0] if sigma[0] else 0:.2g}; "
+                    f"{meaning})")
+    return None
 
 
 def _failure(model, k, target, reason, q, x, f, iterations):
@@ -97,6 +129,17 @@ def _failure(model, k, target, reason, q, x, f, iterations):
               "coefficients": {c.name: float(v) for c, v in zip(model.coefficients, f)},
               "iterations": int(iterations)}
     if q is not None and np.all(np.isfinite(q)):
-        record["residual"] = float(np.linalg.norm(model.closure(target, q)))
-        record["joints"] = {j: float(v) for j, v in zip(model.joints, q)}
+        with np.errstate(all="ignore"):
+            residual = float(np.linalg.norm(model.closure(target, q)))
+            record["residual"] = residual if np.isfinite(residual) else None
+            record["joints"] = {j: float(v) for j, v in zip(model.joints, q)}
+            try:
+                from .conditioning import ci_of
+
+                x_here = model.task_position(q, target if x is None else x)
+                _, J_q, rows = model.linearize(x_here, q)
+                ci = float(ci_of(model, J_q, rows, f))
+                record["ci"] = ci if np.isfinite(ci) else None
+            except Exception:  # noqa: BLE001 - the CI is extra information only
+                record["ci"] = None
     return record

@@ -136,8 +136,13 @@ def comparison_table(task, summaries):
     for s in summaries:
         if s.get("failure"):
             fl = s["failure"]
+            extra = ""
+            if fl.get("residual") is not None:
+                extra += f"; |F| = {fl['residual']:.3g}"
+            if fl.get("ci") is not None:
+                extra += f", CI = {fl['ci']:.3g}"
             lines.append(f"{s['method']}: stopped at point {fl['point']} "
-                         f"(target {_vector(fl.get('target'))}): {fl['reason']}")
+                         f"(target {_vector(fl.get('target'))}): {fl['reason']}{extra}")
     return "\n".join(lines)
 
 

@@ -198,3 +198,26 @@ def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_it
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
         f"joints or the guess")
+
+
+def check_eliminate(model, q0, x0, task):
+    """Refuse an ``eliminate`` set whose constraint block H_a is singular at the start."""
+    if not model.eliminate:
+        return
+    _, _, rows = model.linearize(x0, q0)
+    H_a = model.constraint_jacobian(rows, model.fixed_coefficients())[:, list(model.eliminate)]
+    sigma = np.linalg.svd(H_a, compute_uv=False)
+    if np.all(np.isfinite(sigma)) and sigma[0] > 0 and sigma[-1] / sigma[0] > 1e-12:
+        return
+    from .model import PROJECT_ROOT
+
+    source = PROJECT_ROOT / model.module.SOURCE
+    where = str(model.module.SOURCE)
+    if source.is_file():
+        where = load_yaml(model.module.SOURCE, source.read_text(encoding="utf-8")).where(
+            ("conditioning", "eliminate"))
+    names = ", ".join(model.joints[i] for i in model.eliminate)
+    posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q0))
+    raise SpecError(f"{where}: conditioning.eliminate: the constraint block of {names} is "
+                    f"singular at the initial posture of {task.path} ({posture}); eliminate other "
+                    f"joints or start elsewhere")

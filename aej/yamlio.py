@@ -11,6 +11,7 @@ that later validation can point at the exact place of a mistake.
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 
 import yaml
@@ -54,14 +55,20 @@ class Document:
                          else f"{self.where(keys)}: {message}")
 
 
+_PLAIN_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
 def dotted(keys):
-    """Render a key path as ``coefficients.f4.range[1]``."""
+    """Render a key path as ``coefficients.f4.range[1]`` (odd keys quoted, on one line)."""
     out = ""
     for key in keys:
         if isinstance(key, int):
             out += f"[{key}]"
         else:
-            out += ("." if out else "") + str(key)
+            text = str(key)
+            if not _PLAIN_KEY.match(text):
+                text = repr(text[:40])
+            out += ("." if out else "") + text
     return out
 
 
@@ -122,11 +129,15 @@ def load_yaml(path, text=None):
     elif len(text.encode("utf-8")) > MAX_BYTES:
         raise SpecError(f"{path}: document larger than {MAX_BYTES} bytes")
 
-    loader = _Composer(text, path)
+    loader = None
     try:
+        loader = _Composer(text, path)
         node = loader.get_single_node()
     except SpecError:
         raise
+    except yaml.reader.ReaderError as exc:
+        raise SpecError(f"{path}: invalid YAML: character {exc.character!r} at position "
+                        f"{exc.position} is not allowed") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else path
@@ -136,7 +147,8 @@ def load_yaml(path, text=None):
     except RecursionError:
         raise SpecError(f"{path}: document nested too deeply") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
     document = Document(path=path, data=None)
     if node is None:
@@ -160,7 +172,7 @@ def _construct(node, keys, document, loader):
                 raise SpecError(f"{kwhere}: YAML merge keys (<<) are not allowed")
             if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != "tag:yaml.org,2002:str":
                 raise SpecError(f"{kwhere}: {dotted(keys) or 'top level'}: keys must be plain "
-                                f"names, got {key_node.value!r}")
+                                f"names, got {str(key_node.value)[:40]!r}")
             key = key_node.value
             if key in out:
                 first = document.marks[keys + (key,)]

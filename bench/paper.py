@@ -97,15 +97,33 @@ def paper_tables(repeats, quick):
         posture = ", ".join(f"{j}={v:.4g}" for j, v in zip(model.joints, q_auto))
         print(row(name, f"adaptive, searched start ({posture})", result, per_point, method,
                   "adaptive"))
+        robustness(model, task, targets, name)
         latency(model, settings, targets, q0, name)
+        latency(model, settings, targets, q0, name, lookahead=0)
 
 
-def latency(model, settings, targets, q0, name):
+def robustness(model, task, targets, name):
+    """adaptive from five starts within 0.01 of Fig. 4's posture."""
+    scores = []
+    for d1, d4 in [(1.065, 0.0), (1.055, 0.0), (1.075, 0.0), (1.065, 0.01), (1.065, -0.01)]:
+        task.initial = {"d1": d1, "d4": d4}
+        q0 = initial_posture(task, model, targets[0])
+        result = follow(model, make_method("adaptive", model, task.settings), targets, q0)
+        scores.append((np.sum(result.ci) / len(targets), result.complete))
+    gci = np.array([s for s, _ in scores])
+    print(f"\n{name}, adaptive from 5 starts within 0.01 of Fig. 4's: GCI mean {gci.mean():.4f}, "
+          f"min {gci.min():.4f}, max {gci.max():.4f}; every point solved in "
+          f"{sum(c for _, c in scores)}/5 runs")
+
+
+def latency(model, settings, targets, q0, name, lookahead=None):
     """Per-point latency of adaptive called one point at a time."""
     options = dataclasses.replace(AdaptiveOptions(), chunk=1)
+    if lookahead is not None:
+        options = dataclasses.replace(options, lookahead=lookahead)
     method = Adaptive(model, settings, options)
     method.begin(targets)
-    times = []
+    times, ci = [], []
     q, f = q0.copy(), model.fixed_coefficients()
     x = model.task_position(q)
     for k in range(len(targets)):
@@ -113,10 +131,13 @@ def latency(model, settings, targets, q0, name):
         point = method.solve_points(q, x, k, f)[0]
         times.append(time.perf_counter() - start)
         q, x, f = point.q, point.x, point.f
+        ci.append(point.ci)
     t = np.array(times) * 1e6
-    print(f"\n{name}, adaptive one point per call: median {np.median(t):.1f} us, "
+    label = f"lookahead {options.lookahead}"
+    print(f"\n{name}, adaptive one point per call ({label}): median {np.median(t):.1f} us, "
           f"99th percentile {np.percentile(t, 99):.1f} us, worst {t.max():.1f} us "
-          f"(point {int(np.argmax(t))}; {method.fallbacks['global_pass']} global passes)")
+          f"(point {int(np.argmax(t))}; {method.fallbacks['global_pass']} global passes; "
+          f"GCI {np.mean(ci):.4f})")
 
 
 def scaling(repeats, sizes, points):

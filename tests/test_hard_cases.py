@@ -1,0 +1,119 @@
+"""Hard cases of solving: unreachable targets, singular starts, interrupts, warnings."""
+
+import json
+
+import numpy as np
+import pytest
+
+from aej import cli
+from aej.driver import follow
+from aej.methods import SolverSettings, make_method
+
+SETTINGS = SolverSettings()
+
+
+def _run(tmp_path, text, *extra):
+    task = tmp_path / "task.yaml"
+    task.write_text(text)
+    out = tmp_path / "out"
+    code = cli.main([str(task), "--out", str(out), "--no-plots", "--quiet", *extra])
+    return code, out
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive-grid", "adaptive"])
+def test_unreachable_target_reports_and_keeps_the_solved_points(tmp_path, method):
+    # y < 0 is outside the robot's assembly branch (y = +sqrt(...)): never reached.
+    code, out = _run(tmp_path, f"""
+robot: planar_4p
+path: {{kind: points, points: [[0.5, 1.0], [0.51, 1.0], [0.52, 1.0], [0.5, -0.5], [0.5, 1.0]]}}
+initial: {{d1: 1.065, d4: 0.0}}
+solver: {{method: {method}}}
+""")
+    assert code == 1
+    summary = json.loads((out / method / "summary.json").read_text())
+    assert summary["solved_points"] == 3 and summary["complete"] is False
+    failure = summary["failure"]
+    assert failure["point"] == 3 and failure["target"] == [0.5, -0.5]
+    assert failure["reason"] and "joints" in failure and "coefficients" in failure
+    rows = (out / method / "trajectory.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3
+    assert "nan" not in (out / method / "trajectory.csv").read_text().lower()
+
+
+@pytest.mark.parametrize("initial, first, kind", [
+    ("{d1: 0.5, d4: 0.5}", "[1.0, 0.8]", "not defined"),                     # type III: d1 = d4
+    ("{d1: 1.065, d3: 1.065, d4: 0.0, d6: 0.0}", "[0.0, 0.0]", "loses rank"),  # type I: d6 = 0
+])
+def test_singular_start_is_reported_at_point_0(tmp_path, initial, first, kind):
+    code, out = _run(tmp_path, f"""
+robot: planar_4p
+path: {{kind: points, points: [{first}, [0.9, 0.8]]}}
+initial: {initial}
+""", "--method", "fixed,adaptive")
+    assert code == 1
+    for method in ("fixed", "adaptive"):
+        summary = json.loads((out / method / "summary.json").read_text())
+        assert summary["solved_points"] == 0
+        assert summary["failure"]["point"] == 0
+        assert "singular start" in summary["failure"]["reason"] and kind in summary["failure"]["reason"]
+        assert summary["gci"] is None
+
+
+def test_eliminate_block_singular_at_the_start_is_refused(tmp_path, capsys):
+    code, _ = _run(tmp_path, """
+robot: planar_4p
+path: {kind: points, points: [[0.5, 1.0], [0.52, 1.0]]}
+initial: {d1: 0.0, d4: -0.5}
+""")
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "robots/planar_4p.yaml:" in err and "conditioning.eliminate" in err and "singular" in err
+
+
+def test_interrupt_keeps_the_solved_points(tmp_path, monkeypatch, capsys):
+    from aej.adaptive import Fixed
+
+    original = Fixed.solve_points
+    calls = {"n": 0}
+
+    def one_at_a_time_then_interrupt(self, q, x, k, f_previous):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return original(self, q, x, k, f_previous)[:1]
+
+    monkeypatch.setattr(Fixed, "solve_points", one_at_a_time_then_interrupt)
+    code, out = _run(tmp_path, """
+robot: planar_4p
+path: {kind: points, points: [[0.5, 1.0], [0.51, 1.0], [0.52, 1.0], [0.53, 1.0], [0.54, 1.0]]}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: fixed}
+""")
+    assert code == 130
+    summary = json.loads((out / "fixed" / "summary.json").read_text())
+    assert summary["solved_points"] == 3 and summary["failure"]["reason"] == "interrupted"
+    assert summary["complete"] is False
+    assert len((out / "fixed" / "trajectory.csv").read_text().splitlines()) == 4
+    assert not list(out.rglob(".*"))  # no temporary files left behind
+    assert "interrupted" in capsys.readouterr().err
+
+
+def test_ci_warning_counts_points_below_the_threshold(tmp_path, capsys):
+    code, out = _run(tmp_path, """
+robot: planar_4p
+path: {kind: circle, center: [0.5325, 0.8], radius: 0.5, laps: 0.2, points: 30}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: fixed, ci_warning: 0.99}
+""")
+    summary = json.loads((out / "fixed" / "summary.json").read_text())
+    assert code == 0
+    assert summary["points_below_ci_warning"] == 30  # fixed CI stays near 0.3 here
+
+
+def test_nonfinite_kernel_values_never_reach_the_results(model):
+    targets = np.array([[0.5, 1.0], [np.inf, 1.0]])
+    q0 = np.array([1.065, np.hypot(1.0, 0.565), 0.0, np.hypot(1.0, 0.5)])
+    for name in ("fixed", "adaptive"):
+        result = follow(model, make_method(name, model, SETTINGS), targets, q0)
+        assert result.solved == 1 and result.failure["point"] == 1
+        assert all(np.isfinite(q).all() for q in result.q)
