@@ -31,7 +31,8 @@ def test_continuous_maximizer_reaches_the_fine_grid_maximum(model):
     while checked < 12:
         q = np.array([rng.uniform(-1.5, 1.5), rng.uniform(0.3, 2.0),
                       rng.uniform(-1.5, 1.5), rng.uniform(0.3, 2.0)])
-        x = model.task_position(q)
+        with np.errstate(invalid="ignore"):
+            x = model.task_position(q)
         if not np.all(np.isfinite(x)) or abs(q[0] - q[2]) < 0.2 or x[1] < 0.1:
             continue
         _, J_q, rows = model.linearize(x, q)

@@ -35,7 +35,7 @@ def test_run_writes_summary_trajectory_plots_and_table(tmp_path, capsys):
         summary = json.loads((out / method / "summary.json").read_text())
         assert SUMMARY_KEYS <= set(summary)
         assert summary["method"] == method and summary["points"] == 80
-        rows = list(csv.DictReader((out / method / "trajectory.csv").open()))
+        rows = list(csv.DictReader((out / method / "trajectory.csv").read_text().splitlines()))
         assert len(rows) == summary["solved_points"]
         assert {"index", "target_x", "target_y", "d1", "d3", "d4", "d6", "f4", "f6", "ci",
                 "iterations", "residual"} <= set(rows[0])
@@ -87,5 +87,5 @@ def test_points_path_from_csv(tmp_path):
         "points_per_row: 40}", "path: {kind: points, file: targets.csv}"))
     out = tmp_path / "out"
     assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 0
-    rows = list(csv.DictReader((out / "adaptive-grid" / "trajectory.csv").open()))
+    rows = list(csv.DictReader((out / "adaptive-grid" / "trajectory.csv").read_text().splitlines()))
     assert [float(r["target_x"]) for r in rows] == [-0.2675, -0.2264, -0.1854]

@@ -1,6 +1,6 @@
 """Property-based tests: random input never crashes with anything but our own errors."""
 
-import math
+from pathlib import Path
 
 import pytest
 import sympy
@@ -73,8 +73,7 @@ def test_accepted_formulas_equal_sympy_built_by_hand(formula):
     assert parsed == expected or sympy.simplify(parsed - expected) == 0
 
 
-GOOD = open(__import__("pathlib").Path(__file__).resolve().parents[1]
-            / "robots" / "planar_4p.yaml").read()
+GOOD = (Path(__file__).resolve().parents[1] / "robots" / "planar_4p.yaml").read_text()
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10, 10),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
