@@ -394,9 +394,9 @@ class Adaptive(BatchedMethod):
         self.options = options or AdaptiveOptions(compile=settings.compile,
                                                   **(settings.adaptive or {}))
         self.candidates = self._global_candidates()
-        exact = (model.m if model.eliminate else model.n) == 2
+        self.exact_psi = (model.m if model.eliminate else model.n) == 2
         self.kernels = Kernels(model, settings.tolerance, self.options, self.options.coefficient_steps,
-                               len(self.candidates) if exact else 0)
+                               len(self.candidates))
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
         self.worst_point_s = 0.0
         self.quiet_until = 0
@@ -418,12 +418,10 @@ class Adaptive(BatchedMethod):
                           model.fixed_coefficients()])
 
     def _candidate_ci(self, q, x):
-        model = self.model
-        _, J_q, rows = model.linearize(x, q)
-        if self.kernels.psi is not None:
-            psi = self.kernels.psi(self.candidates.T, J_q, *rows)[0]
-            return exact_ci_from_psi(np.ravel(psi))
-        return ci_of(model, J_q, rows, self.candidates)
+        """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
+        _, J_q, rows = self.model.linearize(x, q)
+        psi = np.ravel(self.kernels.psi(self.candidates.T, J_q, *rows)[0])
+        return exact_ci_from_psi(psi) if self.exact_psi else psi
 
     def global_pass(self, q, x, f_previous, count=1):
         """Start coefficients: the near-best candidates, nearest the previous f first."""

@@ -28,9 +28,19 @@ def grid_values(low, high, step):
     return values
 
 
+MAX_GRID = 2_000_000
+
+
 def coefficient_grid(coefficients, step=None):
     """All grid candidates, shape (N, p), in itertools.product order."""
     axes = [grid_values(c.low, c.high, step or c.step) for c in coefficients]
+    size = float(np.prod([len(a) for a in axes]))
+    if size > MAX_GRID:
+        from .errors import SpecError
+
+        raise SpecError(f"the coefficient grid has {size:.3g} candidates per point "
+                        f"({' x '.join(str(len(a)) for a in axes)}); at most {MAX_GRID:,} are "
+                        f"searched: use the adaptive method or a larger solver.grid_step")
     return np.array(list(itertools.product(*axes)), dtype=float)
 
 

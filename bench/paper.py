@@ -41,7 +41,7 @@ def timed(model, make, targets, q0, repeats):
     for _ in range(repeats):
         method = make()
         result = follow(model, method, targets, q0)
-        times.append(result.elapsed_s / len(targets))
+        times.append(result.elapsed_s / max(result.solved, 1))
     return result, float(np.median(times)), method
 
 

@@ -20,8 +20,8 @@ from aej.yamlio import load_yaml
 
 from .expressions import ExpressionError, parse_expression
 
-TOP_KEYS_REQUIRED = ("name", "joints", "task", "closure", "constraints", "coefficients")
-TOP_KEYS_OPTIONAL = ("description", "parameters", "forward", "conditioning",
+TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
+TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
                      "configurations", "limits")
 COEFFICIENT_KEYS = ("range", "step", "fixed")
 
@@ -131,12 +131,24 @@ def load_robot(path, text=None) -> RobotSpec:
         except ExpressionError as exc:
             raise item.error(f"{exc} (in {what})") from None
 
-    closure_scope = {**numbers, **q_syms, **x_syms}
-    _count_ok(root["closure"], m, "closure equations", f"one per task coordinate, m = {m}")
-    closure = [formula(item, closure_scope, "a closure equation; names: joints, task, parameters")
-               for item in root["closure"].elements(m, m)]
+    # Configurations first: a chain's reference orientation may name one.
+    configurations = {}
+    if root["configurations"].present:
+        for key, item in root["configurations"].items():
+            Field(document, item.keys, key).name()
+            item.mapping(joints)
+            configurations[key] = {j: item[j].number() for j in joints}
 
-    forward = None
+    if root["chain"].present:
+        closure, forward = _chain(root, joints, task, numbers, x_syms, configurations)
+    elif not root["closure"].present:
+        raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
+    closure_scope = {**numbers, **q_syms, **x_syms}
+    if not root["chain"].present:
+        _count_ok(root["closure"], m, "closure equations", f"one per task coordinate, m = {m}")
+        closure = [formula(item, closure_scope, "a closure equation; names: joints, task, parameters")
+                   for item in root["closure"].elements(m, m)]
+        forward = None
     if root["forward"].present:
         forward = {}
         scope = {**numbers, **q_syms}
@@ -191,13 +203,6 @@ def load_robot(path, text=None) -> RobotSpec:
                     f"'{key}' is not a joint; joints: {', '.join(joints)}")
             limits[key] = item.number_pair()
 
-    configurations = {}
-    if root["configurations"].present:
-        for key, item in root["configurations"].items():
-            Field(document, item.keys, key).name()
-            item.mapping(joints)
-            configurations[key] = {j: item[j].number() for j in joints}
-
     return RobotSpec(
         name=name, path=path, source_sha256=source_sha256(raw), description=description,
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
@@ -206,6 +211,31 @@ def load_robot(path, text=None) -> RobotSpec:
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )
+
+
+def _chain(root, joints, task, numbers, x_syms, configurations):
+    """Closure and forward map of a ``chain`` (see codegen.chain)."""
+    from .chain import expand, read_chain, rotation_at
+
+    for key in ("closure", "forward"):
+        if root[key].present:
+            raise root[key].error("a robot with 'chain' gets its closure and forward map from it; "
+                                  f"remove '{key}'")
+    field = root["chain"]
+    transforms, position, orientation, reference, q_syms = read_chain(field, joints, numbers)
+    named = position + orientation
+    if sorted(named) != sorted(task) or len(set(named)) != len(named):
+        raise field.error(f"position and orientation must name each task coordinate once; "
+                          f"task: {', '.join(task)}; chain names: {', '.join(named)}")
+    if isinstance(reference, str):
+        if reference not in configurations:
+            raise field["reference"].error(f"no configuration '{reference}'; configurations: "
+                                           f"{', '.join(configurations) or '(none)'}")
+        reference = rotation_at(transforms, q_syms, configurations[reference])
+    entries = expand(transforms, position, orientation, reference)
+    forward = {t: entries[t] for t in task}
+    closure = [x_syms[t] - forward[t] for t in task]
+    return closure, forward
 
 
 def _count_ok(item, expected, what, why):
