@@ -266,6 +266,20 @@ def exact_ci_from_psi(psi):
 class Kernels:
     """The compiled kernels of one method: single point, chunk, lookahead, global pass."""
 
+    @classmethod
+    def from_function(cls, point, options):
+        """Single and chunk kernels of an already composed per-point function."""
+        self = cls.__new__(cls)
+        self.chunk_size = options.chunk
+        self.point, c1 = compile_function(point, options.compile)
+        chunk, c2 = compile_function(point.mapaccum(f"{point.name()}_chunk", options.chunk, 3),
+                                     options.compile)
+        self.chunk, self.single = Kernel(chunk), Kernel(self.point)
+        self.look = self.psi = None
+        self.compiled = c1 and c2
+        self.exact_ci = False
+        return self
+
     def __init__(self, model, tolerance, options, coefficient_steps, global_count=0):
         point = point_function(model, tolerance, options.unroll, coefficient_steps,
                                options.newton_limit, options.improve_iterations,

@@ -43,6 +43,7 @@ def follow(model, method, targets, q0, progress=None):
     """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``."""
     targets = np.asarray(targets, dtype=float)
     result = PathResult(method=method.name, targets=targets, q0=np.array(q0, dtype=float))
+    result.uses_coefficients = getattr(method, "uses_coefficients", True)
     q = np.array(q0, dtype=float)
     f = model.fixed_coefficients()
     start = time.perf_counter()

@@ -28,6 +28,10 @@ class SolverSettings:
     max_iterations: int = 100
     compile: bool = True            # build native kernels (else interpreted CasADi)
     grid_step: float | None = None  # grid methods: one step for every coefficient
+    damping: float = 0.01           # dls: lambda (or, adaptive, its largest value)
+    adaptive_damping: bool = False  # dls: damping only as sigma_min falls below ``damping``
+    nullspace_gain: float | None = 0.1      # nullspace: step along the projected gradient
+    nullspace_objective: str = "manipulability"  # or "ci"
     adaptive: dict | None = None    # options of the adaptive method (AdaptiveOptions)
 
 
@@ -45,6 +49,7 @@ class ExtendedJacobianMethod:
     """Choose coefficients at the current posture, then resolve to the target."""
 
     name = ""
+    uses_coefficients = True
 
     def __init__(self, model, settings):
         self.model = model
@@ -130,15 +135,18 @@ class AdaptiveGridRmc(AdaptiveGrid):
                            settings.max_iterations)
 
 
-METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive-grid-rmc", "adaptive")
+METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive-grid-rmc", "adaptive", "pinv", "dls",
+                "nullspace")
 METHODS = dict.fromkeys(METHOD_NAMES)
 
 
 def method_class(name):
     from .adaptive import Adaptive, Fixed
+    from .baselines import Dls, Nullspace, Pinv
 
     return {"fixed": Fixed, "adaptive-grid": AdaptiveGrid, "adaptive-grid-rmc": AdaptiveGridRmc,
-            "adaptive": Adaptive, "fixed-plain": FixedPlain}[name]
+            "adaptive": Adaptive, "fixed-plain": FixedPlain, "pinv": Pinv, "dls": Dls,
+            "nullspace": Nullspace}[name]
 
 
 def make_method(name, model, settings):

@@ -52,6 +52,8 @@ class Model:
         self.configurations = {k: np.array([v[j] for j in self.joints])
                                for k, v in meta["configurations"].items()}
         self.limits = dict(meta["limits"])
+        # joint ranges for workspace plots: the robot's own, else its limits
+        self.workspace = {**self.limits, **meta.get("workspace", {})}
         self.has_forward = bool(meta["has_forward"])
         self.functions = module.build()
         self.n, self.m = len(self.joints), len(self.task)

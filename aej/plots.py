@@ -91,7 +91,7 @@ def workspace_samples(model, fixed, count=6000, seed=0):
         return None
     rng = np.random.default_rng(seed)
     names = [j for j in model.joints if j not in fixed]
-    if any(j not in model.limits for j in names):
+    if any(j not in model.workspace for j in names):
         return None
     points = []
     base = np.array([fixed.get(j, 0.0) for j in model.joints], dtype=float)
@@ -99,7 +99,7 @@ def workspace_samples(model, fixed, count=6000, seed=0):
         for _ in range(count):
             q = base.copy()
             for j in names:
-                low, high = model.limits[j]
+                low, high = model.workspace[j]
                 q[model.joints.index(j)] = rng.uniform(low, high)
             x = model.task_position(q)
             if np.all(np.isfinite(x)) and np.linalg.norm(model.closure(x, q)) < 1e-8:

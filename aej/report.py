@@ -31,10 +31,13 @@ def summarize(model, task, result, settings, ci_warning=0.0):
     solved = result.solved
     steps = np.diff(q, axis=0) if solved > 1 else np.zeros((0, model.n))
     names = [c.name for c in model.coefficients]
+    uses_f = getattr(result, "uses_coefficients", True)
 
     def extreme(array, fn, labels):
-        return _per_name(labels, fn(array, axis=0)) if len(array) else None
+        return _per_name(labels, fn(array, axis=0)) if len(array) and labels else None
 
+    if not uses_f:
+        names = []
     return {
         "robot": model.name,
         "task": task.name,
@@ -54,6 +57,10 @@ def summarize(model, task, result, settings, ci_warning=0.0):
         "coefficient_max": extreme(f, np.max, names),
         "coefficient_total_variation": (_per_name(names, np.abs(np.diff(f, axis=0)).sum(axis=0))
                                         if solved > 1 else None),
+        "joint_path_length": float(np.linalg.norm(steps, axis=1).sum()) if solved > 1 else None,
+        "max_joint_step": float(np.abs(steps).max()) if solved > 1 else None,
+        "limit_violations": limit_violations(model, q),
+        "cyclicity": cyclicity(q, len(result.targets), getattr(task, "laps", None)),
         "iterations_total": int(sum(result.iterations)),
         "iterations_max": int(max(result.iterations)) if solved else None,
         "ci_warning": ci_warning,
@@ -65,16 +72,46 @@ def summarize(model, task, result, settings, ci_warning=0.0):
     }
 
 
+def limit_violations(model, q):
+    """Points outside the robot's joint limits, in all and per joint (None: no limits)."""
+    if not model.limits:
+        return None
+    per_joint = {}
+    outside = np.zeros(len(q), dtype=bool)
+    for j, (low, high) in model.limits.items():
+        column = q[:, model.joints.index(j)] if len(q) else np.zeros(0)
+        bad = (column < low) | (column > high)
+        per_joint[j] = int(bad.sum())
+        outside |= bad
+    return {"points": int(outside.sum()), "per_joint": per_joint}
+
+
+def cyclicity(q, points, laps, last=3):
+    """Joint-space drift |q(end of lap k) - q(end of lap k-1)| over the last laps.
+
+    The end of lap k is the point of index round(k (points - 1) / laps). None
+    unless the path is a closed one of at least two whole laps, all solved.
+    """
+    if not laps or len(q) < points:
+        return None
+    ends = [int(round(k * (points - 1) / laps)) for k in range(laps + 1)]
+    drift = [float(np.linalg.norm(q[ends[k]] - q[ends[k - 1]])) for k in range(1, laps + 1)]
+    return {"laps": laps, "drift_per_lap": drift, "last_laps_drift": drift[-last:],
+            "last_lap_drift": drift[-1]}
+
+
 def trajectory_csv(model, result):
     """CSV text: index, target, joints, coefficients, CI, iterations, residual per point."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["index"] + [f"target_{t}" for t in model.task] + list(model.joints)
                     + [c.name for c in model.coefficients] + ["ci", "iterations", "residual"])
+    uses_f = getattr(result, "uses_coefficients", True)
     for k in range(result.solved):
         writer.writerow([k] + [repr(float(v)) for v in result.targets[k]]
                         + [repr(float(v)) for v in result.q[k]]
-                        + [repr(float(v)) for v in result.f[k]]
+                        + ([repr(float(v)) for v in result.f[k]] if uses_f
+                           else [""] * len(model.coefficients))
                         + [repr(float(result.ci[k])), result.iterations[k],
                            repr(float(result.residual[k]))])
     return buffer.getvalue()
@@ -117,6 +154,12 @@ def comparison_table(task, summaries):
         ("max |F(target, q)|", lambda s: _fmt(s.get("max_closure_residual"))),
         ("iterations (total)", lambda s: _fmt(s.get("iterations_total"), "int")
          if not s.get("_ref") else "-"),
+        ("joint path length", lambda s: _fmt(s.get("joint_path_length"))),
+        ("max joint step", lambda s: _fmt(s.get("max_joint_step"))),
+        ("limit violations", lambda s: "-" if not s.get("limit_violations")
+         else str(s["limit_violations"]["points"])),
+        ("drift, last lap", lambda s: "-" if not s.get("cyclicity")
+         else _fmt(s["cyclicity"]["last_lap_drift"])),
     ]
     for joint in first["initial_posture"]:
         rows.append((f"step {joint} min", _getter("joint_step_min", joint)))

@@ -24,7 +24,7 @@ from .yamlio import load_yaml
 TASK_KEYS_REQUIRED = ("robot", "path")
 TASK_KEYS_OPTIONAL = ("description", "initial", "initial_search", "guess", "solver", "reference")
 SOLVER_KEYS = ("method", "tolerance", "max_iterations", "ci_warning", "compile", "grid_step",
-               "adaptive")
+               "adaptive", "damping", "adaptive_damping", "nullspace_gain", "nullspace_objective")
 ADAPTIVE_KEYS = {  # key: (kind, minimum, maximum)
     "global_below": ("number", 0.0, 1.0), "cooldown": ("integer", 0, 10**6),
     "lookahead": ("integer", 0, 4096), "lookahead_candidates": ("integer", 1, 64),
@@ -52,6 +52,7 @@ class TaskSpec:
     initial_field: Field | None = None
     initial_search: dict = field(default_factory=dict)
     initial_search_field: Field | None = None
+    laps: int | None = None   # whole laps of a closed path, for the cyclicity figures
 
 
 def load_task(path) -> TaskSpec:
@@ -90,6 +91,11 @@ def load_task(path) -> TaskSpec:
         grid_step=(solver["grid_step"].number(exclusive_minimum=0.0)
                    if solver["grid_step"].present else None),
         adaptive=adaptive,
+        damping=solver["damping"].default(0.01).number(exclusive_minimum=0.0),
+        adaptive_damping=solver["adaptive_damping"].default(False).boolean(),
+        nullspace_gain=solver["nullspace_gain"].default(0.1).number(minimum=0.0),
+        nullspace_objective=solver["nullspace_objective"].default("manipulability").string(
+            ("manipulability", "ci")),
     )
     ci_warning = solver["ci_warning"].default(0.0).number(minimum=0.0, maximum=1.0)
 
@@ -130,7 +136,13 @@ def parse_methods(text, error):
 
 def targets_of(task: TaskSpec, model):
     """The task's targets (N, m) for ``model``'s task coordinates."""
-    return read_path(task.path_field, list(model.task), Path(task.path).parent)
+    targets = read_path(task.path_field, list(model.task), Path(task.path).parent)
+    path = task.path_field.value
+    task.laps = None
+    if path.get("kind") == "circle" and float(path["laps"]) >= 2 and \
+            float(path["laps"]).is_integer():
+        task.laps = int(path["laps"])
+    return targets
 
 
 def auto_joints(task: TaskSpec, model):

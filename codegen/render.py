@@ -77,6 +77,7 @@ def render(derived: Derived, source: str) -> str:
         "has_forward": derived.forward is not None,
         "configurations": spec.configurations,
         "limits": {k: list(v) for k, v in spec.limits.items()},
+        "workspace": {k: list(v) for k, v in spec.workspace.items()},
         "parameters": spec.parameters,
     }
     return environment().get_template(TEMPLATE).render(

@@ -22,7 +22,7 @@ from .expressions import ExpressionError, parse_expression
 
 TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
 TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
-                     "configurations", "limits")
+                     "configurations", "limits", "workspace")
 COEFFICIENT_KEYS = ("range", "step", "fixed")
 
 
@@ -55,6 +55,7 @@ class RobotSpec:
     eliminate: tuple
     configurations: dict
     limits: dict
+    workspace: dict
     symbols: dict = field(repr=False)
 
     @property
@@ -195,19 +196,20 @@ def load_robot(path, text=None) -> RobotSpec:
                 names.append(value)
             eliminate = tuple(names)
 
-    limits = {}
-    if root["limits"].present:
-        for key, item in root["limits"].items():
-            if key not in joints:
-                raise Field(document, item.keys).error(
-                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
-            limits[key] = item.number_pair()
+    limits, workspace = {}, {}
+    for section, out in (("limits", limits), ("workspace", workspace)):
+        if root[section].present:
+            for key, item in root[section].items():
+                if key not in joints:
+                    raise Field(document, item.keys).error(
+                        f"'{key}' is not a joint; joints: {', '.join(joints)}")
+                out[key] = item.number_pair()
 
     return RobotSpec(
         name=name, path=path, source_sha256=source_sha256(raw), description=description,
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
-        configurations=configurations, limits=limits,
+        configurations=configurations, limits=limits, workspace=workspace,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )

@@ -38,6 +38,7 @@ METADATA = {'name': 'panda_pose',
             'q5': [-2.8973, 2.8973],
             'q6': [-0.0175, 3.7525],
             'q7': [-2.8973, 2.8973]},
+ 'workspace': {},
  'parameters': {}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

@@ -60,6 +60,7 @@ METADATA = {'name': 'planar_12r',
             'q10': [-3.14159, 3.14159],
             'q11': [-3.14159, 3.14159],
             'q12': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.16666666666666666}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

@@ -104,6 +104,7 @@ METADATA = {'name': 'planar_16r',
             'q14': [-3.14159, 3.14159],
             'q15': [-3.14159, 3.14159],
             'q16': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.125}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

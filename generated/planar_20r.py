@@ -128,6 +128,7 @@ METADATA = {'name': 'planar_20r',
             'q18': [-3.14159, 3.14159],
             'q19': [-3.14159, 3.14159],
             'q20': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.1}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

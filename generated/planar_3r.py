@@ -18,6 +18,7 @@ METADATA = {'name': 'planar_3r',
  'configurations': {'home': {'q1': 0.3, 'q2': 0.9, 'q3': 0.8},
                     'singular': {'q1': 0.3, 'q2': 0.0, 'q3': 0.0}},
  'limits': {'q1': [-3.1416, 3.1416], 'q2': [-2.6, 2.6], 'q3': [-2.6, 2.6]},
+ 'workspace': {},
  'parameters': {'l1': 1.0, 'l2': 0.8, 'l3': 0.6}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

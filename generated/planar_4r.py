@@ -22,6 +22,7 @@ METADATA = {'name': 'planar_4r',
             'q2': [-3.14159, 3.14159],
             'q3': [-3.14159, 3.14159],
             'q4': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.5}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

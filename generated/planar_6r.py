@@ -31,6 +31,7 @@ METADATA = {'name': 'planar_6r',
             'q4': [-3.14159, 3.14159],
             'q5': [-3.14159, 3.14159],
             'q6': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.3333333333333333}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

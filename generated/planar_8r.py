@@ -44,6 +44,7 @@ METADATA = {'name': 'planar_8r',
             'q6': [-3.14159, 3.14159],
             'q7': [-3.14159, 3.14159],
             'q8': [-3.14159, 3.14159]},
+ 'workspace': {},
  'parameters': {'l': 0.25}}
 
 FUNCTIONS = ("closure", "jacobians", "constraints", "constraint_jacobian", "constraint_rows", "forward",)

@@ -23,6 +23,6 @@ configurations:
   home: {d1: 1.065, d3: 1.0, d4: 0.0, d6: 1.0}          # Fig. 4's d1, d4
   feasible: {d1: -0.74, d3: 2.0, d4: 1.0, d6: 2.0}      # footnote 1's posture
   singular: {d1: 1.0, d3: 1.0, d4: 1.0, d6: 1.0}        # type III: d1 - d4 = 0
-limits:
-  d3: [0, 2]    # Fig. 4's workspace: 0 < d3, d6 < 2
+workspace:      # joint ranges sampled for workspace plots (Fig. 4: 0 < d3, d6 < 2);
+  d3: [0, 2]    # the paper states no joint limits
   d6: [0, 2]
