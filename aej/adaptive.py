@@ -335,7 +335,7 @@ def healthy(out, j):
 class BatchedMethod(ExtendedJacobianMethod):
     """A method that solves runs of points in one compiled call."""
 
-    def begin(self, targets):
+    def begin(self, targets, q0=None):
         self.targets = np.asarray(targets, dtype=float)
 
     def _continue(self, out, j, target):
@@ -376,11 +376,12 @@ class Fixed(BatchedMethod):
 
     name = "fixed"
 
-    def __init__(self, model, settings, options=None):
+    def __init__(self, model, settings, options=None, coefficients=None):
         super().__init__(model, settings)
         self.options = options or AdaptiveOptions(compile=settings.compile)
         self.kernels = Kernels(model, settings.tolerance, self.options, 0)
-        self.f = model.fixed_coefficients()
+        self.f = (model.fixed_coefficients() if coefficients is None
+                  else np.asarray(coefficients, dtype=float))
 
     def solve_points(self, q, x, k, f_previous):
         count = min(self.kernels.chunk_size, len(self.targets) - k)
@@ -392,10 +393,46 @@ class Fixed(BatchedMethod):
             more = self._continue(out, 0, self.targets[k])
             if more is not None:
                 return self._chunk_results(more, 1)
-        return [super().solve_point(q, x, self.targets[k], f_previous)]
+        return [super().solve_point(q, x, self.targets[k], self.f)]
 
     def choose(self, q, x, J_q, rows, f_previous):
         return self.f
+
+
+class FixedSearch(Fixed):
+    """The paper's choice of fixed coefficients (footnote 4): the grid point with the best GCI.
+
+    Every grid candidate (each coefficient's step, or ``solver.grid_step``) is
+    followed over the whole task with its coefficients fixed; the score is the
+    sum of the CI over the points divided by their number (unsolved points count
+    0), the first best in grid order wins, and the task is then followed with
+    it. The runs are independent and go through Dask (``aej.parallel``).
+    """
+
+    name = "fixed-search"
+
+    def begin(self, targets, q0=None):
+        from . import parallel
+        from .search import coefficient_grid, first_maximum
+
+        super().begin(targets, q0)
+        candidates = coefficient_grid(self.model.coefficients, self.settings.grid_step)
+        client = parallel.client()
+        settings = parallel.settings_dict(self.settings)
+        generated = str(self.model.path.parent) if self.model.path else None
+        robot = self.model.name
+        [targets_future] = client.scatter([np.asarray(targets)], broadcast=True)
+        futures = [client.submit(parallel.score_fixed, robot, generated, targets_future,
+                                 np.asarray(q0), f, settings, pure=False) for f in candidates]
+        scores = np.array([score for score, _ in client.gather(futures)])
+        best = first_maximum(scores)
+        self.f = candidates[best].copy()
+        self.search_report = {"candidates": len(candidates), "best_score": float(scores[best]),
+                              "coefficients": {c.name: float(v) for c, v in
+                                               zip(self.model.coefficients, self.f)}}
+
+    def report(self):
+        return {"fixed_search": getattr(self, "search_report", None)}
 
 
 class Adaptive(BatchedMethod):

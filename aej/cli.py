@@ -46,6 +46,13 @@ def _run_parser():
                         "and summary.json still report it); for comparison runs")
     p.add_argument("--generated", type=Path, default=None,
                    help="directory of generated models (default: the project's generated/)")
+    p.add_argument("--parallel", action="store_true",
+                   help="run the task files in parallel through Dask (and fixed-search's runs)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use the Dask cluster at ADDRESS (default: a local cluster); its "
+                        "workers must see the same files")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local Dask cluster (default: the cores)")
     return p
 
 
@@ -133,7 +140,14 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
     if not quiet:
         print(table)
         print()
-    return summaries, interrupted
+    return summaries, interrupted, table
+
+
+def _run_task_quietly(task_path, methods, out_dir, plots, generated):
+    """A task as one Dask job: outputs written by the worker, the table returned."""
+    summaries, interrupted, table = run_task(Path(task_path), methods, Path(out_dir), plots, True,
+                                             generated)
+    return summaries, interrupted, table
 
 
 def auto_names(task):
@@ -157,14 +171,39 @@ def run_main(argv):
     for path in args.tasks:
         if not path.is_file():
             raise SpecError(f"{path}: no such task file")
-    code = 0
-    for path in args.tasks:
+    from . import parallel
+
+    if args.workers is not None and args.workers < 1:
+        raise SpecError("--workers: must be at least 1")
+    parallel.configure(args.scheduler, args.workers)
+
+    def out_dir_of(path):
         if args.out is None:
-            out_dir = Path("results") / path.stem
-        else:
-            out_dir = args.out / path.stem if len(args.tasks) > 1 else args.out
-        summaries, interrupted = run_task(path, methods, out_dir, not args.no_plots,
-                                          args.quiet, args.generated)
+            return Path("results") / path.stem
+        return args.out / path.stem if len(args.tasks) > 1 else args.out
+
+    code = 0
+    if args.parallel and len(args.tasks) > 1:
+        # Check every file up front, so that a mistake is reported before any work.
+        for path in args.tasks:
+            load_task(path)
+        client = parallel.client()
+        futures = [client.submit(_run_task_quietly, str(path.resolve()), methods,
+                                 str(out_dir_of(path).resolve()), not args.no_plots,
+                                 str(args.generated) if args.generated else None, pure=False)
+                   for path in args.tasks]
+        outcomes = client.gather(futures)
+    else:
+        outcomes = []
+        for path in args.tasks:
+            outcomes.append(run_task(path, methods, out_dir_of(path), not args.no_plots,
+                                     args.quiet, args.generated))
+            if outcomes[-1][1]:
+                break
+    for summaries, interrupted, table in outcomes:
+        if args.parallel and len(args.tasks) > 1 and not args.quiet:
+            print(table)
+            print()
         if interrupted:
             print("aej-run: interrupted; the points solved so far are written", file=sys.stderr)
             return 130

@@ -53,7 +53,7 @@ def follow(model, method, targets, q0, progress=None):
         result.elapsed_s = time.perf_counter() - start
         return result
     x = model.task_position(q, targets[0])
-    method.begin(targets)
+    method.begin(targets, q)
     k = 0
     quiet = np.errstate(all="ignore")  # non-finite values are detected and reported below
     quiet.__enter__()

@@ -58,8 +58,8 @@ class ExtendedJacobianMethod:
     def choose(self, q, x, J_q, rows, f_previous):
         raise NotImplementedError
 
-    def begin(self, targets):
-        """Called once with every target of the path before the first point."""
+    def begin(self, targets, q0=None):
+        """Called once with every target of the path and the start before the first point."""
         self.targets = np.asarray(targets, dtype=float)
 
     def solve_points(self, q, x, k, f_previous):
@@ -135,16 +135,16 @@ class AdaptiveGridRmc(AdaptiveGrid):
                            settings.max_iterations)
 
 
-METHOD_NAMES = ("fixed", "adaptive-grid", "adaptive-grid-rmc", "adaptive", "pinv", "dls",
-                "nullspace")
+METHOD_NAMES = ("fixed", "fixed-search", "adaptive-grid", "adaptive-grid-rmc", "adaptive", "pinv",
+                "dls", "nullspace")
 METHODS = dict.fromkeys(METHOD_NAMES)
 
 
 def method_class(name):
-    from .adaptive import Adaptive, Fixed
+    from .adaptive import Adaptive, Fixed, FixedSearch
     from .baselines import Dls, Nullspace, Pinv
 
-    return {"fixed": Fixed, "adaptive-grid": AdaptiveGrid, "adaptive-grid-rmc": AdaptiveGridRmc,
+    return {"fixed": Fixed, "fixed-search": FixedSearch, "adaptive-grid": AdaptiveGrid, "adaptive-grid-rmc": AdaptiveGridRmc,
             "adaptive": Adaptive, "fixed-plain": FixedPlain, "pinv": Pinv, "dls": Dls,
             "nullspace": Nullspace}[name]
 

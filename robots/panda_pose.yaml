@@ -37,4 +37,4 @@ limits:
   q7: [-2.8973, 2.8973]
 configurations:
   home: {q1: 0.0, q2: -0.785398, q3: 0.0, q4: -2.356194, q5: 0.0, q6: 1.570796, q7: 0.785398}
-  singular: {q1: 0.0, q2: 0.0, q3: 0.0, q4: 0.0, q5: 0.0, q6: 0.0, q7: 0.0}
+  singular: {q1: 0.0, q2: 0.0, q3: 0.0, q4: 0.0, q5: 0.0, q6: 2.4533237880605, q7: 0.0}   # position Jacobian of rank 2 (found numerically)

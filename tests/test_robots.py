@@ -1,0 +1,143 @@
+"""Robots of several kinds from YAML: DH chains, shipped tasks, baselines, Dask."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aej.driver import follow
+from aej.methods import make_method
+from aej.model import load_model
+from aej.tasks import initial_posture, load_task, targets_of
+
+ROOT = Path(__file__).resolve().parents[1]
+
+PANDA_DH = [  # a, d, alpha (modified DH, Franka's published table), then the flange
+    (0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
+    (0.0825, 0.0, np.pi / 2), (-0.0825, 0.384, -np.pi / 2), (0.0, 0.0, np.pi / 2),
+    (0.088, 0.0, np.pi / 2)]
+
+
+def _modified_dh(a, d, alpha, theta):
+    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+    return np.array([[ct, -st, 0, a],
+                     [st * ca, ct * ca, -sa, -d * sa],
+                     [st * sa, ct * sa, ca, d * ca],
+                     [0, 0, 0, 1]])
+
+
+def panda_fk(q):
+    T = np.eye(4)
+    for (a, d, alpha), theta in zip(PANDA_DH, q):
+        T = T @ _modified_dh(a, d, alpha, theta)
+    return T @ _modified_dh(0.0, 0.107, 0.0, 0.0)
+
+
+def test_panda_dh_expansion_matches_an_independent_forward_kinematics():
+    position, pose = load_model("panda_position"), load_model("panda_pose")
+    rng = np.random.default_rng(11)
+    R_ref = panda_fk(pose.configurations["home"])[:3, :3]
+    for _ in range(25):
+        low = np.array([position.limits[j][0] for j in position.joints])
+        high = np.array([position.limits[j][1] for j in position.joints])
+        q = rng.uniform(low, high)
+        T = panda_fk(q)
+        np.testing.assert_allclose(position.task_position(q), T[:3, 3], atol=1e-12)
+        R_e = R_ref.T @ T[:3, :3]
+        skew = (R_e - R_e.T) / 2
+        expected = np.concatenate([T[:3, 3], [skew[2, 1], skew[0, 2], skew[1, 0]]])
+        np.testing.assert_allclose(pose.task_position(q), expected, atol=1e-12)
+
+
+def test_panda_home_flange_position():
+    model = load_model("panda_position")
+    np.testing.assert_allclose(model.task_position(model.configurations["home"]),
+                               [0.30689, 0.0, 0.59026], atol=1e-4)
+
+
+def test_planar_chains_match_the_standard_dh_formula():
+    for name, lengths in (("planar_3r", [1.0, 0.8, 0.6]), ("planar_8r", [0.25] * 8)):
+        model = load_model(name)
+        rng = np.random.default_rng(5)
+        for _ in range(10):
+            q = rng.uniform(-np.pi, np.pi, model.n)
+            angles = np.cumsum(q)
+            expected = [np.sum(np.array(lengths) * np.cos(angles)),
+                        np.sum(np.array(lengths) * np.sin(angles))]
+            np.testing.assert_allclose(model.task_position(q), expected, atol=1e-12)
+
+
+def test_singular_configurations_are_singular():
+    for name in ("planar_3r", "panda_position", "planar_8r"):
+        model = load_model(name)
+        q = model.configurations["singular"]
+        x = model.task_position(q)
+        _, J_q, _ = model.linearize(x, q)
+        sigma = np.linalg.svd(J_q, compute_uv=False)
+        assert sigma[-1] / sigma[0] < 1e-9, name
+
+
+TASKS = ["paper_test2", "planar_3r_circle", "planar_8r_circle", "panda_position_circle",
+         "panda_pose_circle"]
+METHODS = ["pinv", "dls", "nullspace", "fixed", "adaptive"]
+
+
+@pytest.fixture(scope="module")
+def task_runs():
+    runs = {}
+    for name in TASKS:
+        task = load_task(ROOT / "tasks" / f"{name}.yaml")
+        model = load_model(task.robot)
+        targets = targets_of(task, model)[:300]
+        runs[name] = (task, model, targets, initial_posture(task, model, targets[0]))
+    return runs
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("name", TASKS)
+def test_every_method_that_claims_success_reached_every_target(task_runs, name, method):
+    task, model, targets, q0 = task_runs[name]
+    result = follow(model, make_method(method, model, task.settings), targets, q0)
+    assert result.solved == len(result.q) == len(result.ci)
+    for target, q in zip(targets, result.q):
+        assert np.linalg.norm(model.closure(target, q)) <= 1e-9
+        assert np.linalg.norm(model.task_position(q, target) - target) <= 1e-9
+    assert all(0.0 <= ci <= 1.0 + 1e-12 for ci in result.ci)
+    if not result.complete:
+        assert result.failure["reason"]
+    elif method == "adaptive":
+        assert result.complete
+
+
+def test_adaptive_beats_the_classic_solvers_on_the_hyper_redundant_chain(task_runs):
+    task, model, targets, q0 = task_runs["planar_8r_circle"]
+    gci = {m: np.mean(follow(model, make_method(m, model, task.settings), targets, q0).ci)
+           for m in ("pinv", "adaptive")}
+    assert gci["adaptive"] > gci["pinv"]
+
+
+def test_fixed_search_through_a_two_worker_dask_cluster(task_runs):
+    from aej import parallel
+
+    task, model, targets, q0 = task_runs["paper_test2"]
+    targets = targets[:120]
+    settings = dataclasses.replace(task.settings, grid_step=2.0)
+    parallel.configure(workers=2)
+    try:
+        method = make_method("fixed-search", model, settings)
+        result = follow(model, method, targets, q0)
+        assert len(parallel.client().scheduler_info()["workers"]) == 2
+    finally:
+        parallel.close()
+        parallel.configure()
+    from aej.search import coefficient_grid
+
+    candidates = coefficient_grid(model.coefficients, 2.0)
+    serial = [parallel.score_fixed(model.name, str(model.path.parent), targets, q0, f,
+                                   parallel.settings_dict(settings))[0] for f in candidates]
+    best = candidates[int(np.argmax(np.array(serial) >= max(serial) - 1e-12))]
+    np.testing.assert_array_equal(method.f, best)
+    assert method.report()["fixed_search"]["candidates"] == 25
+    assert result.complete
+    assert np.sum(result.ci) / len(targets) == pytest.approx(max(serial), abs=1e-9)
