@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import compile_function
-from .conditioning import ci_of
+from .conditioning import ci_of, conditioning_index, conditioning_matrix
 from .integrate import PointFailure, resolve
 from .kernel import Kernel
 from .methods import ExtendedJacobianMethod, PointResult
@@ -59,6 +59,7 @@ class AdaptiveOptions:
     final_steps: int = 2
     newton_limit: int = 6           # above this many coefficients: gradient steps (O(p))
     global_below: float = 0.5       # global pass + lookahead when the CI falls below this
+                                    # fraction of the best CI reached so far on the path
     cooldown: int = 16              # points between two such passes
     lookahead: int = 64             # points followed from each candidate
     lookahead_candidates: int = 4   # global candidates tried by the lookahead
@@ -236,14 +237,16 @@ def point_function(model, tolerance, unroll, coefficient_steps, newton_limit=6,
         # Polish f at the posture reached: the coefficients the point reports and the
         # next point starts from.
         f = _improve(objective, f, J_q, rows, low, high, final_steps, newton, f0)
-    _, _, ci = log_psi_sx(conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f)))
+    S = conditioning_matrix_sx(model, J_q, _rows_matrix(rows, f))
+    _, _, ci = log_psi_sx(S)
     residual = ca.norm_2(fn["closure"](target, q))
     name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_point"
     return ca.Function(name, [q0, f0, x_guess, target],
-                       [q, f, x, ci, iterations, 1 - active, psi_min, residual],
+                       [q, f, x, ci, iterations, 1 - active, psi_min, residual,
+                        ca.reshape(S, S.numel(), 1)],
                        ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next", "ci", "iterations", "converged", "psi_min",
-                        "residual"])
+                        "residual", "S"])
 
 
 def psi_function(model, count):
@@ -358,17 +361,15 @@ class BatchedMethod(ExtendedJacobianMethod):
         return None
 
     def _chunk_results(self, out, count):
-        model = self.model
-        results = []
-        for j in range(count):
-            q, f, x = out[0][:, j], out[1][:, j], out[2][:, j]
-            ci = float(out[3][0, j])
-            if not self.kernels.exact_ci:
-                _, J_q, rows = model.linearize(x, q)
-                ci = float(ci_of(model, J_q, rows, f))
-            results.append(PointResult(q.copy(), x.copy(), f.copy(), ci, int(out[4][0, j]),
-                                       float(out[7][0, j])))
-        return results
+        ci = out[3][0, :count]
+        if not self.kernels.exact_ci:
+            # The exact CI of the conditioning matrices the kernel returns, in one batch.
+            k = int(round(np.sqrt(out[8].shape[0])))
+            S = out[8][:, :count].T.reshape(count, k, k).transpose(0, 2, 1)
+            ci = conditioning_index(S)
+        return [PointResult(out[0][:, j].copy(), out[2][:, j].copy(), out[1][:, j].copy(),
+                            float(ci[j]), int(out[4][0, j]), float(out[7][0, j]))
+                for j in range(count)]
 
 
 class Fixed(BatchedMethod):
@@ -453,6 +454,7 @@ class Adaptive(BatchedMethod):
         self.quiet_until = 0
         self.pass_due = False
         self.next_periodic = 0
+        self.best_ci = 0.0
 
     def _global_candidates(self):
         model, o = self.model, self.options
@@ -523,7 +525,13 @@ class Adaptive(BatchedMethod):
                 count = min(count, self.next_periodic - k)
             out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
             good = accepted_prefix(out, count)
-            low = np.flatnonzero(out[3][0, :good] < o.global_below)
+            ci = out[3][0, :good]
+            if not self.kernels.exact_ci:
+                ci = np.array([r.ci for r in self._chunk_results(out, good)])
+            # "low" is relative to the best CI this path has reached: robots whose CI is
+            # small by nature (mixed units, say) are not searched again at every point.
+            self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
+            low = np.flatnonzero(ci < o.global_below * self.best_ci)
             low = low[low + k >= self.quiet_until]
             if low.size:
                 good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
@@ -577,9 +585,11 @@ class Adaptive(BatchedMethod):
             residual = float(np.linalg.norm(self.model.closure(target, reached.q)))
             _, J_q, rows = self.model.linearize(x_new, reached.q)
             ci = float(ci_of(self.model, J_q, rows, f_fixed))
+            S = conditioning_matrix(J_q, self.model.constraint_jacobian(rows, f_fixed),
+                                    self.model.eliminate, self.model.keep)
             return [np.reshape(v, (-1, 1)) for v in (reached.q, np.array(f_fixed, dtype=float),
                                                     x_new, ci, reached.iterations, 1.0, 1.0,
-                                                    residual)]
+                                                    residual, S.T.ravel())]
         pieces = 2
         while pieces <= self.options.max_substeps:
             self.fallbacks["substeps"] += 1
