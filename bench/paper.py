@@ -167,8 +167,9 @@ def scaling(repeats, sizes, points):
         else:
             grid_cell = "not run (17^p candidates)"
         solved = "" if result.complete else f" ({result.solved}/{points} solved)"
+        fixed_solved = "" if fixed_result.complete else f" ({fixed_result.solved}/{points} solved)"
         print(f"| {n} | {model.p} | {per_point * 1e6:.1f}{solved} | {np.mean(result.ci):.4f} | "
-              f"{fixed_pp * 1e6:.1f} | {grid_cell} | {grid:.3g} |", flush=True)
+              f"{fixed_pp * 1e6:.1f}{fixed_solved} | {grid_cell} | {grid:.3g} |", flush=True)
         print(f"  (n = {n}: kernels built in {build:.1f} s)", file=sys.stderr)
 
 
