@@ -367,8 +367,10 @@ class BatchedMethod(ExtendedJacobianMethod):
             k = int(round(np.sqrt(out[8].shape[0])))
             S = out[8][:, :count].T.reshape(count, k, k).transpose(0, 2, 1)
             ci = conditioning_index(S)
-        return [PointResult(out[0][:, j].copy(), out[2][:, j].copy(), out[1][:, j].copy(),
-                            float(ci[j]), int(out[4][0, j]), float(out[7][0, j]))
+        # One transposed copy per chunk; each point's arrays are rows (views) of it.
+        q, x, f = (np.ascontiguousarray(out[i][:, :count].T) for i in (0, 2, 1))
+        iterations, residual = out[4][0, :count].tolist(), out[7][0, :count].tolist()
+        return [PointResult(q[j], x[j], f[j], float(ci[j]), int(iterations[j]), residual[j])
                 for j in range(count)]
 
 

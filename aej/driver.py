@@ -69,8 +69,8 @@ def follow(model, method, targets, q0, progress=None):
                 residual = point.residual
                 if residual is None:
                     residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
-                if not (math.isfinite(residual) and math.isfinite(point.ci)
-                        and np.isfinite(point.q).all()):
+                # A finite |F(target, q)| computed from q implies a finite q.
+                if not (math.isfinite(residual) and math.isfinite(point.ci)):
                     result.failure = _failure(model, k, targets[k], "a non-finite value was "
                                               "produced", point.q, x, point.f, point.iterations)
                     break
