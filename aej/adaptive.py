@@ -176,6 +176,17 @@ def _improve(objective, f, J_q, rows, low, high, steps, newton, anchor=None):
     return f
 
 
+def task_position_sx(model, q, x):
+    """x(q) as CasADi expressions: the forward map, else 4 Newton steps on F(x, q) = 0 from x."""
+    fn = model.functions
+    if model.has_forward:
+        return fn["forward"](q)
+    for _ in range(4):
+        J_x, _ = fn["jacobians"](x, q)
+        x = x - ca.solve(J_x, fn["closure"](x, q))
+    return x
+
+
 def point_function(model, tolerance, unroll, coefficient_steps, newton_limit=6,
                    improve_iterations=None, final_steps=0, proximal=0.0):
     """The per-point kernel: (q, f, x_guess, target) -> q, f, x, ci, iterations, ...
@@ -196,12 +207,7 @@ def point_function(model, tolerance, unroll, coefficient_steps, newton_limit=6,
     objective = _objective_function(model, newton, proximal) if coefficient_steps else None
 
     def position(q, x):
-        if model.has_forward:
-            return fn["forward"](q)
-        for _ in range(4):
-            J_x, _ = fn["jacobians"](x, q)
-            x = x - ca.solve(J_x, fn["closure"](x, q))
-        return x
+        return task_position_sx(model, q, x)
 
     def constraint_rows(q):
         rows = fn["constraint_rows"](q)
@@ -341,6 +347,17 @@ class BatchedMethod(ExtendedJacobianMethod):
     def begin(self, targets, q0=None):
         self.targets = np.asarray(targets, dtype=float)
 
+    def _kept(self, out, good, k):
+        """The chunk's ``good`` leading points, or point ``k`` iterated on to convergence
+        where the kernel stopped short of it; None when neither."""
+        if good:
+            return self._chunk_results(out, good)
+        if healthy(out, 0):
+            more = self._continue(out, 0, self.targets[k])
+            if more is not None:
+                return self._chunk_results(more, 1)
+        return None
+
     def _continue(self, out, j, target):
         """Go on iterating point ``j`` of a chained result from where the kernel stopped."""
         q, f, x = out[0][:, j], out[1][:, j], out[2][:, j]
@@ -389,13 +406,9 @@ class Fixed(BatchedMethod):
     def solve_points(self, q, x, k, f_previous):
         count = min(self.kernels.chunk_size, len(self.targets) - k)
         out = self.kernels.run(self.kernels.chunk, q, self.f, x, self.targets[k:k + count])
-        good = accepted_prefix(out, count)
-        if good:
-            return self._chunk_results(out, good)
-        if healthy(out, 0):
-            more = self._continue(out, 0, self.targets[k])
-            if more is not None:
-                return self._chunk_results(more, 1)
+        kept = self._kept(out, accepted_prefix(out, count), k)
+        if kept is not None:
+            return kept
         return [super().solve_point(q, x, self.targets[k], self.f)]
 
     def choose(self, q, x, J_q, rows, f_previous):
@@ -538,12 +551,9 @@ class Adaptive(BatchedMethod):
             if low.size:
                 good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
                 self.pass_due = True
-            if good:
-                return self._chunk_results(out, good)
-            if healthy(out, 0):
-                more = self._continue(out, 0, self.targets[k])
-                if more is not None:
-                    return self._chunk_results(more, 1)
+            kept = self._kept(out, good, k)
+            if kept is not None:
+                return kept
         self.pass_due = False
         return [self._event(q, x, k, f_previous)]
 

@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .adaptive import (PSI_FLOOR, AdaptiveOptions, BatchedMethod, Kernels, accepted_prefix,
-                       healthy, log_psi_sx)
+                       log_psi_sx, task_position_sx)
 from .integrate import PointFailure
 from .methods import PointResult
 
@@ -38,12 +38,7 @@ def baseline_function(model, rule, tolerance, unroll, damping, adaptive_damping,
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
 
     def position(q, x):
-        if model.has_forward:
-            return fn["forward"](q)
-        for _ in range(4):
-            J_x, _ = fn["jacobians"](x, q)
-            x = x - ca.solve(J_x, fn["closure"](x, q))
-        return x
+        return task_position_sx(model, q, x)
 
     def damping_squared(G):
         if rule != "dls":
@@ -135,13 +130,9 @@ class Baseline(BatchedMethod):
     def solve_points(self, q, x, k, f_previous):
         count = min(self.kernels.chunk_size, len(self.targets) - k)
         out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
-        good = accepted_prefix(out, count)
-        if good:
-            return self._chunk_results(out, good)
-        if healthy(out, 0):
-            more = self._continue(out, 0, self.targets[k])
-            if more is not None:
-                return self._chunk_results(more, 1)
+        kept = self._kept(out, accepted_prefix(out, count), k)
+        if kept is not None:
+            return kept
         psi = out[6][0, 0]
         reason = ("J_q loses rank on the way" if not psi > PSI_FLOOR else
                   f"no convergence in {self.settings.max_iterations} iterations"

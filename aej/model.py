@@ -27,6 +27,8 @@ ROBOTS_DIR = PROJECT_ROOT / "robots"
 
 @dataclass(frozen=True)
 class Coefficient:
+    """An adaptive coefficient f_j: its search box, grid step and fixed baseline value."""
+
     name: str
     low: float
     high: float

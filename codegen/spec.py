@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import sympy
 
+from aej.model import Coefficient
 from aej.schema import Field
 from aej.yamlio import load_yaml
 
@@ -24,17 +25,6 @@ TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
 TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
                      "configurations", "limits", "workspace")
 COEFFICIENT_KEYS = ("range", "step", "fixed")
-
-
-@dataclass(frozen=True)
-class Coefficient:
-    """An adaptive coefficient f_j: its search box, grid step and fixed baseline value."""
-
-    name: str
-    low: float
-    high: float
-    step: float
-    fixed: float
 
 
 @dataclass
