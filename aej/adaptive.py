@@ -302,12 +302,15 @@ class Kernels:
         compiled.append(c)
         self.chunk = Kernel(chunk)
         self.single = Kernel(self.point)
-        self.look = None
+        self.look = self.look_all = None
         if coefficient_steps and options.lookahead:
             look, c = compile_function(point.mapaccum(f"{point.name()}_look", options.lookahead, 3),
                                        options.compile)
             compiled.append(c)
             self.look = Kernel(look)
+            # Every candidate of a lookahead in one call, on two threads: the same results.
+            self.look_count = options.lookahead_candidates + 1
+            self.look_all = Kernel(look.map(self.look_count, "thread", 2))
         self.psi = None
         if global_count:
             psi, c = compile_function(psi_function(model, global_count), options.compile)
@@ -511,11 +514,23 @@ class Adaptive(BatchedMethod):
         if self.kernels.look is None or len(starts) == 1:
             return starts[0]
         horizon = min(self.options.lookahead, len(self.targets) - k)
+        kernels = self.kernels
+        length = self.options.lookahead
+        block = np.empty((self.model.m, length))
+        block[:, :horizon] = self.targets[k:k + horizon].T
+        block[:, horizon:] = self.targets[k + horizon - 1][:, None]
+        count = kernels.look_count
+        padded = (list(starts) + [starts[-1]] * count)[:count]
+        out = kernels.look_all(np.tile(q, (count, 1)).T, np.array(padded).T,
+                               np.tile(x, (count, 1)).T, np.tile(block, (1, count)))
         scores = []
-        for f in starts:
-            out = self.kernels.run(self.kernels.look, q, f, x, self.targets[k:k + horizon])
-            good = accepted_prefix(out, horizon)
-            scores.append(float(np.sum(out[3][0, :good])) / horizon)
+        for c in range(len(starts)):
+            columns = slice(c * length, c * length + horizon)
+            ok = ((out[5][0, columns] > 0.5) & (out[6][0, columns] > PSI_FLOOR)
+                  & (out[7][0, columns] <= RESIDUAL_BOUND))
+            bad = np.flatnonzero(~ok)
+            good = int(bad[0]) if bad.size else horizon
+            scores.append(float(np.sum(out[3][0, columns][:good])) / horizon)
         # The last start is the current f: keep it unless another is clearly better.
         scores[-1] += self.options.switch_margin
         return starts[int(np.argmax(scores))]

@@ -47,7 +47,8 @@ def _run_parser():
     p.add_argument("--generated", type=Path, default=None,
                    help="directory of generated models (default: the project's generated/)")
     p.add_argument("--parallel", action="store_true",
-                   help="run the task files in parallel through Dask (and fixed-search's runs)")
+                   help="run the task files in parallel through Dask (fixed-search always "
+                        "runs its candidates through Dask)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use the Dask cluster at ADDRESS (default: a local cluster); its "
                         "workers must see the same files")
