@@ -468,7 +468,7 @@ class Adaptive(BatchedMethod):
         self.kernels = Kernels(model, settings.tolerance, self.options, self.options.coefficient_steps,
                                len(self.candidates))
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
-        self.worst_point_s = 0.0
+        self.worst_event_s = 0.0
         self.quiet_until = 0
         self.pass_due = False
         self.next_periodic = 0
@@ -592,7 +592,7 @@ class Adaptive(BatchedMethod):
                 f"{self.options.max_substeps} sub-steps", q, 0)
         self.quiet_until = k + 1 + self.options.cooldown
         result = self._chunk_results(out, 1)[0]
-        self.worst_point_s = max(self.worst_point_s, time.perf_counter() - start)
+        self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
         return result
 
     def _fallbacks(self, q, x, target, f_previous, starts):
@@ -644,7 +644,7 @@ class Adaptive(BatchedMethod):
 
     def report(self):
         return {"fallbacks": dict(self.fallbacks), "compiled": self.kernels.compiled,
-                "worst_event_s": self.worst_point_s}
+                "worst_event_s": self.worst_event_s}
 
 
 def maximizer_function(model, steps):

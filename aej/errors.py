@@ -27,8 +27,3 @@ class SolveError(AejError):
 
     exit_code = 1
 
-
-def located(where, key, message):
-    """Format ``file:line: key: message``, leaving out the parts not known."""
-    parts = [p for p in (where, key) if p]
-    return ": ".join(parts + [message])
