@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import SpecError
 from .integrate import PointFailure
 
 
@@ -55,49 +56,47 @@ def follow(model, method, targets, q0, progress=None):
     x = model.task_position(q, targets[0])
     method.begin(targets, q)
     k = 0
-    quiet = np.errstate(all="ignore")  # non-finite values are detected and reported below
-    quiet.__enter__()
-    try:
-        while k < len(targets):
-            try:
-                points = method.solve_points(q, x, k, f)
-            except PointFailure as failure:
-                result.failure = _failure(model, k, targets[k], failure.reason, failure.q,
-                                          x, f, failure.iterations)
-                break
-            for point in points:
-                residual = point.residual
-                if residual is None:
-                    residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
-                # A finite |F(target, q)| computed from q implies a finite q.
-                if not (math.isfinite(residual) and math.isfinite(point.ci)):
-                    result.failure = _failure(model, k, targets[k], "a non-finite value was "
-                                              "produced", point.q, x, point.f, point.iterations)
+    # Non-finite values are detected and reported below, not warned about.
+    with np.errstate(all="ignore"):
+        try:
+            while k < len(targets):
+                try:
+                    points = method.solve_points(q, x, k, f)
+                except PointFailure as failure:
+                    result.failure = _failure(model, k, targets[k], failure.reason, failure.q,
+                                              x, f, failure.iterations)
                     break
-                q, x, f = point.q, point.x, point.f
-                result.q.append(q)
-                result.f.append(f)
-                result.ci.append(point.ci)
-                result.iterations.append(point.iterations)
-                result.residual.append(residual)
-                k += 1
-            if result.failure:
-                break
-            if progress is not None:
-                progress(len(points))
-    except KeyboardInterrupt:
-        k = result.solved
-        result.failure = {"point": k, "target": targets[k].tolist() if k < len(targets) else None,
-                          "reason": "interrupted"}
-    except Exception as exc:  # numerical trouble inside a kernel: keep what was solved
-        from .errors import SpecError
-        if isinstance(exc, SpecError):
+                for point in points:
+                    residual = point.residual
+                    if residual is None:
+                        residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
+                    # A finite |F(target, q)| computed from q implies a finite q.
+                    if not (math.isfinite(residual) and math.isfinite(point.ci)):
+                        result.failure = _failure(model, k, targets[k],
+                                                  "a non-finite value was produced", point.q, x,
+                                                  point.f, point.iterations)
+                        break
+                    q, x, f = point.q, point.x, point.f
+                    result.q.append(q)
+                    result.f.append(f)
+                    result.ci.append(point.ci)
+                    result.iterations.append(point.iterations)
+                    result.residual.append(residual)
+                    k += 1
+                if result.failure:
+                    break
+                if progress is not None:
+                    progress(len(points))
+        except KeyboardInterrupt:
+            k = result.solved
+            result.failure = {"point": k, "reason": "interrupted",
+                              "target": targets[k].tolist() if k < len(targets) else None}
+        except SpecError:
             raise
-        k = result.solved
-        result.failure = _failure(model, k, targets[min(k, len(targets) - 1)], str(exc),
-                                  q, x, f, 0)
-    finally:
-        quiet.__exit__(None, None, None)
+        except Exception as exc:  # numerical trouble inside a kernel: keep what was solved
+            k = result.solved
+            result.failure = _failure(model, k, targets[min(k, len(targets) - 1)], str(exc),
+                                      q, x, f, 0)
     result.elapsed_s = time.perf_counter() - start
     return result
 

@@ -28,12 +28,16 @@ class PointFailure(Exception):
 @dataclass
 class Reached:
     q: np.ndarray
-    x: np.ndarray
+    f: np.ndarray          # the coefficients of the last step
     iterations: int
 
 
-def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None):
-    """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``."""
+def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None):
+    """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.
+
+    With ``choose(J_q, rows) -> f`` the coefficients are chosen again at every
+    iteration (``adaptive-grid-rmc``) instead of held.
+    """
     q = np.array(q, dtype=float)
     target = np.asarray(target, dtype=float)
     zeros = np.zeros(model.r)
@@ -44,6 +48,8 @@ def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None):
             raise PointFailure("the task position x(q) is not real at the iterate: the step "
                                "left the mechanism's workspace", q, iteration)
         J_x, J_q, rows = model.linearize(x, q)
+        if choose is not None:
+            f = choose(J_q, rows)
         J_eq = extended_jacobian(J_q, model.constraint_jacobian(rows, f))
         rhs = np.concatenate([J_x @ (target - x), zeros])
         try:
@@ -54,6 +60,6 @@ def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None):
             raise PointFailure("the joint step is not finite", q, iteration)
         q = q + dq
         if np.max(np.abs(dq)) <= tolerance:
-            return Reached(q, x, iteration)
+            return Reached(q, np.asarray(f, dtype=float), iteration)
     raise PointFailure(f"no convergence in {max_iterations} iterations "
                        f"(last max|dq| = {np.max(np.abs(dq)):.3g})", q, max_iterations)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .conditioning import ci_of
 from .errors import SpecError
-from .integrate import PointFailure, resolve
+from .integrate import resolve
 from .search import GridSearch
 
 
@@ -109,30 +109,14 @@ class AdaptiveGridRmc(AdaptiveGrid):
     name = "adaptive-grid-rmc"
 
     def solve_point(self, q, x, target, f_previous):
-        model, settings = self.model, self.settings
-        q = np.array(q, dtype=float)
-        zeros = np.zeros(model.r)
-        for iteration in range(1, settings.max_iterations + 1):
-            x = model.task_position(q, x)
-            if not np.all(np.isfinite(x)):
-                raise PointFailure("the task position x(q) is not real at the iterate", q,
-                                   iteration)
-            J_x, J_q, rows = model.linearize(x, q)
-            f, _ = self.search.best(J_q, rows)
-            J_eq = np.vstack([J_q, model.constraint_jacobian(rows, f)])
-            try:
-                dq = np.linalg.solve(J_eq, np.concatenate([J_x @ (target - x), zeros]))
-            except np.linalg.LinAlgError:
-                raise PointFailure("the extended Jacobian is singular", q, iteration) from None
-            if not np.all(np.isfinite(dq)):
-                raise PointFailure("the joint step is not finite", q, iteration)
-            q = q + dq
-            if np.max(np.abs(dq)) <= settings.tolerance:
-                x = model.task_position(q, x)
-                _, J_q, rows = model.linearize(x, q)
-                return PointResult(q, x, f, float(ci_of(model, J_q, rows, f)), iteration)
-        raise PointFailure(f"no convergence in {settings.max_iterations} iterations", q,
-                           settings.max_iterations)
+        model = self.model
+        reached = resolve(model, q, target, None, self.settings.tolerance,
+                          self.settings.max_iterations, x,
+                          choose=lambda J_q, rows: self.search.best(J_q, rows)[0])
+        x_new = model.task_position(reached.q, x)
+        _, J_q, rows = model.linearize(x_new, reached.q)
+        return PointResult(reached.q, x_new, reached.f, float(ci_of(model, J_q, rows, reached.f)),
+                           reached.iterations)
 
 
 METHOD_NAMES = ("fixed", "fixed-search", "adaptive-grid", "adaptive-grid-rmc", "adaptive", "pinv",

@@ -206,7 +206,7 @@ def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_it
         step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
         q[free] += step
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
-    raise (where or Field(load_yaml(task.path))).error(
+    raise where.error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
         f"joints or the guess")
