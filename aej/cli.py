@@ -5,6 +5,7 @@ Examples:
   aej-run tasks/paper_test1.yaml tasks/paper_test2.yaml --method fixed,adaptive-grid
   aej-run tasks/paper_test2.yaml --method fixed --out results/circle
   aej-run ci-map planar_4p --at d1=-0.74,d3=2,d4=1,d6=2 --step 0.05
+  aej-run options                                      # every solver option, documented
 
 Writes DIR/<method>/summary.json, trajectory.csv and PNG plots per method (DIR is
 --out, or results/<task>; with several tasks DIR/<task>/<method>), and prints
@@ -22,13 +23,17 @@ from pathlib import Path
 
 import numpy as np
 
+from . import parallel, plots
+from .api import Start, solve, start_posture
 from .atomic import write_text
+from .conditioning import ci_of
 from .errors import AejError, SpecError
-from .driver import follow
-from .methods import METHODS, make_method
+from .grid import grid_values
+from .methods import SolverSettings, method_names, option_sections
 from .model import load_model
-from .report import comparison_table, summarize, write_run
-from .tasks import initial_posture, load_task, parse_methods, targets_of
+from .options import describe
+from .report import comparison_table, write_run
+from .tasks import load_task, parse_methods
 
 
 def _run_parser():
@@ -37,7 +42,8 @@ def _run_parser():
         epilog=__doc__.split("\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("tasks", nargs="+", type=Path, help="task YAML files")
     p.add_argument("--method", default=None,
-                   help=f"comma-separated methods (default: the task's); one of {', '.join(METHODS)}")
+                   help=f"comma-separated methods (default: the task's); one of "
+                        f"{', '.join(method_names())}")
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table")
@@ -81,50 +87,33 @@ class _Progress:
                   f"{result.elapsed_s:.2f} s ({state})", file=sys.stderr)
 
 
-def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=None):
-    """Solve one task with each method; returns (summaries, interrupted)."""
+def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None):
+    """Solve one task with each method; returns (summaries, interrupted, table)."""
     task = load_task(task_path)
-    model = load_model(task.robot, generated)
-    targets = targets_of(task, model)
+    model = task.model(generated)
+    path = task.path(model)
     methods = methods or task.methods
-    start_report = None
-    if any(v == "auto" for v in task.initial.values()):
-        from .start import search_start
-
-        searcher = make_method("adaptive", model, task.settings)
-        if not quiet:
-            print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
-                  file=sys.stderr)
-        q0, start_report = search_start(task, model, targets, searcher)
-        if not quiet:
-            found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, q0))
-            print(f"{task.name}: start posture {found} (score {start_report['best_score']:.5f} "
-                  f"over {start_report['candidates_tried']} candidates)", file=sys.stderr)
-    else:
-        q0 = initial_posture(task, model, targets[0])
-    from .tasks import check_eliminate
-
-    with np.errstate(all="ignore"):
-        x0 = model.task_position(q0, targets[0])
-    if np.all(np.isfinite(x0)):
-        check_eliminate(model, q0, x0, task)
+    if any(v == "auto" for v in task.initial.values()) and not quiet:
+        print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
+              file=sys.stderr)
+    start = start_posture(task)
+    if start.search is not None and not quiet:
+        found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))
+        print(f"{task.name}: start posture {found} (score {start.search['best_score']:.5f} "
+              f"over {start.search['candidates_tried']} candidates)", file=sys.stderr)
     summaries, results, interrupted = [], [], False
     for name in methods:
-        method = make_method(name, model, task.settings)
-        progress = _Progress(f"{task.name} {name}", len(targets), quiet)
-        result = follow(model, method, targets, q0, progress)
+        progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
+        result = solve(task, name, Start(start.q, start.search), progress)
         progress.close(result)
-        summary = summarize(model, task, result, task.settings, task.ci_warning)
-        summary.update(method.report())
-        if start_report is not None:
-            summary["initial_search"] = start_report
+        summary = result.summary
         run_dir = out_dir / name
-        write_run(run_dir, model, result, summary)
+        write_run(run_dir, result)
         if summary["points_below_ci_warning"] and not quiet:
             print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
                   f"with CI below {task.ci_warning:g}", file=sys.stderr)
-        if plots and result.solved:
-            _plots(model, task, result, run_dir)
+        if figures and result.solved:
+            _plots(task, result, run_dir)
         summaries.append(summary)
         results.append(result)
         if result.failure and result.failure.get("reason") == "interrupted":
@@ -135,19 +124,21 @@ def run_task(task_path, methods, out_dir, plots=True, quiet=False, generated=Non
     write_text(out_dir / "compare.json", json.dumps(
         {"task": task.name, "robot": model.name, "methods": summaries,
          "reference": task.reference or None}, indent=2, allow_nan=False) + "\n")
-    if plots and len(results) > 1:
-        from .plots import plot_compare_ci
-        plot_compare_ci(results, out_dir / "compare_ci.png", task.name)
+    if figures and len(results) > 1:
+        fig, axes = plots.figure(1, 1, (9, 3.8))
+        plots.plot_compare_ci(results, axes[0, 0])
+        axes[0, 0].set_title(f"{task.name}: CI by method")
+        plots.save(fig, out_dir / "compare_ci.png")
     if not quiet:
         print(table)
         print()
     return summaries, interrupted, table
 
 
-def _run_task_quietly(task_path, methods, out_dir, plots, generated):
+def _run_task_quietly(task_path, methods, out_dir, figures, generated):
     """A task as one Dask job: outputs written by the worker, the table returned."""
-    summaries, interrupted, table = run_task(Path(task_path), methods, Path(out_dir), plots, True,
-                                             generated)
+    summaries, interrupted, table = run_task(Path(task_path), methods, Path(out_dir), figures,
+                                             True, generated)
     return summaries, interrupted, table
 
 
@@ -155,15 +146,11 @@ def auto_names(task):
     return [j for j, v in task.initial.items() if v == "auto"]
 
 
-def _plots(model, task, result, run_dir):
-    from . import plots
-
+def _plots(task, result, run_dir):
     title = f"{task.name} ({result.method})"
-    plots.plot_joints(model, result, run_dir / "joints.png", title)
-    plots.plot_ci(model, result, run_dir / "ci.png", title)
-    plots.plot_coefficients(model, result, run_dir / "coefficients.png", title)
     held = {j: v for j, v in task.initial.items() if v != "auto"}
-    plots.plot_path(model, result, run_dir / "path.png", title, held)
+    for name, fig in plots.run_figures(result, title, held).items():
+        plots.save(fig, run_dir / name)
 
 
 def run_main(argv):
@@ -172,8 +159,6 @@ def run_main(argv):
     for path in args.tasks:
         if not path.is_file():
             raise SpecError(f"{path}: no such task file")
-    from . import parallel
-
     if args.workers is not None and args.workers < 1:
         raise SpecError("--workers: must be at least 1")
     parallel.configure(args.scheduler, args.workers)
@@ -244,10 +229,6 @@ def ci_map_main(argv):
     p.add_argument("--out", type=Path, default=Path("results/ci_map"), help="output directory")
     p.add_argument("--generated", type=Path, default=None)
     args = p.parse_args(argv)
-    from .conditioning import ci_of
-    from .plots import plot_ci_map
-    from .search import grid_values
-
     model = load_model(args.robot, args.generated)
     at = _assignments(args.at, model.joints, "--at")
     missing = [j for j in model.joints if j not in at]
@@ -287,12 +268,27 @@ def ci_map_main(argv):
               for k in range(f.shape[0])]
     write_text(args.out / "ci_map.csv", "\n".join(lines) + "\n")
     posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q))
-    plot_ci_map(model, chosen, axes, ci, args.out / "ci_map.png",
-                f"{model.name}: CI at {posture}", best_values)
+    fig, ax = plots.figure(1, 1, (6.5, 5.2))
+    plots.plot_ci_map(chosen, axes, ci, best_values, ax[0, 0])
+    ax[0, 0].set_title(f"{model.name}: CI at {posture}")
+    plots.save(fig, args.out / "ci_map.png")
     where = ", ".join(f"{c}={v:g}" for c, v in zip(chosen, best_values))
     print(f"{model.name} at {posture}: max CI {best_values[-1]:.6g} at {where} "
           f"(step {args.step:g}); min CI {float(ci.min()):.3g}")
     print(f"wrote {args.out / 'ci_map.png'} and {args.out / 'ci_map.csv'}")
+    return 0
+
+
+def options_main(argv):
+    """Every solver option a task file may set, from its declaration."""
+    argparse.ArgumentParser(prog="aej-run options", description=options_main.__doc__).parse_args(argv)
+    print("solver:")
+    for line in describe(SolverSettings):
+        print(f"  {line}")
+    for key, cls in option_sections().items():
+        print(f"solver.{key}:")
+        for line in describe(cls):
+            print(f"  {line}")
     return 0
 
 
@@ -301,6 +297,8 @@ def main(argv=None):
     try:
         if argv and argv[0] == "ci-map":
             return ci_map_main(argv[1:])
+        if argv and argv[0] == "options":
+            return options_main(argv[1:])
         return run_main(argv)
     except AejError as exc:
         print(f"aej-run: {exc}", file=sys.stderr)

@@ -14,8 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SpecError
-from .integrate import PointFailure
+from .conditioning import ci_of
+from .errors import PointFailure
+
+# What a point may fail with: aej's own numerical failures and linear algebra on
+# singular matrices. Anything else is a bug and is raised as one.
+NUMERICAL_FAILURES = (PointFailure, np.linalg.LinAlgError)
 
 
 @dataclass
@@ -66,6 +70,10 @@ def follow(model, method, targets, q0, progress=None):
                     result.failure = _failure(model, k, targets[k], failure.reason, failure.q,
                                               x, f, failure.iterations)
                     break
+                except np.linalg.LinAlgError as exc:
+                    result.failure = _failure(model, k, targets[k], f"linear algebra: {exc}",
+                                              q, x, f, 0)
+                    break
                 for point in points:
                     residual = point.residual
                     if residual is None:
@@ -91,12 +99,6 @@ def follow(model, method, targets, q0, progress=None):
             k = result.solved
             result.failure = {"point": k, "reason": "interrupted",
                               "target": targets[k].tolist() if k < len(targets) else None}
-        except SpecError:
-            raise
-        except Exception as exc:  # numerical trouble inside a kernel: keep what was solved
-            k = result.solved
-            result.failure = _failure(model, k, targets[min(k, len(targets) - 1)], str(exc),
-                                      q, x, f, 0)
     result.elapsed_s = time.perf_counter() - start
     return result
 
@@ -106,7 +108,7 @@ def start_singularity(model, q, target, limit=1e-12):
     with np.errstate(all="ignore"):
         try:
             x = model.task_position(q, target)
-        except Exception as exc:  # noqa: BLE001 - reported, not raised
+        except NUMERICAL_FAILURES as exc:
             return f"singular start: the task position cannot be computed ({exc})"
         if not np.all(np.isfinite(x)):
             return ("singular start: the task position x(q) is not defined at the start posture "
@@ -134,12 +136,10 @@ def _failure(model, k, target, reason, q, x, f, iterations):
             record["residual"] = residual if np.isfinite(residual) else None
             record["joints"] = {j: float(v) for j, v in zip(model.joints, q)}
             try:
-                from .conditioning import ci_of
-
                 x_here = model.task_position(q, target if x is None else x)
                 _, J_q, rows = model.linearize(x_here, q)
                 ci = float(ci_of(model, J_q, rows, f))
                 record["ci"] = ci if np.isfinite(ci) else None
-            except Exception:  # noqa: BLE001 - the CI is extra information only
+            except NUMERICAL_FAILURES:  # the CI is extra information only
                 record["ci"] = None
     return record

@@ -1,8 +1,10 @@
 """One exception hierarchy, caught once by the command-line tools.
 
 ``SpecError`` is a mistake in a user's file (exit code 2); ``SolveError`` is a
-path the solver could not follow (exit code 1). Both carry a one-line message
-that names where the problem is and what is allowed.
+path the solver could not follow (exit code 1), and ``PointFailure`` the
+numerical failure of one point, which the path driver catches to keep the
+points solved before it. Each carries a one-line message that names where the
+problem is and what is allowed.
 """
 
 
@@ -27,3 +29,12 @@ class SolveError(AejError):
 
     exit_code = 1
 
+
+class PointFailure(SolveError):
+    """One target could not be reached; carries why, and the posture and iterations reached."""
+
+    def __init__(self, reason, q=None, iterations=0):
+        super().__init__(reason)
+        self.reason = reason
+        self.q = q
+        self.iterations = iterations

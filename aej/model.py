@@ -11,29 +11,17 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from .errors import SolveError, SpecError, StaleModelError
-from .kernel import Kernel
-
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-GENERATED_DIR = PROJECT_ROOT / "generated"
-ROBOTS_DIR = PROJECT_ROOT / "robots"
-
-
-@dataclass(frozen=True)
-class Coefficient:
-    """An adaptive coefficient f_j: its search box, grid step and fixed baseline value."""
-
-    name: str
-    low: float
-    high: float
-    step: float
-    fixed: float
+from . import resources
+from .errors import PointFailure, SpecError, StaleModelError
+from .kernels.buffer import Kernel
+from .robot import Coefficient
+from .schema import Field
+from .yamlio import load_yaml
 
 
 class Model:
@@ -100,7 +88,7 @@ class Model:
         if self._forward is not None:
             return self._forward(q)[0].copy()
         if x_guess is None:
-            raise SolveError(f"{self.name}: no forward map and no previous task position to "
+            raise PointFailure(f"{self.name}: no forward map and no previous task position to "
                              f"start Newton from")
         x = np.array(x_guess, dtype=float)
         for _ in range(max_iterations):
@@ -109,14 +97,14 @@ class Model:
             try:
                 dx = np.linalg.solve(J_x, -F)
             except np.linalg.LinAlgError:
-                raise SolveError(f"{self.name}: J_x is singular while solving F(x, q) = 0 "
+                raise PointFailure(f"{self.name}: J_x is singular while solving F(x, q) = 0 "
                                  f"for x") from None
             x += dx
             if not np.all(np.isfinite(x)):
                 break
             if np.max(np.abs(dx)) <= tolerance * (1.0 + np.max(np.abs(x))):
                 return x
-        raise SolveError(f"{self.name}: F(x, q) = 0 could not be solved for x at "
+        raise PointFailure(f"{self.name}: F(x, q) = 0 could not be solved for x at "
                          f"q = {np.array2string(np.asarray(q), precision=6)}")
 
 
@@ -125,9 +113,6 @@ def _hash(path):
 
 
 def _robot_name_of(yaml_path):
-    from .schema import Field
-    from .yamlio import load_yaml
-
     document = load_yaml(yaml_path)
     root = Field(document)
     if not isinstance(document.data, dict):
@@ -137,7 +122,7 @@ def _robot_name_of(yaml_path):
 
 def load_model(robot, generated_dir=None, check_source=True):
     """Load the model of ``robot``: a robot name, or the path of its YAML file."""
-    generated_dir = Path(generated_dir) if generated_dir else GENERATED_DIR
+    generated_dir = Path(generated_dir) if generated_dir else resources.generated_dir()
     robot = str(robot)
     yaml_path = None
     if robot.endswith((".yaml", ".yml")):
@@ -161,7 +146,7 @@ def load_model(robot, generated_dir=None, check_source=True):
         raise SpecError(f"{module_path}: cannot load generated model ({exc}); "
                         f"regenerate it with aej-gen") from None
     if check_source:
-        source = yaml_path or (PROJECT_ROOT / module.SOURCE)
+        source = yaml_path or (resources.data_root() / module.SOURCE)
         if not Path(source).is_file():
             raise StaleModelError(f"{module_path.name} was generated from {module.SOURCE}, "
                                   f"which is missing; regenerate from the robot file with aej-gen")

@@ -3,15 +3,19 @@
 ``client()`` gives a Dask distributed client: connected to ``--scheduler
 ADDRESS`` where one was configured, else a local cluster of worker processes
 (one thread each, ``--workers`` of them, default the number of cores), started
-on first use and closed at exit. Work is sent as plain data (robot name, arrays,
-settings) to module-level functions, so any worker with aej installed can run it.
+on first use and closed at exit. ``run_all`` sends one job per item to it as
+plain data (a module-level function, arrays, settings), so any worker with aej
+installed can run it; this module knows no method.
 """
 
 from __future__ import annotations
 
 import atexit
-import dataclasses
 import os
+
+import numpy as np
+
+from .model import load_model
 
 _config = {"scheduler": None, "workers": None}
 _state = {"client": None, "cluster": None}
@@ -46,31 +50,24 @@ def close():
         _state["cluster"] = None
 
 
+def run_all(function, items, *shared, **keywords):
+    """[function(*shared, item, **keywords) for item in items], one Dask job per item.
+
+    Arrays among ``shared`` are sent to every worker once, not once per job.
+    """
+    dask = client()
+    sent = [dask.scatter(value, broadcast=True) if isinstance(value, np.ndarray) else value
+            for value in shared]
+    futures = [dask.submit(function, *sent, item, pure=False, **keywords) for item in items]
+    return dask.gather(futures)
+
+
 _models = {}
 
 
-def _model(robot, generated):
-    from .model import load_model
-
+def worker_model(robot, generated):
+    """The model of ``robot``, loaded once per worker process."""
     key = (robot, generated)
     if key not in _models:
         _models[key] = load_model(robot, generated)
     return _models[key]
-
-
-def score_fixed(robot, generated, targets, q0, coefficients, settings):
-    """Follow the whole task with fixed ``coefficients``: (sum of CI / points, solved)."""
-    import numpy as np
-
-    from .adaptive import Fixed
-    from .driver import follow
-    from .methods import SolverSettings
-
-    model = _model(robot, generated)
-    method = Fixed(model, SolverSettings(**settings), coefficients=np.asarray(coefficients))
-    result = follow(model, method, targets, q0)
-    return float(np.sum(result.ci)) / len(targets), result.solved
-
-
-def settings_dict(settings):
-    return dataclasses.asdict(settings)

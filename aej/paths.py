@@ -1,5 +1,10 @@
 """Task paths: the sequence of targets P_k the end-effector must pass through.
 
+A path kind is added in one place, by registering its reader:
+
+    @path_kind("circle")
+    def read_circle(field, task, base_dir) -> TaskPath
+
 - ``raster``: zig-zag rows over a rectangle (test 1): two task coordinates take
   ``[start, end]``; the first varies along a row, the second from row to row,
   both by ``linspace`` with the ends included; odd rows run start -> end, even
@@ -15,14 +20,47 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .schema import Field
 
-PATH_KINDS = ("raster", "circle", "points")
 MAX_POINTS = 10_000_000
+
+_KINDS = {}
+
+
+@dataclass
+class TaskPath:
+    """The targets of a path (N, m), and what its definition says about them."""
+
+    targets: np.ndarray
+    kind: str
+    laps: int | None = None   # whole laps (at least two) of a closed path
+
+
+def path_kind(name):
+    """Decorator: register ``reader(field, task, base_dir) -> TaskPath`` as path kind ``name``."""
+    def decorate(reader):
+        _KINDS[name] = reader
+        return reader
+    return decorate
+
+
+def path_kinds():
+    return tuple(_KINDS)
+
+
+def read_path(field: Field, task, base_dir):
+    """The path of a task file's ``path`` section, for task coordinates ``task``."""
+    if not isinstance(field.value, dict):
+        raise field.error("expected a mapping with a 'kind' and its keys")
+    if "kind" not in field.value:
+        raise field.error(f"missing key 'kind'; kinds: {', '.join(_KINDS)}")
+    kind = field["kind"].string(tuple(_KINDS))
+    return _KINDS[kind](field, list(task), base_dir)
 
 
 def raster(along, across, rows, per_row, constants, task):
@@ -49,42 +87,8 @@ def circle(center, radius, laps, points, plane):
     return out
 
 
-def read_path(field: Field, task, base_dir):
-    """Targets (N, m) from a task file's ``path`` section."""
-    m = len(task)
-    field.mapping(("kind",), _ALL_PATH_KEYS + tuple(task))
-    kind = field["kind"].string(PATH_KINDS)
-    if kind == "raster":
-        return _read_raster(field, task)
-    if kind == "circle":
-        field.mapping(("kind", "center", "radius", "laps", "points"), ("plane",))
-        center = [item.number() for item in field["center"].elements(m, m)]
-        radius = field["radius"].number(exclusive_minimum=0.0)
-        laps = field["laps"].number(exclusive_minimum=0.0)
-        points = field["points"].integer(2, MAX_POINTS)
-        plane = (0, 1)
-        if field["plane"].present:
-            names = [item.string(task) for item in field["plane"].elements(2, 2)]
-            if names[0] == names[1]:
-                raise field["plane"].error("name two different task coordinates")
-            plane = (task.index(names[0]), task.index(names[1]))
-        elif m < 2:
-            raise field.error("a circle needs at least two task coordinates")
-        return circle(center, radius, laps, points, plane)
-    field.mapping(("kind",), ("points", "file"))
-    if field["points"].present == field["file"].present:
-        raise field.error("give either 'points' (an inline list) or 'file' (a CSV file)")
-    if field["points"].present:
-        rows = [[v.number() for v in row.elements(m, m)]
-                for row in field["points"].elements(1, MAX_POINTS)]
-        return np.array(rows, dtype=float)
-    return _read_csv(field["file"], task, base_dir)
-
-
-_ALL_PATH_KEYS = ("rows", "points_per_row", "center", "radius", "laps", "points", "plane", "file")
-
-
-def _read_raster(field, task):
+@path_kind("raster")
+def read_raster(field, task, base_dir):
     along, across, constants = None, None, {}
     allowed = set(task)
     # A two-coordinate task may use the keys x and y whatever its coordinates are called.
@@ -120,7 +124,40 @@ def _read_raster(field, task):
     per_row = field["points_per_row"].integer(1, MAX_POINTS)
     if rows * per_row > MAX_POINTS:
         raise field.error(f"raster of {rows * per_row} points; at most {MAX_POINTS}")
-    return raster(along, across, rows, per_row, constants, list(task))
+    return TaskPath(raster(along, across, rows, per_row, constants, list(task)), "raster")
+
+
+@path_kind("circle")
+def read_circle(field, task, base_dir):
+    m = len(task)
+    field.mapping(("kind", "center", "radius", "laps", "points"), ("plane",))
+    center = [item.number() for item in field["center"].elements(m, m)]
+    radius = field["radius"].number(exclusive_minimum=0.0)
+    laps = field["laps"].number(exclusive_minimum=0.0)
+    points = field["points"].integer(2, MAX_POINTS)
+    plane = (0, 1)
+    if field["plane"].present:
+        names = [item.string(task) for item in field["plane"].elements(2, 2)]
+        if names[0] == names[1]:
+            raise field["plane"].error("name two different task coordinates")
+        plane = (task.index(names[0]), task.index(names[1]))
+    elif m < 2:
+        raise field.error("a circle needs at least two task coordinates")
+    whole = int(laps) if laps >= 2 and float(laps).is_integer() else None
+    return TaskPath(circle(center, radius, laps, points, plane), "circle", laps=whole)
+
+
+@path_kind("points")
+def read_points(field, task, base_dir):
+    m = len(task)
+    field.mapping(("kind",), ("points", "file"))
+    if field["points"].present == field["file"].present:
+        raise field.error("give either 'points' (an inline list) or 'file' (a CSV file)")
+    if field["points"].present:
+        rows = [[v.number() for v in row.elements(m, m)]
+                for row in field["points"].elements(1, MAX_POINTS)]
+        return TaskPath(np.array(rows, dtype=float), "points")
+    return TaskPath(_read_csv(field["file"], task, base_dir), "points")
 
 
 def _read_csv(item, task, base_dir):

@@ -1,23 +1,28 @@
 """Figures in the manner of the paper's: joints, CI, coefficients, path, CI maps.
 
-Every figure is written atomically as PNG. matplotlib runs headless (Agg).
+Every ``plot_*`` function draws into the matplotlib axes it is given (or, with
+none, into a new pyplot figure) and never touches the backend, so it works in
+a notebook as in a script. ``run_figures`` draws a run's four figures on
+standalone ``Figure`` objects, and ``save`` writes one atomically as PNG; the
+command-line tools use these, and need no display.
 """
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .atomic import atomic_path  # noqa: E402
+from .atomic import atomic_path
 
 
-def _save(fig, path):
-    with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=110, bbox_inches="tight", format="png")
-    plt.close(fig)
+def _axes(ax, count=1, figsize=(8, 4), **kw):
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    rows, cols = _grid(count) if count > 1 else (1, 1)
+    _, axes = plt.subplots(rows, cols, figsize=figsize, squeeze=False, **kw)
+    return axes.flat[0] if count == 1 else axes
 
 
 def _grid(count):
@@ -26,67 +31,76 @@ def _grid(count):
     return rows, cols
 
 
-def plot_joints(model, result, path, title):
-    """Joint variables along the path (Figs. 6-9, 14-17)."""
-    q = np.array(result.q)
-    rows, cols = _grid(model.n)
-    fig, axes = plt.subplots(rows, cols, figsize=(5 * cols, 2.6 * rows), squeeze=False, sharex=True)
+def figure(rows=1, cols=1, figsize=(8, 4), **kw):
+    """A standalone figure (no pyplot, no backend) and its axes array."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, squeeze=False, **kw)
+
+
+def save(fig, path):
+    with atomic_path(path) as temporary:
+        fig.savefig(temporary, dpi=110, bbox_inches="tight", format="png")
+
+
+def plot_joints(result, axes=None):
+    """Joint variables along the path (Figs. 6-9, 14-17): one axes per joint."""
+    model, q = result.robot, result.joints
+    axes = np.ravel(_axes(axes, model.n, (10, 2.6 * _grid(model.n)[0]), sharex=True))
     for i, joint in enumerate(model.joints):
-        ax = axes.flat[i]
+        ax = axes[i]
         ax.plot(np.arange(len(q)), q[:, i], lw=0.9)
         ax.set_ylabel(joint)
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[model.n:]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
         ax.set_xlabel("point")
-    fig.suptitle(f"{title}: joint variables")
-    _save(fig, path)
+    for ax in axes[model.n:]:
+        ax.set_visible(False)
+    return axes
 
 
-def plot_coefficients(model, result, path, title):
-    """The coefficients chosen at each point (Figs. 11-12, 18-19)."""
-    f = np.array(result.f)
-    fig, axes = plt.subplots(model.p, 1, figsize=(8, 2.4 * model.p), squeeze=False, sharex=True)
+def plot_coefficients(result, axes=None):
+    """The coefficients chosen at each point (Figs. 11-12, 18-19): one axes per coefficient."""
+    model, f = result.robot, result.coefficients
+    axes = np.ravel(_axes(axes, model.p, (8, 2.4 * model.p), sharex=True))
     for j, c in enumerate(model.coefficients):
-        ax = axes[j, 0]
-        ax.plot(np.arange(len(f)), f[:, j], lw=0.8)
-        ax.set_ylim(c.low - 0.05 * (c.high - c.low), c.high + 0.05 * (c.high - c.low))
+        ax = axes[j]
+        if f is not None:
+            ax.plot(np.arange(len(f)), f[:, j], lw=0.8)
+        ax.set_ylim(c.low - 0.05 * c.span, c.high + 0.05 * c.span)
         ax.set_ylabel(c.name)
         ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("point")
-    fig.suptitle(f"{title}: coefficients")
-    _save(fig, path)
+    axes[-1].set_xlabel("point")
+    return axes
 
 
-def plot_ci(model, result, path, title):
-    """CI along the path, and over the task plane as a map (Fig. 10)."""
-    ci = np.array(result.ci)
-    targets = result.targets[: result.solved]
-    two_d = model.m >= 2
-    fig, axes = plt.subplots(1, 2 if two_d else 1, figsize=(12 if two_d else 7, 4), squeeze=False)
-    ax = axes[0, 0]
+def plot_ci(result, ax=None):
+    """CI along the path."""
+    ax = _axes(ax)
+    ci = result.ci
     ax.plot(np.arange(len(ci)), ci, lw=0.8)
     ax.set_xlabel("point")
     ax.set_ylabel("CI")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.set_title(f"GCI = {np.mean(ci):.4f}" if len(ci) else "no point solved")
-    if two_d and len(ci):
-        ax = axes[0, 1]
-        shown = ax.scatter(targets[:, 0], targets[:, 1], c=ci, s=14, marker="s", cmap="viridis",
-                           vmin=0, vmax=1)
-        fig.colorbar(shown, ax=ax, label="CI")
-        ax.set_xlabel(model.task[0])
-        ax.set_ylabel(model.task[1])
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title("CI at each target")
-    fig.suptitle(f"{title}: conditioning index")
-    _save(fig, path)
+    return ax
+
+
+def plot_ci_over_targets(result, ax=None):
+    """CI at each target over the plane of the first two task coordinates (Fig. 10)."""
+    ax = _axes(ax)
+    model, targets = result.robot, result.targets[: result.solved]
+    shown = ax.scatter(targets[:, 0], targets[:, 1], c=result.ci, s=14, marker="s",
+                       cmap="viridis", vmin=0, vmax=1)
+    ax.figure.colorbar(shown, ax=ax, label="CI")
+    ax.set_xlabel(model.task[0])
+    ax.set_ylabel(model.task[1])
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("CI at each target")
+    return ax
 
 
 def workspace_samples(model, fixed, count=6000, seed=0):
-    """Task positions reached by joints drawn in their limits, ``fixed`` joints held."""
+    """Task positions reached by joints drawn in their ranges, ``fixed`` joints held."""
     if not model.has_forward:
         return None
     rng = np.random.default_rng(seed)
@@ -107,21 +121,23 @@ def workspace_samples(model, fixed, count=6000, seed=0):
     return np.array(points) if points else None
 
 
-def plot_path(model, result, path, title, fixed_joints):
-    """The path over the workspace (Figs. 4-5, 13): targets and the positions reached."""
-    if model.m < 2:
-        return
-    fig, ax = plt.subplots(figsize=(6.5, 6))
-    cloud = workspace_samples(model, fixed_joints)
+def plot_path(result, ax=None, held=None):
+    """The path over the workspace (Figs. 4-5, 13): targets and the positions reached.
+
+    ``held`` joints (name -> value) are fixed when sampling the workspace.
+    """
+    ax = _axes(ax, figsize=(6.5, 6))
+    model, held = result.robot, held or {}
+    cloud = workspace_samples(model, held)
     if cloud is not None:
-        held = ", ".join(f"{k}={v:g}" for k, v in fixed_joints.items())
+        shown = ", ".join(f"{k}={v:g}" for k, v in held.items())
         ax.scatter(cloud[:, 0], cloud[:, 1], s=1, color="0.8",
-                   label=f"workspace ({held})" if held else "workspace")
+                   label=f"workspace ({shown})" if shown else "workspace")
     targets = result.targets
     ax.plot(targets[:, 0], targets[:, 1], lw=0.6, color="C0", label="path")
     ax.plot(targets[0, 0], targets[0, 1], "o", color="C2", label="start")
     if result.solved:
-        reached = np.array([model.task_position(q, t) for q, t in zip(result.q, targets)])
+        reached = np.array([model.task_position(q, t) for q, t in zip(result.joints, targets)])
         ax.plot(reached[:, 0], reached[:, 1], ".", ms=2, color="C1", label="reached")
     if result.failure and result.failure.get("target"):
         t = result.failure["target"]
@@ -130,13 +146,12 @@ def plot_path(model, result, path, title, fixed_joints):
     ax.set_ylabel(model.task[1])
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{title}: path")
-    _save(fig, path)
+    return ax
 
 
-def plot_ci_map(model, names, axes_values, ci, path, title, best):
+def plot_ci_map(names, axes_values, ci, best, ax=None):
     """CI over the coefficient box at one posture (Fig. 1); 1 or 2 coefficients."""
-    fig, ax = plt.subplots(figsize=(6.5, 5.2))
+    ax = _axes(ax, figsize=(6.5, 5.2))
     if len(names) == 1:
         ax.plot(axes_values[0], ci)
         ax.set_xlabel(names[0])
@@ -145,19 +160,18 @@ def plot_ci_map(model, names, axes_values, ci, path, title, best):
     else:
         shown = ax.pcolormesh(axes_values[0], axes_values[1], ci.T, shading="auto",
                               cmap="viridis", vmin=0)
-        fig.colorbar(shown, ax=ax, label="CI")
+        ax.figure.colorbar(shown, ax=ax, label="CI")
         ax.contour(axes_values[0], axes_values[1], ci.T, levels=10, colors="k", linewidths=0.3)
         ax.plot(best[0], best[1], "r*", ms=12, label=f"max CI = {best[-1]:.4f}")
         ax.set_xlabel(names[0])
         ax.set_ylabel(names[1])
         ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(title)
-    _save(fig, path)
+    return ax
 
 
-def plot_compare_ci(results, path, title):
-    """CI along the path for several methods, overlaid."""
-    fig, ax = plt.subplots(figsize=(9, 3.8))
+def plot_compare_ci(results, ax=None):
+    """CI along the path for several runs, overlaid."""
+    ax = _axes(ax, figsize=(9, 3.8))
     for result in results:
         if result.solved:
             ax.plot(np.arange(result.solved), result.ci, lw=0.8,
@@ -167,5 +181,33 @@ def plot_compare_ci(results, path, title):
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"{title}: CI by method")
-    _save(fig, path)
+    return ax
+
+
+def run_figures(result, title, held=None):
+    """{file name: Figure} of one run: joints, CI, coefficients and path."""
+    model = result.robot
+    figures = {}
+    rows, cols = _grid(model.n)
+    fig, axes = figure(rows, cols, (5 * cols, 2.6 * rows), sharex=True)
+    plot_joints(result, axes)
+    fig.suptitle(f"{title}: joint variables")
+    figures["joints.png"] = fig
+    two_d = model.m >= 2
+    fig, axes = figure(1, 2 if two_d else 1, (12 if two_d else 7, 4))
+    plot_ci(result, axes[0, 0])
+    if two_d and result.solved:
+        plot_ci_over_targets(result, axes[0, 1])
+    fig.suptitle(f"{title}: conditioning index")
+    figures["ci.png"] = fig
+    if result.coefficients is not None:
+        fig, axes = figure(model.p, 1, (8, 2.4 * model.p), sharex=True)
+        plot_coefficients(result, axes)
+        fig.suptitle(f"{title}: coefficients")
+        figures["coefficients.png"] = fig
+    if model.m >= 2:
+        fig, axes = figure(1, 1, (6.5, 6))
+        plot_path(result, axes[0, 0], held)
+        axes[0, 0].set_title(f"{title}: path")
+        figures["path.png"] = fig
+    return figures

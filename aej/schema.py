@@ -12,15 +12,11 @@ import keyword
 import math
 import re
 
+from .robot import RESERVED_NAMES
 from .yamlio import Document
 
 _IDENTIFIER = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 MAX_NAME_LENGTH = 64
-
-# Names an expression may use as functions or constants; user symbols may not shadow them.
-FUNCTION_NAMES = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "exp", "log")
-CONSTANT_NAMES = ("pi",)
-RESERVED_NAMES = frozenset(FUNCTION_NAMES + CONSTANT_NAMES + ("e", "ca", "np", "math"))
 
 _MISSING = object()
 

@@ -56,7 +56,7 @@ def search_start(task, model, targets, method, progress=None):
         best = max(itertools.product(*local), key=score)
     value, q0, result = tried[tuple(round(v, 12) for v in best)]
     if q0 is None:
-        raise SpecError(f"{task.path}: initial_search: no candidate start posture satisfies "
+        raise SpecError(f"{task.source}: initial_search: no candidate start posture satisfies "
                         f"the closure at the first target")
     report = {"auto_joints": {n: float(v) for n, v in zip(names, best)},
               "bounds": {n: list(b) for n, b in bounds.items()},

@@ -1,4 +1,9 @@
-"""Task files: which robot, which path, from which posture, with which solver.
+"""Tasks: which robot, which path, from which posture, with which solver.
+
+A task is read from a YAML file (``load_task``) or built in code (``Task``),
+both through the same validation, so a mistake in either is reported the same
+way (``SpecError``: file or task name, line where there is one, key, what is
+allowed). A task file:
 
     robot: planar_4p              # a robot name (generated/<name>.py) or a robot YAML path
     path: {kind: raster, ...}     # see aej.paths
@@ -10,118 +15,182 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
+from . import resources
 from .errors import SpecError
-from .methods import METHODS, SolverSettings
-from .paths import read_path
+from .methods import SolverSettings, method_names, option_sections
+from .model import Model, load_model
+from .options import options_of, read_options
+from .paths import TaskPath, read_path
 from .schema import Field
-from .yamlio import load_yaml
+from .yamlio import Document, load_yaml
 
-TASK_KEYS_REQUIRED = ("robot", "path")
-TASK_KEYS_OPTIONAL = ("description", "initial", "initial_search", "guess", "solver", "reference")
-SOLVER_KEYS = ("method", "tolerance", "max_iterations", "ci_warning", "compile", "grid_step",
-               "adaptive", "damping", "adaptive_damping", "nullspace_gain", "nullspace_objective")
-ADAPTIVE_KEYS = {  # key: (kind, minimum, maximum)
-    "global_below": ("number", 0.0, 1.0), "cooldown": ("integer", 0, 10**6),
-    "lookahead": ("integer", 0, 4096), "lookahead_candidates": ("integer", 1, 64),
-    "near_best": ("number", 0.0, 1.0), "unroll": ("integer", 1, 64),
-    "coefficient_steps": ("integer", 0, 16), "chunk": ("integer", 1, 4096),
-    "max_substeps": ("integer", 1, 1024),
-}
+TASK_KEYS_REQUIRED = ("robot",)
+TASK_KEYS_OPTIONAL = ("path", "description", "initial", "initial_search", "guess", "solver",
+                      "reference")
 INITIAL_SEARCH_KEYS = ("bounds", "grid", "refinements")
 REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
 
 
-@dataclass
-class TaskSpec:
-    path: str
-    name: str
-    robot: str
-    description: str
-    path_field: Field
-    initial: dict
-    guess: dict
-    methods: list
-    settings: SolverSettings
-    ci_warning: float
-    reference: dict = field(default_factory=dict)
-    initial_field: Field | None = None
-    initial_search: dict = field(default_factory=dict)
-    initial_search_field: Field | None = None
-    laps: int | None = None   # whole laps of a closed path, for the cyclicity figures
+def solver_keys():
+    """Every key a task file's ``solver`` section may hold."""
+    return (("method",) + tuple(name for name, _, _ in options_of(SolverSettings))
+            + tuple(option_sections()))
 
 
-def load_task(path) -> TaskSpec:
-    """Read and validate a task file (the path itself is read once the robot is known)."""
-    document = load_yaml(path)
-    root = Field(document)
-    if document.data is None:
-        raise document.error((), "empty file; a task file needs keys robot and path")
-    root.mapping(TASK_KEYS_REQUIRED, TASK_KEYS_OPTIONAL)
-    robot = root["robot"].string(max_length=4096)
-    if robot.endswith((".yaml", ".yml")) and not Path(robot).is_absolute():
-        robot = str(Path(path).parent / robot)
-    elif not robot.endswith((".yaml", ".yml")):
-        root["robot"].name()
-    description = root["description"].string() if root["description"].present else ""
-    initial = {}
-    if root["initial"].present:
-        for key, item in root["initial"].items():
-            initial[key] = "auto" if item.value == "auto" else item.number()
-    guess = {key: item.number() for key, item in root["guess"].items()} if root["guess"].present else {}
+class Task:
+    """A path to follow with a robot, from a start posture, with solver settings.
 
-    solver = root["solver"].default({}).mapping((), SOLVER_KEYS)
-    methods = ["adaptive"]
-    if solver["method"].present:
-        methods = parse_methods(solver["method"].string(), solver["method"].error)
-    adaptive = {}
-    if solver["adaptive"].present:
-        for key, item in solver["adaptive"].mapping((), tuple(ADAPTIVE_KEYS)).items():
-            kind, low, high = ADAPTIVE_KEYS[key]
-            adaptive[key] = (item.number(low, high) if kind == "number"
-                             else item.integer(low, high))
-    settings = SolverSettings(
-        tolerance=solver["tolerance"].default(1e-10).number(exclusive_minimum=0.0),
-        max_iterations=solver["max_iterations"].default(100).integer(1, 100_000),
-        compile=solver["compile"].default(True).boolean(),
-        grid_step=(solver["grid_step"].number(exclusive_minimum=0.0)
-                   if solver["grid_step"].present else None),
-        adaptive=adaptive,
-        damping=solver["damping"].default(0.01).number(exclusive_minimum=0.0),
-        adaptive_damping=solver["adaptive_damping"].default(False).boolean(),
-        nullspace_gain=solver["nullspace_gain"].default(0.1).number(minimum=0.0),
-        nullspace_objective=solver["nullspace_objective"].default("manipulability").string(
-            ("manipulability", "ci")),
-    )
-    ci_warning = solver["ci_warning"].default(0.0).number(minimum=0.0, maximum=1.0)
+    Built in code::
 
-    reference = {}
-    if root["reference"].present:
-        ref = root["reference"].mapping((), ("source", "methods"))
-        reference["source"] = ref["source"].string() if ref["source"].present else "reference"
-        reference["methods"] = {}
+        task = aej.Task("planar_4p", path={"kind": "circle", "center": [0.5325, 0.8],
+                        "radius": 0.5, "laps": 1, "points": 200},
+                        initial={"d1": 1.065, "d4": 0.0}, solver={"method": "adaptive"})
+
+    ``robot`` is a robot name, a robot YAML path or a loaded robot; the targets
+    are a ``path`` description (as in a task file) or an array ``targets`` of
+    shape (N, m); ``solver`` is a mapping as in a task file or a ``SolverSettings``.
+    """
+
+    def __init__(self, robot, path=None, targets=None, initial=None, guess=None,
+                 initial_search=None, solver=None, name="task", description="",
+                 reference=None):
+        self._model = robot if isinstance(robot, Model) else None
+        data = {"robot": robot.name if isinstance(robot, Model) else str(robot)}
+        for key, value in (("path", path), ("initial", initial), ("guess", guess),
+                           ("initial_search", initial_search), ("reference", reference)):
+            if value is not None:
+                data[key] = value
+        if description:
+            data["description"] = description
+        given_settings = None
+        if isinstance(solver, SolverSettings):
+            given_settings = solver
+        elif solver is not None:
+            data["solver"] = solver
+        if (path is None) == (targets is None):
+            raise SpecError(f"{name}: give either a path description or an array of targets")
+        self._targets = None
+        if targets is not None:
+            self._targets = np.array(targets, dtype=float)
+            if self._targets.ndim != 2 or not len(self._targets) or \
+                    not np.all(np.isfinite(self._targets)):
+                raise SpecError(f"{name}: targets must be a finite array of shape (points, m)")
+        self._read(Document(path=name, data=data), name, Path.cwd())
+        if given_settings is not None:
+            self.settings = given_settings
+
+    @classmethod
+    def from_file(cls, path):
+        """The task of a task file."""
+        self = cls.__new__(cls)
+        self._model, self._targets = None, None
+        document = load_yaml(path)
+        self._read(document, Path(path).stem, Path(path).parent)
+        return self
+
+    def _read(self, document, name, base_dir):
+        root = Field(document)
+        if document.data is None:
+            raise document.error((), "empty file; a task file needs keys robot and path")
+        root.mapping(TASK_KEYS_REQUIRED, TASK_KEYS_OPTIONAL)
+        if not root["path"].present and self._targets is None:
+            raise root.error("missing key 'path'")
+        self.document, self.name, self.base_dir = document, name, Path(base_dir)
+        self.source = document.path
+        robot = root["robot"].string(max_length=4096)
+        if robot.endswith((".yaml", ".yml")) and not Path(robot).is_absolute():
+            robot = str(Path(base_dir) / robot)
+        elif not robot.endswith((".yaml", ".yml")):
+            root["robot"].name()
+        self.robot = robot
+        self.description = root["description"].string() if root["description"].present else ""
+        self.path_field = root["path"]
+        self.initial_field = root["initial"]
+        self.initial = {}
+        if root["initial"].present:
+            for key, item in root["initial"].items():
+                self.initial[key] = "auto" if item.value == "auto" else item.number()
+        self.guess = ({key: item.number() for key, item in root["guess"].items()}
+                      if root["guess"].present else {})
+        self._read_solver(root["solver"].default({}))
+        self._read_reference(root["reference"])
+        self.initial_search_field = root["initial_search"]
+        self.initial_search = {}
+        if root["initial_search"].present:
+            search = root["initial_search"].mapping((), INITIAL_SEARCH_KEYS)
+            if search["bounds"].present:
+                self.initial_search["bounds"] = {k: v.number_pair()
+                                                 for k, v in search["bounds"].items()}
+            self.initial_search["grid"] = search["grid"].default(5).integer(2, 101)
+            self.initial_search["refinements"] = search["refinements"].default(2).integer(0, 10)
+
+    def _read_solver(self, solver):
+        solver.mapping((), solver_keys())
+        self.methods = ["adaptive"]
+        if solver["method"].present:
+            self.methods = parse_methods(solver["method"].string(), solver["method"].error)
+        sections = {key: read_options(cls, solver[key])
+                    for key, cls in option_sections().items() if solver[key].present}
+        self.settings = read_options(SolverSettings, solver, extra=("method",) + tuple(
+            option_sections()), method_options=sections)
+
+    def _read_reference(self, field):
+        self.reference = {}
+        if not field.present:
+            return
+        ref = field.mapping((), ("source", "methods"))
+        self.reference["source"] = ref["source"].string() if ref["source"].present else "reference"
+        self.reference["methods"] = {}
         if ref["methods"].present:
             for name, item in ref["methods"].items():
-                if name not in METHODS:
-                    raise item.error(f"unknown method; methods: {', '.join(METHODS)}")
+                if name not in method_names():
+                    raise item.error(f"unknown method; methods: {', '.join(method_names())}")
                 item.mapping((), REFERENCE_METRICS)
-                reference["methods"][name] = {k: v.number() for k, v in item.items()}
-    initial_search = {}
-    if root["initial_search"].present:
-        search = root["initial_search"].mapping((), INITIAL_SEARCH_KEYS)
-        if search["bounds"].present:
-            initial_search["bounds"] = {k: v.number_pair() for k, v in search["bounds"].items()}
-        initial_search["grid"] = search["grid"].default(5).integer(2, 101)
-        initial_search["refinements"] = search["refinements"].default(2).integer(0, 10)
-    return TaskSpec(path=str(path), name=Path(path).stem, robot=robot, description=description,
-                    path_field=root["path"], initial=initial, guess=guess, methods=methods,
-                    settings=settings, ci_warning=ci_warning, reference=reference,
-                    initial_field=root["initial"], initial_search=initial_search,
-                    initial_search_field=root["initial_search"])
+                self.reference["methods"][name] = {k: v.number() for k, v in item.items()}
+
+    @property
+    def ci_warning(self):
+        return self.settings.ci_warning
+
+    def model(self, generated=None):
+        """The task's robot, loaded once."""
+        if self._model is None:
+            self._model = load_model(self.robot, generated)
+        return self._model
+
+    def path(self, model=None):
+        """The task's path (``TaskPath``) for the robot's task coordinates."""
+        model = model or self.model()
+        if self._targets is not None:
+            if self._targets.shape[1] != model.m:
+                raise SpecError(f"{self.name}: targets have {self._targets.shape[1]} columns; "
+                                f"{model.name} has {model.m} task coordinates")
+            return TaskPath(self._targets.copy(), "points")
+        return read_path(self.path_field, list(model.task), self.base_dir)
+
+    def with_settings(self, **changes):
+        """A copy of this task with solver settings changed."""
+        copy = Task.__new__(Task)
+        copy.__dict__.update(self.__dict__)
+        copy.settings = dataclasses.replace(self.settings, **changes)
+        return copy
+
+    def with_initial(self, initial):
+        """A copy of this task starting from other given joints."""
+        copy = Task.__new__(Task)
+        copy.__dict__.update(self.__dict__)
+        copy.initial = dict(initial)
+        return copy
+
+
+def load_task(path) -> Task:
+    """Read and validate a task file (its path is read once the robot is known)."""
+    return Task.from_file(path)
 
 
 def parse_methods(text, error):
@@ -129,23 +198,12 @@ def parse_methods(text, error):
     if not names:
         raise error("name at least one method")
     for name in names:
-        if name not in METHODS:
-            raise error(f"unknown method '{name}'; methods: {', '.join(METHODS)}")
+        if name not in method_names():
+            raise error(f"unknown method '{name}'; methods: {', '.join(method_names())}")
     return names
 
 
-def targets_of(task: TaskSpec, model):
-    """The task's targets (N, m) for ``model``'s task coordinates."""
-    targets = read_path(task.path_field, list(model.task), Path(task.path).parent)
-    path = task.path_field.value
-    task.laps = None
-    if path.get("kind") == "circle" and float(path["laps"]) >= 2 and \
-            float(path["laps"]).is_integer():
-        task.laps = int(path["laps"])
-    return targets
-
-
-def auto_joints(task: TaskSpec, model):
+def auto_joints(task: Task, model):
     """The joints the task leaves to the start search, with their bounds."""
     names = [j for j, v in task.initial.items() if v == "auto"]
     bounds = {}
@@ -166,7 +224,7 @@ def auto_joints(task: TaskSpec, model):
     return bounds
 
 
-def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_iterations=100,
+def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterations=100,
                     assigned=None):
     """q0: the given joints, the others solved from F(first target, q) = 0 by Newton.
 
@@ -182,7 +240,7 @@ def initial_posture(task: TaskSpec, model, first_target, tolerance=1e-12, max_it
             raise where[name].error("'auto' joints are chosen by the start search")
     for name in task.guess:
         if name not in model.joints:
-            raise SpecError(f"{task.path}: guess.{name}: not a joint of {model.name}")
+            raise SpecError(f"{task.source}: guess.{name}: not a joint of {model.name}")
     q = model.configurations.get("home", np.ones(model.n)).astype(float).copy()
     for i, j in enumerate(model.joints):
         if j in task.guess:
@@ -221,9 +279,7 @@ def check_eliminate(model, q0, x0, task):
     sigma = np.linalg.svd(H_a, compute_uv=False)
     if np.all(np.isfinite(sigma)) and sigma[0] > 0 and sigma[-1] / sigma[0] > 1e-12:
         return
-    from .model import PROJECT_ROOT
-
-    source = PROJECT_ROOT / model.module.SOURCE
+    source = resources.data_root() / model.module.SOURCE
     where = str(model.module.SOURCE)
     if source.is_file():
         where = load_yaml(model.module.SOURCE, source.read_text(encoding="utf-8")).where(
@@ -231,5 +287,5 @@ def check_eliminate(model, q0, x0, task):
     names = ", ".join(model.joints[i] for i in model.eliminate)
     posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q0))
     raise SpecError(f"{where}: conditioning.eliminate: the constraint block of {names} is "
-                    f"singular at the initial posture of {task.path} ({posture}); eliminate other "
+                    f"singular at the initial posture of {task.source} ({posture}); eliminate other "
                     f"joints or start elsewhere")

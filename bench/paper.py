@@ -24,12 +24,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from aej.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
+from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
 from aej.driver import follow  # noqa: E402
 from aej.methods import make_method  # noqa: E402
 from aej.model import load_model  # noqa: E402
 from aej.paths import circle  # noqa: E402
-from aej.tasks import initial_posture, load_task, targets_of  # noqa: E402
+from aej.tasks import initial_posture, load_task  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,
             ("paper_test2", "fixed"): 350.0, ("paper_test2", "adaptive"): 1000.0}
@@ -68,7 +68,7 @@ def paper_tables(repeats, quick):
     model = load_model("planar_4p")
     for name in ("paper_test1", "paper_test2"):
         task = load_task(ROOT / "tasks" / f"{name}.yaml")
-        targets = targets_of(task, model)
+        targets = task.path(model).targets
         q0 = initial_posture(task, model, targets[0])
         settings = task.settings
         print(f"\n### {name} ({len(targets)} points, from Fig. 4's posture)\n")

@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT))
 from aej.driver import follow  # noqa: E402
 from aej.methods import make_method  # noqa: E402
 from aej.model import load_model  # noqa: E402
-from aej.report import cyclicity, limit_violations  # noqa: E402
-from aej.tasks import initial_posture, load_task, targets_of  # noqa: E402
+from aej.metrics import cyclicity, limit_violations  # noqa: E402
+from aej.tasks import initial_posture, load_task  # noqa: E402
 
 DH = [(0.0, 0.333, 0.0), (0.0, 0.0, -np.pi / 2), (0.0, 0.316, np.pi / 2),
       (0.0825, 0.0, np.pi / 2), (-0.0825, 0.384, -np.pi / 2), (0.0, 0.0, np.pi / 2),
@@ -49,7 +49,7 @@ def metrics(model, task, name, qs, targets, seconds, residual):
     steps = np.diff(q, axis=0)
     ci = [jq_ci(model, qk, t) for qk, t in zip(q, targets)]
     violations = limit_violations(model, q)
-    drift = cyclicity(q, len(targets), task.laps)
+    drift = cyclicity(q, len(targets), task.path(model).laps)
     return (f"| {name} | {len(q)}/{len(targets)} | {seconds / max(len(q), 1) * 1e6:.1f} | "
             f"{residual:.1e} | {np.mean(ci):.4f} | {np.min(ci):.4f} | "
             f"{np.linalg.norm(steps, axis=1).sum():.3f} | {np.abs(steps).max():.4f} | "
@@ -135,7 +135,7 @@ def main():
     for task_name, pose in (("panda_position_circle", False), ("panda_pose_circle", True)):
         task = load_task(ROOT / "tasks" / f"{task_name}.yaml")
         model = load_model(task.robot)
-        targets = targets_of(task, model)
+        targets = task.path(model).targets
         if args.points:
             targets = targets[: args.points]
         q0 = initial_posture(task, model, targets[0])

@@ -15,6 +15,7 @@ import os
 import sys
 from pathlib import Path
 
+from aej import resources
 from aej.atomic import write_text
 from aej.errors import AejError, SpecError
 
@@ -22,9 +23,7 @@ from .derive import derive
 from .render import display_path, render
 from .spec import load_robot
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-ROBOTS_DIR = PROJECT_ROOT / "robots"
-GENERATED_DIR = PROJECT_ROOT / "generated"
+PROJECT_ROOT = resources.data_root()
 
 
 def generate(path):
@@ -36,8 +35,8 @@ def generate(path):
     return spec.name, render(derive(spec), shown)
 
 
-def robot_files(directory=ROBOTS_DIR):
-    return sorted(Path(directory).glob("*.yaml"))
+def robot_files(directory=None):
+    return sorted(Path(directory or resources.robots_dir()).glob("*.yaml"))
 
 
 def check(files, out_dir):
@@ -77,7 +76,7 @@ def parser():
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    out_dir = args.out or GENERATED_DIR
+    out_dir = args.out or resources.generated_dir()
     try:
         files = list(args.robots)
         if args.all or (args.check and not files):

@@ -16,25 +16,16 @@ import math
 
 import sympy
 
+from aej.robot import FORMULA_CONSTANTS, FORMULA_FUNCTIONS
+
 MAX_LENGTH = 5000
 MAX_NODES = 2000
 MAX_DEPTH = 60
 MAX_EXPONENT = 64
 MAX_INTEGER = 10**15
 
-FUNCTIONS = {
-    "sin": (sympy.sin, 1),
-    "cos": (sympy.cos, 1),
-    "tan": (sympy.tan, 1),
-    "asin": (sympy.asin, 1),
-    "acos": (sympy.acos, 1),
-    "atan": (sympy.atan, 1),
-    "atan2": (sympy.atan2, 2),
-    "sqrt": (sympy.sqrt, 1),
-    "exp": (sympy.exp, 1),
-    "log": (sympy.log, 1),
-}
-CONSTANTS = {"pi": sympy.pi}
+FUNCTIONS = {name: (getattr(sympy, name), arity) for name, arity in FORMULA_FUNCTIONS.items()}
+CONSTANTS = {name: getattr(sympy, name) for name in FORMULA_CONSTANTS}
 
 
 class ExpressionError(ValueError):

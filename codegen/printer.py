@@ -12,11 +12,12 @@ import sympy
 from sympy.printing.precedence import PRECEDENCE
 from sympy.printing.str import StrPrinter
 
-_CASADI_FUNCTIONS = {
-    "sin": "ca.sin", "cos": "ca.cos", "tan": "ca.tan", "asin": "ca.asin", "acos": "ca.acos",
-    "atan": "ca.atan", "atan2": "ca.atan2", "exp": "ca.exp", "log": "ca.log",
-    "Abs": "ca.fabs", "sign": "ca.sign",
-}
+from aej.robot import FORMULA_FUNCTIONS
+
+# The formula functions under CasADi's names (sqrt prints as a power), and what sympy's
+# simplification may bring in besides.
+_CASADI_FUNCTIONS = {**{name: f"ca.{name}" for name in FORMULA_FUNCTIONS if name != "sqrt"},
+                     "Abs": "ca.fabs", "sign": "ca.sign"}
 
 
 class CasadiPrinter(StrPrinter):

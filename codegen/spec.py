@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import sympy
 
-from aej.model import Coefficient
+from aej.robot import Coefficient
 from aej.schema import Field
 from aej.yamlio import load_yaml
 

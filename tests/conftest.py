@@ -1,8 +1,26 @@
+"""Test session setup: kernels interpreted and cached in a temporary directory.
+
+Compiling the kernels to C takes most of a cold run's time and writes into the
+user's own cache; the tests evaluate CasADi's interpreted functions instead
+(the same results, see tests/test_kernels.py), and the tests that check the
+compiled path turn compilation back on for themselves (``compiled`` fixture).
+"""
+
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+_CACHE = tempfile.mkdtemp(prefix="aej-test-cache-")
+os.environ["AEJ_CACHE_DIR"] = _CACHE
+os.environ["AEJ_COMPILE"] = "0"
+
+
+def pytest_sessionfinish(session, exitstatus):
+    shutil.rmtree(_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
@@ -10,11 +28,17 @@ def root():
     return ROOT
 
 
+@pytest.fixture
+def compiled(monkeypatch):
+    """Let this test build native kernels (into the session's temporary cache)."""
+    monkeypatch.setenv("AEJ_COMPILE", "1")
+
+
 @pytest.fixture(scope="session")
 def model():
-    from aej.model import load_model
+    import aej
 
-    return load_model("planar_4p")
+    return aej.load_robot("planar_4p")
 
 
 @pytest.fixture(scope="session")
@@ -23,3 +47,10 @@ def derived():
     from codegen.spec import load_robot
 
     return derive(load_robot(ROOT / "robots" / "planar_4p.yaml"))
+
+
+def paper_task(name):
+    """A shipped task by name (tasks/<name>.yaml)."""
+    import aej
+
+    return aej.load_task(ROOT / "tasks" / f"{name}.yaml")

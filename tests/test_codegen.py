@@ -4,6 +4,8 @@ import shutil
 
 import pytest
 
+from aej.errors import StaleModelError
+from aej.model import load_model
 from codegen import cli
 
 
@@ -51,9 +53,6 @@ def test_check_exit_code_is_1_when_stale(tmp_path, root, capsys):
 
 
 def test_stale_model_is_refused_at_run_time(tmp_path, root):
-    from aej.errors import StaleModelError
-    from aej.model import load_model
-
     robots, out = tmp_path / "robots", tmp_path / "generated"
     robots.mkdir()
     yaml_path = robots / "planar_4p.yaml"

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import sympy
 
+from aej.model import load_model
 from codegen.derive import derive
 from codegen.spec import load_robot
 
@@ -23,8 +24,6 @@ def _random_posture(model, rng):
 
 @pytest.fixture(scope="module", params=[p.stem for p in ROBOTS])
 def pair(request):
-    from aej.model import load_model
-
     name = request.param
     return load_model(name), derive(load_robot(ROBOTS[[p.stem for p in ROBOTS].index(name)]))
 

@@ -8,6 +8,7 @@ import pytest
 from aej import cli
 from aej.driver import follow
 from aej.methods import SolverSettings, make_method
+from aej.methods.fixed import Fixed
 
 SETTINGS = SolverSettings()
 
@@ -71,8 +72,6 @@ initial: {d1: 0.0, d4: -0.5}
 
 
 def test_interrupt_keeps_the_solved_points(tmp_path, monkeypatch, capsys):
-    from aej.adaptive import Fixed
-
     original = Fixed.solve_points
     calls = {"n": 0}
 

@@ -5,7 +5,7 @@ import pytest
 
 from aej.conditioning import (conditioning_index, conditioning_matrix, extended_jacobian,
                               schur_complement)
-from aej.search import GridSearch
+from aej.grid import GridSearch
 
 FOOTNOTE = np.array([-0.74, 2.0, 1.0, 2.0])  # d1, d3, d4, d6 (footnote 1)
 

@@ -6,10 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import aej
+from aej import parallel
 from aej.driver import follow
+from aej.grid import coefficient_grid
 from aej.methods import make_method
+from aej.methods.fixed import score_fixed
 from aej.model import load_model
-from aej.tasks import initial_posture, load_task, targets_of
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -81,16 +84,19 @@ def test_singular_configurations_are_singular():
 TASKS = ["paper_test2", "planar_3r_circle", "planar_8r_circle", "panda_position_circle",
          "panda_pose_circle"]
 METHODS = ["pinv", "dls", "nullspace", "fixed", "adaptive"]
+# Every method follows the first 300 points of every shipped task, but for one: the 8R
+# chain's fixed coefficients (all 1) lose its circle at point 3.
+INCOMPLETE = {("planar_8r_circle", "fixed")}
 
 
 @pytest.fixture(scope="module")
 def task_runs():
     runs = {}
     for name in TASKS:
-        task = load_task(ROOT / "tasks" / f"{name}.yaml")
-        model = load_model(task.robot)
-        targets = targets_of(task, model)[:300]
-        runs[name] = (task, model, targets, initial_posture(task, model, targets[0]))
+        task = aej.load_task(ROOT / "tasks" / f"{name}.yaml")
+        model = task.model()
+        targets = task.path(model).targets[:300]
+        runs[name] = (task, model, targets, aej.start_posture(task).q)
     return runs
 
 
@@ -104,10 +110,10 @@ def test_every_method_that_claims_success_reached_every_target(task_runs, name, 
         assert np.linalg.norm(model.closure(target, q)) <= 1e-9
         assert np.linalg.norm(model.task_position(q, target) - target) <= 1e-9
     assert all(0.0 <= ci <= 1.0 + 1e-12 for ci in result.ci)
-    if not result.complete:
-        assert result.failure["reason"]
-    elif method == "adaptive":
-        assert result.complete
+    if (name, method) in INCOMPLETE:
+        assert not result.complete and result.failure["reason"]
+    else:
+        assert result.complete, result.failure
 
 
 def test_adaptive_beats_the_classic_solvers_on_the_hyper_redundant_chain(task_runs):
@@ -118,8 +124,6 @@ def test_adaptive_beats_the_classic_solvers_on_the_hyper_redundant_chain(task_ru
 
 
 def test_fixed_search_through_a_two_worker_dask_cluster(task_runs):
-    from aej import parallel
-
     task, model, targets, q0 = task_runs["paper_test2"]
     targets = targets[:120]
     settings = dataclasses.replace(task.settings, grid_step=2.0)
@@ -131,11 +135,9 @@ def test_fixed_search_through_a_two_worker_dask_cluster(task_runs):
     finally:
         parallel.close()
         parallel.configure()
-    from aej.search import coefficient_grid
-
     candidates = coefficient_grid(model.coefficients, 2.0)
-    serial = [parallel.score_fixed(model.name, str(model.path.parent), targets, q0, f,
-                                   parallel.settings_dict(settings))[0] for f in candidates]
+    serial = [score_fixed(model.name, str(model.path.parent), targets, q0, f, settings)[0]
+              for f in candidates]
     best = candidates[int(np.argmax(np.array(serial) >= max(serial) - 1e-12))]
     np.testing.assert_array_equal(method.f, best)
     assert method.report()["fixed_search"]["candidates"] == 25

@@ -5,10 +5,11 @@ import pytest
 
 from aej.conditioning import ci_of
 from aej.driver import follow
-from aej.integrate import PointFailure, resolve
+from aej.errors import PointFailure
+from aej.grid import grid_values
 from aej.methods import SolverSettings, make_method
 from aej.paths import circle, raster
-from aej.search import grid_values
+from aej.rmc import resolve
 
 SETTINGS = SolverSettings(tolerance=1e-10, max_iterations=100)
 

@@ -1,4 +1,4 @@
-"""Choosing the coefficients f of the constraint functions at a posture.
+"""Coefficient grids, and choosing the coefficients f on one at a posture.
 
 ``GridSearch`` is the paper's first step (Section 3.2, Fig. 2): the CI on the
 full grid of every coefficient's range (ends included, at its step), taking the
@@ -14,6 +14,7 @@ import itertools
 import numpy as np
 
 from .conditioning import ci_of
+from .errors import SpecError
 
 TIE_TOLERANCE = 1e-12
 
@@ -36,8 +37,6 @@ def coefficient_grid(coefficients, step=None):
     axes = [grid_values(c.low, c.high, step or c.step) for c in coefficients]
     size = float(np.prod([len(a) for a in axes]))
     if size > MAX_GRID:
-        from .errors import SpecError
-
         raise SpecError(f"the coefficient grid has {size:.3g} candidates per point "
                         f"({' x '.join(str(len(a)) for a in axes)}); at most {MAX_GRID:,} are "
                         f"searched: use the adaptive method or a larger solver.grid_step")

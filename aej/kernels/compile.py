@@ -6,7 +6,9 @@ and loads it with ``casadi.external``. The library is reused on later runs
 (the cache lives in ``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else
 ``~/.cache/aej``). Where no compiler works, the function is returned as it is
 (CasADi's interpreted SX evaluation, same results, a few times slower) and
-``compiled`` is False.
+``compiled`` is False. ``AEJ_COMPILE=0`` in the environment asks for the
+interpreted evaluation everywhere (the test suite uses it: same results, no
+compiler time).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def compiler():
 
 def compile_function(function, enabled=True):
     """(function, compiled): a native build of ``function``, or ``function`` itself."""
-    if not enabled:
+    if not enabled or os.environ.get("AEJ_COMPILE", "1") == "0":
         return function, False
     cc = compiler()
     if cc is None:

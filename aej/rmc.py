@@ -13,16 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .conditioning import extended_jacobian
-
-
-class PointFailure(Exception):
-    """One target could not be reached; carries why and what was reached."""
-
-    def __init__(self, reason, q=None, iterations=0):
-        super().__init__(reason)
-        self.reason = reason
-        self.q = q
-        self.iterations = iterations
+from .errors import PointFailure
 
 
 @dataclass

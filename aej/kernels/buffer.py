@@ -3,12 +3,23 @@
 A ``Kernel`` binds numpy arrays to a CasADi function's buffer interface once;
 a call copies the inputs in, runs the function, and leaves the outputs in
 preallocated arrays (dense, in the shapes the function declares). This costs a
-fraction of a microsecond where an ordinary call costs tens.
+fraction of a microsecond where an ordinary call costs tens. ``Outputs`` gives
+a call's results by the names the CasADi function declares.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+
+class Outputs(dict):
+    """A kernel's results by output name; ``out.q`` is ``out["q"]``."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(name) from None
 
 
 class Kernel:
@@ -17,6 +28,7 @@ class Kernel:
     def __init__(self, function):
         self.function = function
         self.name = function.name()
+        self.output_names = function.name_out()
         self._buffer, self._evaluate = function.buffer()
         self.inputs = []
         for i in range(function.n_in()):
@@ -43,3 +55,9 @@ class Kernel:
             array[:] = value
         self._evaluate()
         return self.outputs
+
+    def named(self, *args):
+        """Evaluate at ``args``; fresh copies of the outputs as 2-D arrays, by name."""
+        out = self(*args)
+        return Outputs((name, np.array(o, copy=True).reshape(self.function.size_out(i), order="F"))
+                       for i, (name, o) in enumerate(zip(self.output_names, out)))

@@ -1,0 +1,113 @@
+"""aej's Python interface: load a robot, describe a task, solve it, look at the result.
+
+    import aej
+    robot = aej.load_robot("planar_4p")
+    task = aej.Task(robot, path={"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5,
+                                 "laps": 1, "points": 200}, initial={"d1": 1.065, "d4": 0.0})
+    result = aej.solve(task, method="adaptive")
+    result.joints, result.ci, result.gci, result.summary
+
+``solve`` follows the task's path point by point from its start posture
+(given joints, the others solved at the first target; or searched, for
+``initial: auto``) and returns a ``Result`` whether the run ends well or not:
+``result.failure`` says where and why it stopped, and the arrays hold the
+points solved before it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .driver import PathResult, follow
+from .methods import make_method
+from .metrics import summarize
+from .model import Model, load_model
+from .start import search_start
+from .tasks import Task, check_eliminate, initial_posture
+
+
+def load_robot(robot, generated=None) -> Model:
+    """The model of a robot: a shipped robot's name, or the path of a robot YAML file."""
+    return load_model(robot, generated)
+
+
+@dataclass
+class Start:
+    """A task's start posture, and the search report where it was searched."""
+
+    q: np.ndarray
+    search: dict | None = None
+
+
+def start_posture(task: Task, progress=None) -> Start:
+    """The posture the task starts from: given joints and the closure at the first target,
+    or, where joints are 'auto', the best start found by ``aej.start.search_start``."""
+    model = task.model()
+    targets = task.path(model).targets
+    search = None
+    if any(v == "auto" for v in task.initial.values()):
+        q0, search = search_start(task, model, targets, make_method("adaptive", model,
+                                                                     task.settings), progress)
+    else:
+        q0 = initial_posture(task, model, targets[0])
+    with np.errstate(all="ignore"):
+        x0 = model.task_position(q0, targets[0])
+    if np.all(np.isfinite(x0)):
+        check_eliminate(model, q0, x0, task)
+    return Start(q0, search)
+
+
+@dataclass
+class Result:
+    """One method's run over a task: arrays over the solved points, summary and failure."""
+
+    robot: Model
+    task: Task
+    method: str
+    targets: np.ndarray           # (points, m): every target of the path
+    joints: np.ndarray            # (solved, n)
+    coefficients: np.ndarray | None   # (solved, p); None for methods without coefficients
+    ci: np.ndarray                # (solved,)
+    iterations: np.ndarray        # (solved,)
+    residuals: np.ndarray         # (solved,): |F(target, q)|
+    failure: dict | None
+    summary: dict
+    start: np.ndarray
+    elapsed_s: float
+    path_result: PathResult = field(repr=False)
+
+    @property
+    def solved(self):
+        return len(self.joints)
+
+    @property
+    def complete(self):
+        return self.path_result.complete
+
+    @property
+    def gci(self):
+        return self.summary["gci"]
+
+
+def solve(task: Task, method=None, start: Start | None = None, progress=None) -> Result:
+    """Follow ``task`` with ``method`` (default: the task's first); see ``Result``."""
+    model = task.model()
+    path = task.path(model)
+    name = method or task.methods[0]
+    start = start or start_posture(task)
+    solver = make_method(name, model, task.settings)
+    run = follow(model, solver, path.targets, start.q, progress)
+    summary = summarize(model, task.name, run, task.settings, path.laps)
+    summary.update(solver.report())
+    if start.search is not None:
+        summary["initial_search"] = start.search
+    uses_f = getattr(solver, "uses_coefficients", True)
+    return Result(
+        robot=model, task=task, method=name, targets=path.targets,
+        joints=np.array(run.q).reshape(-1, model.n),
+        coefficients=np.array(run.f).reshape(-1, model.p) if uses_f else None,
+        ci=np.array(run.ci, dtype=float), iterations=np.array(run.iterations, dtype=int),
+        residuals=np.array(run.residual, dtype=float), failure=run.failure, summary=summary,
+        start=start.q, elapsed_s=run.elapsed_s, path_result=run)

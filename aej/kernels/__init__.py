@@ -1,0 +1,1 @@
+"""CasADi kernels: symbolic pieces, per-point functions, compilation, buffers, bundles."""

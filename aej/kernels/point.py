@@ -1,0 +1,181 @@
+"""Per-point solver functions: one target, several resolved-motion iterations, one call.
+
+Every point function maps (q, f, x_guess, target) to named outputs, the first
+three of which (``q_next``, ``f_next``, ``x_next``) match the first three
+inputs, so that ``mapaccum`` chains it over a run of points:
+
+- ``ci`` (k <= 2, exact) or ``psi`` (k > 2), ``S`` (the conditioning matrix,
+  flattened), for the extended-Jacobian functions;
+- ``iterations`` (RMC steps taken), ``converged`` (max|dq| <= tolerance at the
+  last step taken), ``psi_min`` (smallest psi of the matrices inverted on the
+  way), ``residual`` (|F(target, q)|), for all.
+
+A point is accepted (``accepted``) when it converged, psi never fell to
+``PSI_FLOOR`` and the residual is at most ``RESIDUAL_BOUND``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .symbolic import (coefficient_box, conditioning_matrix_sx, constraint_rows, improve,
+                       log_psi_sx, objective_function, rows_matrix, symbols, task_position_sx)
+
+PSI_FLOOR = 1e-8
+PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
+RESIDUAL_BOUND = 1e-10
+MAX_SECONDARY_STEP = 0.05
+
+
+def conditioning_size(model):
+    """k: the size of the matrix whose CI is reported (m for a Schur complement, else n)."""
+    return model.m if model.eliminate else model.n
+
+
+def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
+                            improve_iterations=None, final_steps=0, proximal=0.0):
+    """RMC on J_eq dq = [J_x (target - x); 0] with the coefficients improved on the way.
+
+    Before each of the first ``improve_iterations`` iterations, ``coefficient_steps``
+    projected ascent steps on log psi at the current iterate (none: fixed
+    coefficients); after the last, ``final_steps`` more at the posture reached.
+    """
+    n, m, r, p = model.n, model.m, model.r, model.p
+    fn = model.functions
+    q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+    low, high = coefficient_box(model)
+    newton = model.p <= newton_limit
+    objective = objective_function(model, newton, proximal) if coefficient_steps else None
+
+    q, f, x = q0, f0, x_guess
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    zeros = ca.DM.zeros(r)
+    improve_iterations = unroll if improve_iterations is None else improve_iterations
+    for iteration in range(unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        rows = constraint_rows(model, q)
+        if coefficient_steps and iteration < improve_iterations:
+            f = ca.if_else(active, improve(objective, f, J_q, rows, low, high,
+                                           coefficient_steps, newton, f0), f)
+        H = rows_matrix(rows, f)
+        _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
+        if model.eliminate:
+            # The Schur complement cannot see the eliminated block H_a degenerate (for the
+            # paper's robot, d1 -> 0): watch the matrix actually inverted as well.
+            _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
+            psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), zeros))
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    x = task_position_sx(model, q, x)
+    _, J_q = fn["jacobians"](x, q)
+    rows = constraint_rows(model, q)
+    if coefficient_steps and final_steps:
+        # Polish f at the posture reached: the coefficients the point reports and the
+        # next point starts from.
+        f = improve(objective, f, J_q, rows, low, high, final_steps, newton, f0)
+    S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
+    _, psi, ci = log_psi_sx(S)
+    residual = ca.norm_2(fn["closure"](target, q))
+    exact = conditioning_size(model) <= 2
+    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_point"
+    return ca.Function(name, [q0, f0, x_guess, target],
+                       [q, f, x, ci if exact else psi, iterations, 1 - active, psi_min, residual,
+                        ca.reshape(S, S.numel(), 1)],
+                       ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next", "ci" if exact else "psi", "iterations",
+                        "converged", "psi_min", "residual", "S"])
+
+
+def baseline_point(model, rule, tolerance, unroll, damping, adaptive_damping, gain, objective):
+    """The classic solvers' iterations (see ``aej.methods.baselines``), outputs ``G``, ``lambda2``."""
+    n, m, p = model.n, model.m, model.p
+    fn = model.functions
+    q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+
+    def damping_squared(G):
+        if rule != "dls":
+            return ca.SX(0)
+        if not adaptive_damping:
+            return ca.SX(damping ** 2)
+        estimate = ca.det(G) / (ca.trace(G) / m) ** (m - 1)
+        ratio = estimate / damping ** 2
+        return ca.if_else(ratio < 1, damping ** 2 * (1 - ratio), 0)
+
+    gradient = None
+    if rule == "nullspace":
+        q_sym = ca.SX.sym("q_w", n)
+        x_w = task_position_sx(model, q_sym, x_guess)
+        _, J_w = fn["jacobians"](x_w, q_sym)
+        G_w = ca.mtimes(J_w, J_w.T)
+        if objective == "manipulability":
+            # log of the manipulability sqrt(det G): the same maximizer, a gradient
+            # free of the Jacobian's scale
+            w = 0.5 * ca.log(ca.fmax(ca.det(G_w), 0) + 1e-300)
+        else:
+            w = log_psi_sx(J_w.T)[1] if m <= n else log_psi_sx(J_w)[1]
+        gradient = ca.Function("grad_w", [q_sym, x_guess], [ca.gradient(w, q_sym)])
+
+    q, x = q0, x_guess
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    for iteration in range(unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        G = ca.mtimes(J_q, J_q.T)
+        lam2 = damping_squared(G)
+        M = G + lam2 * ca.DM.eye(m)
+        _, psi, _ = log_psi_sx(M)
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        dq = ca.mtimes(J_q.T, ca.solve(M, ca.mtimes(J_x, target - x)))
+        if gradient is not None and iteration == 0:
+            # once per point, as a discrete-time gradient projection; the next
+            # iterations converge onto the target with the pseudoinverse
+            g = gradient(q, x)
+            projected = gain * (g - ca.mtimes(J_q.T, ca.solve(G, ca.mtimes(J_q, g))))
+            size = ca.mmax(ca.fabs(projected))
+            dq = dq + projected * ca.fmin(1, MAX_SECONDARY_STEP / (size + 1e-300))
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    x = task_position_sx(model, q, x)
+    _, J_q = fn["jacobians"](x, q)
+    G = ca.mtimes(J_q, J_q.T)
+    lam2 = damping_squared(G)
+    residual = ca.norm_2(fn["closure"](target, q))
+    return ca.Function(f"{model.name}_{rule}_point", [q0, f0, x_guess, target],
+                       [q, f0, x, iterations, 1 - active, psi_min, residual,
+                        ca.reshape(G, m * m, 1), lam2],
+                       ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next", "iterations", "converged", "psi_min",
+                        "residual", "G", "lambda2"])
+
+
+def psi_function(model, count):
+    """(candidates (p x count), J_q, A_0..A_p) -> psi of each candidate (1 x count)."""
+    f, J_q, rows = symbols(model)
+    _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, rows_matrix(rows, f)))
+    single = ca.Function(f"{model.name}_psi", [f, J_q] + rows, [psi])
+    return single.map(f"{model.name}_psi_{count}", "serial", count,
+                      list(range(1, model.p + 3)), [])
+
+
+def maximizer_function(model, steps, newton_limit=6):
+    """(f_start, J_q, A_0..A_p) -> f after ``steps`` projected ascent steps on log psi."""
+    newton = model.p <= newton_limit
+    objective = objective_function(model, newton, 0.0)
+    f, J_q, rows = symbols(model)
+    low, high = coefficient_box(model)
+    best = improve(objective, f, J_q, rows, low, high, steps, newton)
+    return ca.Function(f"{model.name}_maximize_{steps}", [f, J_q] + rows, [best])
+
+
+def exact_ci_from_psi(psi):
+    """For k = 2: psi = 2 CI / (1 + CI^2), so CI = psi / (1 + sqrt(1 - psi^2))."""
+    psi = np.clip(psi, 0.0, 1.0)
+    return psi / (1.0 + np.sqrt(1.0 - psi * psi))

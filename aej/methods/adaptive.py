@@ -1,0 +1,264 @@
+"""The ``adaptive`` method: continuous, warm-started coefficient search, compiled.
+
+Per point, one call of a compiled CasADi kernel does the whole work: up to
+``unroll`` resolved-motion iterations, and before each of the first ones a few
+projected Newton steps on the coefficients f at the current iterate,
+warm-started from the previous point's f (``aej.kernels.point``). The CI is
+therefore maximized at the posture finally reached, which is the posture whose
+CI the point reports.
+
+The kernel runs over chunks of points in one call (CasADi ``mapaccum``); the
+cleanly solved prefix of a chunk is kept. At the first point (and wherever the
+CI falls below ``global_below`` times the best reached so far, at most once
+per ``cooldown`` points) a global pass ranks coefficient candidates over the
+box, nearest the previous ones first among the near-best, and a lookahead
+follows the next ``lookahead`` points from each of the best few: the one with
+the highest mean CI there is taken. Greedy CI maximization at each point is
+myopic (coefficients that buy the best CI now can lead to postures where later
+points are ill-conditioned); the lookahead aims at the GCI of the task instead.
+
+When a point is not reached (no convergence, a non-finite value, or psi
+collapsing on the way), fallbacks in order: the other global candidates, plain
+RMC with the previous and with the fixed coefficients, then the step split
+into 2, 4, ... sub-steps. Only when all of these fail does the point fail.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import PointFailure
+from ..grid import coefficient_grid
+from ..kernels.buffer import Kernel
+from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
+from ..kernels.compile import compile_function
+from ..kernels.point import (PSI_FLOOR, conditioning_size, exact_ci_from_psi,
+                             extended_jacobian_point, psi_function)
+from ..options import option
+from .batched import BatchedMethod, BatchOptions
+from .registry import register
+
+
+@dataclass
+class AdaptiveOptions(BatchOptions):
+    """``solver.adaptive`` in a task file."""
+
+    coefficient_steps: int = option(2, "Newton steps on f before each of the first RMC "
+                                       "iterations of a point", minimum=0, maximum=16)
+    improve_iterations: int = option(3, "how many of a point's first RMC iterations improve f",
+                                     minimum=0, maximum=64)
+    final_steps: int = option(2, "Newton steps on f at the posture reached", minimum=0,
+                              maximum=16)
+    newton_limit: int = option(6, "above this many coefficients, gradient steps (O(p)) instead "
+                                  "of Newton steps", minimum=0, maximum=64)
+    global_below: float = option(0.5, "global pass and lookahead when the CI falls below this "
+                                      "fraction of the best CI reached so far",
+                                 minimum=0.0, maximum=1.0)
+    cooldown: int = option(16, "points between two such passes", minimum=0, maximum=10**6)
+    lookahead: int = option(64, "points followed from each candidate of a pass (0: none)",
+                            minimum=0, maximum=4096)
+    lookahead_candidates: int = option(4, "global candidates the lookahead compares",
+                                       minimum=1, maximum=64)
+    lookahead_every: int = option(0, "also run a pass every this many points (0: never)",
+                                  minimum=0, maximum=10**6)
+    near_best: float = option(0.02, "global candidates within this CI of the best compete",
+                              minimum=0.0, maximum=1.0)
+    switch_margin: float = option(0.02, "a pass leaves the current f only for this much more "
+                                        "mean CI", minimum=0.0, maximum=1.0)
+    proximal: float = option(1e-3, "weight of -|(f - f_previous)/span|^2 in the objective",
+                             minimum=0.0, maximum=1.0)
+    max_global_candidates: int = option(4096, "a coefficient grid larger than this is replaced "
+                                              "by a seeded sample of the box",
+                                        minimum=1, maximum=1_000_000)
+    max_substeps: int = option(16, "the last fallback splits a step into up to this many",
+                               minimum=1, maximum=1024)
+
+
+@register("adaptive")
+class Adaptive(BatchedMethod):
+    """Continuous CI maximization along the path, with global passes and fallbacks."""
+
+    Options = AdaptiveOptions
+    options_key = "adaptive"
+
+    def __init__(self, model, settings, options=None):
+        super().__init__(model, settings)
+        o = self.options = options or settings.options_for(type(self))
+        self.candidates = self._global_candidates()
+        self.exact_psi = conditioning_size(model) == 2
+        point = extended_jacobian_point(model, settings.tolerance, o.unroll, o.coefficient_steps,
+                                        o.newton_limit, o.improve_iterations, o.final_steps,
+                                        o.proximal)
+        lookahead = o.lookahead if o.coefficient_steps else 0
+        self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
+                                    o.lookahead_candidates + 1)
+        psi, compiled = compile_function(psi_function(model, len(self.candidates)),
+                                         settings.compile)
+        self.psi = Kernel(psi)
+        self.compiled = self.kernels.compiled and compiled
+        self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
+        self.worst_event_s = 0.0
+        self.quiet_until = 0
+        self.pass_due = False
+        self.next_periodic = 0
+        self.best_ci = 0.0
+
+    def _global_candidates(self):
+        model, o = self.model, self.options
+        size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
+                        for c in model.coefficients], dtype=float)
+        if size <= o.max_global_candidates:
+            return coefficient_grid(model.coefficients)
+        # Too many coefficients for a grid: a fixed, seeded sample of the box.
+        rng = np.random.default_rng(0)
+        count = 64 + 16 * model.p
+        low = np.array([c.low for c in model.coefficients])
+        high = np.array([c.high for c in model.coefficients])
+        return np.vstack([low + (high - low) * rng.random((count, model.p)),
+                          model.fixed_coefficients()])
+
+    def _candidate_ci(self, q, x):
+        """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
+        _, J_q, rows = self.model.linearize(x, q)
+        psi = np.ravel(self.psi(self.candidates.T, J_q, *rows)[0])
+        return exact_ci_from_psi(psi) if self.exact_psi else psi
+
+    def global_pass(self, q, x, f_previous, count=1):
+        """Start coefficients: the near-best candidates, nearest the previous f first."""
+        model = self.model
+        ci = self._candidate_ci(q, x)
+        best = float(np.max(ci))
+        near = np.flatnonzero(ci >= best - self.options.near_best)
+        span = np.array([c.high - c.low for c in model.coefficients])
+        distance = np.linalg.norm((self.candidates[near] - f_previous) / span, axis=1)
+        ranked = list(near[np.argsort(distance, kind="stable")][:count])
+        if len(ranked) < count:
+            chosen = set(ranked)
+            ranked += [k for k in np.argsort(-ci, kind="stable")[: 2 * count]
+                       if k not in chosen][: count - len(ranked)]
+        return [self.candidates[k].copy() for k in ranked]
+
+    def _lookahead(self, q, x, k, starts):
+        """The start whose chained run over the next points has the highest mean CI."""
+        if self.kernels.look_all is None or len(starts) == 1:
+            return starts[0]
+        horizon = min(self.options.lookahead, len(self.targets) - k)
+        kernels = self.kernels
+        length = self.options.lookahead
+        block = np.empty((self.model.m, length))
+        block[:, :horizon] = self.targets[k:k + horizon].T
+        block[:, horizon:] = self.targets[k + horizon - 1][:, None]
+        count = kernels.look_count
+        padded = (list(starts) + [starts[-1]] * count)[:count]
+        out = kernels.look_all.named(np.tile(q, (count, 1)).T, np.array(padded).T,
+                                     np.tile(x, (count, 1)).T, np.tile(block, (1, count)))
+        quality = out.ci if "ci" in out else out.psi
+        scores = []
+        for c in range(len(starts)):
+            columns = slice(c * length, c * length + horizon)
+            bad = np.flatnonzero(~accepted_mask(out, columns))
+            good = int(bad[0]) if bad.size else horizon
+            scores.append(float(np.sum(quality[0, columns][:good])) / horizon)
+        # The last start is the current f: keep it unless another is clearly better.
+        scores[-1] += self.options.switch_margin
+        return starts[int(np.argmax(scores))]
+
+    def _single(self, q, x, target, f_start):
+        out = self.kernels.one(q, f_start, x, target)
+        if accepted(out):
+            return out
+        if healthy(out):
+            return self._continue(out, 0, target)
+        return None
+
+    def solve_points(self, q, x, k, f_previous):
+        o = self.options
+        if o.lookahead_every and k >= self.next_periodic:
+            self.pass_due = True
+            self.next_periodic = k + o.lookahead_every
+        if k > 0 and not self.pass_due:
+            count = min(o.chunk, len(self.targets) - k)
+            if o.lookahead_every:
+                count = min(count, self.next_periodic - k)
+            out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
+            good = accepted_prefix(out, count)
+            ci = (out.ci[0, :good] if "ci" in out
+                  else np.array([r.ci for r in self._chunk_results(out, good)]))
+            # "low" is relative to the best CI this path has reached: robots whose CI is
+            # small by nature (mixed units, say) are not searched again at every point.
+            self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
+            low = np.flatnonzero(ci < o.global_below * self.best_ci)
+            low = low[low + k >= self.quiet_until]
+            if low.size:
+                good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
+                self.pass_due = True
+            kept = self._kept(out, good, k)
+            if kept is not None:
+                return kept
+        self.pass_due = False
+        return [self._event(q, x, k, f_previous)]
+
+    def _event(self, q, x, k, f_previous):
+        """Global pass + lookahead, then the fallbacks, for the point ``k``."""
+        start = time.perf_counter()
+        target = self.targets[k]
+        self.fallbacks["global_pass"] += 1
+        starts = self.global_pass(q, x, f_previous, self.options.lookahead_candidates)
+        starts.append(np.array(f_previous, dtype=float))
+        first = self._lookahead(q, x, k, starts)
+        out = self._single(q, x, target, first)
+        result = self._chunk_results(out, 1)[0] if out is not None else None
+        if result is None:
+            result = self._fallbacks(q, x, target, f_previous, starts)
+        if result is None:
+            raise PointFailure(
+                f"not reached with the continuous search from {len(starts)} global candidates, "
+                f"plain RMC with the previous and the fixed coefficients, or up to "
+                f"{self.options.max_substeps} sub-steps", q, 0)
+        self.quiet_until = k + 1 + self.options.cooldown
+        self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
+        return result
+
+    def _fallbacks(self, q, x, target, f_previous, starts):
+        for f_start in starts:
+            self.fallbacks["candidates"] += 1
+            out = self._single(q, x, target, f_start)
+            if out is not None:
+                return self._chunk_results(out, 1)[0]
+        for f_fixed in (f_previous, self.model.fixed_coefficients()):
+            self.fallbacks["plain_rmc"] += 1
+            try:
+                return self.resolve_point(q, x, target, f_fixed)
+            except PointFailure:
+                continue
+        pieces = 2
+        while pieces <= self.options.max_substeps:
+            self.fallbacks["substeps"] += 1
+            out = self._substeps(q, x, target, f_previous, pieces)
+            if out is not None:
+                return self._chunk_results(out, 1)[0]
+            pieces *= 2
+        return None
+
+    def _substeps(self, q, x, target, f_previous, pieces):
+        start_x, f, total, out = np.array(x, dtype=float), f_previous, 0, None
+        for k in range(1, pieces + 1):
+            waypoint = start_x + (np.asarray(target) - start_x) * k / pieces
+            out = None
+            for f_start in [f] + self.global_pass(q, x, f, 3):
+                out = self._single(q, x, waypoint, f_start)
+                if out is not None:
+                    break
+            if out is None:
+                return None
+            q, f, x = out.q_next[:, 0], out.f_next[:, 0], out.x_next[:, 0]
+            total += int(out.iterations[0, 0])
+        out.iterations[0, 0] = total
+        return out
+
+    def report(self):
+        return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
+                "worst_event_s": self.worst_event_s}

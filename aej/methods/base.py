@@ -1,0 +1,97 @@
+"""What every method shares: its settings, the result of a point, and the base class.
+
+A method is driven point by point by ``aej.driver.follow``: ``begin`` once with
+all targets, then ``solve_points(q, x, k, f_previous)`` for the point ``k``
+(returning one or more ``PointResult``; a point that cannot be solved raises
+``PointFailure``), and ``report`` for its own figures in the summary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..conditioning import ci_of
+from ..options import option
+from ..rmc import resolve
+
+
+@dataclass
+class SolverSettings:
+    """Settings shared by the methods (a task file's ``solver`` section)."""
+
+    tolerance: float = option(1e-10, "RMC stops a point when max|dq| <= tolerance",
+                              exclusive_minimum=0.0)
+    max_iterations: int = option(100, "RMC iterations a point may take", minimum=1,
+                                 maximum=100_000)
+    compile: bool = option(True, "build native kernels with the C compiler (else interpreted "
+                                 "CasADi, same results)")
+    ci_warning: float = option(0.0, "warn about points whose CI is below this (0: off)",
+                               minimum=0.0, maximum=1.0)
+    grid_step: float | None = option(None, "grid methods: one grid step for every coefficient "
+                                           "(default: each coefficient's own step)",
+                                     kind="number", exclusive_minimum=0.0)
+    damping: float = option(0.01, "dls: lambda (with adaptive_damping, its largest value)",
+                            exclusive_minimum=0.0)
+    adaptive_damping: bool = option(False, "dls: damp only as sigma_min falls below damping")
+    nullspace_gain: float = option(0.1, "nullspace: step along the projected gradient",
+                                   minimum=0.0)
+    nullspace_objective: str = option("manipulability", "nullspace: the secondary objective",
+                                      choices=("manipulability", "ci"))
+    method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
+
+    def options_for(self, cls):
+        """This method's options: the task's ``solver.<key>`` section, else the defaults."""
+        return self.method_options.get(cls.options_key) or cls.Options()
+
+
+@dataclass
+class PointResult:
+    q: np.ndarray
+    x: np.ndarray
+    f: np.ndarray
+    ci: float
+    iterations: int
+    residual: float | None = None   # |F(target, q)| where the method computed it
+
+
+class Method:
+    """A method that chooses coefficients at the current posture, then resolves to the target."""
+
+    name = ""
+    uses_coefficients = True
+
+    def __init__(self, model, settings):
+        self.model = model
+        self.settings = settings
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        raise NotImplementedError
+
+    def begin(self, targets, q0=None):
+        """Called once with every target of the path and the start before the first point."""
+        self.targets = np.asarray(targets, dtype=float)
+
+    def solve_points(self, q, x, k, f_previous):
+        """Solve point ``k`` (and possibly more after it); a list of results."""
+        return [self.solve_point(q, x, self.targets[k], f_previous)]
+
+    def report(self):
+        """Method-specific figures for the summary."""
+        return {}
+
+    def solve_point(self, q, x, target, f_previous):
+        """Plain RMC (``aej.rmc.resolve``) with the coefficients ``choose`` gives at ``q``."""
+        _, J_q, rows = self.model.linearize(x, q)
+        return self.resolve_point(q, x, target, self.choose(q, x, J_q, rows, f_previous))
+
+    def resolve_point(self, q, x, target, f, choose=None):
+        """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration)."""
+        model = self.model
+        reached = resolve(model, q, target, f, self.settings.tolerance,
+                          self.settings.max_iterations, x, choose=choose)
+        x_new = model.task_position(reached.q, x)
+        _, J_q, rows = model.linearize(x_new, reached.q)
+        return PointResult(reached.q, x_new, reached.f,
+                           float(ci_of(model, J_q, rows, reached.f)), reached.iterations)

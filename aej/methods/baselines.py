@@ -1,0 +1,89 @@
+"""The classic resolved-motion solvers, in the same driver and compiled the same way.
+
+Each iteration solves J_q dq = J_x (target - x(q)) for the joint step, with
+G = J_q J_q^T:
+- ``pinv``: dq = J_q^+ e = J_q^T G^-1 e, the Moore-Penrose pseudoinverse;
+- ``dls``: dq = J_q^T (G + lambda^2 I)^-1 e, damped least squares. With
+  ``adaptive_damping`` the damping grows as sigma_min falls below ``damping``:
+  lambda^2 = damping^2 (1 - (s/damping)^2) for s < damping, else 0, with the
+  estimate s^2 = det G / (tr G / m)^(m-1) of sigma_min^2;
+- ``nullspace``: pseudoinverse plus the gradient of a secondary objective w(q)
+  projected into the null space, dq = J_q^+ e + gain (I - J_q^+ J_q) grad w in the
+  first iteration of each point (then plain pseudoinverse steps), with w the log
+  of the manipulability sqrt(det G) or the smooth CI measure psi of J_q; the
+  secondary step is capped at MAX_SECONDARY_STEP per joint.
+They stop, like the extended-Jacobian methods, when max|dq| <= tolerance. The CI
+each reports is that of the matrix it inverts: J_q for pinv and nullspace,
+G + lambda^2 I for dls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import PointFailure
+from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.point import PSI_FLOOR, baseline_point
+from .base import PointResult
+from .batched import BatchedMethod, BatchOptions
+from .registry import register
+
+
+class Baseline(BatchedMethod):
+    """A classic solver: no constraint rows, no coefficients."""
+
+    uses_coefficients = False
+    rule = ""
+
+    def __init__(self, model, settings):
+        super().__init__(model, settings)
+        options = BatchOptions()
+        point = baseline_point(model, self.rule, settings.tolerance, options.unroll,
+                               settings.damping, settings.adaptive_damping,
+                               settings.nullspace_gain or 0.0, settings.nullspace_objective)
+        self.kernels = PointKernels(point, options.chunk, settings.compile)
+
+    def _chunk_results(self, out, count):
+        m = self.model.m
+        results = []
+        for j in range(count):
+            G = out.G[:, j].reshape(m, m)
+            lam2 = float(out.lambda2[0, j])
+            eig = np.linalg.eigvalsh(G)
+            if self.rule == "dls":
+                ci = (eig[0] + lam2) / (eig[-1] + lam2)
+            else:
+                ci = float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
+            results.append(PointResult(out.q_next[:, j].copy(), out.x_next[:, j].copy(),
+                                       out.f_next[:, j].copy(), float(ci),
+                                       int(out.iterations[0, j]), float(out.residual[0, j])))
+        return results
+
+    def solve_points(self, q, x, k, f_previous):
+        out, count = self.solve_chunk(q, f_previous, x, k)
+        kept = self._kept(out, accepted_prefix(out, count), k)
+        if kept is not None:
+            return kept
+        psi = out.psi_min[0, 0]
+        reason = ("J_q loses rank on the way" if not psi > PSI_FLOOR else
+                  f"no convergence in {self.settings.max_iterations} iterations"
+                  if np.isfinite(out.residual[0, 0]) else "a non-finite value was produced")
+        q_reached = out.q_next[:, 0]
+        raise PointFailure(f"{self.name}: {reason}",
+                           q_reached if np.isfinite(q_reached).all() else q,
+                           int(out.iterations[0, 0]))
+
+
+@register("pinv")
+class Pinv(Baseline):
+    rule = "pinv"
+
+
+@register("dls")
+class Dls(Baseline):
+    rule = "dls"
+
+
+@register("nullspace")
+class Nullspace(Baseline):
+    rule = "nullspace"

@@ -1,0 +1,82 @@
+"""Methods that solve runs of points in one compiled call (``aej.kernels.bundle``).
+
+A chunk kernel follows up to ``chunk`` points from the current posture; the
+cleanly solved prefix is kept. A point the kernel stopped short of (its
+``unroll`` iterations used up, nothing wrong on the way) is iterated on with
+the single-point kernel until it converges or ``max_iterations`` is spent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..conditioning import conditioning_index
+from ..kernels.bundle import accepted, healthy
+from ..kernels.point import PSI_FLOOR
+from ..options import option
+from .base import Method, PointResult
+
+
+@dataclass
+class BatchOptions:
+    """How the compiled kernels are cut: iterations per call and points per chunk."""
+
+    unroll: int = option(6, "RMC iterations inside one kernel call", minimum=1, maximum=64)
+    chunk: int = option(64, "points per kernel call", minimum=1, maximum=4096)
+
+
+class BatchedMethod(Method):
+    """A method whose ``kernels`` (a ``PointKernels``) solve runs of points."""
+
+    kernels = None
+
+    def solve_chunk(self, q, f, x, k):
+        """The chunk kernel from point ``k``; (results, how many leading points were kept)."""
+        count = min(self.kernels.chunk_size, len(self.targets) - k)
+        out = self.kernels.run(self.kernels.chunk, q, f, x, self.targets[k:k + count])
+        return out, count
+
+    def _kept(self, out, good, k):
+        """The chunk's ``good`` leading points, or point ``k`` iterated on to convergence
+        where the kernel stopped short of it; None when neither."""
+        if good:
+            return self._chunk_results(out, good)
+        if healthy(out, 0):
+            more = self._continue(out, 0, self.targets[k])
+            if more is not None:
+                return self._chunk_results(more, 1)
+        return None
+
+    def _continue(self, out, j, target):
+        """Go on iterating point ``j`` of a chained result from where the kernel stopped."""
+        q, f, x = out.q_next[:, j], out.f_next[:, j], out.x_next[:, j]
+        total = int(out.iterations[0, j])
+        while total < self.settings.max_iterations:
+            step = self.kernels.one(q, f, x, target)
+            total += int(step.iterations[0, 0])
+            if step.psi_min[0, 0] <= PSI_FLOOR or not np.isfinite(step.q_next).all():
+                return None
+            if accepted(step) and total <= self.settings.max_iterations:
+                step.iterations[0, 0] = total
+                return step
+            if step.iterations[0, 0] == 0:
+                return None
+            q, f, x = step.q_next[:, 0], step.f_next[:, 0], step.x_next[:, 0]
+        return None
+
+    def _chunk_results(self, out, count):
+        if "ci" in out:
+            ci = out.ci[0, :count]
+        else:
+            # The exact CI of the conditioning matrices the kernel returns, in one batch.
+            k = int(round(np.sqrt(out.S.shape[0])))
+            S = out.S[:, :count].T.reshape(count, k, k).transpose(0, 2, 1)
+            ci = conditioning_index(S)
+        # One transposed copy per chunk; each point's arrays are rows (views) of it.
+        q, x, f = (np.ascontiguousarray(a[:, :count].T) for a in (out.q_next, out.x_next,
+                                                                   out.f_next))
+        iterations, residual = out.iterations[0, :count].tolist(), out.residual[0, :count].tolist()
+        return [PointResult(q[j], x[j], f[j], float(ci[j]), int(iterations[j]), residual[j])
+                for j in range(count)]

@@ -1,0 +1,86 @@
+"""Fixed coefficients: the classic extended Jacobian, and the paper's best fixed choice.
+
+- ``fixed``: every coefficient at its ``fixed`` value, compiled; a point the
+  chunk kernel does not finish goes to plain RMC.
+- ``fixed-search``: the paper's footnote 4: every grid candidate (each
+  coefficient's step, or ``solver.grid_step``) followed over the whole task
+  with its coefficients fixed; the score is the sum of the CI over the points
+  divided by their number (unsolved points count 0), the first best in grid
+  order wins, and the task is then followed with it. The candidates run as
+  independent jobs through Dask (``aej.parallel``).
+- ``fixed-plain``: fixed coefficients through the plain numpy RMC, the
+  reference ``fixed`` is tested against (not offered in task files).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import parallel
+from ..driver import follow
+from ..grid import coefficient_grid, first_maximum
+from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.point import extended_jacobian_point
+from .base import Method
+from .batched import BatchedMethod, BatchOptions
+from .registry import register
+
+
+@register("fixed")
+class Fixed(BatchedMethod):
+    """Fixed coefficients, compiled; points the kernel does not finish go to plain RMC."""
+
+    def __init__(self, model, settings, coefficients=None):
+        super().__init__(model, settings)
+        options = BatchOptions()
+        point = extended_jacobian_point(model, settings.tolerance, options.unroll, 0)
+        self.kernels = PointKernels(point, options.chunk, settings.compile)
+        self.f = (model.fixed_coefficients() if coefficients is None
+                  else np.asarray(coefficients, dtype=float))
+
+    def solve_points(self, q, x, k, f_previous):
+        out, count = self.solve_chunk(q, self.f, x, k)
+        kept = self._kept(out, accepted_prefix(out, count), k)
+        if kept is not None:
+            return kept
+        return [self.solve_point(q, x, self.targets[k], self.f)]
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        return self.f
+
+
+@register("fixed-plain", listed=False)
+class FixedPlain(Method):
+    """Fixed coefficients through the plain numpy RMC (the reference for ``fixed``)."""
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        return self.model.fixed_coefficients()
+
+
+def score_fixed(robot, generated, targets, q0, coefficients, settings):
+    """Follow the whole task with fixed ``coefficients``: (sum of CI / points, solved)."""
+    model = parallel.worker_model(robot, generated)
+    result = follow(model, Fixed(model, settings, coefficients=np.asarray(coefficients)),
+                    targets, q0)
+    return float(np.sum(result.ci)) / len(targets), result.solved
+
+
+@register("fixed-search")
+class FixedSearch(Fixed):
+    """The paper's choice of fixed coefficients (footnote 4): the grid point with the best GCI."""
+
+    def begin(self, targets, q0=None):
+        super().begin(targets, q0)
+        candidates = coefficient_grid(self.model.coefficients, self.settings.grid_step)
+        generated = str(self.model.path.parent) if self.model.path else None
+        outcomes = parallel.run_all(score_fixed, candidates, self.model.name, generated,
+                                    np.asarray(targets), np.asarray(q0), settings=self.settings)
+        scores = np.array([score for score, _ in outcomes])
+        best = first_maximum(scores)
+        self.f = candidates[best].copy()
+        self.search_report = {"candidates": len(candidates), "best_score": float(scores[best]),
+                              "coefficients": {c.name: float(v) for c, v in
+                                               zip(self.model.coefficients, self.f)}}
+
+    def report(self):
+        return {"fixed_search": getattr(self, "search_report", None)}

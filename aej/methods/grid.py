@@ -1,0 +1,33 @@
+"""The paper's algorithm (Section 3.2, Fig. 2), exactly, and its per-iteration variant.
+
+- ``adaptive-grid``: at each point, the CI on the whole coefficient grid at the
+  current posture, the first maximum taken (``aej.grid.GridSearch``), then
+  resolved-motion steps with those coefficients.
+- ``adaptive-grid-rmc``: the same grid search repeated at every RMC iteration.
+"""
+
+from __future__ import annotations
+
+from ..grid import GridSearch
+from .base import Method
+from .registry import register
+
+
+@register("adaptive-grid")
+class AdaptiveGrid(Method):
+    def __init__(self, model, settings):
+        super().__init__(model, settings)
+        self.search = GridSearch(model, settings.grid_step)
+
+    def choose(self, q, x, J_q, rows, f_previous):
+        f, _ = self.search.best(J_q, rows)
+        return f
+
+
+@register("adaptive-grid-rmc")
+class AdaptiveGridRmc(AdaptiveGrid):
+    """The grid search repeated at every RMC iteration, not only once per point."""
+
+    def solve_point(self, q, x, target, f_previous):
+        return self.resolve_point(q, x, target, None,
+                                  choose=lambda J_q, rows: self.search.best(J_q, rows)[0])

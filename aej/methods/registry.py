@@ -1,0 +1,56 @@
+"""Methods by name: a method is added in one place, by registering its class.
+
+    @register("dls")
+    class Dls(Baseline): ...
+
+A class may declare ``Options`` (a dataclass of ``aej.options.option`` fields)
+and ``options_key``: a task file's ``solver.<options_key>`` section is then
+read by that declaration into ``settings.method_options[options_key]``.
+"""
+
+from __future__ import annotations
+
+from ..errors import SpecError
+
+_METHODS = {}
+
+
+def register(name, listed=True):
+    """Class decorator: make the class the method called ``name``.
+
+    Unlisted methods (reference implementations for tests) can be made by
+    name but are not offered in task files or on the command line.
+    """
+    def decorate(cls):
+        if name in _METHODS:
+            raise ValueError(f"method {name!r} registered twice")
+        cls.name = name
+        _METHODS[name] = (cls, listed)
+        return cls
+    return decorate
+
+
+def method_names():
+    """The methods a task file or the command line may name, in registration order."""
+    return tuple(name for name, (_, listed) in _METHODS.items() if listed)
+
+
+def method_class(name):
+    try:
+        return _METHODS[name][0]
+    except KeyError:
+        raise SpecError(f"unknown method '{name}'; methods: {', '.join(method_names())}") from None
+
+
+def option_sections():
+    """{options_key: Options class} of every registered method that declares options."""
+    sections = {}
+    for cls, _ in _METHODS.values():
+        key = getattr(cls, "options_key", None)
+        if key:
+            sections.setdefault(key, cls.Options)
+    return sections
+
+
+def make_method(name, model, settings):
+    return method_class(name)(model, settings)

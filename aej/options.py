@@ -1,0 +1,90 @@
+"""Options declared once, as dataclass fields, and read from task files by that declaration.
+
+    @dataclass
+    class DlsOptions:
+        damping: float = option(0.01, "lambda of damped least squares", exclusive_minimum=0.0)
+
+``read_options(cls, field)`` checks a task file's mapping against the fields of
+``cls`` (unknown keys refused with the list of allowed ones, each value by its
+declared kind and bounds) and returns an instance; ``describe(cls)`` lists the
+options with their defaults and documentation, for the README and ``--help``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Option:
+    doc: str
+    kind: str                      # number, integer, boolean, choice
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: float | None = None
+    choices: tuple | None = None
+    nullable: bool = False         # the default None means "not set"
+
+
+def option(default, doc, *, kind=None, minimum=None, maximum=None, exclusive_minimum=None,
+           choices=None):
+    """A dataclass field that is also a task-file option."""
+    if kind is None:
+        kind = ("boolean" if isinstance(default, bool) else "integer" if isinstance(default, int)
+                else "number" if isinstance(default, float) else "choice" if choices else None)
+    if kind is None:
+        raise TypeError(f"option {doc!r}: give its kind")
+    meta = Option(doc, kind, minimum, maximum, exclusive_minimum,
+                  tuple(choices) if choices else None, default is None)
+    return dataclasses.field(default=default, metadata={"option": meta})
+
+
+def options_of(cls):
+    """(name, Option, default) of every option field of ``cls``, in declaration order."""
+    return [(f.name, f.metadata["option"], f.default) for f in dataclasses.fields(cls)
+            if "option" in f.metadata]
+
+
+def read_value(item, spec):
+    """One option value from ``item`` (a ``schema.Field``), checked against ``spec``."""
+    if spec.kind == "boolean":
+        return item.boolean()
+    if spec.kind == "integer":
+        return item.integer(spec.minimum, spec.maximum)
+    if spec.kind == "choice":
+        return item.string(spec.choices)
+    return item.number(spec.minimum, spec.maximum, spec.exclusive_minimum)
+
+
+def read_options(cls, field, extra=(), **given):
+    """An instance of ``cls`` from the mapping at ``field``; ``extra`` keys are allowed and
+    left to the caller; ``given`` values are set where the mapping has no such key."""
+    names = [name for name, _, _ in options_of(cls)]
+    values = dict(given)
+    if not field.present:
+        return cls(**values)
+    field.mapping((), tuple(names) + tuple(extra))
+    for name, spec, _ in options_of(cls):
+        if field[name].present:
+            values[name] = read_value(field[name], spec)
+    return cls(**values)
+
+
+def describe(cls):
+    """Lines ``name (kind, default): doc`` for every option of ``cls``."""
+    lines = []
+    for name, spec, default in options_of(cls):
+        bounds = []
+        if spec.minimum is not None:
+            bounds.append(f">= {spec.minimum:g}")
+        if spec.exclusive_minimum is not None:
+            bounds.append(f"> {spec.exclusive_minimum:g}")
+        if spec.maximum is not None:
+            bounds.append(f"<= {spec.maximum:g}")
+        if spec.choices:
+            bounds.append(" | ".join(spec.choices))
+        shown = "unset" if default is None else repr(default)
+        lines.append(f"{name} ({spec.kind}{', ' + ', '.join(bounds) if bounds else ''}; "
+                     f"default {shown}): {spec.doc}")
+    return lines

@@ -1,0 +1,141 @@
+"""The public Python interface, the registries, and the README's own examples."""
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import aej
+from aej.driver import follow
+from aej.errors import SpecError
+from aej.methods import registry
+from aej.methods.base import Method, PointResult
+
+README = (__import__("pathlib").Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def _blocks(language):
+    return re.findall(rf"```{language}\n(.*?)```", README, flags=re.S)
+
+
+def test_every_public_name_resolves():
+    for name in aej.__all__:
+        assert getattr(aej, name) is not None, name
+    with pytest.raises(AttributeError):
+        aej.no_such_thing  # noqa: B018
+
+
+def test_the_readme_python_example_runs(tmp_path, monkeypatch, root):
+    monkeypatch.chdir(root)
+    examples = _blocks("python")
+    assert examples, "the README has a Python example"
+    namespace = {}
+    exec(compile(examples[0], "README.md", "exec"), namespace)  # the project's own text
+    result = namespace["result"]
+    assert isinstance(result, aej.Result) and result.complete
+    assert result.joints.shape == (len(result.targets), result.robot.n)
+    assert result.gci == pytest.approx(float(np.mean(result.ci)))
+
+
+def test_the_readme_yaml_examples_are_accepted(tmp_path):
+    from codegen.spec import load_robot
+
+    robots = tasks = 0
+    for text in _blocks("yaml"):
+        if text.startswith("name:"):
+            spec = load_robot("README.md", text)
+            assert spec.r == spec.n - spec.m
+            robots += 1
+        elif text.startswith("robot:"):
+            path = tmp_path / "task.yaml"
+            path.write_text(text)
+            task = aej.load_task(path)
+            assert task.path(task.model()).targets.shape[1] == task.model().m
+            tasks += 1
+    assert robots >= 1 and tasks >= 1
+
+
+def test_a_task_built_in_code_with_an_array_of_targets(model):
+    angles = np.linspace(0, np.pi / 4, 40)
+    targets = np.c_[0.5325 + 0.5 * np.cos(angles), 0.8 + 0.5 * np.sin(angles)]
+    task = aej.Task(model, targets=targets, initial={"d1": 1.065, "d4": 0.0},
+                    solver={"method": "fixed,adaptive", "tolerance": 1e-10})
+    assert task.methods == ["fixed", "adaptive"]
+    for method in task.methods:
+        result = aej.solve(task, method)
+        assert result.complete, result.failure
+        for target, q in zip(targets, result.joints):
+            assert np.linalg.norm(model.closure(target, q)) <= 1e-9
+    with pytest.raises(SpecError, match="targets have 3 columns"):
+        aej.solve(aej.Task(model, targets=np.ones((4, 3)), initial={"d1": 1.0}), "fixed")
+
+
+def test_a_task_built_in_code_is_checked_like_a_file(model):
+    path = {"kind": "circle", "center": [0.5, 0.8], "radius": -1, "laps": 1, "points": 10}
+    with pytest.raises(SpecError, match="mine: path.radius: must be greater than 0.0"):
+        aej.solve(aej.Task(model, path=path, name="mine"), "fixed")
+    with pytest.raises(SpecError, match="solver.adaptive.lookahed: unknown key"):
+        aej.Task(model, path=path, solver={"adaptive": {"lookahed": 3}})
+
+
+def test_a_method_is_added_by_registering_it(model, monkeypatch):
+    monkeypatch.setattr(registry, "_METHODS", dict(registry._METHODS))
+
+    @registry.register("stand-still")
+    class StandStill(Method):
+        def solve_points(self, q, x, k, f_previous):
+            return [PointResult(q, x, f_previous, 0.5, 0)]
+
+    assert "stand-still" in aej.method_names()
+    task = aej.Task(model, targets=[[0.5325 + 0.5, 0.8]] * 3, initial={"d1": 1.065, "d4": 0.0},
+                    solver={"method": "stand-still"})
+    result = aej.solve(task)
+    assert result.method == "stand-still" and result.solved == 3 and result.gci == 0.5
+
+
+def test_a_bug_in_a_method_surfaces_as_a_bug(model):
+    class Broken(Method):
+        name = "broken"
+
+        def solve_points(self, q, x, k, f_previous):
+            return self.kernels.run()  # there are no kernels: a programming error
+
+    targets = np.array([[1.0325, 0.8], [1.03, 0.81]])
+    q0 = aej.start_posture(aej.Task(model, targets=targets, initial={"d1": 1.065, "d4": 0.0})).q
+    with pytest.raises(AttributeError):
+        follow(model, Broken(model, aej.SolverSettings()), targets, q0)
+
+
+def test_plotting_never_touches_the_backend(tmp_path):
+    script = (
+        "import matplotlib; matplotlib.use('svg')\n"
+        "import aej, aej.plots, aej.cli\n"
+        "import matplotlib.pyplot as plt\n"
+        "task = aej.Task('planar_4p', targets=[[1.0325, 0.8], [1.03, 0.81]],"
+        " initial={'d1': 1.065, 'd4': 0.0})\n"
+        "result = aej.solve(task, 'fixed')\n"
+        "fig, axes = plt.subplots(1, 2)\n"
+        "aej.plot_ci(result, axes[0]); aej.plot_path(result, axes[1])\n"
+        "assert len(axes[0].lines) == 1\n"
+        "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend()\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_every_option_is_documented_in_the_readme(capsys):
+    from aej import cli
+    from aej.methods import SolverSettings, option_sections
+    from aej.options import options_of
+
+    names = [n for n, _, _ in options_of(SolverSettings)]
+    for cls in option_sections().values():
+        names += [n for n, _, _ in options_of(cls)]
+    missing = [n for n in names if f"{n}:" not in README]
+    assert not missing
+    assert cli.main(["options"]) == 0
+    printed = capsys.readouterr().out
+    assert all(f"{n} (" in printed for n in names)
