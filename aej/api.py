@@ -98,8 +98,8 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     name = method or task.methods[0]
     start = start or start_posture(task)
     solver = make_method(name, model, task.settings)
-    run = follow(model, solver, path.targets, start.q, progress)
-    summary = summarize(model, task.name, run, task.settings, path.laps)
+    run = follow(model, solver, path.targets, start.q, progress, path)
+    summary = summarize(model, task.name, run, task.settings, path, solver.closure)
     summary.update(solver.report())
     if start.search is not None:
         summary["initial_search"] = start.search

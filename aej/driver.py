@@ -44,8 +44,12 @@ class PathResult:
         return self.failure is None and self.solved == len(self.targets)
 
 
-def follow(model, method, targets, q0, progress=None):
-    """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``."""
+def follow(model, method, targets, q0, progress=None, path=None):
+    """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``.
+
+    ``path`` (an ``aej.paths.TaskPath`` of these targets) tells the method what the
+    path's definition says about them, such as its period.
+    """
     targets = np.asarray(targets, dtype=float)
     result = PathResult(method=method.name, targets=targets, q0=np.array(q0, dtype=float))
     result.uses_coefficients = getattr(method, "uses_coefficients", True)
@@ -58,7 +62,7 @@ def follow(model, method, targets, q0, progress=None):
         result.elapsed_s = time.perf_counter() - start
         return result
     x = model.task_position(q, targets[0])
-    method.begin(targets, q)
+    method.begin(targets, q, path)
     k = 0
     # Non-finite values are detected and reported below, not warned about.
     with np.errstate(all="ignore"):

@@ -15,8 +15,10 @@ def _per_name(names, values):
     return {n: float(v) for n, v in zip(names, values)}
 
 
-def summarize(model, task_name, result, settings, laps=None):
+def summarize(model, task_name, result, settings, path=None, closure=None):
     """The summary dictionary of one run (see README, "Outputs")."""
+    cyclic, cyclic_reason = cyclicity(result.q, path.period if path else None,
+                                      path.period_reason if path else "no path given")
     ci_warning = settings.ci_warning
     q = np.array(result.q) if result.q else np.zeros((0, model.n))
     f = np.array(result.f) if result.f else np.zeros((0, model.p))
@@ -53,7 +55,9 @@ def summarize(model, task_name, result, settings, laps=None):
         "joint_path_length": float(np.linalg.norm(steps, axis=1).sum()) if solved > 1 else None,
         "max_joint_step": float(np.abs(steps).max()) if solved > 1 else None,
         "limit_violations": limit_violations(model, q),
-        "cyclicity": cyclicity(q, len(result.targets), laps),
+        "closure": closure,
+        "cyclicity": cyclic,
+        "cyclicity_reason": cyclic_reason,
         "iterations_total": int(sum(result.iterations)),
         "iterations_max": int(max(result.iterations)) if solved else None,
         "ci_warning": ci_warning,
@@ -79,15 +83,39 @@ def limit_violations(model, q):
     return {"points": int(outside.sum()), "per_joint": per_joint}
 
 
-def cyclicity(q, points, laps, last=3):
-    """Joint-space drift |q(end of lap k) - q(end of lap k-1)| over the last laps.
+CYCLIC_TOLERANCE = 1e-9
 
-    The end of lap k is the point of index round(k (points - 1) / laps). None
-    unless the path is a closed one of at least two whole laps, all solved.
+
+def cyclicity(q, period, reason=None, tolerance=CYCLIC_TOLERANCE):
+    """How the joints repeat at equal targets: (figures, None) or (None, why not).
+
+    Point i is compared with point i - ``period`` (the same target). Period j >= 1
+    is the run of points [j P, (j + 1) P); its figure is the largest joint
+    difference max_i max_joint |q[i] - q[i - P]| over it. ``settled_from_point``
+    is the first point from which every difference stays at most ``tolerance``
+    (None if the last does not), ``transient_points`` that point less one period
+    (every posture from there on is repeated one period later), and
+    ``transient_periods`` the number of periods before the first that stays below.
     """
-    if not laps or len(q) < points:
-        return None
-    ends = [int(round(k * (points - 1) / laps)) for k in range(laps + 1)]
-    drift = [float(np.linalg.norm(q[ends[k]] - q[ends[k - 1]])) for k in range(1, laps + 1)]
-    return {"laps": laps, "drift_per_lap": drift, "last_laps_drift": drift[-last:],
-            "last_lap_drift": drift[-1]}
+    if period is None:
+        return None, reason
+    q = np.asarray(q, dtype=float)
+    if len(q) <= period:
+        return None, f"fewer than {period + 1} points solved: no target was reached twice"
+    difference = np.max(np.abs(q[period:] - q[:-period]), axis=1)   # point i = index + P
+    per_period = [float(np.max(difference[j * period:(j + 1) * period]))
+                  for j in range(int(np.ceil(len(difference) / period)))]
+    above = np.flatnonzero(difference > tolerance)
+    settled = period if not above.size else (int(above[-1]) + 1 + period
+                                             if above[-1] + 1 < len(difference) else None)
+    periods_above = [j for j, d in enumerate(per_period) if d > tolerance]
+    return {
+        "period_points": int(period),
+        "tolerance": tolerance,
+        "max_joint_difference_per_period": per_period,
+        "last_period": per_period[-1],
+        "settled_from_point": settled,
+        "transient_points": None if settled is None else settled - period,
+        "transient_periods": (None if per_period[-1] > tolerance
+                              else (periods_above[-1] + 1 if periods_above else 0)),
+    }, None

@@ -50,6 +50,7 @@ class Model:
         self.r, self.p = self.n - self.m, len(self.coefficients)
         self._closure = Kernel(self.functions["closure"])
         self._rows = Kernel(self.functions["constraint_rows"])
+        self._constraints = Kernel(self.functions["constraints"])
         self._jacobians = Kernel(self.functions["jacobians"])
         self._forward = Kernel(self.functions["forward"]) if self.has_forward else None
         self._linearization = Kernel(self._linearization_function())
@@ -72,6 +73,10 @@ class Model:
     def closure(self, x, q):
         """F(x, q), a fresh array."""
         return self._closure(x, q)[0].copy()
+
+    def constraints(self, q, f):
+        """h_f(q), a fresh array."""
+        return self._constraints(q, f)[0].copy()
 
     def linearize(self, x, q):
         """J_x, J_q and the stacked constraint rows A (p+1, r, n), fresh arrays."""

@@ -13,7 +13,13 @@ A path kind is added in one place, by registering its reader:
   ``linspace(0, 2 pi laps, points)`` counter-clockwise from angle 0, in the
   plane of the first two task coordinates (or the two named in ``plane``).
 - ``points``: an inline list ``points: [[...], ...]`` or a CSV ``file`` (with a
-  header naming the task coordinates, or m numeric columns).
+  header naming the task coordinates, or m numeric columns); ``period: P`` declares
+  that the targets repeat every P points (checked).
+
+A path knows its period, the number of points after which its targets repeat
+exactly (the cyclicity of a run is measured between those), and for closed
+paths the length of one lap in points (a fraction where a lap is not a whole
+number of points) and the phase of each point within its lap.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -34,11 +41,25 @@ _KINDS = {}
 
 @dataclass
 class TaskPath:
-    """The targets of a path (N, m), and what its definition says about them."""
+    """The targets of a path (N, m), and what its definition says about them.
+
+    ``period``: the targets repeat exactly every ``period`` points (target i equals
+    target i + period), or None with ``period_reason``. ``lap``: points per lap of a
+    closed path (for a circle, (points - 1) / laps, not always whole), None for an
+    open one; ``phase(i)`` is point i's place in its lap, in [0, 1).
+    """
 
     targets: np.ndarray
     kind: str
-    laps: int | None = None   # whole laps (at least two) of a closed path
+    period: int | None = None
+    period_reason: str | None = "the path is not a closed one"
+    lap: float | None = None
+
+    def phase(self, index):
+        """Fraction of a lap at point ``index`` (an int or an array)."""
+        if self.lap is None:
+            raise ValueError("an open path has no phase")
+        return np.mod(np.asarray(index, dtype=float) / self.lap, 1.0)
 
 
 def path_kind(name):
@@ -143,21 +164,50 @@ def read_circle(field, task, base_dir):
         plane = (task.index(names[0]), task.index(names[1]))
     elif m < 2:
         raise field.error("a circle needs at least two task coordinates")
-    whole = int(laps) if laps >= 2 and float(laps).is_integer() else None
-    return TaskPath(circle(center, radius, laps, points, plane), "circle", laps=whole)
+    period, reason = circle_period(laps, points)
+    return TaskPath(circle(center, radius, laps, points, plane), "circle", period, reason,
+                    lap=(points - 1) / laps)
+
+
+def circle_period(laps, points):
+    """(P, None): the least P with P * laps / (points - 1) a whole number of laps, when
+    P < points; else (None, why). ``laps`` is read as the decimal it is written as."""
+    steps = points - 1
+    ratio = Fraction(repr(float(laps))) / steps       # laps per point, exactly
+    period = ratio.denominator // math.gcd(ratio.numerator, ratio.denominator)
+    if period <= steps:
+        return period, None
+    return None, (f"the circle's targets repeat only every {period} points, beyond its "
+                  f"{points}" if period < 10**12 else "the circle's targets never repeat exactly")
 
 
 @path_kind("points")
 def read_points(field, task, base_dir):
     m = len(task)
-    field.mapping(("kind",), ("points", "file"))
+    field.mapping(("kind",), ("points", "file", "period"))
     if field["points"].present == field["file"].present:
         raise field.error("give either 'points' (an inline list) or 'file' (a CSV file)")
     if field["points"].present:
         rows = [[v.number() for v in row.elements(m, m)]
                 for row in field["points"].elements(1, MAX_POINTS)]
-        return TaskPath(np.array(rows, dtype=float), "points")
-    return TaskPath(_read_csv(field["file"], task, base_dir), "points")
+        targets = np.array(rows, dtype=float)
+    else:
+        targets = _read_csv(field["file"], task, base_dir)
+    if not field["period"].present:
+        return TaskPath(targets, "points", period_reason="the points path declares no period "
+                                                         "(path.period)")
+    period = field["period"].integer(1, MAX_POINTS)
+    if period >= len(targets):
+        raise field["period"].error(f"a period of {period} points needs more than {period} "
+                                    f"points; the path has {len(targets)}")
+    scale = 1.0 + float(np.max(np.abs(targets)))
+    differ = np.flatnonzero(np.max(np.abs(targets[period:] - targets[:-period]), axis=1)
+                            > 1e-12 * scale)
+    if differ.size:
+        i = int(differ[0])
+        raise field["period"].error(f"targets {i} and {i + period} differ, so the path does not "
+                                    f"repeat every {period} points")
+    return TaskPath(targets, "points", period, None, lap=float(period))
 
 
 def _read_csv(item, task, base_dir):

@@ -1,9 +1,15 @@
 """Resolved-motion steps toward one target (Eq. 4 discretized, Section 2).
 
 With the coefficients f held, repeat
-    J_eq(q) dq = [J_x(x(q), q) (target - x(q)); 0],   q <- q + dq
-until max|dq| <= tolerance. The zero rows keep dh = 0 to first order, so the
-secondary tasks h(q) = e are followed while the task position moves.
+    J_eq(q) dq = [J_x(x(q), q) (target - x(q)); lower],   q <- q + dq
+until max|dq| <= tolerance, where the lower rows hold the secondary tasks
+h_f(q) = e:
+- ``velocity`` (the paper's Eq. 4): lower = 0, so dh = 0 to first order only
+  and h creeps by O(|dq|^2) a step;
+- ``position``: lower = c - h_f(q) with c = h_f(q_start), the value at the
+  posture the point starts from, so h_f is held exactly: with fixed
+  coefficients the posture is then a function of the target, and a closed
+  path gives closed joint paths.
 """
 
 from __future__ import annotations
@@ -23,13 +29,15 @@ class Reached:
     iterations: int
 
 
-def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None):
+def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None,
+            closure="velocity"):
     """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.
 
     With ``choose(J_q, rows) -> f`` the coefficients are chosen again at every
     iteration (``adaptive-grid-rmc``) instead of held.
     """
     q = np.array(q, dtype=float)
+    start = q.copy()
     target = np.asarray(target, dtype=float)
     zeros = np.zeros(model.r)
     x = x_guess
@@ -42,7 +50,9 @@ def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose
         if choose is not None:
             f = choose(J_q, rows)
         J_eq = extended_jacobian(J_q, model.constraint_jacobian(rows, f))
-        rhs = np.concatenate([J_x @ (target - x), zeros])
+        lower = (model.constraints(start, f) - model.constraints(q, f) if closure == "position"
+                 else zeros)
+        rhs = np.concatenate([J_x @ (target - x), lower])
         try:
             dq = np.linalg.solve(J_eq, rhs)
         except np.linalg.LinAlgError:

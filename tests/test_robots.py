@@ -136,10 +136,11 @@ def test_fixed_search_through_a_two_worker_dask_cluster(task_runs):
         parallel.close()
         parallel.configure()
     candidates = coefficient_grid(model.coefficients, 2.0)
-    serial = [score_fixed(model.name, str(model.path.parent), targets, q0, f, settings)[0]
+    serial = [score_fixed(model.name, str(model.path.parent), targets, q0, f, settings)
               for f in candidates]
-    best = candidates[int(np.argmax(np.array(serial) >= max(serial) - 1e-12))]
-    np.testing.assert_array_equal(method.f, best)
+    scores = np.array([score for score, _ in serial])
+    best = int(np.argmax(scores >= scores.max() - 1e-12))
+    np.testing.assert_array_equal(method.f, candidates[best])
     assert method.report()["fixed_search"]["candidates"] == 25
-    assert result.complete
-    assert np.sum(result.ci) / len(targets) == pytest.approx(max(serial), abs=1e-9)
+    assert result.solved == serial[best][1]
+    assert np.sum(result.ci) / len(targets) == pytest.approx(scores.max(), abs=1e-9)

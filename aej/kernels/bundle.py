@@ -18,18 +18,18 @@ from .point import PSI_FLOOR, RESIDUAL_BOUND
 
 
 class PointKernels:
-    def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0):
+    def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3):
         self.chunk_size = chunk
         self.point, compiled_point = compile_function(point, compile)
         chunked, compiled_chunk = compile_function(
-            point.mapaccum(f"{point.name()}_chunk", chunk, 3), compile)
+            point.mapaccum(f"{point.name()}_chunk", chunk, accumulate), compile)
         self.single = Kernel(self.point)
         self.chunk = Kernel(chunked)
         flags = [compiled_point, compiled_chunk]
         self.look_all, self.look_count = None, 0
         if lookahead:
             look, compiled_look = compile_function(
-                point.mapaccum(f"{point.name()}_look", lookahead, 3), compile)
+                point.mapaccum(f"{point.name()}_look", lookahead, accumulate), compile)
             flags.append(compiled_look)
             # Every candidate of a lookahead in one call, on two threads: the same results.
             self.look_count = lookahead_count

@@ -34,12 +34,15 @@ def conditioning_size(model):
 
 
 def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
-                            improve_iterations=None, final_steps=0, proximal=0.0):
-    """RMC on J_eq dq = [J_x (target - x); 0] with the coefficients improved on the way.
+                            improve_iterations=None, final_steps=0, proximal=0.0,
+                            closure="velocity"):
+    """RMC on J_eq dq = [J_x (target - x); lower] with the coefficients improved on the way.
 
     Before each of the first ``improve_iterations`` iterations, ``coefficient_steps``
     projected ascent steps on log psi at the current iterate (none: fixed
     coefficients); after the last, ``final_steps`` more at the posture reached.
+    ``closure`` (see ``aej.rmc``): lower = 0 (velocity) or h_f(q_start) - h_f(q)
+    (position, with the current f), q_start being the input posture.
     """
     n, m, r, p = model.n, model.m, model.r, model.p
     fn = model.functions
@@ -68,7 +71,9 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
             _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
             psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
-        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), zeros))
+        lower = (fn["constraints"](q0, f) - fn["constraints"](q, f) if closure == "position"
+                 else zeros)
+        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), lower))
         q = q + active * dq
         iterations = iterations + active
         active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
@@ -83,12 +88,57 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
     _, psi, ci = log_psi_sx(S)
     residual = ca.norm_2(fn["closure"](target, q))
     exact = conditioning_size(model) <= 2
-    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_point"
+    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{closure}_point"
     return ca.Function(name, [q0, f0, x_guess, target],
                        [q, f, x, ci if exact else psi, iterations, 1 - active, psi_min, residual,
                         ca.reshape(S, S.numel(), 1)],
                        ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next", "ci" if exact else "psi", "iterations",
+                        "converged", "psi_min", "residual", "S"])
+
+
+def levels_point(model, tolerance, unroll):
+    """RMC to a target with coefficients and constraint levels given with the point.
+
+    (q, x_guess, f, c, w, target) -> ``q_next``, ``x_next``, ``f_next`` (= f) and
+    the outputs of ``extended_jacobian_point``, with the lower rows
+    (1 - w) h_f(q_start) + w c - h_f(q): w = 0 is the position closure, w = 1 the
+    surface h_f(q) = c. q and x chain under ``mapaccum(.., 2)``; f, c and w come
+    per point (a schedule, see ``aej.methods.lock``).
+    """
+    n, m, r, p = model.n, model.m, model.r, model.p
+    fn = model.functions
+    q0, x_guess = ca.SX.sym("q", n), ca.SX.sym("x_guess", m)
+    f, c, target = ca.SX.sym("f", p), ca.SX.sym("c", r), ca.SX.sym("target", m)
+    w = ca.SX.sym("w")
+    level = (1 - w) * fn["constraints"](q0, f) + w * c
+    q, x = q0, x_guess
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    for _ in range(unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        H = rows_matrix(constraint_rows(model, q), f)
+        _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
+        if model.eliminate:
+            _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
+            psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x),
+                                                     level - fn["constraints"](q, f)))
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    x = task_position_sx(model, q, x)
+    _, J_q = fn["jacobians"](x, q)
+    S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
+    _, psi, ci = log_psi_sx(S)
+    residual = ca.norm_2(fn["closure"](target, q))
+    exact = conditioning_size(model) <= 2
+    return ca.Function(f"{model.name}_levels_point", [q0, x_guess, f, c, w, target],
+                       [q, x, f, ci if exact else psi, iterations, 1 - active, psi_min, residual,
+                        ca.reshape(S, S.numel(), 1)],
+                       ["q", "x_guess", "f", "c", "w", "target"],
+                       ["q_next", "x_next", "f_next", "ci" if exact else "psi", "iterations",
                         "converged", "psi_min", "residual", "S"])
 
 

@@ -36,9 +36,10 @@ from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
 from ..kernels.point import (PSI_FLOOR, conditioning_size, exact_ci_from_psi,
-                             extended_jacobian_point, psi_function)
+                             extended_jacobian_point, levels_point, psi_function)
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
+from .lock import PeriodLock
 from .registry import register
 
 
@@ -75,6 +76,8 @@ class AdaptiveOptions(BatchOptions):
                                         minimum=1, maximum=1_000_000)
     max_substeps: int = option(16, "the last fallback splits a step into up to this many",
                                minimum=1, maximum=1024)
+    lock: bool = option(True, "on a path with a period, repeat the second period's coefficients "
+                              "and constraint levels after it (aej.methods.lock)")
 
 
 @register("adaptive")
@@ -91,7 +94,7 @@ class Adaptive(BatchedMethod):
         self.exact_psi = conditioning_size(model) == 2
         point = extended_jacobian_point(model, settings.tolerance, o.unroll, o.coefficient_steps,
                                         o.newton_limit, o.improve_iterations, o.final_steps,
-                                        o.proximal)
+                                        o.proximal, self.closure)
         lookahead = o.lookahead if o.coefficient_steps else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)
@@ -99,12 +102,24 @@ class Adaptive(BatchedMethod):
                                          settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
+        self.lock = None
+        self.levels = None
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
         self.worst_event_s = 0.0
         self.quiet_until = 0
         self.pass_due = False
         self.next_periodic = 0
         self.best_ci = 0.0
+
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
+        o = self.options
+        if o.lock and self.closure == "position" and path is not None and path.period:
+            lock = PeriodLock(path, self.model, len(self.targets))
+            if lock.usable:
+                self.lock = lock
+                levels = levels_point(self.model, self.settings.tolerance, o.unroll)
+                self.levels = PointKernels(levels, o.chunk, self.settings.compile, accumulate=2)
 
     def _global_candidates(self):
         model, o = self.model, self.options
@@ -175,6 +190,46 @@ class Adaptive(BatchedMethod):
         return None
 
     def solve_points(self, q, x, k, f_previous):
+        points = None
+        if self.lock is not None and self.lock.scheduled(k):
+            points = self._scheduled(q, x, k)
+            if not points:
+                self.lock.restart(k)         # point k is solved free; the blend starts again
+                points = self._free(q, x, k, f_previous)[:1]
+        if not points:
+            points = self._free(q, x, k, f_previous)
+        if self.lock is not None:
+            for j, point in enumerate(points):
+                self.lock.observe(k + j, point.f, point.q)
+        return points
+
+    def _scheduled(self, q, x, k):
+        """Points from ``k`` on the locked schedule of coefficients and levels."""
+        size = self.levels.chunk_size
+        count = min(size, len(self.targets) - k)
+        f, c, w = self.lock.schedule(range(k, k + count))
+        if w[0] >= 1.0:
+            # Locked: start Newton at this target's root, the posture one period earlier.
+            q = self.lock.recorded_posture(k)
+        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
+        out = self.levels.chunk.named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
+                                      self.targets[k + pad].T)
+        good = accepted_prefix(out, count)
+        if good:
+            return self._chunk_results(out, good)
+        # The first point stopped short: go on iterating it with the single-point kernel.
+        total, qk, xk = 0, q, x
+        while healthy(out) and total < self.settings.max_iterations:
+            total += int(out.iterations[0, 0])
+            qk, xk = out.q_next[:, 0], out.x_next[:, 0]
+            out = self.levels.single.named(qk, xk, f[0], c[0], 1.0 if w[0] >= 1.0 else w[0],
+                                           self.targets[k])
+            if accepted(out):
+                out.iterations[0, 0] += total
+                return self._chunk_results(out, 1)
+        return []
+
+    def _free(self, q, x, k, f_previous):
         o = self.options
         if o.lookahead_every and k >= self.next_periodic:
             self.pass_due = True
@@ -183,6 +238,8 @@ class Adaptive(BatchedMethod):
             count = min(o.chunk, len(self.targets) - k)
             if o.lookahead_every:
                 count = min(count, self.next_periodic - k)
+            if self.lock is not None and k < self.lock.blend_start:
+                count = min(count, self.lock.blend_start - k)
             out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
             good = accepted_prefix(out, count)
             ci = (out.ci[0, :good] if "ci" in out
@@ -261,4 +318,5 @@ class Adaptive(BatchedMethod):
 
     def report(self):
         return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
-                "worst_event_s": self.worst_event_s}
+                "worst_event_s": self.worst_event_s,
+                "lock": self.lock.report() if self.lock is not None else None}

@@ -39,6 +39,13 @@ class SolverSettings:
                                    minimum=0.0)
     nullspace_objective: str = option("manipulability", "nullspace: the secondary objective",
                                       choices=("manipulability", "ci"))
+    closure: str | None = option(None, "extended-Jacobian methods: the lower rows of each RMC "
+                                       "step, position (c - h_f(q), c = h_f at the previous "
+                                       "point: the constraints held exactly) or velocity (0: "
+                                       "held to first order, the paper's Eq. 4); default: "
+                                       "velocity for adaptive-grid and adaptive-grid-rmc, "
+                                       "position for the others", kind="choice",
+                                 choices=("position", "velocity"))
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
     def options_for(self, cls):
@@ -61,17 +68,20 @@ class Method:
 
     name = ""
     uses_coefficients = True
+    default_closure = "position"   # None for methods without constraint rows
 
     def __init__(self, model, settings):
         self.model = model
         self.settings = settings
+        self.closure = (settings.closure or self.default_closure) if self.default_closure else None
 
     def choose(self, q, x, J_q, rows, f_previous):
         raise NotImplementedError
 
-    def begin(self, targets, q0=None):
-        """Called once with every target of the path and the start before the first point."""
+    def begin(self, targets, q0=None, path=None):
+        """Called once before the first point with every target, the start and the path."""
         self.targets = np.asarray(targets, dtype=float)
+        self.path = path
 
     def solve_points(self, q, x, k, f_previous):
         """Solve point ``k`` (and possibly more after it); a list of results."""
@@ -90,7 +100,7 @@ class Method:
         """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration)."""
         model = self.model
         reached = resolve(model, q, target, f, self.settings.tolerance,
-                          self.settings.max_iterations, x, choose=choose)
+                          self.settings.max_iterations, x, choose=choose, closure=self.closure)
         x_new = model.task_position(reached.q, x)
         _, J_q, rows = model.linearize(x_new, reached.q)
         return PointResult(reached.q, x_new, reached.f,

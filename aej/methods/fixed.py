@@ -33,7 +33,8 @@ class Fixed(BatchedMethod):
     def __init__(self, model, settings, coefficients=None):
         super().__init__(model, settings)
         options = BatchOptions()
-        point = extended_jacobian_point(model, settings.tolerance, options.unroll, 0)
+        point = extended_jacobian_point(model, settings.tolerance, options.unroll, 0,
+                                        closure=self.closure)
         self.kernels = PointKernels(point, options.chunk, settings.compile)
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
@@ -69,8 +70,8 @@ def score_fixed(robot, generated, targets, q0, coefficients, settings):
 class FixedSearch(Fixed):
     """The paper's choice of fixed coefficients (footnote 4): the grid point with the best GCI."""
 
-    def begin(self, targets, q0=None):
-        super().begin(targets, q0)
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
         candidates = coefficient_grid(self.model.coefficients, self.settings.grid_step)
         generated = str(self.model.path.parent) if self.model.path else None
         outcomes = parallel.run_all(score_fixed, candidates, self.model.name, generated,

@@ -15,6 +15,8 @@ from .registry import register
 
 @register("adaptive-grid")
 class AdaptiveGrid(Method):
+    default_closure = "velocity"   # the paper's Eq. (4), exactly
+
     def __init__(self, model, settings):
         super().__init__(model, settings)
         self.search = GridSearch(model, settings.grid_step)

@@ -1,0 +1,103 @@
+"""Cyclicity at equal targets, position-level constraints, and the adaptive lock."""
+
+import numpy as np
+import pytest
+
+import aej
+from aej.errors import SpecError
+from aej.metrics import cyclicity
+from aej.paths import circle_period
+
+# A circle of 4 laps in 401 points: 100 points a lap, targets repeating every 100 points.
+SMALL = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 4, "points": 401}
+FIG4 = {"d1": 1.065, "d4": 0.0}
+
+
+def test_the_period_of_a_circle_comes_from_its_definition():
+    assert circle_period(12, 4000) == (1333, None)      # the paper's: 333.25 points a lap
+    assert circle_period(4, 401) == (100, None)
+    assert circle_period(2.5, 101) == (40, None)         # 2.5 laps in 100 steps
+    period, reason = circle_period(0.2, 30)
+    assert period is None and "beyond" in reason
+
+
+def test_the_metric_compares_equal_targets_only():
+    base = np.arange(10.0)[:, None]
+    q = np.vstack([base, base + 1e-3, base, base[:5]])
+    figures, _ = cyclicity(q, 10)
+    assert figures["max_joint_difference_per_period"] == pytest.approx([1e-3, 1e-3, 0.0])
+    assert figures["settled_from_point"] == 30 and figures["transient_points"] == 20
+    assert figures["transient_periods"] == 2
+    steady, _ = cyclicity(np.tile(base, (3, 1)), 10)
+    assert steady["transient_points"] == 0 and steady["last_period"] == 0.0
+    drifting, _ = cyclicity(np.arange(30.0)[:, None], 10)
+    assert drifting["settled_from_point"] is None and drifting["transient_periods"] is None
+    assert cyclicity(q, None, "open") == (None, "open")
+
+
+def test_position_closure_makes_fixed_cyclic_and_velocity_does_not(model):
+    runs = {}
+    for closure in ("position", "velocity"):
+        task = aej.Task(model, path=SMALL, initial=FIG4, solver={"closure": closure})
+        runs[closure] = aej.solve(task, "fixed")
+        assert runs[closure].complete and runs[closure].summary["closure"] == closure
+    exact = runs["position"].summary["cyclicity"]
+    assert max(exact["max_joint_difference_per_period"]) < 1e-12
+    assert exact["transient_points"] == 0
+    creep = runs["velocity"].summary["cyclicity"]
+    assert min(creep["max_joint_difference_per_period"]) > 1e-6
+    assert creep["settled_from_point"] is None
+
+
+def test_position_closure_holds_the_constraint_functions(model):
+    task = aej.Task(model, path=SMALL, initial=FIG4, solver={"closure": "position"})
+    result = aej.solve(task, "fixed")
+    f = model.fixed_coefficients()
+    levels = np.array([model.constraints(q, f) for q in result.joints])
+    start = model.constraints(result.start, f)
+    assert np.max(np.abs(levels - start)) <= 1e-10
+    velocity = aej.solve(aej.Task(model, path=SMALL, initial=FIG4,
+                                  solver={"closure": "velocity"}), "fixed")
+    drift = np.array([model.constraints(q, f) for q in velocity.joints]) - start
+    assert np.max(np.abs(drift)) > 1e-6     # Eq. (4) holds h only to first order
+
+
+def test_the_paper_grid_methods_keep_eq_4_unless_told(model):
+    task = aej.Task(model, targets=aej.Task(model, path=SMALL).path(model).targets[:5],
+                    initial=FIG4)
+    assert aej.solve(task, "adaptive-grid").summary["closure"] == "velocity"
+    assert aej.solve(task, "fixed").summary["closure"] == "position"
+    told = aej.Task(model, targets=task.path(model).targets, initial=FIG4,
+                    solver={"closure": "position"})
+    assert aej.solve(told, "adaptive-grid").summary["closure"] == "position"
+    assert aej.solve(told, "pinv").summary["closure"] is None
+
+
+def test_adaptive_settles_on_a_closed_path(model):
+    result = aej.solve(aej.Task(model, path=SMALL, initial=FIG4), "adaptive")
+    assert result.complete, result.failure
+    assert result.residuals.max() <= 1e-9
+    lock = result.summary["lock"]
+    assert lock["record"] == [100, 200] and lock["abandoned_at"] is None
+    figures = result.summary["cyclicity"]
+    assert figures["last_period"] <= 1e-9
+    # every posture from the end of the blend on is repeated one period later
+    locked = lock["locked_from_point"]
+    assert locked < 401 and figures["settled_from_point"] <= locked
+    differences = np.abs(result.joints[locked:] - result.joints[locked - 100:-100])
+    assert differences.max() <= 1e-9
+    steps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
+    blend_start = locked - lock["blend_points"]
+    assert steps[blend_start:].max() <= 2 * steps[:blend_start].max()   # the join adds no jump
+
+
+def test_a_points_path_may_declare_its_period(model, tmp_path):
+    targets = aej.Task(model, path=SMALL).path(model).targets[:300]
+    good = {"kind": "points", "points": targets.tolist(), "period": 100}
+    path = aej.Task(model, path=good).path(model)
+    assert path.period == 100 and path.lap == 100.0
+    bad = dict(good, period=99)
+    with pytest.raises(SpecError, match="path.period: targets 0 and 99 differ"):
+        aej.Task(model, path=bad).path(model)
+    with pytest.raises(SpecError, match="needs more than 300 points"):
+        aej.Task(model, path=dict(good, period=300)).path(model)
