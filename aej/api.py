@@ -98,6 +98,7 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     name = method or task.methods[0]
     start = start or start_posture(task)
     solver = make_method(name, model, task.settings)
+    solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
     summary = summarize(model, task.name, run, task.settings, path, solver.closure)
     summary.update(solver.report())

@@ -62,7 +62,13 @@ def follow(model, method, targets, q0, progress=None, path=None):
         result.elapsed_s = time.perf_counter() - start
         return result
     x = model.task_position(q, targets[0])
-    method.begin(targets, q, path)
+    try:
+        method.begin(targets, q, path)
+    except NUMERICAL_FAILURES as failure:
+        result.failure = _failure(model, 0, targets[0], getattr(failure, "reason", str(failure)),
+                                  q, x, f, 0)
+        result.elapsed_s = time.perf_counter() - start
+        return result
     k = 0
     # Non-finite values are detected and reported below, not warned about.
     with np.errstate(all="ignore"):
@@ -103,6 +109,10 @@ def follow(model, method, targets, q0, progress=None, path=None):
             k = result.solved
             result.failure = {"point": k, "reason": "interrupted",
                               "target": targets[k].tolist() if k < len(targets) else None}
+    if result.failure is None and result.solved == len(targets):
+        reason = method.finish()
+        if reason:
+            result.failure = {"point": result.solved, "reason": reason, "target": None}
     result.elapsed_s = time.perf_counter() - start
     return result
 

@@ -63,6 +63,7 @@ def comparison_table(task, summaries):
         if s["method"] in reference:
             columns.append((f"{s['method']} [{source}]", {**reference[s["method"]], "_ref": True}))
     first = summaries[0]
+    best = next((s["gci"] for s in summaries if s["method"] == "optimal" and s.get("gci")), None)
     rows = [
         ("solved points", lambda s: "-" if s.get("_ref") else f"{s['solved_points']}/{s['points']}"),
         ("GCI", lambda s: _fmt(s.get("gci"))),
@@ -76,9 +77,15 @@ def comparison_table(task, summaries):
         ("max joint step", lambda s: _fmt(s.get("max_joint_step"))),
         ("limit violations", lambda s: "-" if not s.get("limit_violations")
          else str(s["limit_violations"]["points"])),
-        ("drift, last lap", lambda s: "-" if not s.get("cyclicity")
-         else _fmt(s["cyclicity"]["last_lap_drift"])),
+        ("drift, last period", lambda s: "-" if not s.get("cyclicity")
+         else _fmt(s["cyclicity"]["last_period"])),
+        ("settles from point", lambda s: "-" if not s.get("cyclicity")
+         else _fmt(s["cyclicity"]["settled_from_point"], "int")),
+        ("closure", lambda s: s.get("closure") or "-"),
     ]
+    if best:
+        rows.insert(2, ("GCI / optimal", lambda s: "-" if s.get("_ref") or s.get("gci") is None
+                        else f"{s['gci'] / best:.4f}"))
     for joint in first["initial_posture"]:
         rows.append((f"step {joint} min", _getter("joint_step_min", joint)))
         rows.append((f"step {joint} max", _getter("joint_step_max", joint)))

@@ -4,7 +4,7 @@ Importing this package registers every method; the registration order is the
 order in which they are listed in messages and on the command line.
 """
 
-from . import fixed, grid, adaptive, baselines  # noqa: F401  (registration)
+from . import fixed, grid, adaptive, baselines, optimal  # noqa: F401  (registration)
 from .base import Method, PointResult, SolverSettings
 from .registry import make_method, method_class, method_names, option_sections
 

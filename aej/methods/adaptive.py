@@ -206,7 +206,7 @@ class Adaptive(BatchedMethod):
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
         size = self.levels.chunk_size
-        count = min(size, len(self.targets) - k)
+        count = min(size, len(self.targets) - k, self.lock.period)   # what one period earlier holds
         f, c, w = self.lock.schedule(range(k, k + count))
         if w[0] >= 1.0:
             # Locked: start Newton at this target's root, the posture one period earlier.

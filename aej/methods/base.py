@@ -69,6 +69,7 @@ class Method:
     name = ""
     uses_coefficients = True
     default_closure = "position"   # None for methods without constraint rows
+    start_is_free = False          # set where the task searched its start ('auto' joints)
 
     def __init__(self, model, settings):
         self.model = model
@@ -90,6 +91,10 @@ class Method:
     def report(self):
         """Method-specific figures for the summary."""
         return {}
+
+    def finish(self):
+        """After the last point: why the run, all points solved, still failed (or None)."""
+        return None
 
     def solve_point(self, q, x, target, f_previous):
         """Plain RMC (``aej.rmc.resolve``) with the coefficients ``choose`` gives at ``q``."""

@@ -1,0 +1,354 @@
+"""The ``optimal`` method: the whole task as one nonlinear program, solved by IPOPT.
+
+Offline the whole path is known, so the joint path need not be found point by
+point. Variables: the joints q_k and coefficients f_k of the points; constraints:
+the closure F(x_k, q_k) = 0 at every point, the coefficient box, the robot's
+joint limits, a bound on every joint step |q_(k+1) - q_k| <= max_step, and the
+start posture where the task gives one. Objective, minimized:
+
+    - (1/N) sum_k psi(S_k)  +  a (1/S) sum |dq / max_step|^2  +  b (1/S) sum |df / span|^2
+
+with psi the smooth CI measure of ``aej.kernels.symbolic`` (for k = 2 an
+increasing function of the CI, so its mean is the GCI's proxy), S the number
+of steps, and a = ``smoothness``, b = ``coefficient_smoothness``. The
+smoothness terms are regularizers, not goals: each is a mean of squared steps
+measured in their own natural unit (the step bound, the coefficient box), so a
+path whose every step is as large as allowed pays exactly its weight, 1e-3 by
+default, a thousandth of the largest possible mean psi, however many points
+the path has; they choose among paths of equal conditioning, they never buy
+smoothness with conditioning.
+
+On a path with a period P (``cyclic``, by default where the task holds two
+periods or more) the program has one period's variables, with q and f periodic
+(the last point's step wraps onto the first), laid along the task: the joints
+repeat exactly. With a given start, a transient of one lap (``transient``)
+from that start onto the periodic path is part of the program, and each
+variable of the periodic path weighs as many task points as it stands for.
+
+The program starts from ``adaptive``'s solution of the same task. The
+postures IPOPT returns are polished by Newton on F(x_k, q) = 0, h_f(q) =
+h_f(q_IPOPT), so that every reported posture satisfies the closure to
+rounding; the CI reported is the exact one there. IPOPT's status, iterations
+and time go to the summary. A program IPOPT cannot solve is a failure that
+keeps the warm start's points.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..conditioning import ci_of
+from ..driver import follow
+from ..errors import PointFailure
+from ..kernels.symbolic import conditioning_matrix_sx, log_psi_sx, rows_matrix, constraint_rows
+from ..options import option
+from .adaptive import Adaptive
+from .base import Method, PointResult
+from .registry import register
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
+STALL_WINDOW = 20          # iterations ...
+STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
+FEASIBLE = 1e-8            # while every constraint holds to this
+
+
+class _LapProgram:
+    """One lap of a path as a periodic program of its own, with a free start."""
+
+    def __init__(self, method, count):
+        self.method, self.count = method, count
+
+    def solve(self, q_warm, f_warm, column):
+        m = self.method
+        start = time.perf_counter()
+        q, f = m._program(q_warm, f_warm, True, column, 0, record=False, fixed_start=False)
+        m.lap_stats = {"points": self.count, "solve_s": time.perf_counter() - start}
+        return q, f
+
+
+class Stall(ca.Callback):
+    """Ends IPOPT once the objective has stopped improving at a feasible point.
+
+    The optimum lies on a plateau of CI near 1 on which many joint paths are
+    equally good; there IPOPT's dual infeasibility can stay large for hundreds
+    of iterations while the objective changes in its seventh digit. The GCI is
+    what is wanted, and it is known once the objective has improved by less
+    than ``STALL_CHANGE`` (relative) over ``STALL_WINDOW`` iterations with the
+    constraints met to ``FEASIBLE``; the postures are polished afterwards.
+    """
+
+    def __init__(self, nx, ng, lbg, ubg):
+        ca.Callback.__init__(self)
+        self.nx, self.ng = nx, ng
+        self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
+        self.history = []
+        self.stalled = False
+        self.construct("stall", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        names = ca.nlpsol_out()
+        value = float(arg[names.index("f")])
+        g = np.ravel(np.array(arg[names.index("g")]))
+        self.history.append(value)
+        violation = max(float(np.max(self.lbg - g, initial=0.0)),
+                        float(np.max(g - self.ubg, initial=0.0)))
+        if len(self.history) > STALL_WINDOW and violation <= FEASIBLE:
+            gain = self.history[-STALL_WINDOW - 1] - value
+            if gain <= STALL_CHANGE * max(1.0, abs(value)):
+                self.stalled = True
+                return [1]
+        return [0]
+
+
+@dataclass
+class OptimalOptions:
+    """``solver.optimal`` in a task file."""
+
+    cyclic: bool | None = option(None, "solve one period with periodic joints and coefficients "
+                                       "(default: where the path holds two periods or more)",
+                                 kind="boolean")
+    max_step: float | None = option(None, "bound on every joint step (default: the largest "
+                                          "joint step of the warm start)", kind="number",
+                                    exclusive_minimum=0.0)
+    smoothness: float = option(1e-3, "weight of the mean squared joint step, in units of "
+                                     "max_step", minimum=0.0)
+    coefficient_smoothness: float = option(1e-3, "weight of the mean squared coefficient step, "
+                                                 "in units of each coefficient's box",
+                                           minimum=0.0)
+    transient: int | None = option(None, "points of the transient from a given start onto the "
+                                         "periodic path (default: one lap)", kind="integer",
+                                   minimum=0, maximum=10**6)
+    max_iterations: int = option(1000, "IPOPT iterations", minimum=1, maximum=100_000)
+    ipopt_tolerance: float = option(1e-6, "IPOPT's convergence tolerance (the postures are "
+                                          "polished onto the closure afterwards)",
+                                    exclusive_minimum=0.0)
+
+
+@register("optimal")
+class Optimal(Method):
+    """Every point of the task at once: the best-conditioned joint path IPOPT finds."""
+
+    Options = OptimalOptions
+    options_key = "optimal"
+
+    def __init__(self, model, settings, options=None):
+        super().__init__(model, settings)
+        self.options = options or settings.options_for(type(self))
+        self.warm = Adaptive(model, settings)
+        self.solution = None
+        self.failure_reason = None
+        self.stats = {}
+
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
+        self.q0 = np.asarray(q0, dtype=float)
+        warm = follow(self.model, self.warm, self.targets, self.q0, path=path)
+        self.warm_run = warm
+        if not warm.complete:
+            reason = (warm.failure or {}).get("reason", "incomplete")
+            raise PointFailure(f"optimal: the warm start (adaptive) stopped at point "
+                               f"{warm.solved}: {reason}", self.q0, 0)
+        self._solve(np.array(warm.q), np.array(warm.f))
+
+    # -- the program ----------------------------------------------------------
+    def _layout(self):
+        """Variable columns and the task points they stand for."""
+        N, o, path = len(self.targets), self.options, self.path
+        period = path.period if path is not None else None
+        cyclic = o.cyclic if o.cyclic is not None else bool(period and N >= 2 * period)
+        if cyclic and not period:
+            raise PointFailure("optimal: cyclic needs a path with a period "
+                               f"({path.period_reason if path else 'no path'})", self.q0, 0)
+        if not cyclic:
+            return False, np.arange(N), 0
+        lap = path.lap or period
+        transient = 0 if self.start_is_free else (
+            o.transient if o.transient is not None else int(math.ceil(lap)))
+        transient = min(transient, N)
+        column = np.empty(N, dtype=int)
+        column[:transient] = np.arange(transient)
+        column[transient:] = transient + np.arange(transient, N) % period
+        return True, column, transient
+
+    def _solve(self, q_warm, f_warm):
+        cyclic, column, transient = self._layout()
+        path = self.path
+        if cyclic and path.lap and (len(column) - transient) > 0 and path.period > 1.5 * path.lap:
+            # A period of several laps: first the best one-lap periodic path (a small
+            # program), laid by phase along the period as the warm start of the whole.
+            q_warm, f_warm = self._lap_warm_start(q_warm, f_warm)
+        self._program(q_warm, f_warm, cyclic, column, transient)
+
+    def _lap_warm_start(self, q_warm, f_warm):
+        path, count = self.path, int(round(self.path.lap))
+        lap_column = np.arange(len(self.targets)) % count
+        lap = _LapProgram(self, count)
+        q_lap, f_lap = lap.solve(q_warm, f_warm, lap_column)
+        if q_lap is None:
+            return q_warm, f_warm
+        phase = path.phase(np.arange(len(self.targets)))
+        lap_phase = path.phase(np.arange(count))
+        def along(values):
+            return np.stack([np.interp(phase, lap_phase, values[:, j], period=1.0)
+                             for j in range(values.shape[1])], axis=1)
+        q, f = along(q_lap), along(f_lap)
+        q[0] = q_warm[0]
+        return q, f
+
+    def _program(self, q_warm, f_warm, cyclic, column, transient, record=True, fixed_start=None):
+        model, o = self.model, self.options
+        n, p = model.n, model.p
+        V = int(column.max()) + 1
+        # The target, warm start and weight of each variable column: the latest task point
+        # standing for it (a locked warm start is periodic there).
+        latest = np.zeros(V, dtype=int)
+        latest[column] = np.arange(len(column))
+        weight = np.bincount(column, minlength=V).astype(float)
+        pairs = {(column[k], column[k + 1]) for k in range(len(column) - 1)}
+        if cyclic:
+            period = V - transient
+            pairs |= {(transient + j, transient + (j + 1) % period) for j in range(period)}
+        pairs.discard((0, 0))
+        pairs = sorted(pairs)
+        a = np.array([i for i, _ in pairs])
+        b = np.array([j for _, j in pairs])
+        steps_warm = np.abs(np.diff(q_warm, axis=0))
+        max_step = o.max_step or (float(steps_warm.max()) if len(steps_warm) else 1.0)
+        max_step = max(max_step, 1e-9)
+
+        q_sym, f_sym, x_sym = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("x", model.m)
+        _, J_q = model.functions["jacobians"](x_sym, q_sym)
+        S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q_sym), f_sym))
+        _, psi, _ = log_psi_sx(S)
+        point = ca.Function("point", [q_sym, f_sym, x_sym],
+                            [model.functions["closure"](x_sym, q_sym), psi])
+        X = ca.MX.sym("X", n + p, V)
+        Q, F = X[:n, :], X[n:, :]
+        closure, quality = point.map(V)(Q, F, ca.DM(self.targets[latest].T))
+        span = ca.DM([c.span for c in model.coefficients])
+        dq = (Q[:, b] - Q[:, a]) / max_step
+        df = (F[:, b] - F[:, a]) / ca.repmat(span, 1, len(pairs))
+        objective = (-ca.dot(ca.DM(weight), quality.T) / weight.sum()
+                     + o.smoothness * ca.sumsqr(dq) / len(pairs)
+                     + o.coefficient_smoothness * ca.sumsqr(df) / len(pairs))
+        g = ca.vertcat(ca.vec(closure), ca.vec(Q[:, b] - Q[:, a]))
+        lbg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), -max_step)]
+        ubg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), max_step)]
+        low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
+        high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
+        f_low = np.array([c.low for c in model.coefficients])
+        f_high = np.array([c.high for c in model.coefficients])
+        lbx = np.tile(np.r_[low, f_low][:, None], (1, V))
+        ubx = np.tile(np.r_[high, f_high][:, None], (1, V))
+        fixed = (not self.start_is_free) if fixed_start is None else fixed_start
+        if fixed:
+            lbx[:n, column[0]] = ubx[:n, column[0]] = self.q0
+        guess = np.vstack([q_warm[latest].T, np.clip(f_warm[latest].T, f_low[:, None],
+                                                        f_high[:, None])])
+        guess = np.clip(guess, lbx, ubx)
+        stall = Stall(X.numel(), g.numel(), lbg, ubg)
+        solver = ca.nlpsol("optimal", "ipopt", {"x": ca.vec(X), "f": objective, "g": g},
+                           {"ipopt.print_level": int(__import__("os").environ.get("AEJ_IPOPT_PRINT", "0")), "print_time": False, "ipopt.sb": "yes",
+                            "expand": True, "ipopt.mu_strategy": "adaptive",
+                            "iteration_callback": stall,
+                            "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance,
+                            })
+        start = time.perf_counter()
+        out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
+                     ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        elapsed = time.perf_counter() - start
+        stats = solver.stats()
+        if stats["return_status"] == "User_Requested_Stop" and stall.stalled:
+            stats["return_status"] = "Stalled_Feasible"
+        solution = np.array(out["x"]).reshape((n + p, V), order="F")
+        if not record:
+            return (solution[:n].T, solution[n:].T) if stats["return_status"] in SOLVED else (
+                None, None)
+        self.stats = {"status": stats["return_status"], "iterations": int(stats["iter_count"]),
+                      "solve_s": elapsed, "cyclic": cyclic, "variables": int(X.numel()),
+                      "points_optimized": V, "transient": transient if cyclic else None,
+                      "period": (V - transient) if cyclic else None, "max_step": max_step,
+                      "warm_start_gci": float(np.mean(self.warm_run.ci)),
+                      "lap_warm_start": getattr(self, "lap_stats", None)}
+        if stats["return_status"] not in SOLVED:
+            self.failure_reason = f"IPOPT: {stats['return_status']}"
+            self.solution = self._warm_points()
+            return
+        self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
+
+    def _polished(self, q, f, latest, column):
+        """Each variable's posture moved onto its closure exactly; laid along the task."""
+        model = self.model
+        f = np.clip(f, [c.low for c in model.coefficients], [c.high for c in model.coefficients])
+        points = []
+        for v in range(len(q)):
+            target = self.targets[latest[v]]
+            polished, iterations = self._onto_closure(q[v], target)
+            if polished is None:
+                self.failure_reason = (f"the posture IPOPT gives for point {latest[v]} does not "
+                                       f"converge onto the closure")
+                return self._warm_points()
+            x = model.task_position(polished, target)
+            _, J_q, rows = model.linearize(x, polished)
+            ci = float(ci_of(model, J_q, rows, f[v]))
+            points.append(PointResult(polished, x, f[v].copy(), ci, iterations))
+        return [points[v] for v in column]
+
+    def _onto_closure(self, q, target, steps=20):
+        """Gauss-Newton on F(target, q) = 0 alone (least-norm steps J_q^+ F): the nearest
+        posture that meets the closure to rounding, from one that meets it to IPOPT's
+        tolerance."""
+        model = self.model
+        q = np.array(q, dtype=float)
+        for iteration in range(1, steps + 1):
+            F = model.closure(target, q)
+            if np.linalg.norm(F) <= 1e-13 * (1.0 + np.max(np.abs(q))):
+                return q, iteration - 1
+            _, J_q, _ = model.linearize(target, q)
+            step, *_ = np.linalg.lstsq(J_q, F, rcond=None)   # F(q + dq) ~ F - J_q dq
+            q += step
+            if not np.all(np.isfinite(q)):
+                return None, iteration
+        return (q, steps) if np.linalg.norm(model.closure(target, q)) <= 1e-10 else (None, steps)
+
+    def _warm_points(self):
+        run = self.warm_run
+        return [PointResult(q, self.model.task_position(q, t), f, ci, it, r)
+                for q, t, f, ci, it, r in zip(run.q, self.targets, run.f, run.ci,
+                                               run.iterations, run.residual)]
+
+    def solve_points(self, q, x, k, f_previous):
+        return self.solution[k:]
+
+    def finish(self):
+        return self.failure_reason
+
+    def report(self):
+        return {"optimal": self.stats}

@@ -1,0 +1,75 @@
+"""The whole-task optimum: at least as good as adaptive, periodic, feasible, failing cleanly."""
+
+import json
+
+import numpy as np
+import pytest
+
+import aej
+from aej import cli
+
+FIG4 = {"d1": 1.065, "d4": 0.0}
+ARC = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 0.25, "points": 30}
+LOOPS = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 3, "points": 61}
+
+
+def _check_feasible(model, result):
+    for target, q in zip(result.targets, result.joints):
+        assert np.linalg.norm(model.closure(target, q)) <= 1e-9
+    f = result.coefficients
+    assert np.all(f >= -4 - 1e-12) and np.all(f <= 4 + 1e-12)
+    bound = result.summary["optimal"]["max_step"]
+    assert np.abs(np.diff(result.joints, axis=0)).max() <= bound + 1e-8
+
+
+def test_the_optimum_is_at_least_adaptive_on_the_same_path(model):
+    task = aej.Task(model, path=ARC, initial=FIG4)
+    adaptive = aej.solve(task, "adaptive")
+    optimal = aej.solve(task, "optimal")
+    assert optimal.complete, optimal.failure
+    assert optimal.summary["optimal"]["status"] in ("Solve_Succeeded", "Stalled_Feasible")
+    assert optimal.summary["optimal"]["cyclic"] is False
+    assert optimal.gci >= adaptive.gci - 1e-9
+    np.testing.assert_allclose(optimal.joints[0], adaptive.joints[0], atol=1e-9)  # same start
+    _check_feasible(model, optimal)
+
+
+def test_a_periodic_optimum_repeats_exactly(model):
+    task = aej.Task(model, path=LOOPS, initial=FIG4)   # 20 points a lap, 3 laps
+    result = aej.solve(task, "optimal")
+    assert result.complete, result.failure
+    info = result.summary["optimal"]
+    assert info["cyclic"] is True and info["period"] == 20 and info["transient"] == 20
+    figures = result.summary["cyclicity"]
+    assert figures["period_points"] == 20
+    assert max(figures["max_joint_difference_per_period"][1:]) <= 1e-12
+    # from the end of the transient on, every posture is the one a period later
+    np.testing.assert_allclose(result.joints[40:], result.joints[20:-20], atol=1e-12, rtol=0)
+    _check_feasible(model, result)
+
+
+def test_an_infeasible_task_fails_cleanly(tmp_path):
+    task = tmp_path / "task.yaml"
+    task.write_text("""
+robot: planar_4p
+path: {kind: points, points: [[0.5, 1.0], [0.51, 1.0], [0.5, -0.5]]}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: optimal}
+""")
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 1
+    summary = json.loads((out / "optimal" / "summary.json").read_text())
+    assert summary["complete"] is False
+    assert "warm start" in summary["failure"]["reason"]
+    assert summary["solved_points"] == 0
+
+
+def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):
+    from aej.report import comparison_table
+
+    task = aej.Task(model, path=ARC, initial=FIG4)
+    summaries = [aej.solve(task, m).summary for m in ("fixed", "optimal")]
+    table = comparison_table(task, summaries)
+    row = next(line for line in table.splitlines() if line.startswith("GCI / optimal"))
+    fraction = summaries[0]["gci"] / summaries[1]["gci"]
+    assert f"{fraction:.4f}" in row and "1.0000" in row
