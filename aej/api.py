@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .driver import PathResult, follow
+from .driver import MAX_MEMORY_BYTES, PathResult, follow, memory_estimate
+from .errors import SpecError
 from .methods import make_method
 from .metrics import summarize
 from .model import Model, load_model
@@ -31,6 +32,14 @@ from .tasks import Task, check_eliminate, initial_posture
 def load_robot(robot, generated=None) -> Model:
     """The model of a robot: a shipped robot's name, or the path of a robot YAML file."""
     return load_model(robot, generated)
+
+
+def check_memory(model, points, where):
+    """Refuse up front a run that would not fit (see ``aej.driver.memory_estimate``)."""
+    need = memory_estimate(model, points)
+    if need > MAX_MEMORY_BYTES:
+        raise SpecError(f"{where}: {points} points of {model.name} need about {need / 2**30:.1f} "
+                        f"GiB; at most {MAX_MEMORY_BYTES / 2**30:.0f} GiB are allowed")
 
 
 @dataclass
@@ -96,6 +105,7 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     model = task.model()
     path = task.path(model)
     name = method or task.methods[0]
+    check_memory(model, len(path.targets), task.source)
     start = start or start_posture(task)
     solver = make_method(name, model, task.settings)
     solver.start_is_free = start.search is not None
@@ -107,8 +117,6 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     uses_f = getattr(solver, "uses_coefficients", True)
     return Result(
         robot=model, task=task, method=name, targets=path.targets,
-        joints=np.array(run.q).reshape(-1, model.n),
-        coefficients=np.array(run.f).reshape(-1, model.p) if uses_f else None,
-        ci=np.array(run.ci, dtype=float), iterations=np.array(run.iterations, dtype=int),
-        residuals=np.array(run.residual, dtype=float), failure=run.failure, summary=summary,
+        joints=run.q, coefficients=run.f if uses_f else None, ci=run.ci,
+        iterations=run.iterations, residuals=run.residual, failure=run.failure, summary=summary,
         start=start.q, elapsed_s=run.elapsed_s, path_result=run)

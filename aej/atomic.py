@@ -1,37 +1,121 @@
-"""Writing files so that a crash or an interrupt never leaves half of one.
+"""Writing files so that neither a crash, an interrupt nor ``kill -9`` leaves half of one.
 
-Each file is written under a temporary name in its own directory and renamed
-over the target once complete (``os.replace`` is atomic on one file system).
+A file is written into an unnamed temporary file in its own directory
+(``O_TMPFILE``, where the system has it: the kernel drops it if the process
+dies) and given its name only once complete: linked under a hidden temporary
+name and renamed over the target (``os.replace`` is atomic on one file system),
+so the hidden name lives for microseconds. Where ``O_TMPFILE`` is missing a
+named temporary file is used instead, and hidden temporaries of earlier,
+killed runs are swept from the directory before each write.
 """
 
 from __future__ import annotations
 
 import os
+import secrets
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
+PREFIX = ".aej-partial-"
+SUFFIX = ".tmp"
+STALE_AFTER_S = 60.0
 
-@contextmanager
-def atomic_path(path):
-    """Yield a temporary path beside ``path``; on success rename it to ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
-                                         suffix=path.suffix)
-    os.close(handle)
+
+def _sweep(directory):
+    """Remove hidden temporaries older than a minute (left by a killed run)."""
+    now = time.time()
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return
+    for entry in entries:
+        if entry.name.startswith(PREFIX) and entry.name.endswith(SUFFIX):
+            try:
+                if now - entry.stat(follow_symlinks=False).st_mtime > STALE_AFTER_S:
+                    os.unlink(entry.path)
+            except OSError:
+                pass
+
+
+def _mode():
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(temporary, 0o666 & ~umask)  # mkstemp creates 0600; give the usual mode
+    return 0o666 & ~umask
+
+
+def _link_unnamed(fd, name):
+    """Give the O_TMPFILE file ``fd`` the name ``name`` (linkat through /proc, following)."""
+    proc = os.open("/proc", os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     try:
-        yield temporary
-        os.replace(temporary, path)
+        # A directory descriptor makes os.link call linkat(.., AT_SYMLINK_FOLLOW).
+        os.link(f"self/fd/{fd}", name, src_dir_fd=proc, follow_symlinks=True)
     finally:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
+        os.close(proc)
+
+
+def _tmpfile_works(directory):
+    """O_TMPFILE files can be created and named in ``directory``."""
+    try:
+        fd = os.open(directory, os.O_TMPFILE | os.O_WRONLY, 0o600)
+    except (OSError, AttributeError):
+        return False
+    name = os.path.join(directory, f"{PREFIX}{secrets.token_hex(8)}{SUFFIX}")
+    try:
+        _link_unnamed(fd, name)
+        os.unlink(name)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
+_WORKS = {}
+
+
+@contextmanager
+def atomic_file(path):
+    """Yield a binary file object; on success it becomes ``path``, whole."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _sweep(path.parent)
+    fd, named = None, None
+    directory = str(path.parent.resolve())
+    if directory not in _WORKS:
+        _WORKS[directory] = _tmpfile_works(directory)
+    if _WORKS[directory]:
+        try:
+            fd = os.open(directory, os.O_TMPFILE | os.O_WRONLY, _mode())
+        except OSError:
+            fd = None
+    if fd is None:
+        fd, named = tempfile.mkstemp(dir=path.parent, prefix=PREFIX, suffix=SUFFIX)
+        os.chmod(named, _mode())
+    try:
+        with os.fdopen(fd, "wb", closefd=False) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        if named is None:
+            named = str(path.parent / f"{PREFIX}{secrets.token_hex(8)}{SUFFIX}")
+            _link_unnamed(fd, named)
+        os.replace(named, path)
+        named = None
+    finally:
+        os.close(fd)
+        if named is not None and os.path.exists(named):
+            os.unlink(named)
 
 
 def write_text(path, text):
-    with atomic_path(path) as temporary:
-        with open(temporary, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
+    with atomic_file(path) as handle:
+        handle.write(text.encode("utf-8"))
+
+
+def write_chunks(path, chunks):
+    """Write the text pieces of the iterable ``chunks`` to ``path``, atomically."""
+    with atomic_file(path) as handle:
+        for chunk in chunks:
+            handle.write(chunk.encode("utf-8"))

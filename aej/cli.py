@@ -32,7 +32,7 @@ from .grid import grid_values
 from .methods import SolverSettings, method_names, option_sections
 from .model import load_model
 from .options import describe
-from .report import comparison_table, write_run
+from .report import comparison_table, to_json, write_run
 from .tasks import load_task, parse_methods
 
 
@@ -121,9 +121,9 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             break
     table = comparison_table(task, summaries)
     write_text(out_dir / "table.txt", table + "\n")
-    write_text(out_dir / "compare.json", json.dumps(
+    write_text(out_dir / "compare.json", to_json(
         {"task": task.name, "robot": model.name, "methods": summaries,
-         "reference": task.reference or None}, indent=2, allow_nan=False) + "\n")
+         "reference": task.reference or None}))
     if figures and len(results) > 1:
         fig, axes = plots.figure(1, 1, (9, 3.8))
         plots.plot_compare_ci(results, axes[0, 0])

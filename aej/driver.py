@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,22 +21,43 @@ from .errors import PointFailure
 NUMERICAL_FAILURES = (PointFailure, np.linalg.LinAlgError)
 
 
-@dataclass
-class PathResult:
-    method: str
-    targets: np.ndarray
-    q: list = field(default_factory=list)
-    f: list = field(default_factory=list)
-    ci: list = field(default_factory=list)
-    iterations: list = field(default_factory=list)
-    residual: list = field(default_factory=list)
-    failure: dict | None = None
-    elapsed_s: float = 0.0
-    q0: np.ndarray | None = None
+MAX_MEMORY_BYTES = 8 << 30
 
-    @property
-    def solved(self):
-        return len(self.q)
+
+def memory_estimate(model, points):
+    """Bytes a run of ``points`` holds at its peak: the targets, the per-point results and
+    the summary's working copies (about 8 (3 n + 2 p + 2 m + 8) bytes a point)."""
+    return 8 * points * (3 * model.n + 2 * model.p + 2 * model.m + 8)
+
+
+class PathResult:
+    """The points of a path solved so far, in arrays filled as the run goes."""
+
+    def __init__(self, method, targets, n, p, q0=None):
+        self.method = method
+        self.targets = targets
+        count = len(targets)
+        self._q = np.empty((count, n))
+        self._f = np.empty((count, p))
+        self._ci = np.empty(count)
+        self._iterations = np.empty(count, dtype=np.int64)
+        self._residual = np.empty(count)
+        self.solved = 0
+        self.failure = None
+        self.elapsed_s = 0.0
+        self.q0 = q0
+
+    def append(self, q, f, ci, iterations, residual):
+        k = self.solved
+        self._q[k], self._f[k], self._ci[k] = q, f, ci
+        self._iterations[k], self._residual[k] = iterations, residual
+        self.solved = k + 1
+
+    q = property(lambda self: self._q[:self.solved])
+    f = property(lambda self: self._f[:self.solved])
+    ci = property(lambda self: self._ci[:self.solved])
+    iterations = property(lambda self: self._iterations[:self.solved])
+    residual = property(lambda self: self._residual[:self.solved])
 
     @property
     def complete(self):
@@ -51,7 +71,7 @@ def follow(model, method, targets, q0, progress=None, path=None):
     path's definition says about them, such as its period.
     """
     targets = np.asarray(targets, dtype=float)
-    result = PathResult(method=method.name, targets=targets, q0=np.array(q0, dtype=float))
+    result = PathResult(method.name, targets, model.n, model.p, np.array(q0, dtype=float))
     result.uses_coefficients = getattr(method, "uses_coefficients", True)
     q = np.array(q0, dtype=float)
     f = model.fixed_coefficients()
@@ -95,11 +115,7 @@ def follow(model, method, targets, q0, progress=None, path=None):
                                                   point.f, point.iterations)
                         break
                     q, x, f = point.q, point.x, point.f
-                    result.q.append(q)
-                    result.f.append(f)
-                    result.ci.append(point.ci)
-                    result.iterations.append(point.iterations)
-                    result.residual.append(residual)
+                    result.append(q, f, point.ci, point.iterations, residual)
                     k += 1
                 if result.failure:
                     break

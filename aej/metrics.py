@@ -20,9 +20,7 @@ def summarize(model, task_name, result, settings, path=None, closure=None):
     cyclic, cyclic_reason = cyclicity(result.q, path.period if path else None,
                                       path.period_reason if path else "no path given")
     ci_warning = settings.ci_warning
-    q = np.array(result.q) if result.q else np.zeros((0, model.n))
-    f = np.array(result.f) if result.f else np.zeros((0, model.p))
-    ci = np.array(result.ci, dtype=float)
+    q, f, ci = result.q, result.f, result.ci
     solved = result.solved
     steps = np.diff(q, axis=0) if solved > 1 else np.zeros((0, model.n))
     names = [c.name for c in model.coefficients]
@@ -45,7 +43,7 @@ def summarize(model, task_name, result, settings, path=None, closure=None):
         "ci_max": float(ci.max()) if solved else None,
         "time_per_point_s": result.elapsed_s / solved if solved else None,
         "elapsed_s": result.elapsed_s,
-        "max_closure_residual": float(max(result.residual)) if solved else None,
+        "max_closure_residual": float(np.max(result.residual)) if solved else None,
         "joint_step_min": extreme(steps, np.min, model.joints),
         "joint_step_max": extreme(steps, np.max, model.joints),
         "coefficient_min": extreme(f, np.min, names),
@@ -58,8 +56,8 @@ def summarize(model, task_name, result, settings, path=None, closure=None):
         "closure": closure,
         "cyclicity": cyclic,
         "cyclicity_reason": cyclic_reason,
-        "iterations_total": int(sum(result.iterations)),
-        "iterations_max": int(max(result.iterations)) if solved else None,
+        "iterations_total": int(np.sum(result.iterations)),
+        "iterations_max": int(np.max(result.iterations)) if solved else None,
         "ci_warning": ci_warning,
         "points_below_ci_warning": int(np.sum(ci < ci_warning)) if ci_warning > 0 else 0,
         "initial_posture": _per_name(model.joints, result.q0),

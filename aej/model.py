@@ -1,16 +1,15 @@
 """Loading a generated robot model and evaluating it numerically.
 
-``load_model`` finds ``generated/<robot>.py``, checks that it was generated
-from the robot file as it is now (its recorded SHA-256), builds its CasADi
-functions, and wraps them as a ``Model`` with numpy methods for the quantities
+``load_model`` finds ``generated/<robot>.py``, checks from its text, before
+running any of it, that aej-gen wrote it as it is (its own digest) from the
+robot file as it is now (the file's digest), builds its CasADi functions, and wraps them as a ``Model`` with numpy methods for the quantities
 of the method: F(x, q), J_x, J_q, the constraint rows A_0 + sum_j f_j A_j, and
 the task position x(q).
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
+import types
 from pathlib import Path
 
 import casadi as ca
@@ -18,7 +17,9 @@ import numpy as np
 
 from . import resources
 from .errors import PointFailure, SpecError, StaleModelError
+from .files import read_regular
 from .kernels.buffer import Kernel
+from .provenance import digest, read_header
 from .robot import Coefficient
 from .schema import Field
 from .yamlio import load_yaml
@@ -113,8 +114,7 @@ class Model:
                          f"q = {np.array2string(np.asarray(q), precision=6)}")
 
 
-def _hash(path):
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+MAX_MODULE_BYTES = 64 << 20
 
 
 def _robot_name_of(yaml_path):
@@ -143,19 +143,29 @@ def load_model(robot, generated_dir=None, check_source=True):
         hint = f"; known robots: {', '.join(known)}" if known else ""
         raise SpecError(f"robot '{name}': no generated model {module_path.name} in "
                         f"{generated_dir}; run `aej-gen robots/{name}.yaml`{hint}")
-    spec = importlib.util.spec_from_file_location(f"aej_generated_{name}", module_path)
-    module = importlib.util.module_from_spec(spec)
+    # The module's text is read once, checked, and run from that same text: nothing of a
+    # module that is not aej-gen's, or that was changed since, ever runs.
+    raw = read_regular(module_path, MAX_MODULE_BYTES, "generated model")
     try:
-        spec.loader.exec_module(module)
-    except Exception as exc:  # a broken or hand-edited generated file
-        raise SpecError(f"{module_path}: cannot load generated model ({exc}); "
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise SpecError(f"{module_path.name}: not a model aej-gen wrote (not UTF-8 text); "
                         f"regenerate it with aej-gen") from None
+    header = read_header(text, module_path.name)
     if check_source:
-        source = yaml_path or (resources.data_root() / module.SOURCE)
+        source = yaml_path or (resources.data_root() / header.source)
         if not Path(source).is_file():
-            raise StaleModelError(f"{module_path.name} was generated from {module.SOURCE}, "
+            raise StaleModelError(f"{module_path.name} was generated from {header.source}, "
                                   f"which is missing; regenerate from the robot file with aej-gen")
-        if _hash(source) != module.SOURCE_SHA256:
+        if digest(read_regular(source, MAX_MODULE_BYTES, "robot file")) != header.source_sha256:
             raise StaleModelError(f"{module_path.name} is stale: {source} changed since it was "
                                   f"generated; run `aej-gen {source}`")
-    return Model(module, module_path)
+    module = types.ModuleType(f"aej_generated_{name}")
+    module.__file__ = str(module_path)
+    try:
+        exec(compile(text, str(module_path), "exec"), module.__dict__)  # checked aej-gen output
+        model = Model(module, module_path)
+    except Exception as exc:  # noqa: BLE001 - an aej-gen module of another version, say
+        raise SpecError(f"{module_path.name}: cannot load the generated model "
+                        f"({type(exc).__name__}); regenerate it with aej-gen") from None
+    return model

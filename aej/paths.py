@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import SpecError
+from .files import read_regular
 from .schema import Field
 
 MAX_POINTS = 10_000_000
@@ -145,7 +147,11 @@ def read_raster(field, task, base_dir):
     per_row = field["points_per_row"].integer(1, MAX_POINTS)
     if rows * per_row > MAX_POINTS:
         raise field.error(f"raster of {rows * per_row} points; at most {MAX_POINTS}")
-    return TaskPath(raster(along, across, rows, per_row, constants, list(task)), "raster")
+    with np.errstate(all="ignore"):
+        targets = raster(along, across, rows, per_row, constants, list(task))
+    if not np.all(np.isfinite(targets)):
+        raise field.error("the raster's targets overflow to infinity")
+    return TaskPath(targets, "raster")
 
 
 @path_kind("circle")
@@ -165,8 +171,12 @@ def read_circle(field, task, base_dir):
     elif m < 2:
         raise field.error("a circle needs at least two task coordinates")
     period, reason = circle_period(laps, points)
-    return TaskPath(circle(center, radius, laps, points, plane), "circle", period, reason,
-                    lap=(points - 1) / laps)
+    with np.errstate(all="ignore"):
+        targets = circle(center, radius, laps, points, plane)
+    if not np.all(np.isfinite(targets)):
+        raise field.error("the circle's targets overflow to infinity; give a smaller radius "
+                          "or center")
+    return TaskPath(targets, "circle", period, reason, lap=(points - 1) / laps)
 
 
 def circle_period(laps, points):
@@ -210,16 +220,23 @@ def read_points(field, task, base_dir):
     return TaskPath(targets, "points", period, None, lap=float(period))
 
 
+MAX_CSV_BYTES = 256 << 20
+
+
 def _read_csv(item, task, base_dir):
+    """Targets from a CSV file. Its content is never quoted in a message: the file named
+    may be any file, and its lines anybody's."""
     name = item.string()
     path = Path(name) if Path(name).is_absolute() else Path(base_dir) / name
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = [r for r in csv.reader(handle) if r and any(c.strip() for c in r)]
-    except OSError as exc:
-        raise item.error(f"cannot read {path}: {exc.strerror}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise item.error(f"{path}: not a readable CSV file ({exc})") from None
+        raw = read_regular(path, MAX_CSV_BYTES, "points file")
+    except SpecError as exc:
+        raise item.error(str(exc)) from None
+    try:
+        text = raw.decode("utf-8")
+        rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    except (UnicodeDecodeError, csv.Error):
+        raise item.error(f"{path}: not a readable CSV file of UTF-8 text") from None
     if not rows:
         raise item.error(f"{path}: no points")
     header = [c.strip() for c in rows[0]]
@@ -228,8 +245,10 @@ def _read_csv(item, task, base_dir):
         columns, first_line = [header.index(t) for t in task], 2
         rows = rows[1:]
     elif any(_not_number(c) for c in header):
-        raise item.error(f"{path}:1: header must name the task coordinates "
-                         f"{', '.join(task)}, got {', '.join(header)}")
+        raise item.error(f"{path}:1: the first line is neither a header naming the task "
+                         f"coordinates {', '.join(task)} nor {len(task)} numbers")
+    if len(rows) > MAX_POINTS:
+        raise item.error(f"{path}: {len(rows)} points; at most {MAX_POINTS}")
     out = np.empty((len(rows), len(task)))
     for i, row in enumerate(rows):
         line = i + first_line
@@ -239,9 +258,9 @@ def _read_csv(item, task, base_dir):
             try:
                 value = float(row[c])
             except ValueError:
-                raise item.error(f"{path}:{line}: {row[c]!r} is not a number") from None
+                raise item.error(f"{path}:{line}: column {c + 1} is not a number") from None
             if not math.isfinite(value):
-                raise item.error(f"{path}:{line}: {row[c]!r} is not a finite number")
+                raise item.error(f"{path}:{line}: column {c + 1} is not a finite number")
             out[i, j] = value
     if len(out) == 0:
         raise item.error(f"{path}: no points")

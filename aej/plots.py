@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from .atomic import atomic_path
+from .atomic import atomic_file
 
 
 def _axes(ax, count=1, figsize=(8, 4), **kw):
@@ -38,8 +38,8 @@ def figure(rows=1, cols=1, figsize=(8, 4), **kw):
 
 
 def save(fig, path):
-    with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=110, bbox_inches="tight", format="png")
+    with atomic_file(path) as handle:
+        fig.savefig(handle, dpi=110, bbox_inches="tight", format="png")
 
 
 def plot_joints(result, axes=None):

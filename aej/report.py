@@ -7,38 +7,69 @@ from the task file's ``reference`` beside ours.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 
-from .atomic import write_text
+import numpy as np
+
+from .atomic import write_chunks, write_text
+
+
+CSV_ROWS = 50_000
+
+
+def trajectory_rows(result):
+    """CSV text in pieces: a header, then index, target, joints, coefficients, CI,
+    iterations, residual per point (floats written in full, as Python's repr)."""
+    model = result.robot
+    uses_f = result.coefficients is not None
+    yield ",".join(["index"] + [f"target_{t}" for t in model.task] + list(model.joints)
+                   + [c.name for c in model.coefficients] + ["ci", "iterations", "residual"]) + "\n"
+    width = model.m + model.n + (model.p if uses_f else 0) + 1
+    line = ("%d," + ",".join(["%r"] * width) + ("," * model.p if not uses_f else "")
+            + ",%d,%r\n")
+    for start in range(0, result.solved, CSV_ROWS):
+        stop = min(start + CSV_ROWS, result.solved)
+        columns = [np.arange(start, stop, dtype=float), result.targets[start:stop],
+                   result.joints[start:stop]]
+        if uses_f:
+            columns.append(result.coefficients[start:stop])
+        columns += [result.ci[start:stop], result.iterations[start:stop],
+                    result.residuals[start:stop]]
+        block = np.column_stack(columns)
+        values = block.tolist()
+        for row in values:           # index and iterations as whole numbers
+            row[0] = int(row[0])
+            row[-2] = int(row[-2])
+        yield (line * len(values)) % tuple(v for row in values for v in row)
 
 
 def trajectory_csv(result):
-    """CSV text: index, target, joints, coefficients, CI, iterations, residual per point."""
-    model = result.robot
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["index"] + [f"target_{t}" for t in model.task] + list(model.joints)
-                    + [c.name for c in model.coefficients] + ["ci", "iterations", "residual"])
-    uses_f = result.coefficients is not None
-    for k in range(result.solved):
-        writer.writerow([k] + [repr(float(v)) for v in result.targets[k]]
-                        + [repr(float(v)) for v in result.joints[k]]
-                        + ([repr(float(v)) for v in result.coefficients[k]] if uses_f
-                           else [""] * len(model.coefficients))
-                        + [repr(float(result.ci[k])), int(result.iterations[k]),
-                           repr(float(result.residuals[k]))])
-    return buffer.getvalue()
+    return "".join(trajectory_rows(result))
+
+
+def finite_or_null(value):
+    """``value`` with every non-finite float replaced by None (JSON null)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_null(v) for v in value]
+    if isinstance(value, np.generic):
+        return finite_or_null(value.item())
+    return value
+
+
+def to_json(value):
+    return json.dumps(finite_or_null(value), indent=2, allow_nan=False) + "\n"
 
 
 def write_run(directory, result):
     """``summary.json`` and ``trajectory.csv`` of one run, in ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
-    write_text(directory / "trajectory.csv", trajectory_csv(result))
-    write_text(directory / "summary.json",
-               json.dumps(result.summary, indent=2, allow_nan=False) + "\n")
+    write_text(directory / "summary.json", to_json(result.summary))
+    write_chunks(directory / "trajectory.csv", trajectory_rows(result))
 
 
 def _fmt(value, kind="g"):

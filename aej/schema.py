@@ -22,6 +22,8 @@ _MISSING = object()
 
 
 def _show(value):
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**60:
+        return f"a whole number of about {int(value.bit_length() * 0.30103) + 1} digits"
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
@@ -85,7 +87,10 @@ class Field:
         value = self.value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"expected a number, got {_show(value)}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise self.error(f"number too large ({_show(value)})") from None
         if not math.isfinite(value):
             raise self.error(f"expected a finite number, got {_show(self.value)}")
         if minimum is not None and value < minimum:

@@ -27,7 +27,7 @@ from .model import Model, load_model
 from .options import options_of, read_options
 from .paths import TaskPath, read_path
 from .schema import Field
-from .yamlio import Document, load_yaml
+from .yamlio import Document, load_yaml, read_text
 
 TASK_KEYS_REQUIRED = ("robot",)
 TASK_KEYS_OPTIONAL = ("path", "description", "initial", "initial_search", "guess", "solver",
@@ -282,7 +282,7 @@ def check_eliminate(model, q0, x0, task):
     source = resources.data_root() / model.module.SOURCE
     where = str(model.module.SOURCE)
     if source.is_file():
-        where = load_yaml(model.module.SOURCE, source.read_text(encoding="utf-8")).where(
+        where = load_yaml(where, read_text(source, "robot file")).where(
             ("conditioning", "eliminate"))
     names = ", ".join(model.joints[i] for i in model.eliminate)
     posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q0))

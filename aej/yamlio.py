@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import yaml
 
 from .errors import SpecError
+from .files import read_regular
 
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 32
@@ -78,7 +79,15 @@ def _mark(node_or_event):
 
 
 class _Composer(yaml.SafeLoader):
-    """Composes nodes like SafeLoader, refusing anchors, aliases and deep nesting."""
+    """Composes nodes like SafeLoader, refusing anchors, aliases and deep nesting.
+
+    Plain scalars are typed as YAML 1.2's core schema types them, not as PyYAML's
+    YAML 1.1 does: numbers are decimal (``1e-10`` is a number; ``1:30``, ``0x10``,
+    ``010`` and ``1_000`` are text), booleans are ``true``/``false`` only (``yes``
+    and ``on`` are text), null is ``null``, ``~`` or nothing.
+    """
+
+    yaml_implicit_resolvers = {}
 
     def __init__(self, stream, path):
         super().__init__(stream)
@@ -107,25 +116,38 @@ class _Composer(yaml.SafeLoader):
         return node
 
 
+def read_text(path, what="YAML file"):
+    """The UTF-8 text of the file at ``path`` (a regular file of at most MAX_BYTES)."""
+    raw = read_regular(path, MAX_BYTES, what)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+
+
+_Composer.add_implicit_resolver(
+    "tag:yaml.org,2002:bool", re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+    list("tTfF"))
+_Composer.add_implicit_resolver(
+    "tag:yaml.org,2002:int", re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789"))
+_Composer.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+               r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"), list("-+.0123456789"))
+_Composer.add_implicit_resolver(
+    "tag:yaml.org,2002:null", re.compile(r"^(?:~|null|Null|NULL|)$"), ["~", "n", "N", ""])
+# '<<' is still recognised, to be refused by name (see _construct).
+_Composer.add_implicit_resolver("tag:yaml.org,2002:merge", re.compile(r"^(?:<<)$"), ["<"])
+# Integers are decimal, whatever their leading zeros (YAML 1.1 read 010 as octal 8).
+_Composer.add_constructor("tag:yaml.org,2002:int",
+                          lambda loader, node: int(loader.construct_scalar(node), 10))
+
+
 def load_yaml(path, text=None):
     """Read ``path`` (or ``text``, reported as ``path``) into a ``Document``."""
     path = os.fspath(path)
     if text is None:
-        try:
-            size = os.path.getsize(path)
-        except OSError as exc:
-            raise SpecError(f"{path}: cannot read file: {exc.strerror}") from None
-        if size > MAX_BYTES:
-            raise SpecError(f"{path}: file is {size} bytes; at most {MAX_BYTES} are allowed")
-        try:
-            with open(path, "rb") as handle:
-                raw = handle.read()
-        except OSError as exc:
-            raise SpecError(f"{path}: cannot read file: {exc.strerror}") from None
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise SpecError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+        text = read_text(path)
     elif len(text.encode("utf-8")) > MAX_BYTES:
         raise SpecError(f"{path}: document larger than {MAX_BYTES} bytes")
 
@@ -190,4 +212,6 @@ def _construct(node, keys, document, loader):
     try:
         return loader.construct_object(node, deep=True)
     except (yaml.YAMLError, ValueError, OverflowError) as exc:
-        raise SpecError(f"{where}: {dotted(keys)}: bad value {node.value!r}: {exc}") from None
+        shown = node.value if len(node.value) <= 40 else f"{node.value[:40]}... ({len(node.value)} characters)"
+        reason = str(exc).split(";")[0][:120]
+        raise SpecError(f"{where}: {dotted(keys)}: bad value {shown!r}: {reason}") from None

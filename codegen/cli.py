@@ -18,21 +18,32 @@ from pathlib import Path
 from aej import resources
 from aej.atomic import write_text
 from aej.errors import AejError, SpecError
+from aej.provenance import plain_path
 
 from .derive import derive
 from .render import display_path, render
 from .spec import load_robot
+from .verify import evaluate_at_home
 
 PROJECT_ROOT = resources.data_root()
 
 
-def generate(path):
-    """``(name, source text)`` of the generated module for the robot file at ``path``."""
-    spec = load_robot(path)
+def generate(path, evaluate=False):
+    """``(name, source text)`` of the generated module for the robot file at ``path``.
+
+    With ``evaluate`` the module is built and evaluated at the robot's home first."""
     shown = display_path(path, PROJECT_ROOT)
     if not Path(path).resolve().is_relative_to(PROJECT_ROOT):
         shown = os.path.abspath(path)
-    return spec.name, render(derive(spec), shown)
+    if not plain_path(shown):
+        raise SpecError(f"{os.fspath(path)!r}: a robot file's path must be plain printable "
+                        f"text (no control characters or backquotes): it is written into the "
+                        f"generated module's header")
+    spec = load_robot(path)
+    text = render(derive(spec), shown)
+    if evaluate:
+        evaluate_at_home(text, spec, os.fspath(path))
+    return spec.name, text
 
 
 def robot_files(directory=None):
@@ -49,7 +60,14 @@ def check(files, out_dir):
         if not target.exists():
             stale.append(f"{target.name}: missing (from {display_path(path, PROJECT_ROOT)})")
             continue
-        current = target.read_text(encoding="utf-8")
+        try:
+            current = target.read_bytes().decode("utf-8")
+        except UnicodeDecodeError:
+            stale.append(f"{target.name}: not UTF-8 text (not aej-gen's output)")
+            continue
+        except OSError as exc:
+            stale.append(f"{target.name}: cannot be read ({exc.strerror})")
+            continue
         if current != text:
             changed = sum(1 for line in difflib.unified_diff(current.splitlines(), text.splitlines())
                           if line[:1] in "+-" and line[:3] not in ("+++", "---"))
@@ -85,7 +103,10 @@ def main(argv=None):
             raise SpecError("aej-gen: name robot files, or use --all or --check")
         for path in files:
             if not Path(path).is_file():
-                raise SpecError(f"{path}: no such robot file")
+                shown = os.fspath(path) if plain_path(os.fspath(path)) else repr(os.fspath(path))
+                raise SpecError(f"{shown}: no such robot file")
+        if Path(out_dir).exists() and not Path(out_dir).is_dir():
+            raise SpecError(f"--out {out_dir}: not a directory")
         if args.check:
             stale = check(files, out_dir)
             for line in stale:
@@ -96,9 +117,13 @@ def main(argv=None):
             print(f"{len(files)} generated module(s) in step")
             return 0
         for path in files:
-            name, text = generate(path)
+            name, text = generate(path, evaluate=True)
             target = Path(out_dir) / f"{name}.py"
-            write_text(target, text)
+            try:
+                write_text(target, text)
+            except OSError as exc:
+                raise SpecError(f"--out {out_dir}: cannot write {target.name}: "
+                                f"{exc.strerror}") from None
             print(f"wrote {display_path(target, Path.cwd())}")
         return 0
     except AejError as exc:

@@ -68,7 +68,32 @@ def parse_expression(text, symbols):
     expr = _Walker(symbols).visit(tree.body, 0)
     if expr.has(sympy.zoo, sympy.oo, -sympy.oo, sympy.nan):
         raise ExpressionError("formula evaluates to an infinite or undefined value")
+    check_constants(expr)
     return expr
+
+
+MAX_CONSTANT = 1e300
+
+
+def check_constants(expr):
+    """Every constant part of ``expr`` must be a finite real number of at most 1e300 in
+    magnitude: the generated code prints each as a float literal."""
+    if expr.has(sympy.I):
+        raise ExpressionError("formula has a complex constant (such as sqrt(-1) or log(-1))")
+    for sub in sympy.preorder_traversal(expr):
+        if sub.free_symbols or not sub.is_number:
+            continue
+        value = complex(sub.evalf(20))
+        if value.imag != 0:
+            raise ExpressionError(f"constant {_short(sub)} is not real ({value:.6g})")
+        if not math.isfinite(value.real) or abs(value.real) > MAX_CONSTANT:
+            raise ExpressionError(f"constant {_short(sub)} is {value.real:.6g}; constants must be "
+                                  f"finite and at most {MAX_CONSTANT:g} in magnitude")
+
+
+def _short(expr):
+    text = str(expr)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 class _Walker:

@@ -8,6 +8,8 @@ the output is the same on every run. Floats print with ``repr`` (round-trip).
 
 from __future__ import annotations
 
+import math
+
 import sympy
 from sympy.printing.precedence import PRECEDENCE
 from sympy.printing.str import StrPrinter
@@ -34,13 +36,28 @@ class CasadiPrinter(StrPrinter):
             raise ValueError(f"symbol {expr} has no generated name") from None
 
     def _print_Float(self, expr):
-        return repr(float(expr))
+        return _literal(float(expr))
+
+    def _print_Integer(self, expr):
+        value = int(expr)
+        return str(value) if abs(value) <= 2**53 else _literal(float(value))
 
     def _print_Rational(self, expr):
+        if abs(expr.p) > 2**53 or abs(expr.q) > 2**53:
+            return _literal(float(expr))
         return f"{expr.p}/{expr.q}"
 
     def _print_Pi(self, expr):
         return "ca.pi"
+
+    def _print_NumberSymbol(self, expr):       # E, and any other named constant
+        return _literal(float(expr))
+
+    def _print_Exp1(self, expr):
+        return _literal(float(expr))
+
+    def _print_ImaginaryUnit(self, expr):
+        raise ValueError("a complex constant cannot be printed")
 
     def _print_Pow(self, expr, rational=False):
         base, exponent = expr.as_base_exp()
@@ -58,6 +75,13 @@ class CasadiPrinter(StrPrinter):
         if name not in _CASADI_FUNCTIONS:
             raise ValueError(f"function {name} has no CasADi counterpart")
         return f"{_CASADI_FUNCTIONS[name]}({', '.join(self._print(a) for a in expr.args)})"
+
+
+def _literal(value):
+    """A finite float as a Python literal that reads back to the same float."""
+    if not math.isfinite(value):
+        raise ValueError(f"constant {value} is not finite")
+    return repr(value)
 
 
 def print_block(matrices, names):

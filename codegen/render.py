@@ -2,7 +2,8 @@
 
 The template is fed plain data (strings and lists) and rendered with a strict
 environment, so a missing value is an error, not an empty string. Only names
-that passed the identifier check reach the template.
+that passed the identifier check reach the template; the source path reaches it
+only as a JSON literal, and the header (``aej.provenance``) only as plain text.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ import pprint
 from pathlib import Path
 
 import jinja2
+
+from aej.provenance import with_header
 
 from .derive import Derived
 from .printer import print_block
@@ -80,14 +83,15 @@ def render(derived: Derived, source: str) -> str:
         "workspace": {k: list(v) for k, v in spec.workspace.items()},
         "parameters": spec.parameters,
     }
-    return environment().get_template(TEMPLATE).render(
+    template = f"codegen/templates/{TEMPLATE}"
+    body = environment().get_template(TEMPLATE).render(
         robot=spec.name,
         source=source,
-        template=f"codegen/templates/{TEMPLATE}",
         source_sha256=spec.source_sha256,
         metadata=pprint.pformat(metadata, sort_dicts=False, width=96),
         functions=functions,
     )
+    return with_header(body, source, template, spec.source_sha256)
 
 
 def display_path(path, root):

@@ -17,7 +17,7 @@ import sympy
 
 from aej.robot import Coefficient
 from aej.schema import Field
-from aej.yamlio import load_yaml
+from aej.yamlio import load_yaml, read_text
 
 from .expressions import ExpressionError, parse_expression
 
@@ -68,12 +68,10 @@ def source_sha256(data: bytes) -> str:
 def load_robot(path, text=None) -> RobotSpec:
     """Read and validate the robot file at ``path``."""
     path = os.fspath(path)
-    document = load_yaml(path, text)
     if text is None:
-        with open(path, "rb") as handle:
-            raw = handle.read()
-    else:
-        raw = text.encode("utf-8")
+        text = read_text(path, "robot file")
+    document = load_yaml(path, text)
+    raw = text.encode("utf-8")
     root = Field(document)
     if document.data is None:
         raise document.error((), "empty file; a robot file is a mapping with keys "

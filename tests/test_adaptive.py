@@ -95,7 +95,7 @@ def test_compiled_fixed_matches_plain_rmc(model):
     assert fast.complete and plain.complete
     np.testing.assert_allclose(np.array(fast.q), np.array(plain.q), atol=1e-9)
     np.testing.assert_allclose(fast.ci, plain.ci, atol=1e-9)
-    assert fast.iterations == plain.iterations
+    np.testing.assert_array_equal(fast.iterations, plain.iterations)
 
 
 @pytest.mark.parametrize("name", ["paper_test1", "paper_test2"])

@@ -53,7 +53,13 @@ ROBOT_CASES = {
                     "missing key 'constraints'"),
     "joints not a list": (_sub("joints: [d1, d3, d4, d6]", "joints: d1"), "expected a list"),
     "yes as a number": (_sub("step: 0.5, fixed: 1}", "step: 0.5, fixed: yes}"),
-                        "expected a number, got True"),
+                        "expected a number, got 'yes'"),
+    "true as a number": (_sub("step: 0.5, fixed: 1}", "step: 0.5, fixed: true}"),
+                         "expected a number, got True"),
+    "sexagesimal": (_sub("step: 0.5, fixed: 1}", "step: 0.5, fixed: 1:30}"),
+                    "expected a number, got '1:30'"),
+    "hexadecimal": (_sub("step: 0.5, fixed: 1}", "step: 0.5, fixed: 0x1}"),
+                    "expected a number, got '0x1'"),
     "string as a number": (_sub("step: 0.5, fixed: 1}", "step: 0.5, fixed: '1'}"),
                            "expected a number, got '1'"),
     "reversed range": (_sub("range: [-4, 4], step: 0.5, fixed: 1", "range: [4, -4], step: 0.5, fixed: 1"),
@@ -127,7 +133,7 @@ def test_oversized_and_binary_files(tmp_path, capsys):
     big = tmp_path / "big.yaml"
     big.write_text("a: " + "x" * (1 << 20) + "\n")
     assert gen_cli.main([str(big), "--out", str(tmp_path / "gen")]) == 2
-    assert "at most 1048576 are allowed" in capsys.readouterr().err
+    assert "at most 1048576 are read" in capsys.readouterr().err
     binary = tmp_path / "bin.yaml"
     binary.write_bytes(b"name: \xff\xfe\n")
     assert gen_cli.main([str(binary), "--out", str(tmp_path / "gen")]) == 2
@@ -190,7 +196,12 @@ TASK_CASES = {
     "unknown path kind": (_task_sub("kind: raster", "kind: spiral"), "allowed: raster, circle, points"),
     "raster without rows": (_task_sub("rows: 2, ", ""), "rows"),
     "raster one axis": (_task_sub("y: [1.4, 0.2]", "y: 1.0"), "two task coordinates"),
-    "raster rows yes": (_task_sub("rows: 2", "rows: yes"), "expected a whole number, got True"),
+    "raster rows yes": (_task_sub("rows: 2", "rows: yes"), "expected a whole number, got 'yes'"),
+    "raster rows true": (_task_sub("rows: 2", "rows: true"), "expected a whole number, got True"),
+    "tolerance sexagesimal": (_task_sub("tolerance: 1.0e-10", "tolerance: 1:30"),
+                              "expected a number, got '1:30'"),
+    "huge integer": (_task_sub("tolerance: 1.0e-10", "tolerance: 1" + "0" * 400),
+                     "too large"),
     "raster float rows": (_task_sub("rows: 2", "rows: 2.5"), "expected a whole number"),
     "circle negative radius": (_task_sub(
         "{kind: raster, x: [-0.2675, 1.3325], y: [1.4, 0.2], rows: 2, points_per_row: 3}",

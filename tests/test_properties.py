@@ -65,8 +65,10 @@ def test_accepted_formulas_equal_sympy_built_by_hand(formula):
     try:
         parsed = parse_expression(text, SYMBOLS)
     except ExpressionError as exc:
-        # Only the limits may refuse a well-formed formula.
-        assert "too" in str(exc) or "infinite" in str(exc) or "division by zero" in str(exc)
+        # Only the limits may refuse a well-formed formula: sizes, and constants that are
+        # not finite real numbers (sqrt(-1), say).
+        assert any(word in str(exc) for word in ("too", "infinite", "division by zero",
+                                                 "complex constant", "not real", "finite"))
         return
     if parsed.has(sympy.zoo, sympy.nan) or expected.has(sympy.zoo, sympy.nan):
         return
