@@ -17,15 +17,17 @@ makes this 0), 2 invalid input, 130 interrupted (what was solved is written).
 from __future__ import annotations
 
 import argparse
-import json
+import os
+import re
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from . import parallel, plots
+from . import parallel, plots, signals
 from .api import Start, solve, start_posture
-from .atomic import write_text
+from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, SpecError
 from .grid import grid_values
@@ -88,7 +90,10 @@ class _Progress:
 
 
 def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None):
-    """Solve one task with each method; returns (summaries, interrupted, table)."""
+    """Solve one task with each method; returns (summaries, interrupted, table).
+
+    An interrupt stops the current method where it is; what it solved is written
+    (the files being written are always finished), then the run ends."""
     task = load_task(task_path)
     model = task.model(generated)
     path = task.path(model)
@@ -104,31 +109,42 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     summaries, results, interrupted = [], [], False
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
-        result = solve(task, name, Start(start.q, start.search), progress)
+        try:
+            result = solve(task, name, Start(start.q, start.search), progress)
+        except KeyboardInterrupt:   # before the first point (building kernels, say)
+            interrupted = True
+            break
         progress.close(result)
         summary = result.summary
         run_dir = out_dir / name
-        write_run(run_dir, result)
+        with signals.deferred():
+            write_run(run_dir, result)
         if summary["points_below_ci_warning"] and not quiet:
             print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
                   f"with CI below {task.ci_warning:g}", file=sys.stderr)
-        if figures and result.solved:
-            _plots(task, result, run_dir)
         summaries.append(summary)
         results.append(result)
         if result.failure and result.failure.get("reason") == "interrupted":
             interrupted = True
             break
-    table = comparison_table(task, summaries)
-    write_text(out_dir / "table.txt", table + "\n")
-    write_text(out_dir / "compare.json", to_json(
-        {"task": task.name, "robot": model.name, "methods": summaries,
-         "reference": task.reference or None}))
-    if figures and len(results) > 1:
+        if figures and result.solved:
+            try:
+                _plots(task, result, run_dir)
+            except KeyboardInterrupt:
+                interrupted = True
+                break
+    table = comparison_table(task, summaries) if summaries else f"{task.name}: nothing solved"
+    with signals.deferred():
+        write_text(out_dir / "table.txt", table + "\n")
+        write_text(out_dir / "compare.json", to_json(
+            {"task": task.name, "robot": model.name, "methods": summaries,
+             "reference": task.reference or None}))
+    if figures and len(results) > 1 and not interrupted:
         fig, axes = plots.figure(1, 1, (9, 3.8))
         plots.plot_compare_ci(results, axes[0, 0])
         axes[0, 0].set_title(f"{task.name}: CI by method")
-        plots.save(fig, out_dir / "compare_ci.png")
+        with signals.deferred():
+            plots.save(fig, out_dir / "compare_ci.png")
     if not quiet:
         print(table)
         print()
@@ -153,20 +169,52 @@ def _plots(task, result, run_dir):
         plots.save(fig, run_dir / name)
 
 
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
+_SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+
+
+def output_dirs(tasks, out):
+    """One output folder per task, never shared: DIR/<stem> (results/<stem> without --out),
+    a stem that is not a plain name taking the name 'task', and a repeated one -2, -3, ..."""
+    if out is not None and len(tasks) == 1:
+        return [out]
+    base = out if out is not None else Path("results")
+    taken, dirs = {}, []
+    for path in tasks:
+        stem = path.stem if _SAFE_NAME.match(path.stem) and path.stem not in (".", "..") else "task"
+        count = taken.get(stem, 0) + 1
+        taken[stem] = count
+        dirs.append(base / (stem if count == 1 else f"{stem}-{count}"))
+    return dirs
+
+
+def check_output_dir(directory):
+    """Refuse, before any work, a folder that is not one or cannot be written."""
+    if directory.exists() and not directory.is_dir():
+        raise SpecError(f"--out {directory}: exists and is not a directory")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with atomic_file(directory / ".aej-write-check"):
+            pass
+        (directory / ".aej-write-check").unlink()
+    except OSError as exc:
+        raise SpecError(f"--out {directory}: cannot write there ({exc.strerror})") from None
+
+
 def run_main(argv):
     args = _run_parser().parse_args(argv)
     methods = parse_methods(args.method, lambda m: SpecError(f"--method: {m}")) if args.method else None
     for path in args.tasks:
         if not path.is_file():
             raise SpecError(f"{path}: no such task file")
-    if args.workers is not None and args.workers < 1:
-        raise SpecError("--workers: must be at least 1")
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise SpecError(f"--workers: {args.workers}; give 1 to {MAX_WORKERS} (four per core)")
     parallel.configure(args.scheduler, args.workers)
-
-    def out_dir_of(path):
-        if args.out is None:
-            return Path("results") / path.stem
-        return args.out / path.stem if len(args.tasks) > 1 else args.out
+    if args.scheduler:
+        parallel.client()          # an unreachable scheduler is refused before any work
+    dirs = output_dirs(args.tasks, args.out)
+    for directory in dirs:
+        check_output_dir(directory)
 
     code = 0
     if args.parallel and len(args.tasks) > 1:
@@ -175,14 +223,14 @@ def run_main(argv):
             load_task(path)
         client = parallel.client()
         futures = [client.submit(_run_task_quietly, str(path.resolve()), methods,
-                                 str(out_dir_of(path).resolve()), not args.no_plots,
+                                 str(directory.resolve()), not args.no_plots,
                                  str(args.generated) if args.generated else None, pure=False)
-                   for path in args.tasks]
+                   for path, directory in zip(args.tasks, dirs)]
         outcomes = client.gather(futures)
     else:
         outcomes = []
-        for path in args.tasks:
-            outcomes.append(run_task(path, methods, out_dir_of(path), not args.no_plots,
+        for path, directory in zip(args.tasks, dirs):
+            outcomes.append(run_task(path, methods, directory, not args.no_plots,
                                      args.quiet, args.generated))
             if outcomes[-1][1]:
                 break
@@ -192,7 +240,7 @@ def run_main(argv):
             print()
         if interrupted:
             print("aej-run: interrupted; the points solved so far are written", file=sys.stderr)
-            return 130
+            return signals.exit_code()
         if any(not s["complete"] for s in summaries) and not args.allow_incomplete:
             code = 1
     return code
@@ -292,8 +340,18 @@ def options_main(argv):
     return 0
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    text = str(message).strip().splitlines()
+    print(f"aej-run: warning: {text[0] if text else category.__name__}", file=sys.stderr)
+
+
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
+    signals.reset()
+    signals.install()
+    # Numerical trouble is detected and reported where it matters; no raw warning lines.
+    warnings.showwarning = _one_line_warning
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
     try:
         if argv and argv[0] == "ci-map":
             return ci_map_main(argv[1:])
@@ -304,8 +362,8 @@ def main(argv=None):
         print(f"aej-run: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("aej-run: interrupted", file=sys.stderr)
-        return 130
+        print("aej-run: interrupted before anything was solved", file=sys.stderr)
+        return signals.exit_code()
 
 
 if __name__ == "__main__":

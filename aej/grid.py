@@ -19,8 +19,21 @@ from .errors import SpecError
 TIE_TOLERANCE = 1e-12
 
 
+MAX_AXIS = 1_000_000
+
+
+def grid_count(low, high, step):
+    """How many values ``grid_values`` gives, computed before anything is allocated."""
+    count = (high - low) / step
+    if not np.isfinite(count) or count > MAX_AXIS:
+        raise SpecError(f"a grid step of {step:g} over [{low:g}, {high:g}] makes more than "
+                        f"{MAX_AXIS:,} values; give a larger step")
+    return int(np.floor(count + 1e-9)) + 2
+
+
 def grid_values(low, high, step):
     """low, low + step, ... up to high, with high itself always included."""
+    grid_count(low, high, step)
     count = int(np.floor((high - low) / step + 1e-9))
     values = low + step * np.arange(count + 1)
     if high - values[-1] > 1e-9 * max(1.0, abs(high)):
@@ -34,12 +47,13 @@ MAX_GRID = 2_000_000
 
 def coefficient_grid(coefficients, step=None):
     """All grid candidates, shape (N, p), in itertools.product order."""
-    axes = [grid_values(c.low, c.high, step or c.step) for c in coefficients]
-    size = float(np.prod([len(a) for a in axes]))
+    counts = [grid_count(c.low, c.high, step or c.step) for c in coefficients]
+    size = float(np.prod(counts, dtype=float))
     if size > MAX_GRID:
-        raise SpecError(f"the coefficient grid has {size:.3g} candidates per point "
-                        f"({' x '.join(str(len(a)) for a in axes)}); at most {MAX_GRID:,} are "
+        raise SpecError(f"the coefficient grid has about {size:.3g} candidates per point "
+                        f"({' x '.join(str(k) for k in counts)}); at most {MAX_GRID:,} are "
                         f"searched: use the adaptive method or a larger solver.grid_step")
+    axes = [grid_values(c.low, c.high, step or c.step) for c in coefficients]
     return np.array(list(itertools.product(*axes)), dtype=float)
 
 

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import atexit
 import os
+import re
 
 import numpy as np
 
+from .errors import SpecError
 from .model import load_model
 
 _config = {"scheduler": None, "workers": None}
@@ -25,12 +27,25 @@ def configure(scheduler=None, workers=None):
     _config.update(scheduler=scheduler, workers=workers)
 
 
+CONNECT_TIMEOUT_S = 5
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls)://)?[A-Za-z0-9.\-]+:[0-9]{1,5}$")
+
+
 def client():
     if _state["client"] is None:
         from distributed import Client, LocalCluster
 
         if _config["scheduler"]:
-            _state["client"] = Client(_config["scheduler"])
+            address = _config["scheduler"]
+            if not _ADDRESS.match(address):
+                raise SpecError(f"--scheduler {address!r}: expected HOST:PORT or "
+                                f"tcp://HOST:PORT")
+            try:
+                _state["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+                raise SpecError(f"--scheduler {address}: no Dask scheduler answered within "
+                                f"{CONNECT_TIMEOUT_S} s ({reason})") from None
         else:
             workers = _config["workers"] or os.cpu_count() or 1
             _state["cluster"] = LocalCluster(n_workers=workers, threads_per_worker=1,

@@ -19,6 +19,8 @@ from .driver import follow
 from .errors import SpecError
 from .tasks import auto_joints, initial_posture
 
+MAX_START_CANDIDATES = 10_000
+
 
 def search_start(task, model, targets, method, progress=None):
     """(q0, report) for the task's 'auto' joints, followed with ``method``."""
@@ -26,6 +28,11 @@ def search_start(task, model, targets, method, progress=None):
     names = list(bounds)
     grid = task.initial_search.get("grid", 5)
     refinements = task.initial_search.get("refinements", 2)
+    candidates = grid ** len(names) + refinements * 3 ** len(names)
+    if candidates > MAX_START_CANDIDATES:
+        raise task.initial_search_field.error(
+            f"grid {grid} over {len(names)} 'auto' joints makes {candidates:.3g} candidate "
+            f"starts, each a whole run of the task; at most {MAX_START_CANDIDATES} are searched")
     tried = {}
 
     def score(values):
@@ -38,6 +45,8 @@ def search_start(task, model, targets, method, progress=None):
             tried[key] = (-1.0, None, None)
             return -1.0
         result = follow(model, method, targets, q0)
+        if result.failure and result.failure.get("reason") == "interrupted":
+            raise KeyboardInterrupt   # an interrupt ends the search, never just one candidate
         value = float(np.sum(result.ci)) / len(targets)
         tried[key] = (value, q0, result)
         if progress is not None:

@@ -112,11 +112,19 @@ class _Walker:
             operand = self.visit(node.operand, depth)
             return -operand if isinstance(node.op, ast.USub) else operand
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            left = self.visit(node.left, depth)
-            right = self.visit(node.right, depth)
-            if isinstance(node.op, ast.Div) and right == 0:
-                raise ExpressionError("division by zero")
-            return _BINARY[type(node.op)](left, right)
+            # A chain a + b - c + ... is a left spine of the parse tree as deep as it is
+            # long: walk it in a loop, so that only real nesting counts toward the depth.
+            chain = []
+            while isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+                chain.append((node.op, node.right))
+                node = node.left
+            value = self.visit(node, depth)
+            for op, right_node in reversed(chain):
+                right = self.visit(right_node, depth)
+                if isinstance(op, ast.Div) and right == 0:
+                    raise ExpressionError("division by zero")
+                value = _BINARY[type(op)](value, right)
+            return value
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
             base = self.visit(node.left, depth)
             exponent = self.visit(node.right, depth)

@@ -9,6 +9,14 @@ and loads it with ``casadi.external``. The library is reused on later runs
 ``compiled`` is False. ``AEJ_COMPILE=0`` in the environment asks for the
 interpreted evaluation everywhere (the test suite uses it: same results, no
 compiler time).
+
+A cache entry is trusted only as far as it can be checked, since loading a
+library runs its code: each ``<name>-<source digest>.so`` has beside it the
+SHA-256 of its own bytes, written when it was built. An entry is read once,
+its bytes checked against that digest, and loaded from a private copy of
+exactly those bytes; an entry that is missing its digest, truncated or
+changed is rebuilt, never loaded, and never fatal. A cache folder that others
+can write to is not used (a private temporary one is).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import warnings
@@ -23,7 +32,11 @@ from pathlib import Path
 
 import casadi as ca
 
+from ..atomic import write_text
+
 CFLAGS = ("-O2", "-fPIC", "-shared")
+MAX_LIBRARY_BYTES = 256 << 20
+_private = {}
 
 
 def cache_dir():
@@ -33,11 +46,77 @@ def cache_dir():
     return Path(base) / "aej"
 
 
+def _trusted_dir():
+    """The cache folder, made private (0700) if new; a private temporary one where the
+    configured folder belongs to someone else or others can write to it."""
+    directory = cache_dir()
+    try:
+        directory.mkdir(parents=True, exist_ok=True, mode=0o700)
+        info = directory.stat()
+        shared = (info.st_mode & (stat.S_IWGRP | stat.S_IWOTH)) or (
+            hasattr(os, "getuid") and info.st_uid != os.getuid())
+    except OSError:
+        shared = True
+    if not shared:
+        return directory
+    if "fallback" not in _private:
+        _private["fallback"] = Path(tempfile.mkdtemp(prefix="aej-cache-"))
+        warnings.warn(f"the kernel cache {directory} is not private to this user; using a "
+                      f"temporary one", stacklevel=3)
+    return _private["fallback"]
+
+
 def compiler():
     for name in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if name and shutil.which(name):
             return shutil.which(name)
     return None
+
+
+def _digest(data):
+    return hashlib.sha256(data).hexdigest()
+
+
+def _checked_bytes(library):
+    """The library's bytes where they match the digest recorded beside it, else None."""
+    record = library.with_name(library.name + ".sha256")
+    try:
+        expected = record.read_text(encoding="ascii").strip()
+        with open(library, "rb") as handle:
+            data = handle.read(MAX_LIBRARY_BYTES + 1)
+    except (OSError, UnicodeDecodeError):
+        return None
+    if len(data) > MAX_LIBRARY_BYTES or _digest(data) != expected:
+        return None
+    return data
+
+
+def _load(name, data):
+    """``casadi.external`` of a private copy of ``data`` (removed once loaded)."""
+    if "loads" not in _private:
+        _private["loads"] = tempfile.mkdtemp(prefix="aej-kernels-")
+    handle, path = tempfile.mkstemp(dir=_private["loads"], suffix=".so")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            out.write(data)
+        return ca.external(name, path)
+    finally:
+        os.unlink(path)
+
+
+def _build(cc, name, source, directory, library):
+    """Compile ``source`` into ``library`` and record its digest; its bytes."""
+    directory.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=directory) as work:
+        c_file = Path(work, f"{name}.c")
+        c_file.write_bytes(source)
+        built = Path(work, library.name)
+        subprocess.run([cc, *CFLAGS, "-o", str(built), str(c_file), "-lm"], check=True,
+                       capture_output=True, timeout=600)
+        data = built.read_bytes()
+        os.replace(built, library)
+    write_text(library.with_name(library.name + ".sha256"), _digest(data) + "\n")
+    return data
 
 
 def compile_function(function, enabled=True):
@@ -54,22 +133,21 @@ def compile_function(function, enabled=True):
         generator.add(function)
         generator.generate(work + os.sep)
         source = Path(work, f"{name}.c").read_bytes()
-    digest = hashlib.sha256(source + " ".join(CFLAGS).encode()).hexdigest()[:24]
-    directory = cache_dir()
+    digest = _digest(source + " ".join(CFLAGS).encode())[:24]
+    directory = _trusted_dir()
     library = directory / f"{name}-{digest}.so"
-    if not library.exists():
+    data = _checked_bytes(library)
+    for attempt in range(2):
         try:
-            directory.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=directory) as work:
-                c_file = Path(work, f"{name}.c")
-                c_file.write_bytes(source)
-                built = Path(work, library.name)
-                subprocess.run([cc, *CFLAGS, "-o", str(built), str(c_file), "-lm"], check=True,
-                               capture_output=True, timeout=600)
-                os.replace(built, library)
+            if data is None:
+                data = _build(cc, name, source, directory, library)
+            return _load(name, data), True
         except (OSError, subprocess.SubprocessError) as exc:
-            detail = getattr(exc, "stderr", b"") or b""
-            warnings.warn(f"compiling {name} failed ({exc}; {detail[:200]!r}); using interpreted "
-                          f"CasADi evaluation", stacklevel=2)
+            detail = (getattr(exc, "stderr", b"") or b"").decode("utf-8", "replace")
+            warnings.warn(f"compiling {name} failed ({type(exc).__name__}"
+                          f"{': ' + detail.splitlines()[0][:120] if detail else ''}); using "
+                          f"interpreted CasADi evaluation", stacklevel=2)
             return function, False
-    return ca.external(name, str(library)), True
+        except RuntimeError:
+            data = None          # loaded bytes CasADi cannot use: build afresh, once
+    return function, False

@@ -1,0 +1,58 @@
+"""Ctrl-C and SIGTERM: stop the run, keep what was solved, never lose a file half-written.
+
+``install`` makes SIGINT and SIGTERM raise ``KeyboardInterrupt`` (the path driver
+catches it, keeps the points solved and marks the run interrupted) and records
+which arrived, so that the command exits 130 or 143. Inside ``deferred()`` a
+signal is only recorded, and raised when the block ends: the files being
+written are finished first.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+
+_state = {"signal": None, "deferring": 0, "pending": False}
+
+
+def _handler(signum, frame):
+    _state["signal"] = signum
+    if _state["deferring"]:
+        _state["pending"] = True
+        return
+    raise KeyboardInterrupt
+
+
+def install():
+    """Route SIGINT and SIGTERM through ``_handler`` (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+
+
+@contextmanager
+def deferred():
+    """Record, not raise, an interrupt while the block runs; raise it once the block ends."""
+    _state["deferring"] += 1
+    try:
+        yield
+    finally:
+        _state["deferring"] -= 1
+    if _state["pending"] and not _state["deferring"]:
+        _state["pending"] = False
+        raise KeyboardInterrupt
+
+
+def exit_code():
+    """130 after SIGINT (or a KeyboardInterrupt of any origin), 143 after SIGTERM."""
+    return 143 if _state["signal"] == signal.SIGTERM else 130
+
+
+def received():
+    return _state["signal"]
+
+
+def reset():
+    _state.update(signal=None, pending=False)
