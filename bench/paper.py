@@ -1,14 +1,21 @@
-"""Benchmark: the paper's two tests and the scaling with the number of coefficients.
+"""Benchmark: the paper's two tests, repeatability, latency, cost, and the optimum.
 
-    python bench/paper.py                # everything (several minutes)
-    python bench/paper.py --quick        # fewer repeats, no 0.05-step grids
+    python bench/paper.py              # the tables of the README (about ten minutes)
+    python bench/paper.py --quick      # fewer repeats and starts, no 0.05-step grid
+    python bench/paper.py --scaling    # also time against the number of coefficients
 
-Prints markdown tables: time per point (median of --repeats runs in this one
-process, beside the paper's figures and the ratio), GCI, CI min, fallbacks and
-the coefficients' total variation for fixed, adaptive-grid (step 0.5 and 0.05,
-searched once per point and at every RMC iteration) and adaptive; the latency
-of single adaptive points (one kernel call per point, as in a control loop);
-and time per point against the number of coefficients on planar nR chains.
+Prints markdown tables, every figure measured in this one process:
+1. per test and method: closure, points solved, GCI, CI min, the largest joint
+   difference at equal targets in the last period and where the joints settle,
+   the largest joint step, time per point (median of --repeats runs) beside the
+   paper's, and GCI as a fraction of the optimum's;
+2. adaptive from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05 (--starts of
+   them): min, median and max of GCI and of the last period's drift;
+3. adaptive one point per call, as a control loop calls it: median, 99th
+   percentile and worst time of a point;
+4. cost: adaptive against adaptive-grid (same run) and against pinv on every
+   shipped robot task with at most 6 coefficients;
+5. optimal: time and GCI against the number of points on the paper's circle.
 """
 
 from __future__ import annotations
@@ -24,167 +31,217 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
+import aej  # noqa: E402
 from aej.driver import follow  # noqa: E402
 from aej.methods import make_method  # noqa: E402
-from aej.model import load_model  # noqa: E402
+from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
 from aej.paths import circle  # noqa: E402
-from aej.tasks import initial_posture, load_task  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,
             ("paper_test2", "fixed"): 350.0, ("paper_test2", "adaptive"): 1000.0}
+PAPER_GCI = {("paper_test1", "fixed"): 0.35276, ("paper_test1", "adaptive"): 0.98313,
+             ("paper_test2", "fixed"): 0.30633, ("paper_test2", "adaptive"): 0.99978}
 
 
-def timed(model, make, targets, q0, repeats):
-    """(result of the last run, median seconds per point, method) over ``repeats`` runs."""
-    times, result, method = [], None, None
+def task(name):
+    return aej.load_task(ROOT / "tasks" / f"{name}.yaml")
+
+
+def timed(t, method, repeats, start=None):
+    """(result of the last run, median seconds per solved point)."""
+    start = start or aej.start_posture(t)
+    times, result = [], None
     for _ in range(repeats):
-        method = make()
-        result = follow(model, method, targets, q0)
+        result = aej.solve(t, method, start)
         times.append(result.elapsed_s / max(result.solved, 1))
-    return result, float(np.median(times)), method
+    return result, float(np.median(times))
 
 
-def total_variation(result):
-    f = np.array(result.f)
-    return float(np.abs(np.diff(f, axis=0)).sum()) if len(f) > 1 else 0.0
-
-
-def row(task, label, result, per_point, method, paper_key=None):
-    paper = PAPER_US.get((task, paper_key)) if paper_key else None
-    fallbacks = method.report().get("fallbacks") if hasattr(method, "report") else None
-    fb = ", ".join(f"{k} {v}" for k, v in fallbacks.items() if v) if fallbacks else "-"
-    ci = np.array(result.ci)
-    return (f"| {label} | {result.solved}/{len(result.targets)} | "
-            f"{np.mean(ci):.5f} | {ci.min():.4f} | {fb or '0'} | {total_variation(result):.1f} | "
-            f"{per_point * 1e6:.1f} | {paper:.0f} | {paper / (per_point * 1e6):.0f}x |"
-            if paper else
-            f"| {label} | {result.solved}/{len(result.targets)} | {np.mean(ci):.5f} | "
-            f"{ci.min():.4f} | {fb or '0'} | {total_variation(result):.1f} | "
-            f"{per_point * 1e6:.1f} | - | - |")
+def drift(result):
+    c = result.summary.get("cyclicity")
+    if not c:
+        return "-", "-"
+    settled = c["transient_points"]
+    return f"{c['last_period']:.1e}", ("never" if settled is None else str(settled))
 
 
 def paper_tables(repeats, quick):
-    model = load_model("planar_4p")
+    rows = {}
     for name in ("paper_test1", "paper_test2"):
-        task = load_task(ROOT / "tasks" / f"{name}.yaml")
-        targets = task.path(model).targets
-        q0 = initial_posture(task, model, targets[0])
-        settings = task.settings
-        print(f"\n### {name} ({len(targets)} points, from Fig. 4's posture)\n")
-        print("| method | solved | GCI | CI min | fallbacks | coefficient TV | us/point (median) "
-              "| paper us/point | paper / ours |")
-        print("|---|---|---|---|---|---|---|---|---|")
-        runs = [("fixed", "fixed", repeats, settings, "fixed"),
-                ("adaptive-grid, step 0.5", "adaptive-grid", max(1, repeats // 3), settings,
-                 "adaptive"),
-                ("adaptive", "adaptive", repeats, settings, "adaptive")]
+        base = task(name)
+        runs = [("fixed (Eq. 4)", "fixed", base.with_settings(closure="velocity"), repeats, "fixed"),
+                ("fixed", "fixed", base, repeats, None),
+                ("adaptive-grid, step 0.5 (the paper's algorithm)", "adaptive-grid", base,
+                 max(1, repeats // 3), "adaptive"),
+                ("adaptive", "adaptive", base, repeats, None),
+                ("optimal", "optimal", base, 1, None)]
         if not quick:
-            fine = dataclasses.replace(settings, grid_step=0.05)
-            runs[2:2] = [("adaptive-grid, step 0.05", "adaptive-grid", 1, fine, None),
-                         ("adaptive-grid-rmc, step 0.05", "adaptive-grid-rmc", 1, fine, None)]
-        for label, method_name, count, s, paper_key in runs:
-            make = lambda m=method_name, s=s: make_method(m, model, s)  # noqa: E731
-            make()  # build (and compile) once outside the timing
-            result, per_point, method = timed(model, make, targets, q0, count)
-            print(row(name, label, result, per_point, method, paper_key))
-        auto = load_task(ROOT / "tasks" / f"{name}_auto.yaml")
-        from aej.start import search_start
+            runs.insert(3, ("adaptive-grid, step 0.05", "adaptive-grid",
+                            base.with_settings(grid_step=0.05), 1, None))
+        results = []
+        for label, method, t, count, paper in runs:
+            aej.solve(t, method) if method != "optimal" else None   # build kernels first
+            result, per_point = timed(t, method, count)
+            results.append((label, method, result, per_point, paper))
+        searched = task(f"{name}_auto")
+        start = aej.start_posture(searched)
+        result, per_point = timed(searched, "adaptive", repeats, start)
+        posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(result.robot.joints, start.q)
+                            if j in searched.initial)
+        results.append((f"adaptive, searched start ({posture})", "adaptive", result, per_point,
+                        None))
+        best = next(r.gci for _, m, r, _, _ in results if m == "optimal")
+        print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
+              f"posture unless marked)\n")
+        print("| method | closure | solved | GCI | GCI / optimal | CI min | drift, last period "
+              "| settled from point | max joint step | us/point | paper us/point | paper / ours |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for label, method, result, per_point, paper in results:
+            steps = np.abs(np.diff(result.joints, axis=0)).max() if result.solved > 1 else 0.0
+            d, settled = drift(result)
+            us = per_point * 1e6
+            ref = PAPER_US.get((name, paper))
+            gci = f"{result.gci:.4f}" if result.gci is not None else "-"
+            if paper:
+                gci += f" (paper: {PAPER_GCI[(name, paper)]})"
+            print(f"| {label} | {result.summary['closure'] or '-'} | {result.solved}/"
+                  f"{len(result.targets)} | {gci} | "
+                  f"{(result.gci or 0) / best:.4f} | {result.ci.min():.3f} | {d} | {settled} | "
+                  f"{steps:.3f} | {us:.1f} | {ref or '-'} | "
+                  f"{f'{ref / us:.0f}x' if ref else '-'} |")
+        rows[name] = results
+    return rows
 
-        q_auto, report = search_start(auto, model, targets, make_method("adaptive", model, settings))
-        make = lambda: make_method("adaptive", model, settings)  # noqa: E731
-        result, per_point, method = timed(model, make, targets, q_auto, repeats)
-        posture = ", ".join(f"{j}={v:.4g}" for j, v in zip(model.joints, q_auto))
-        print(row(name, f"adaptive, searched start ({posture})", result, per_point, method,
-                  "adaptive"))
-        robustness(model, task, targets, name)
-        latency(model, settings, targets, q0, name)
-        latency(model, settings, targets, q0, name, lookahead=0)
+
+def seeded_starts(count, seed=2024):
+    rng = np.random.default_rng(seed)
+    return [(1.065 + rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05)) for _ in range(count)]
 
 
-def robustness(model, task, targets, name):
-    """adaptive from five starts within 0.01 of Fig. 4's posture."""
-    scores = []
-    for d1, d4 in [(1.065, 0.0), (1.055, 0.0), (1.075, 0.0), (1.065, 0.01), (1.065, -0.01)]:
-        task.initial = {"d1": d1, "d4": d4}
-        q0 = initial_posture(task, model, targets[0])
-        result = follow(model, make_method("adaptive", model, task.settings), targets, q0)
-        scores.append((np.sum(result.ci) / len(targets), result.complete))
-    gci = np.array([s for s, _ in scores])
-    print(f"\n{name}, adaptive from 5 starts within 0.01 of Fig. 4's: GCI mean {gci.mean():.4f}, "
-          f"min {gci.min():.4f}, max {gci.max():.4f}; every point solved in "
-          f"{sum(c for _, c in scores)}/5 runs")
+def spread(count):
+    print(f"\n### adaptive from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
+    print("| test | every point solved | GCI min | GCI median | GCI max | spread | "
+          "drift (last period) min / median / max | settled within two laps |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in ("paper_test2", "paper_test1"):
+        base = task(name)
+        path = base.path(base.model())
+        gci, drifts, complete, settled = [], [], 0, 0
+        for d1, d4 in seeded_starts(count):
+            result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
+            complete += result.complete
+            gci.append(np.sum(result.ci) / len(result.targets))
+            c = result.summary.get("cyclicity")
+            if c:
+                drifts.append(c["last_period"])
+                settled += c["transient_points"] is not None and \
+                    c["transient_points"] <= 2 * path.lap
+        gci = np.array(gci)
+        d = (f"{min(drifts):.1e} / {np.median(drifts):.1e} / {max(drifts):.1e}" if drifts
+             else "- (no period)")
+        s = f"{settled}/{count}" if drifts else "-"
+        print(f"| {name} | {complete}/{count} | {gci.min():.4f} | {np.median(gci):.4f} | "
+              f"{gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | {s} |")
 
 
-def latency(model, settings, targets, q0, name, lookahead=None):
-    """Per-point latency of adaptive called one point at a time."""
-    options = dataclasses.replace(AdaptiveOptions(), chunk=1)
-    if lookahead is not None:
-        options = dataclasses.replace(options, lookahead=lookahead)
-    method = Adaptive(model, settings, options)
-    method.begin(targets)
-    times, ci = [], []
-    q, f = q0.copy(), model.fixed_coefficients()
-    x = model.task_position(q)
-    for k in range(len(targets)):
+def latency():
+    print("\n### adaptive one point per call\n")
+    print("| test | median us | 99th percentile us | worst us | worst at point | GCI |")
+    print("|---|---|---|---|---|---|")
+    for name in ("paper_test1", "paper_test2"):
+        t = task(name)
+        model = t.model()
+        path = t.path(model)
+        q = aej.start_posture(t).q
+        options = dataclasses.replace(t.settings.options_for(Adaptive), chunk=1)
+        method = Adaptive(model, t.settings, options)
+        method.begin(path.targets, q, path)
+        f, x = model.fixed_coefficients(), model.task_position(q)
+        times, ci = [], []
+        for k in range(len(path.targets)):
+            start = time.perf_counter()
+            point = method.solve_points(q, x, k, f)[0]
+            times.append(time.perf_counter() - start)
+            q, x, f = point.q, point.x, point.f
+            ci.append(point.ci)
+        us = np.array(times) * 1e6
+        print(f"| {name} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | {us.max():.1f} | "
+              f"{int(np.argmax(us))} | {np.mean(ci):.4f} |")
+
+
+def cost(paper_rows, repeats):
+    print("\n### cost per point\n")
+    print("| task | coefficients | adaptive us/point | other | other us/point | ratio |")
+    print("|---|---|---|---|---|---|")
+    for name, results in paper_rows.items():
+        a = next(pp for label, m, _, pp, _ in results if label == "adaptive")
+        g = next(pp for _, m, _, pp, _ in results if m == "adaptive-grid")
+        print(f"| {name} | 2 | {a * 1e6:.1f} | adaptive-grid (step 0.5) | {g * 1e6:.1f} | "
+              f"grid / adaptive = {g / a:.0f}x |")
+    for path in sorted((ROOT / "tasks").glob("*.yaml")):
+        t = aej.load_task(path)
+        if path.stem.startswith("paper") or t.model().p > 6:
+            continue
+        timings = {}
+        for method in ("adaptive", "pinv"):
+            aej.solve(t, method)
+            _, timings[method] = timed(t, method, repeats)
+        print(f"| {path.stem} | {t.model().p} | {timings['adaptive'] * 1e6:.1f} | pinv | "
+              f"{timings['pinv'] * 1e6:.1f} | adaptive / pinv = "
+              f"{timings['adaptive'] / timings['pinv']:.1f}x |")
+
+
+def optimal_growth(sizes):
+    print("\n### optimal on the paper's circle (12 laps), against the number of points\n")
+    print("| points | period | program variables | IPOPT iterations | IPOPT s | total s | GCI | "
+          "drift, last period |")
+    print("|---|---|---|---|---|---|---|---|")
+    base = task("paper_test2")
+    model = base.model()
+    for points in sizes:
+        t = aej.Task(model, path={"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5,
+                                  "laps": 12, "points": points}, initial={"d1": 1.065, "d4": 0.0})
         start = time.perf_counter()
-        point = method.solve_points(q, x, k, f)[0]
-        times.append(time.perf_counter() - start)
-        q, x, f = point.q, point.x, point.f
-        ci.append(point.ci)
-    t = np.array(times) * 1e6
-    label = f"lookahead {options.lookahead}"
-    print(f"\n{name}, adaptive one point per call ({label}): median {np.median(t):.1f} us, "
-          f"99th percentile {np.percentile(t, 99):.1f} us, worst {t.max():.1f} us "
-          f"(point {int(np.argmax(t))}; {method.fallbacks['global_pass']} global passes; "
-          f"GCI {np.mean(ci):.4f})")
+        result = aej.solve(t, "optimal")
+        total = time.perf_counter() - start
+        o = result.summary["optimal"]
+        d, _ = drift(result)
+        print(f"| {points} | {o.get('period')} | {o.get('variables')} | {o.get('iterations')} | "
+              f"{o.get('solve_s', float('nan')):.2f} | {total:.2f} | {result.gci:.4f} | {d} |")
 
 
 def scaling(repeats, sizes, points):
-    print(f"\n### Scaling: planar nR chains, circle of {points} points, p = n - 2 coefficients\n")
-    print("| n | p | adaptive us/point | GCI | fixed us/point | adaptive-grid (step 0.5) "
-          "us/point | grid candidates per point |")
-    print("|---|---|---|---|---|---|---|")
+    print(f"\n### scaling: planar nR chains, circle of {points} points, p = n - 2\n")
+    print("| n | p | adaptive us/point | GCI | pinv us/point |")
+    print("|---|---|---|---|---|")
     for n in sizes:
-        model = load_model(f"planar_{n}r")
+        model = aej.load_robot(f"planar_{n}r")
         home = model.configurations["home"]
         center = model.task_position(home) - np.array([0.3, 0.0])
-        targets = circle(center, 0.3, 1, points, (0, 1))
-        q0 = home.copy()
-        task_settings = load_task(ROOT / "tasks" / "paper_test1.yaml").settings
-        build = time.perf_counter()
-        make = lambda: make_method("adaptive", model, task_settings)  # noqa: E731
-        make()
-        build = time.perf_counter() - build
-        result, per_point, _ = timed(model, make, targets, q0, repeats)
-        fixed_result, fixed_pp, _ = timed(
-            model, lambda: make_method("fixed", model, task_settings), targets, q0, repeats)
-        grid = 17 ** model.p
-        if grid <= 300:
-            grid_result, grid_pp, _ = timed(
-                model, lambda: make_method("adaptive-grid", model, task_settings), targets, q0, 1)
-            grid_cell = f"{grid_pp * 1e6:.0f}"
-        else:
-            grid_cell = "not run (17^p candidates)"
-        solved = "" if result.complete else f" ({result.solved}/{points} solved)"
-        fixed_solved = "" if fixed_result.complete else f" ({fixed_result.solved}/{points} solved)"
-        print(f"| {n} | {model.p} | {per_point * 1e6:.1f}{solved} | {np.mean(result.ci):.4f} | "
-              f"{fixed_pp * 1e6:.1f}{fixed_solved} | {grid_cell} | {grid:.3g} |", flush=True)
-        print(f"  (n = {n}: kernels built in {build:.1f} s)", file=sys.stderr)
+        t = aej.Task(model, targets=circle(center, 0.3, 1, points, (0, 1)),
+                     initial=dict(zip(model.joints[:-2], home[:-2])))
+        for method in ("adaptive", "pinv"):
+            aej.solve(t, method)
+        a, ta = timed(t, "adaptive", repeats)
+        _, tp = timed(t, "pinv", repeats)
+        print(f"| {n} | {model.p} | {ta * 1e6:.1f} | {a.gci:.4f} | {tp * 1e6:.1f} |", flush=True)
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--starts", type=int, default=20)
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--sizes", default="4,6,8,12,16,20")
-    p.add_argument("--points", type=int, default=500)
-    p.add_argument("--no-scaling", action="store_true")
+    p.add_argument("--scaling", action="store_true")
     args = p.parse_args()
     repeats = 3 if args.quick else args.repeats
-    paper_tables(repeats, args.quick)
-    if not args.no_scaling:
-        scaling(repeats, [int(s) for s in args.sizes.split(",")], args.points)
+    rows = paper_tables(repeats, args.quick)
+    spread(5 if args.quick else args.starts)
+    latency()
+    cost(rows, repeats)
+    optimal_growth([250, 500, 1000, 2000, 4000])
+    if args.scaling:
+        scaling(repeats, [4, 6, 8, 12, 16, 20], 500)
 
 
 if __name__ == "__main__":
