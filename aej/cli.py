@@ -34,7 +34,8 @@ from .grid import grid_values
 from .methods import SolverSettings, method_names, option_sections
 from .model import load_model
 from .options import describe
-from .report import comparison_table, to_json, write_run
+from .animation import write_animation
+from .report import comparison_table, html_report, to_json, write_run
 from .tasks import load_task, parse_methods
 
 
@@ -48,6 +49,8 @@ def _run_parser():
                         f"{', '.join(method_names())}")
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--animate", action="store_true",
+                   help="also write animation.gif per method: the mechanism moving along the path")
     p.add_argument("--quiet", action="store_true", help="no progress bar or table")
     p.add_argument("--allow-incomplete", action="store_true",
                    help="exit 0 even when a method stops at a point it cannot solve (the table "
@@ -89,7 +92,8 @@ class _Progress:
                   f"{result.elapsed_s:.2f} s ({state})", file=sys.stderr)
 
 
-def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None):
+def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None,
+             animate=False):
     """Solve one task with each method; returns (summaries, interrupted, table).
 
     An interrupt stops the current method where it is; what it solved is written
@@ -130,6 +134,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if figures and result.solved:
             try:
                 _plots(task, result, run_dir)
+                if animate:
+                    write_animation(result, run_dir / "animation.gif", f"{task.name} ({name})")
             except KeyboardInterrupt:
                 interrupted = True
                 break
@@ -145,6 +151,11 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         axes[0, 0].set_title(f"{task.name}: CI by method")
         with signals.deferred():
             plots.save(fig, out_dir / "compare_ci.png")
+    if figures:
+        runs = [(r.method, {p.name: p.read_bytes() for p in sorted((out_dir / r.method).iterdir())
+                            if p.suffix in (".png", ".gif")}) for r in results]
+        with signals.deferred():
+            write_text(out_dir / "report.html", html_report(task.name, model.name, table, runs))
     if not quiet:
         print(table)
         print()
@@ -231,7 +242,7 @@ def run_main(argv):
         outcomes = []
         for path, directory in zip(args.tasks, dirs):
             outcomes.append(run_task(path, methods, directory, not args.no_plots,
-                                     args.quiet, args.generated))
+                                     args.quiet, args.generated, args.animate))
             if outcomes[-1][1]:
                 break
     for summaries, interrupted, table in outcomes:

@@ -54,6 +54,8 @@ class Model:
         self._constraints = Kernel(self.functions["constraints"])
         self._jacobians = Kernel(self.functions["jacobians"])
         self._forward = Kernel(self.functions["forward"]) if self.has_forward else None
+        self.drawing = meta.get("drawing")   # {"points": names, "links": [[i, j], ...]} or None
+        self._drawing = Kernel(self.functions["drawing"]) if "drawing" in self.functions else None
         self._linearization = Kernel(self._linearization_function())
 
     # -- composed CasADi functions ------------------------------------------
@@ -74,6 +76,12 @@ class Model:
     def closure(self, x, q):
         """F(x, q), a fresh array."""
         return self._closure(x, q)[0].copy()
+
+    def draw(self, q, x):
+        """The points of the mechanism to draw at posture q (columns: 2-D or 3-D points)."""
+        if self._drawing is None:
+            return None
+        return self._drawing(x, q)[0].copy()
 
     def constraints(self, q, f):
         """h_f(q), a fresh array."""

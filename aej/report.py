@@ -145,6 +145,28 @@ def comparison_table(task, summaries):
     return "\n".join(lines)
 
 
+def html_report(task_name, robot, table, runs):
+    """One self-contained page: the side-by-side table and every run's figures, embedded.
+
+    ``runs``: (method, {figure name: PNG or GIF bytes}) in order."""
+    import base64
+    import html
+
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(task_name)}"
+             f"</title><style>body{{font-family:sans-serif;margin:2em}}pre{{background:#f4f4f4;"
+             f"padding:1em;overflow-x:auto}}img{{max-width:48%;margin:0.5%}}</style></head><body>",
+             f"<h1>{html.escape(task_name)} ({html.escape(robot)})</h1>",
+             f"<pre>{html.escape(table)}</pre>"]
+    for method, figures in runs:
+        parts.append(f"<h2>{html.escape(method)}</h2>")
+        for name, data in figures.items():
+            kind = "gif" if name.endswith(".gif") else "png"
+            parts.append(f"<img alt='{html.escape(name)}' src='data:image/{kind};base64,"
+                         f"{base64.b64encode(data).decode('ascii')}'>")
+    parts.append("</body></html>\n")
+    return "".join(parts)
+
+
 def _vector(values):
     return "[" + ", ".join(f"{v:.6g}" for v in values) + "]" if values else "-"
 

@@ -109,17 +109,23 @@ def read_chain(field, joints, numbers):
     return transforms, position, orientation, reference, q_syms
 
 
-def expand(transforms, position, orientation, reference_rotation):
-    """Forward map entries {task name: expression} of the chain."""
+def expand(transforms, position, orientation, reference_rotation, origins=False):
+    """Forward map entries {task name: expression} of the chain (and, with ``origins``,
+    the position of every frame's origin, base first)."""
     T = sympy.eye(4)
+    frames = [sympy.zeros(3, 1)]
     for link in transforms:
         T = T * link
+        frames.append(T[:3, 3])
     out = {name: T[i, 3] for i, name in enumerate(position)}
     if orientation:
         R_e = reference_rotation.T * T[:3, :3]
         skew = (R_e - R_e.T) / 2
         for name, value in zip(orientation, (skew[2, 1], skew[0, 2], skew[1, 0])):
             out[name] = value
+    if origins:
+        dims = len(position)
+        return out, [[f[i] for i in range(dims)] for f in frames]
     return out
 
 

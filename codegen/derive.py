@@ -32,6 +32,7 @@ class Derived:
     constraint_jacobian: sympy.Matrix
     constraint_rows: list  # [A_0, A_1, ..., A_p]
     forward: sympy.Matrix | None
+    drawing: sympy.Matrix | None = None   # points (columns) of the mechanism to draw
 
 
 def derive(spec: RobotSpec) -> Derived:
@@ -51,4 +52,5 @@ def derive(spec: RobotSpec) -> Derived:
         constraint_jacobian=h.jacobian(q),
         constraint_rows=rows,
         forward=forward,
+        drawing=(sympy.Matrix(spec.drawing[1]).T if spec.drawing else None),
     )

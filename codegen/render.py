@@ -69,6 +69,9 @@ def render(derived: Derived, source: str) -> str:
     ]
     if derived.forward is not None:
         functions.append(_function(spec.name, "forward", [q_in], [("x", derived.forward)], names))
+    if derived.drawing is not None:
+        functions.append(_function(spec.name, "drawing", [x_in, q_in], [("P", derived.drawing)],
+                                   names))
     metadata = {
         "name": spec.name,
         "description": spec.description,
@@ -78,6 +81,8 @@ def render(derived: Derived, source: str) -> str:
                           "fixed": c.fixed} for c in spec.coefficients],
         "eliminate": list(spec.eliminate),
         "has_forward": derived.forward is not None,
+        "drawing": ({"points": list(spec.drawing[0]),
+                     "links": [list(link) for link in spec.drawing[2]]} if spec.drawing else None),
         "configurations": spec.configurations,
         "limits": {k: list(v) for k, v in spec.limits.items()},
         "workspace": {k: list(v) for k, v in spec.workspace.items()},

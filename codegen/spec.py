@@ -23,7 +23,8 @@ from .expressions import ExpressionError, parse_expression
 
 TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
 TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
-                     "configurations", "limits", "workspace")
+                     "configurations", "limits", "workspace", "drawing")
+MAX_DRAWING_POINTS = 64
 COEFFICIENT_KEYS = ("range", "step", "fixed")
 
 
@@ -47,6 +48,7 @@ class RobotSpec:
     limits: dict
     workspace: dict
     symbols: dict = field(repr=False)
+    drawing: tuple | None = None   # (point names, [expressions per point], links)
 
     @property
     def n(self):
@@ -128,8 +130,9 @@ def load_robot(path, text=None) -> RobotSpec:
             item.mapping(joints)
             configurations[key] = {j: item[j].number() for j in joints}
 
+    drawing = None
     if root["chain"].present:
-        closure, forward = _chain(root, joints, task, numbers, x_syms, configurations)
+        closure, forward, drawing = _chain(root, joints, task, numbers, x_syms, configurations)
     elif not root["closure"].present:
         raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
     closure_scope = {**numbers, **q_syms, **x_syms}
@@ -184,6 +187,11 @@ def load_robot(path, text=None) -> RobotSpec:
                 names.append(value)
             eliminate = tuple(names)
 
+    if root["drawing"].present:
+        if root["chain"].present:
+            raise root["drawing"].error("a chain is drawn from its frames; remove 'drawing'")
+        drawing = _drawing(root["drawing"], {**numbers, **q_syms, **x_syms}, formula)
+
     limits, workspace = {}, {}
     for section, out in (("limits", limits), ("workspace", workspace)):
         if root[section].present:
@@ -197,7 +205,7 @@ def load_robot(path, text=None) -> RobotSpec:
         name=name, path=path, source_sha256=source_sha256(raw), description=description,
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
-        configurations=configurations, limits=limits, workspace=workspace,
+        configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )
@@ -222,10 +230,38 @@ def _chain(root, joints, task, numbers, x_syms, configurations):
             raise field["reference"].error(f"no configuration '{reference}'; configurations: "
                                            f"{', '.join(configurations) or '(none)'}")
         reference = rotation_at(transforms, q_syms, configurations[reference])
-    entries = expand(transforms, position, orientation, reference)
+    entries, origins = expand(transforms, position, orientation, reference, origins=True)
     forward = {t: entries[t] for t in task}
     closure = [x_syms[t] - forward[t] for t in task]
-    return closure, forward
+    names = ["base"] + [f"frame{k}" for k in range(1, len(origins))]
+    drawing = (tuple(names), [list(o) for o in origins],
+               [(k - 1, k) for k in range(1, len(origins))])
+    return closure, forward, drawing
+
+
+def _drawing(field, scope, formula):
+    """``drawing: {points: {name: [x, y(, z)], ...}, links: [[a, b], ...]}`` of a closed chain."""
+    field.mapping(("points", "links"))
+    names, points = [], []
+    size = None
+    for key, item in field["points"].items():
+        Field(field.document, item.keys, key).name()
+        coordinates = item.elements(2, 3)
+        if size is not None and len(coordinates) != size:
+            raise item.error(f"every point has {size} coordinates")
+        size = len(coordinates)
+        points.append([formula(c, scope, "a drawing point; names: joints, task, parameters")
+                       for c in coordinates])
+        names.append(key)
+        if len(names) > MAX_DRAWING_POINTS:
+            raise field["points"].error(f"at most {MAX_DRAWING_POINTS} points")
+    if not names:
+        raise field["points"].error("name at least one point")
+    links = []
+    for item in field["links"].elements(0, 4 * MAX_DRAWING_POINTS):
+        a, b = (end.string(tuple(names)) for end in item.elements(2, 2))
+        links.append((names.index(a), names.index(b)))
+    return tuple(names), points, links
 
 
 def _count_ok(item, expected, what, why):

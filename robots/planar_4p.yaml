@@ -26,3 +26,6 @@ configurations:
 workspace:      # joint ranges sampled for workspace plots (Fig. 4: 0 < d3, d6 < 2);
   d3: [0, 2]    # the paper states no joint limits
   d6: [0, 2]
+drawing:        # Fig. 3: the base line O-B, the legs A-E (d6) and B-E (d3), feet at A = d4, B = d1
+  points: {O: [0, 0], A: [d4, 0], B: [d1, 0], E: [x, y]}
+  links: [[O, A], [O, B], [A, E], [B, E]]

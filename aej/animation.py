@@ -1,0 +1,92 @@
+"""The mechanism drawn moving along a solved path, as an animated GIF.
+
+Each frame shows the path, the points reached so far coloured by their CI, the
+mechanism at the frame's posture (the points and links of the robot's
+drawing: a chain's frame origins, or a closed chain's ``drawing:`` section),
+and the frame's point index, CI and coefficients. Frames are every k-th point,
+at most ``MAX_FRAMES`` of them.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+
+import numpy as np
+from matplotlib import animation, cm, colors
+from matplotlib.figure import Figure
+
+from .atomic import atomic_file
+
+MAX_FRAMES = 120
+
+
+def frames_of(result, count=MAX_FRAMES):
+    step = max(1, math.ceil(result.solved / count))
+    indices = list(range(0, result.solved, step))
+    if indices and indices[-1] != result.solved - 1:
+        indices.append(result.solved - 1)
+    return indices
+
+
+def _figure(dims):
+    fig = Figure(figsize=(6.4, 5.6))
+    ax = fig.add_subplot(projection="3d" if dims == 3 else None)
+    return fig, ax
+
+
+def write_animation(result, path, title="", count=MAX_FRAMES):
+    """Write ``path`` (a GIF) of ``result``'s mechanism moving; False where it cannot be drawn."""
+    model = result.robot
+    if model.drawing is None or not result.solved:
+        return False
+    targets = result.targets
+    x_reached = [model.task_position(q, t) for q, t in zip(result.joints, targets)]
+    shapes = [model.draw(q, x) for q, x in zip(result.joints, x_reached)]
+    dims = shapes[0].shape[0]
+    fig, ax = _figure(dims)
+    every = np.concatenate([s.T for s in shapes] + [targets[:, :dims]])
+    low, high = every.min(axis=0), every.max(axis=0)
+    pad = 0.05 * float(np.max(high - low) or 1.0)
+    norm = colors.Normalize(0.0, 1.0)
+    colour = cm.viridis(norm(result.ci))
+    links = model.drawing["links"]
+    indices = frames_of(result, count)
+
+    def draw(frame):
+        ax.clear()
+        k = indices[frame]
+        P = shapes[k]
+        if dims == 3:
+            ax.plot(*targets[:, :3].T, lw=0.5, color="0.6")
+            ax.scatter(*targets[:k + 1, :3].T, c=colour[:k + 1], s=3)
+            for a, b in links:
+                ax.plot(*np.c_[P[:, a], P[:, b]], color="C3", lw=2)
+            ax.scatter(*P, color="k", s=12)
+            ax.set_xlim(low[0] - pad, high[0] + pad)
+            ax.set_ylim(low[1] - pad, high[1] + pad)
+            ax.set_zlim(low[2] - pad, high[2] + pad)
+        else:
+            ax.plot(targets[:, 0], targets[:, 1], lw=0.5, color="0.6")
+            ax.scatter(targets[:k + 1, 0], targets[:k + 1, 1], c=colour[:k + 1], s=4)
+            for a, b in links:
+                ax.plot([P[0, a], P[0, b]], [P[1, a], P[1, b]], color="C3", lw=2)
+            ax.plot(P[0], P[1], "ko", ms=4)
+            ax.set_xlim(low[0] - pad, high[0] + pad)
+            ax.set_ylim(low[1] - pad, high[1] + pad)
+            ax.set_aspect("equal")
+        names = [c.name for c in model.coefficients]
+        f = ("" if result.coefficients is None else "  " + ", ".join(
+            f"{n}={v:.3g}" for n, v in zip(names, result.coefficients[k])))
+        ax.set_title(f"{title}\npoint {k}/{len(targets) - 1}  CI {result.ci[k]:.3f}{f}",
+                     fontsize=9)
+        return []
+
+    movie = animation.FuncAnimation(fig, draw, frames=len(indices), blit=False)
+    with tempfile.TemporaryDirectory() as work:
+        temporary = os.path.join(work, "animation.gif")
+        movie.save(temporary, writer=animation.PillowWriter(fps=12), dpi=80)
+        with open(temporary, "rb") as handle, atomic_file(path) as out:
+            out.write(handle.read())
+    return True
