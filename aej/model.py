@@ -19,7 +19,7 @@ from . import resources
 from .errors import PointFailure, SpecError, StaleModelError
 from .files import read_regular
 from .kernels.buffer import Kernel
-from .provenance import digest, read_header
+from .provenance import read_header, robot_digest
 from .robot import Coefficient
 from .schema import Field
 from .yamlio import load_yaml
@@ -165,7 +165,7 @@ def load_model(robot, generated_dir=None, check_source=True):
         if not Path(source).is_file():
             raise StaleModelError(f"{module_path.name} was generated from {header.source}, "
                                   f"which is missing; regenerate from the robot file with aej-gen")
-        if digest(read_regular(source, MAX_MODULE_BYTES, "robot file")) != header.source_sha256:
+        if robot_digest(source) != header.source_sha256:
             raise StaleModelError(f"{module_path.name} is stale: {source} changed since it was "
                                   f"generated; run `aej-gen {source}`")
     module = types.ModuleType(f"aej_generated_{name}")

@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import sympy
 
+from . import urdf
 from .expressions import ExpressionError, parse_expression
 
 LINK_KEYS = ("a", "alpha", "d", "theta", "joint", "type")
-CHAIN_KEYS_REQUIRED = ("links", "position")
-CHAIN_KEYS_OPTIONAL = ("convention", "tool", "orientation", "reference")
+CHAIN_KEYS_REQUIRED = ("position",)
+CHAIN_KEYS_OPTIONAL = ("links", "convention", "tool", "orientation", "reference", "urdf", "base",
+                       "tip")
 
 
 def _rot_x(angle):
@@ -50,11 +52,35 @@ def link_transform(a, alpha, d, theta, convention):
     return _rot_z(theta) * _translate(z=d) * _translate(x=a) * _rot_x(alpha)
 
 
-def read_chain(field, joints, numbers):
-    """(transform list, position names, orientation names, reference) from ``chain``."""
+def _from_urdf(field, joints, q_syms, robot_file):
+    """Transforms and limits of the URDF chain from ``base`` to ``tip``."""
+    for key in ("links", "convention", "tool"):
+        if field[key].present:
+            raise field[key].error("a chain from a URDF takes its links from it; remove "
+                                   f"'{key}'")
+    for key in ("base", "tip"):
+        if not field[key].present:
+            raise field.error(f"a chain from a URDF needs '{key}' (a link name)")
+    path = urdf.relative(robot_file, field["urdf"].string(max_length=4096))
+    chain, _ = urdf.chain_joints(path, field["base"].string(), field["tip"].string())
+    moving = [j.name for j in chain if j.kind in urdf.MOVING]
+    if moving != list(joints):
+        raise field["urdf"].error(f"the robot's joints must be the URDF chain's moving joints, "
+                                  f"in order: {', '.join(moving)}")
+    limits = {j.name: j.limits for j in chain if j.limits}
+    return urdf.transforms(chain, q_syms), limits
+
+
+def read_chain(field, joints, numbers, robot_file="."):
+    """(transforms, position names, orientation names, reference, joint symbols, limits)."""
     field.mapping(CHAIN_KEYS_REQUIRED, CHAIN_KEYS_OPTIONAL)
-    convention = field["convention"].default("standard").string(("standard", "modified"))
     q_syms = {j: sympy.Symbol(j, real=True) for j in joints}
+    if field["urdf"].present:
+        transforms, limits = _from_urdf(field, joints, q_syms, robot_file)
+        return (transforms,) + _task_names(field) + (q_syms, limits)
+    if not field["links"].present:
+        raise field.error("a chain needs 'links' (a DH table) or 'urdf' (a URDF file)")
+    convention = field["convention"].default("standard").string(("standard", "modified"))
     used = []
     transforms = []
 
@@ -91,6 +117,11 @@ def read_chain(field, joints, numbers):
         tool = field["tool"].mapping((), ("a", "alpha", "d", "theta"))
         transforms.append(link_transform(*(value(tool[k]) for k in ("a", "alpha", "d", "theta")),
                                          convention))
+    return (transforms,) + _task_names(field) + (q_syms, {})
+
+
+def _task_names(field):
+    """(position names, orientation names, reference) of a chain."""
     position = [item.name() for item in field["position"].elements(2, 3)]
     orientation = ([item.name() for item in field["orientation"].elements(3, 3)]
                    if field["orientation"].present else [])
@@ -106,7 +137,7 @@ def read_chain(field, joints, numbers):
             reference = sympy.Matrix(rows)
     elif field["reference"].present:
         raise field["reference"].error("'reference' is for 'orientation'")
-    return transforms, position, orientation, reference, q_syms
+    return position, orientation, reference
 
 
 def expand(transforms, position, orientation, reference_rotation, origins=False):

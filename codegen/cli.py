@@ -5,6 +5,7 @@ Examples:
   aej-gen --all                        # every robots/*.yaml
   aej-gen --check                      # exit 1 and list modules not in step with robots/
   aej-gen robots/my_arm.yaml --out /tmp/models
+  aej-gen --from-urdf arm.urdf --base base_link --tip tool0 --out robots/arm.yaml
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from aej.provenance import plain_path
 from .derive import derive
 from .render import display_path, render
 from .spec import load_robot
+from .urdf import starter_yaml
 from .verify import evaluate_at_home
 
 PROJECT_ROOT = resources.data_root()
@@ -88,14 +90,39 @@ def parser():
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 and list the modules that are stale")
     p.add_argument("--out", type=Path, default=None,
-                   help="directory for the modules (default: the project's generated/)")
+                   help="directory for the modules (default: the project's generated/); with "
+                        "--from-urdf, the robot file to write (default: print it)")
+    p.add_argument("--from-urdf", type=Path, default=None, metavar="FILE",
+                   help="write a starter robot file for the chain of FILE from --base to --tip")
+    p.add_argument("--base", default=None, help="--from-urdf: the base link")
+    p.add_argument("--tip", default=None, help="--from-urdf: the tip link")
     return p
+
+
+def from_urdf(args):
+    if not (args.base and args.tip):
+        raise SpecError("--from-urdf needs --base LINK and --tip LINK")
+    shown = os.fspath(args.from_urdf)
+    if args.out is not None:
+        shown = os.path.relpath(os.path.abspath(args.from_urdf),
+                                os.path.dirname(os.path.abspath(args.out)))
+    text = starter_yaml(args.from_urdf, args.base, args.tip, shown)
+    if args.out is None:
+        print(text, end="")
+        return 0
+    if args.out.exists():
+        raise SpecError(f"--out {args.out}: exists; aej-gen does not overwrite a robot file")
+    write_text(args.out, text)
+    print(f"wrote {args.out}")
+    return 0
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
     out_dir = args.out or resources.generated_dir()
     try:
+        if args.from_urdf is not None:
+            return from_urdf(args)
         files = list(args.robots)
         if args.all or (args.check and not files):
             files = robot_files()

@@ -17,8 +17,10 @@ import sympy
 
 from aej.robot import Coefficient
 from aej.schema import Field
+from aej.provenance import source_digest
 from aej.yamlio import load_yaml, read_text
 
+from .chain import expand, read_chain, rotation_at
 from .expressions import ExpressionError, parse_expression
 
 TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
@@ -130,9 +132,10 @@ def load_robot(path, text=None) -> RobotSpec:
             item.mapping(joints)
             configurations[key] = {j: item[j].number() for j in joints}
 
-    drawing = None
+    drawing, chain_limits = None, {}
     if root["chain"].present:
-        closure, forward, drawing = _chain(root, joints, task, numbers, x_syms, configurations)
+        closure, forward, drawing, chain_limits = _chain(root, joints, task, numbers, x_syms,
+                                                         configurations, path)
     elif not root["closure"].present:
         raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
     closure_scope = {**numbers, **q_syms, **x_syms}
@@ -192,7 +195,7 @@ def load_robot(path, text=None) -> RobotSpec:
             raise root["drawing"].error("a chain is drawn from its frames; remove 'drawing'")
         drawing = _drawing(root["drawing"], {**numbers, **q_syms, **x_syms}, formula)
 
-    limits, workspace = {}, {}
+    limits, workspace = dict(chain_limits), {}
     for section, out in (("limits", limits), ("workspace", workspace)):
         if root[section].present:
             for key, item in root[section].items():
@@ -202,7 +205,8 @@ def load_robot(path, text=None) -> RobotSpec:
                 out[key] = item.number_pair()
 
     return RobotSpec(
-        name=name, path=path, source_sha256=source_sha256(raw), description=description,
+        name=name, path=path, source_sha256=source_digest(raw, path, document),
+        description=description,
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
         configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
@@ -211,16 +215,15 @@ def load_robot(path, text=None) -> RobotSpec:
     )
 
 
-def _chain(root, joints, task, numbers, x_syms, configurations):
-    """Closure and forward map of a ``chain`` (see codegen.chain)."""
-    from .chain import expand, read_chain, rotation_at
-
+def _chain(root, joints, task, numbers, x_syms, configurations, robot_file):
+    """Closure, forward map, drawing and joint limits of a ``chain`` (see codegen.chain)."""
     for key in ("closure", "forward"):
         if root[key].present:
             raise root[key].error("a robot with 'chain' gets its closure and forward map from it; "
                                   f"remove '{key}'")
     field = root["chain"]
-    transforms, position, orientation, reference, q_syms = read_chain(field, joints, numbers)
+    transforms, position, orientation, reference, q_syms, limits = read_chain(
+        field, joints, numbers, robot_file)
     named = position + orientation
     if sorted(named) != sorted(task) or len(set(named)) != len(named):
         raise field.error(f"position and orientation must name each task coordinate once; "
@@ -236,7 +239,7 @@ def _chain(root, joints, task, numbers, x_syms, configurations):
     names = ["base"] + [f"frame{k}" for k in range(1, len(origins))]
     drawing = (tuple(names), [list(o) for o in origins],
                [(k - 1, k) for k in range(1, len(origins))])
-    return closure, forward, drawing
+    return closure, forward, drawing, limits
 
 
 def _drawing(field, scope, formula):

@@ -1,0 +1,258 @@
+"""Serial chains from URDF files: the joints from a base link to a tip link.
+
+    chain: {urdf: panda.urdf, base: panda_link0, tip: panda_link8, position: [px, py, pz]}
+
+The URDF is untrusted XML: it is read as a regular file of at most 4 MiB and
+parsed by ``defusedxml``, which refuses DTDs, entities and external references
+(no billion laughs, no file disclosure). Revolute, continuous, prismatic and
+fixed joints are taken, each as the transform of its ``origin`` (xyz, then rpy:
+R = Rz(yaw) Ry(pitch) Rx(roll)) followed by its motion about or along its
+``axis``; ``mimic`` joints and floating or planar ones are refused. Joint
+limits become the robot's limits. Mistakes are one line naming file, line,
+element and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+
+import sympy
+from defusedxml import DefusedXmlException
+from defusedxml.ElementTree import DefusedXMLParser
+
+from aej.errors import SpecError
+from aej.files import read_regular
+
+MAX_URDF_BYTES = 4 << 20
+MOVING = ("revolute", "continuous", "prismatic")
+TAKEN = MOVING + ("fixed",)
+
+
+@dataclass
+class UrdfJoint:
+    name: str
+    kind: str
+    xyz: tuple
+    rpy: tuple
+    axis: tuple
+    limits: tuple | None
+    line: int
+
+
+class _Lines(ElementTree.TreeBuilder):
+    """A tree builder that remembers the line each element starts on."""
+
+    def __init__(self):
+        super().__init__()
+        self.lines = {}
+        self.parser = None
+
+    def start(self, tag, attrs):
+        element = super().start(tag, attrs)
+        self.lines[id(element)] = self.parser.parser.CurrentLineNumber
+        return element
+
+
+def parse(path):
+    """(root element, line of each element) of the URDF at ``path``."""
+    raw = read_regular(path, MAX_URDF_BYTES, "URDF file")
+    builder = _Lines()
+    parser = DefusedXMLParser(target=builder, forbid_dtd=True, forbid_entities=True,
+                              forbid_external=True)
+    builder.parser = parser
+    try:
+        parser.feed(raw)
+        root = parser.close()
+    except DefusedXmlException as exc:
+        raise SpecError(f"{path}: refused: {type(exc).__name__} (DTDs, entities and external "
+                        f"references are not allowed in a URDF)") from None
+    except ElementTree.ParseError as exc:
+        line = exc.position[0] if getattr(exc, "position", None) else "?"
+        raise SpecError(f"{path}:{line}: not well-formed XML ({str(exc).split(':')[0]})") from None
+    if root.tag != "robot":
+        raise SpecError(f"{path}:1: <{root.tag}>: a URDF's root element is <robot>")
+    return root, builder.lines
+
+
+def _numbers(path, lines, element, attribute, count, default=None):
+    text = element.get(attribute)
+    where = f"{path}:{lines.get(id(element), '?')}: <{element.tag}> {attribute}"
+    if text is None:
+        if default is None:
+            raise SpecError(f"{where}: missing; give {count} numbers")
+        return default
+    parts = text.split()
+    if len(parts) != count:
+        raise SpecError(f"{where}: expected {count} numbers, got {len(parts)}")
+    values = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise SpecError(f"{where}: {part[:20]!r} is not a number") from None
+        if not math.isfinite(value):
+            raise SpecError(f"{where}: {part[:20]!r} is not a finite number")
+        values.append(value)
+    return tuple(values)
+
+
+def chain_joints(path, base, tip):
+    """The joints from ``base`` to ``tip``, in order, and the robot's name."""
+    root, lines = parse(path)
+    by_child, names = {}, set()
+    for joint in root.iter("joint"):
+        where = f"{path}:{lines.get(id(joint), '?')}: <joint>"
+        name = joint.get("name")
+        kind = joint.get("type")
+        parent, child = joint.find("parent"), joint.find("child")
+        if not name or parent is None or child is None or not kind:
+            raise SpecError(f"{where}: a joint needs a name, a type, a <parent> and a <child>")
+        if name in names:
+            raise SpecError(f"{where}: joint '{name[:40]}' is defined twice")
+        names.add(name)
+        by_child[child.get("link")] = (joint, parent.get("link"))
+    chain, link = [], tip
+    while link != base:
+        if link not in by_child:
+            raise SpecError(f"{path}: no chain of joints from link '{base}' to link '{tip}' "
+                            f"('{link}' has no parent joint)")
+        joint, parent = by_child[link]
+        chain.append(joint)
+        link = parent
+        if len(chain) > 64:
+            raise SpecError(f"{path}: the chain from '{base}' to '{tip}' has more than 64 joints")
+    chain.reverse()
+    out = []
+    for joint in chain:
+        where = f"{path}:{lines.get(id(joint), '?')}: <joint name={joint.get('name')[:40]!r}>"
+        kind = joint.get("type")
+        if joint.find("mimic") is not None:
+            raise SpecError(f"{where}: mimic joints are not supported; give the joint its own "
+                            f"variable or fix it")
+        if kind not in TAKEN:
+            raise SpecError(f"{where}: type '{kind}' is not supported; supported: "
+                            f"{', '.join(TAKEN)}")
+        origin = joint.find("origin")
+        xyz = rpy = (0.0, 0.0, 0.0)
+        if origin is not None:
+            xyz = _numbers(path, lines, origin, "xyz", 3, (0.0, 0.0, 0.0))
+            rpy = _numbers(path, lines, origin, "rpy", 3, (0.0, 0.0, 0.0))
+        axis = (1.0, 0.0, 0.0)
+        if joint.find("axis") is not None:
+            axis = _numbers(path, lines, joint.find("axis"), "xyz", 3, (1.0, 0.0, 0.0))
+        norm = math.sqrt(sum(a * a for a in axis))
+        if kind in MOVING and norm == 0:
+            raise SpecError(f"{where}: the axis is zero")
+        axis = tuple(a / norm for a in axis) if norm else axis
+        limits = None
+        limit = joint.find("limit")
+        if kind in ("revolute", "prismatic") and limit is not None:
+            low = _numbers(path, lines, limit, "lower", 1, (0.0,))[0]
+            high = _numbers(path, lines, limit, "upper", 1, (0.0,))[0]
+            if low < high:
+                limits = (low, high)
+        out.append(UrdfJoint(joint.get("name"), kind, xyz, rpy, axis, limits,
+                             lines.get(id(joint), 0)))
+    return out, root.get("name") or "robot"
+
+
+def _rotation_rpy(roll, pitch, yaw):
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return sympy.Matrix([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                         [-sp, cp * sr, cp * cr]]).applyfunc(_clean)
+
+
+def _clean(value):
+    """Round-off of trigonometry at multiples of pi/2 taken out: |v| < 1e-15 is 0."""
+    value = float(value)
+    return sympy.Integer(0) if abs(value) < 1e-15 else (
+        sympy.Integer(round(value)) if abs(value - round(value)) < 1e-15 else sympy.Float(value))
+
+
+def _homogeneous(R, p):
+    T = sympy.eye(4)
+    T[:3, :3] = R
+    for i in range(3):
+        T[i, 3] = p[i]
+    return T
+
+
+def _axis_rotation(axis, angle):
+    """Rotation by ``angle`` (a symbol) about the unit ``axis`` (Rodrigues)."""
+    x, y, z = (_clean(a) for a in axis)
+    c, s = sympy.cos(angle), sympy.sin(angle)
+    C = 1 - c
+    return sympy.Matrix([[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+                         [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+                         [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
+
+
+def transforms(joints, q_syms):
+    """The homogeneous transform of every joint of the chain, its motion included."""
+    out = []
+    for joint in joints:
+        T = _homogeneous(_rotation_rpy(*joint.rpy), [_clean(v) for v in joint.xyz])
+        if joint.kind in ("revolute", "continuous"):
+            T = T * _homogeneous(_axis_rotation(joint.axis, q_syms[joint.name]), [0, 0, 0])
+        elif joint.kind == "prismatic":
+            T = T * _homogeneous(sympy.eye(3), [_clean(a) * q_syms[joint.name]
+                                                 for a in joint.axis])
+        out.append(T)
+    return out
+
+
+def relative(robot_file, urdf):
+    return urdf if os.path.isabs(urdf) else os.path.join(os.path.dirname(robot_file), urdf)
+
+
+def starter_yaml(path, base, tip, shown_path):
+    """A robot file to start from: the chain's moving joints, their limits, a position task,
+    a default constraint basis and the configurations ``home`` (mid-range) and a zero one."""
+    chain, robot = chain_joints(path, base, tip)
+    moving = [j for j in chain if j.kind in MOVING]
+    n = len(moving)
+    if n <= 3:
+        raise SpecError(f"{path}: {n} moving joints from '{base}' to '{tip}'; a redundant "
+                        f"robot for a position task needs more than 3")
+    for joint in moving:
+        if not joint.name.isidentifier() or joint.name.startswith("_"):
+            raise SpecError(f"{path}:{joint.line}: joint name {joint.name[:40]!r} is not usable "
+                            f"as a variable name; rename it in the URDF")
+    r = n - 3
+    mid = {j.name: (0.5 * (j.limits[0] + j.limits[1]) if j.limits else 0.0) for j in moving}
+    span = {j.name: (j.limits[1] - j.limits[0] if j.limits else 2 * math.pi) for j in moving}
+    name = "".join(c if c.isalnum() or c == "_" else "_" for c in robot) or "robot"
+    if not name[0].isalpha():
+        name = "robot_" + name
+    lines = [f"# Written by aej-gen --from-urdf from {os.path.basename(shown_path)}: edit the",
+             "# constraints and configurations to suit the task.",
+             f"name: {name}",
+             f"joints: [{', '.join(j.name for j in moving)}]",
+             "task: [px, py, pz]",
+             "chain:",
+             f"  urdf: {shown_path}",
+             f"  base: {base}",
+             f"  tip: {tip}",
+             "  position: [px, py, pz]",
+             "constraints:    # r = n - 3: a normalized joint of the last r, weighed against the",
+             "                # joint-limit distance of one of the first (f times ((q - mid)/range)^2)"]
+    held, weighed = moving[n - r:], moving[:r]
+
+    def normalized(joint):
+        centre = mid[joint.name]
+        offset = "" if centre == 0 else f" {'-' if centre > 0 else '+'} {abs(centre):.10g}"
+        return f"(({joint.name}{offset})/{span[joint.name]:.10g})"
+
+    for i, (a, b) in enumerate(zip(held, weighed), 1):
+        lines.append(f"  - {normalized(a)} + f{i}*{normalized(b)}**2")
+    lines.append("coefficients:")
+    lines += [f"  f{i}: {{range: [-4, 4], step: 1, fixed: 1}}" for i in range(1, r + 1)]
+    lines += ["conditioning:", f"  eliminate: [{', '.join(j.name for j in held)}]",
+              "configurations:",
+              "  home: {" + ", ".join(f"{j.name}: {mid[j.name]:.10g}" for j in moving) + "}"]
+    return "\n".join(lines) + "\n"
