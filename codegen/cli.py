@@ -6,6 +6,7 @@ Examples:
   aej-gen --check                      # exit 1 and list modules not in step with robots/
   aej-gen robots/my_arm.yaml --out /tmp/models
   aej-gen --from-urdf arm.urdf --base base_link --tip tool0 --out robots/arm.yaml
+  aej-gen --emit c --out build/planar_4p robots/planar_4p.yaml   # C library and example
 """
 
 from __future__ import annotations
@@ -92,11 +93,34 @@ def parser():
     p.add_argument("--out", type=Path, default=None,
                    help="directory for the modules (default: the project's generated/); with "
                         "--from-urdf, the robot file to write (default: print it)")
+    p.add_argument("--emit", choices=("python", "c"), default="python",
+                   help="python: the model module (default); c: a self-contained C99 library "
+                        "of the model and its point solvers, with an example program, in --out")
     p.add_argument("--from-urdf", type=Path, default=None, metavar="FILE",
                    help="write a starter robot file for the chain of FILE from --base to --tip")
     p.add_argument("--base", default=None, help="--from-urdf: the base link")
     p.add_argument("--tip", default=None, help="--from-urdf: the tip link")
     return p
+
+
+def emit_c(files, out):
+    """The C library of each robot file, in ``out`` (the runtime's kernels, from the model as
+    generated now: this mode alone loads CasADi's runtime side)."""
+    import types
+
+    from aej.export import export_c
+    from aej.model import Model
+
+    if out is None:
+        raise SpecError("--emit c needs --out DIR")
+    for path in files:
+        name, text = generate(path, evaluate=True)
+        module = types.ModuleType(f"aej_generated_{name}")
+        exec(compile(text, os.fspath(path), "exec"), module.__dict__)  # codegen's own output
+        directory = Path(out) / name if len(files) > 1 else Path(out)
+        written = export_c(Model(module), directory)
+        print(f"wrote {', '.join(written)} in {directory}")
+    return 0
 
 
 def from_urdf(args):
@@ -134,6 +158,8 @@ def main(argv=None):
                 raise SpecError(f"{shown}: no such robot file")
         if Path(out_dir).exists() and not Path(out_dir).is_dir():
             raise SpecError(f"--out {out_dir}: not a directory")
+        if args.emit == "c":
+            return emit_c(files, args.out)
         if args.check:
             stale = check(files, out_dir)
             for line in stale:
