@@ -49,12 +49,13 @@ def metrics(model, task, name, qs, targets, seconds, residual):
     steps = np.diff(q, axis=0)
     ci = [jq_ci(model, qk, t) for qk, t in zip(q, targets)]
     violations = limit_violations(model, q)
-    drift = cyclicity(q, len(targets), task.path(model).laps)
+    path = task.path(model)
+    drift, _ = cyclicity(q, path.period, path.period_reason)
+    shown = f"{drift['last_period']:.2e}" if drift else "-"
     return (f"| {name} | {len(q)}/{len(targets)} | {seconds / max(len(q), 1) * 1e6:.1f} | "
             f"{residual:.1e} | {np.mean(ci):.4f} | {np.min(ci):.4f} | "
             f"{np.linalg.norm(steps, axis=1).sum():.3f} | {np.abs(steps).max():.4f} | "
-            f"{violations['points'] if violations else '-'} | "
-            f"{drift['last_lap_drift']:.2e} |" if drift else "- |")
+            f"{violations['points'] if violations else '-'} | {shown} |")
 
 
 def rtb_robot():
@@ -98,6 +99,26 @@ def run_rtb(robot, model, targets, q0, pose, reference):
     return qs, time.perf_counter() - start
 
 
+def run_rtb_cpp(robot, model, targets, q0, pose, reference):
+    """roboticstoolbox's C++ Levenberg-Marquardt (``ETS.ik_LM``), seeded point by point."""
+    from spatialmath import SE3
+
+    ets = robot.ets()
+    mask = np.array([1, 1, 1, 1, 1, 1] if pose else [1, 1, 1, 0, 0, 0], dtype=float)
+    q, qs = q0.copy(), []
+    start = time.perf_counter()
+    for target in targets:
+        rotation = reference if pose else np.eye(3)
+        Tep = SE3.Rt(rotation, target[:3]).A
+        solution = ets.ik_LM(Tep, q0=q, ilimit=100, slimit=1, tol=1e-12, mask=mask,
+                             joint_limits=False)
+        if not solution.success:
+            break
+        q = np.asarray(solution.q, dtype=float)
+        qs.append(q.copy())
+    return qs, time.perf_counter() - start
+
+
 def run_pinocchio(pmodel, data, frame, targets, q0, pose, reference, tolerance=1e-10):
     import pinocchio as pin
 
@@ -131,6 +152,9 @@ def main():
     robot = rtb_robot()
     pmodel, data, frame = pinocchio_model()
     import pinocchio as pin
+    import roboticstoolbox
+
+    rtb_version = roboticstoolbox.__version__
 
     for task_name, pose in (("panda_position_circle", False), ("panda_pose_circle", True)):
         task = load_task(ROOT / "tasks" / f"{task_name}.yaml")
@@ -151,18 +175,22 @@ def main():
         print(f"\n### {task_name} ({len(targets)} points; forward kinematics of the three "
               f"models agree to {max(check):.1e} m)\n")
         print("| solver | solved | us/point | max position error | mean CI of J_q | min CI of J_q "
-              "| joint path length | max joint step | limit violations | drift, last lap |")
+              "| joint path length | max joint step | limit violations | drift, last period |")
         print("|---|---|---|---|---|---|---|---|---|---|")
-        for name in ("pinv", "dls", "nullspace", "fixed", "adaptive"):
-            method = make_method(name, model, task.settings)
-            follow(model, method, targets[:5], q0)  # build and compile outside the timing
-            result = follow(model, make_method(name, model, task.settings), targets, q0)
-            residual = max(result.residual) if result.residual else float("nan")
+        for name in ("pinv", "dls", "nullspace", "fixed", "adaptive", "optimal"):
+            if name != "optimal":   # build and compile outside the timing
+                follow(model, make_method(name, model, task.settings), targets[:5], q0)
+            path = task.path(model)
+            result = follow(model, make_method(name, model, task.settings), targets, q0,
+                            path=path)
+            residual = float(np.max(result.residual)) if result.solved else float("nan")
             print(metrics(model, task, f"aej {name}", result.q, targets, result.elapsed_s,
                           residual))
-        for label, runner in (("roboticstoolbox ikine_LM",
+        for label, runner in ((f"roboticstoolbox {rtb_version} ik_LM (C++)",
+                               lambda: run_rtb_cpp(robot, model, targets, q0, pose, reference)),
+                              (f"roboticstoolbox {rtb_version} ikine_LM (Python)",
                                lambda: run_rtb(robot, model, targets, q0, pose, reference)),
-                              ("Pinocchio DLS loop",
+                              (f"Pinocchio {pin.__version__} frame-Jacobian DLS loop",
                                lambda: run_pinocchio(pmodel, data, frame, targets, q0, pose,
                                                      reference))):
             qs, seconds = runner()
