@@ -140,13 +140,27 @@ def _task_names(field):
     return position, orientation, reference
 
 
-def expand(transforms, position, orientation, reference_rotation, origins=False):
+def expand(transforms, position, orientation, reference_rotation, origins=False,
+           definitions=None):
     """Forward map entries {task name: expression} of the chain (and, with ``origins``,
-    the position of every frame's origin, base first)."""
+    the position of every frame's origin, base first).
+
+    With a ``definitions`` list, every entry of each frame's transform that is not a
+    number becomes a new symbol, defined (appended to the list, in order) by its short
+    expression in the previous frame's symbols: the chain's expressions then grow
+    linearly with its length instead of nesting every product in the next."""
     T = sympy.eye(4)
     frames = [sympy.zeros(3, 1)]
-    for link in transforms:
+    for k, link in enumerate(transforms, 1):
         T = T * link
+        if definitions is not None:
+            T = T.copy()
+            for i in range(3):
+                for j in range(4):
+                    if not T[i, j].is_number and not T[i, j].is_Symbol:
+                        symbol = sympy.Symbol(f"_c{k}_{i}{j}", real=True)
+                        definitions.append((symbol, T[i, j]))
+                        T[i, j] = symbol
         frames.append(T[:3, 3])
     out = {name: T[i, 3] for i, name in enumerate(position)}
     if orientation:

@@ -84,21 +84,37 @@ def _literal(value):
     return repr(value)
 
 
-def print_block(matrices, names):
+def needed(matrices, definitions):
+    """The definitions the entries of ``matrices`` depend on, in their order."""
+    wanted = set().union(*(e.free_symbols for M in matrices for e in M)) if matrices else set()
+    out = []
+    for symbol, value in reversed(definitions):
+        if symbol in wanted:
+            out.append((symbol, value))
+            wanted |= value.free_symbols
+    return out[::-1]
+
+
+def print_block(matrices, names, definitions=()):
     """Print a list of sympy matrices with shared subexpressions.
 
     Returns ``(temporaries, entries)``: ``temporaries`` is a list of
-    ``(name, source)`` assignments in order, ``entries`` one nested list of
-    source strings (rows of columns) per matrix.
+    ``(name, source)`` assignments in order (first the ``definitions`` the
+    matrices need, then the common subexpressions of the matrices), ``entries``
+    one nested list of source strings (rows of columns) per matrix.
     """
     flat = [e for M in matrices for e in M]
     replacements, reduced = sympy.cse(flat, symbols=sympy.numbered_symbols("_t"),
                                       order="canonical")
     local = dict(names)
+    used = needed(matrices, list(definitions))
+    for symbol, _ in used:
+        local[symbol] = str(symbol)
     for symbol, _ in replacements:
         local[symbol] = str(symbol)
     printer = CasadiPrinter(local)
-    temporaries = [(str(s), printer.doprint(v)) for s, v in replacements]
+    temporaries = [(str(s), printer.doprint(v)) for s, v in used]
+    temporaries += [(str(s), printer.doprint(v)) for s, v in replacements]
     entries, k = [], 0
     for M in matrices:
         rows = []

@@ -34,9 +34,9 @@ def environment():
     )
 
 
-def _function(robot, name, inputs, outputs, names):
+def _function(robot, name, inputs, outputs, names, definitions=()):
     """Plain data for one CasADi function: inputs, temporaries and output entries."""
-    temporaries, entries = print_block([M for _, M in outputs], names)
+    temporaries, entries = print_block([M for _, M in outputs], names, definitions)
     return {
         "name": f"{robot}_{name}",
         "key": name,
@@ -57,10 +57,11 @@ def render(derived: Derived, source: str) -> str:
     names.update({s: f"f_{s}" for s in derived.f})
     q_in, x_in, f_in = ("q", derived.q), ("x", derived.x), ("f", derived.f)
     row_names = ["h_D_q_0"] + [f"h_D_q_D_{c.name}" for c in spec.coefficients]
+    defs = derived.definitions or []
     functions = [
-        _function(spec.name, "closure", [x_in, q_in], [("F", derived.closure)], names),
+        _function(spec.name, "closure", [x_in, q_in], [("F", derived.closure)], names, defs),
         _function(spec.name, "jacobians", [x_in, q_in],
-                  [("J_x", derived.J_x), ("J_q", derived.J_q)], names),
+                  [("J_x", derived.J_x), ("J_q", derived.J_q)], names, defs),
         _function(spec.name, "constraints", [q_in, f_in], [("h", derived.constraints)], names),
         _function(spec.name, "constraint_jacobian", [q_in, f_in],
                   [("h_D_q", derived.constraint_jacobian)], names),
@@ -68,10 +69,11 @@ def render(derived: Derived, source: str) -> str:
                   list(zip(row_names, derived.constraint_rows)), names),
     ]
     if derived.forward is not None:
-        functions.append(_function(spec.name, "forward", [q_in], [("x", derived.forward)], names))
+        functions.append(_function(spec.name, "forward", [q_in], [("x", derived.forward)], names,
+                                   defs))
     if derived.drawing is not None:
         functions.append(_function(spec.name, "drawing", [x_in, q_in], [("P", derived.drawing)],
-                                   names))
+                                   names, defs))
     metadata = {
         "name": spec.name,
         "description": spec.description,

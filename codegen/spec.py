@@ -51,6 +51,9 @@ class RobotSpec:
     workspace: dict
     symbols: dict = field(repr=False)
     drawing: tuple | None = None   # (point names, [expressions per point], links)
+    # (symbol, expression) in order: intermediate quantities the other expressions refer to
+    # (a chain's frames, forward entries used by later ones), each in earlier ones only.
+    definitions: list = field(default_factory=list)
 
     @property
     def n(self):
@@ -132,10 +135,10 @@ def load_robot(path, text=None) -> RobotSpec:
             item.mapping(joints)
             configurations[key] = {j: item[j].number() for j in joints}
 
-    drawing, chain_limits = None, {}
+    drawing, chain_limits, definitions = None, {}, []
     if root["chain"].present:
         closure, forward, drawing, chain_limits = _chain(root, joints, task, numbers, x_syms,
-                                                         configurations, path)
+                                                         configurations, path, definitions)
     elif not root["closure"].present:
         raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
     closure_scope = {**numbers, **q_syms, **x_syms}
@@ -152,8 +155,11 @@ def load_robot(path, text=None) -> RobotSpec:
                 raise Field(document, item.keys).error(
                     f"'{key}' is not a task coordinate; forward entries are: {', '.join(task)}")
             expr = formula(item, scope, "a forward entry; names: joints, parameters, earlier entries")
-            forward[key] = expr
-            scope = {**scope, key: expr}
+            # A later entry refers to this one through a defined symbol, not a copy.
+            symbol = sympy.Symbol(f"_fw_{key}", real=True)
+            definitions.append((symbol, expr))
+            forward[key] = symbol
+            scope = {**scope, key: symbol}
         missing = [t for t in task if t not in forward]
         if missing:
             raise root["forward"].error(f"missing entries for task coordinates: {', '.join(missing)}")
@@ -210,12 +216,13 @@ def load_robot(path, text=None) -> RobotSpec:
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
         configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
+        definitions=definitions,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )
 
 
-def _chain(root, joints, task, numbers, x_syms, configurations, robot_file):
+def _chain(root, joints, task, numbers, x_syms, configurations, robot_file, definitions):
     """Closure, forward map, drawing and joint limits of a ``chain`` (see codegen.chain)."""
     for key in ("closure", "forward"):
         if root[key].present:
@@ -233,7 +240,8 @@ def _chain(root, joints, task, numbers, x_syms, configurations, robot_file):
             raise field["reference"].error(f"no configuration '{reference}'; configurations: "
                                            f"{', '.join(configurations) or '(none)'}")
         reference = rotation_at(transforms, q_syms, configurations[reference])
-    entries, origins = expand(transforms, position, orientation, reference, origins=True)
+    entries, origins = expand(transforms, position, orientation, reference, origins=True,
+                              definitions=definitions)
     forward = {t: entries[t] for t in task}
     closure = [x_syms[t] - forward[t] for t in task]
     names = ["base"] + [f"frame{k}" for k in range(1, len(origins))]

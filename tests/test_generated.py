@@ -32,14 +32,16 @@ def test_generated_functions_equal_sympy(pair):
     model, derived = pair
     rng = np.random.default_rng(12345)
     x_s, q_s, f_s = derived.x, derived.q, derived.f
+    full = derived.expanded   # the defined intermediate symbols replaced by what they stand for
     lam = {
-        "F": sympy.lambdify([x_s, q_s], derived.closure, "numpy"),
-        "J_x": sympy.lambdify([x_s, q_s], derived.J_x, "numpy"),
-        "J_q": sympy.lambdify([x_s, q_s], derived.J_q, "numpy"),
+        "F": sympy.lambdify([x_s, q_s], full(derived.closure), "numpy"),
+        "J_x": sympy.lambdify([x_s, q_s], full(derived.J_x), "numpy"),
+        "J_q": sympy.lambdify([x_s, q_s], full(derived.J_q), "numpy"),
         "H": sympy.lambdify([q_s, f_s], derived.constraint_jacobian, "numpy"),
         "h": sympy.lambdify([q_s, f_s], derived.constraints, "numpy"),
     }
-    fwd = sympy.lambdify([q_s], derived.forward, "numpy") if derived.forward is not None else None
+    fwd = (sympy.lambdify([q_s], full(derived.forward), "numpy") if derived.forward is not None
+           else None)
     for _ in range(20):
         q, x = _random_posture(model, rng)
         f = rng.uniform(-4, 4, model.p)
