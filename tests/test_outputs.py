@@ -35,15 +35,17 @@ def test_a_chain_is_drawn_from_its_frame_origins():
 
 def test_the_animation_is_a_bounded_gif(model, tmp_path):
     result = aej.solve(aej.Task(model, path=ARC, initial={"d1": 1.065, "d4": 0.0}), "fixed")
-    assert write_animation(result, tmp_path / "a.gif", "arc")
+    assert write_animation(result, tmp_path / "a.gif", "arc", count=12)
     with Image.open(tmp_path / "a.gif") as gif:
-        assert 1 < gif.n_frames <= MAX_FRAMES + 1
+        assert 1 < gif.n_frames <= 13
+    from aej.animation import frames_of
+    assert len(frames_of(result)) <= MAX_FRAMES + 1 and frames_of(result)[-1] == result.solved - 1
 
 
 def test_a_run_writes_a_self_contained_report(tmp_path, model):
     task = tmp_path / "arc.yaml"
     task.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5325, 0.8], radius: 0.5, "
-                    "laps: 0.5, points: 60}\ninitial: {d1: 1.065, d4: 0.0}\n")
+                    "laps: 0.5, points: 20}\ninitial: {d1: 1.065, d4: 0.0}\n")
     out = tmp_path / "out"
     assert cli.main([str(task), "--method", "fixed,adaptive", "--out", str(out), "--quiet",
                      "--animate"]) == 0

@@ -170,7 +170,7 @@ def test_a_signal_keeps_what_was_solved(tmp_path, signum, code):
     child = subprocess.Popen([sys.executable, "-m", "aej.cli", str(task), "--out", str(out),
                               "--no-plots", "--quiet"], cwd=ROOT, stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL)
-    time.sleep(6)
+    time.sleep(4)
     child.send_signal(signum)
     _, err = child.communicate(timeout=120)
     assert child.returncode == code, err.decode()[-500:]
