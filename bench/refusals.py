@@ -54,8 +54,9 @@ def hostile_cases(tmp):
     os.mkfifo(fifo)
     zero = tmp / "zero.csv"
     zero.symlink_to("/dev/zero")
-    for name, target in (("points file is a FIFO", fifo), ("points file is /dev/zero", zero)):
-        task = tmp / f"{name.split()[-1].strip('/')}.yaml"
+    for name, target, stem in (("points file is a FIFO", fifo, "fifo"),
+                               ("points file is /dev/zero", zero, "zero")):
+        task = tmp / f"{stem}.yaml"
         task.write_text(f"robot: planar_4p\npath: {{kind: points, file: {target}}}\n"
                         f"initial: {{d1: 1.065, d4: 0.0}}\n")
         cases.append((name, run_cli.main, [str(task), "--out", str(tmp / "out")]))

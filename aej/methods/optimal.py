@@ -3,8 +3,10 @@
 Offline the whole path is known, so the joint path need not be found point by
 point. Variables: the joints q_k and coefficients f_k of the points; constraints:
 the closure F(x_k, q_k) = 0 at every point, the coefficient box, the robot's
-joint limits, a bound on every joint step |q_(k+1) - q_k| <= max_step, and the
-start posture where the task gives one. Objective, minimized:
+joint limits, a bound on every joint step |q_(k+1) - q_k| <= max_step (by default
+four times the joint motion the pseudoinverse needs at the start for the path's
+largest target step: room for self-motion, never a jump), and the start posture
+where the task gives one. Objective, minimized:
 
     - (1/N) sum_k psi(S_k)  +  a (1/S) sum |dq / max_step|^2  +  b (1/S) sum |df / span|^2
 
@@ -52,23 +54,10 @@ from .base import Method, PointResult
 from .registry import register
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
+STEP_FACTOR = 4.0          # the default step bound: room for self-motion over the least motion
 STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
 FEASIBLE = 1e-8            # while every constraint holds to this
-
-
-class _LapProgram:
-    """One lap of a path as a periodic program of its own, with a free start."""
-
-    def __init__(self, method, count):
-        self.method, self.count = method, count
-
-    def solve(self, q_warm, f_warm, column):
-        m = self.method
-        start = time.perf_counter()
-        q, f = m._program(q_warm, f_warm, True, column, 0, record=False, fixed_start=False)
-        m.lap_stats = {"points": self.count, "solve_s": time.perf_counter() - start}
-        return q, f
 
 
 class Stall(ca.Callback):
@@ -119,7 +108,10 @@ class Stall(ca.Callback):
         self.history.append(value)
         violation = max(float(np.max(self.lbg - g, initial=0.0)),
                         float(np.max(g - self.ubg, initial=0.0)))
-        if len(self.history) > STALL_WINDOW and violation <= FEASIBLE:
+        # Only a point better than the start counts: a flat stretch on the way (a degenerate
+        # region where every CI is 0, say) is not the plateau of the optimum.
+        if len(self.history) > STALL_WINDOW and violation <= FEASIBLE and \
+                value < self.history[0]:
             gain = self.history[-STALL_WINDOW - 1] - value
             if gain <= STALL_CHANGE * max(1.0, abs(value)):
                 self.stalled = True
@@ -134,9 +126,10 @@ class OptimalOptions:
     cyclic: bool | None = option(None, "solve one period with periodic joints and coefficients "
                                        "(default: where the path holds two periods or more)",
                                  kind="boolean")
-    max_step: float | None = option(None, "bound on every joint step (default: the largest "
-                                          "joint step of the warm start)", kind="number",
-                                    exclusive_minimum=0.0)
+    max_step: float | None = option(None, "bound on every joint step (default: 4 times the "
+                                          "joint motion the pseudoinverse needs at the start "
+                                          "for the path's largest target step)",
+                                    kind="number", exclusive_minimum=0.0)
     smoothness: float = option(1e-3, "weight of the mean squared joint step, in units of "
                                      "max_step", minimum=0.0)
     coefficient_smoothness: float = option(1e-3, "weight of the mean squared coefficient step, "
@@ -200,19 +193,76 @@ class Optimal(Method):
     def _solve(self, q_warm, f_warm):
         cyclic, column, transient = self._layout()
         path = self.path
-        if cyclic and path.lap and (len(column) - transient) > 0 and path.period > 1.5 * path.lap:
-            # A period of several laps: first the best one-lap periodic path (a small
-            # program), laid by phase along the period as the warm start of the whole.
-            q_warm, f_warm = self._lap_warm_start(q_warm, f_warm)
+        if cyclic and path.lap and path.period > 1.5 * path.lap:
+            # A period of several laps (the paper's circle: targets repeat every four laps):
+            # the best one-lap periodic path, laid along the period by phase, starts the
+            # program of the whole period.
+            q_laid, f_laid = self._lap_warm_start(q_warm, f_warm)
+            if q_laid is not None:
+                q_warm, f_warm = q_laid, f_laid
+        if cyclic and transient:
+            return self._staged(q_warm, f_warm, transient, column)
         self._program(q_warm, f_warm, cyclic, column, transient)
+
+    def _staged(self, q_warm, f_warm, transient, column):
+        """The periodic path (one period, periodic q and f, free start), then the transient
+        from the given start to where it joins it, both ends held; laid along the task."""
+        N, period = len(self.targets), self.path.period
+        start = time.perf_counter()
+        orbit_column = np.arange(N) % period
+        q_orbit, f_orbit = self._program(q_warm, f_warm, True, orbit_column, 0, record=False,
+                                         fixed_start=False)
+        orbit = {"status": self._last_status, "iterations": self._last_iterations,
+                 "solve_s": time.perf_counter() - start}
+        if q_orbit is None:
+            return self._program(q_warm, f_warm, True, column, transient)
+        q_laid, f_laid = q_orbit[orbit_column], f_orbit[orbit_column]
+        end = q_laid[transient]
+        share = np.linspace(0.0, 1.0, transient + 1)[:, None]
+        q_line = (1 - share) * self.q0 + share * end     # a straight start for the transient
+        middle = time.perf_counter()
+        q_part, f_part = self._program(q_line, f_laid[:transient + 1], False,
+                                       np.arange(transient + 1), 0, record=False,
+                                       fixed_end=(transient, end))
+        self.stats = {"status": self._last_status if q_part is None else orbit["status"],
+                      "iterations": orbit["iterations"] + self._last_iterations,
+                      "solve_s": time.perf_counter() - start, "periodic_path": orbit,
+                      "transient_path": {"status": self._last_status,
+                                         "iterations": self._last_iterations,
+                                         "solve_s": time.perf_counter() - middle},
+                      "lap_warm_start": getattr(self, "_lap_stats", None), "cyclic": True,
+                      "variables": int((period + transient + 1) * (self.model.n + self.model.p)),
+                      "points_optimized": period + transient + 1, "transient": transient,
+                      "period": period, "max_step": self._last_max_step,
+                      "warm_start_gci": float(np.mean(self.warm_run.ci))}
+        if q_part is None:
+            self.failure_reason = f"IPOPT, the transient onto the periodic path: {self._last_status}"
+            self.solution = self._warm_points()
+            return
+        q_laid[:transient + 1], f_laid[:transient + 1] = q_part, f_part
+        self.solution = self._polished(q_laid, f_laid, np.arange(N), np.arange(N))
+        self._compare_with_warm_start()
+
+    def _compare_with_warm_start(self):
+        if self.failure_reason is None:
+            gci = float(np.mean([point.ci for point in self.solution]))
+            self.stats["gci"] = gci
+            if gci < self.stats["warm_start_gci"]:
+                self.failure_reason = (f"IPOPT ended at a path worse than its warm start (GCI "
+                                       f"{gci:.4f} against {self.stats['warm_start_gci']:.4f})")
+                self.solution = self._warm_points()
 
     def _lap_warm_start(self, q_warm, f_warm):
         path, count = self.path, int(round(self.path.lap))
         lap_column = np.arange(len(self.targets)) % count
-        lap = _LapProgram(self, count)
-        q_lap, f_lap = lap.solve(q_warm, f_warm, lap_column)
+        start = time.perf_counter()
+        q_lap, f_lap = self._program(q_warm, f_warm, True, lap_column, 0, record=False,
+                                     fixed_start=False)
+        self._lap_stats = {"points": count, "status": self._last_status,
+                           "iterations": self._last_iterations,
+                           "solve_s": time.perf_counter() - start}
         if q_lap is None:
-            return q_warm, f_warm
+            return None, None
         phase = path.phase(np.arange(len(self.targets)))
         lap_phase = path.phase(np.arange(count))
         def along(values):
@@ -222,7 +272,8 @@ class Optimal(Method):
         q[0] = q_warm[0]
         return q, f
 
-    def _program(self, q_warm, f_warm, cyclic, column, transient, record=True, fixed_start=None):
+    def _program(self, q_warm, f_warm, cyclic, column, transient, record=True, fixed_start=None,
+                 fixed_end=None):
         model, o = self.model, self.options
         n, p = model.n, model.p
         V = int(column.max()) + 1
@@ -239,9 +290,7 @@ class Optimal(Method):
         pairs = sorted(pairs)
         a = np.array([i for i, _ in pairs])
         b = np.array([j for _, j in pairs])
-        steps_warm = np.abs(np.diff(q_warm, axis=0))
-        max_step = o.max_step or (float(steps_warm.max()) if len(steps_warm) else 1.0)
-        max_step = max(max_step, 1e-9)
+        max_step = o.max_step or self._path_step()
 
         q_sym, f_sym, x_sym = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("x", model.m)
         _, J_q = model.functions["jacobians"](x_sym, q_sym)
@@ -270,6 +319,8 @@ class Optimal(Method):
         fixed = (not self.start_is_free) if fixed_start is None else fixed_start
         if fixed:
             lbx[:n, column[0]] = ubx[:n, column[0]] = self.q0
+        if fixed_end is not None:
+            lbx[:n, fixed_end[0]] = ubx[:n, fixed_end[0]] = fixed_end[1]
         guess = np.vstack([q_warm[latest].T, np.clip(f_warm[latest].T, f_low[:, None],
                                                         f_high[:, None])])
         guess = np.clip(guess, lbx, ubx)
@@ -288,6 +339,8 @@ class Optimal(Method):
         if stats["return_status"] == "User_Requested_Stop" and stall.stalled:
             stats["return_status"] = "Stalled_Feasible"
         solution = np.array(out["x"]).reshape((n + p, V), order="F")
+        self._last_status, self._last_iterations = stats["return_status"], int(stats["iter_count"])
+        self._last_max_step = max_step
         if not record:
             return (solution[:n].T, solution[n:].T) if stats["return_status"] in SOLVED else (
                 None, None)
@@ -295,8 +348,7 @@ class Optimal(Method):
                       "solve_s": elapsed, "cyclic": cyclic, "variables": int(X.numel()),
                       "points_optimized": V, "transient": transient if cyclic else None,
                       "period": (V - transient) if cyclic else None, "max_step": max_step,
-                      "warm_start_gci": float(np.mean(self.warm_run.ci)),
-                      "lap_warm_start": getattr(self, "lap_stats", None)}
+                      "warm_start_gci": float(np.mean(self.warm_run.ci))}
         if stats["return_status"] not in SOLVED:
             self.failure_reason = f"IPOPT: {stats['return_status']}"
             self.solution = self._warm_points()
@@ -320,6 +372,18 @@ class Optimal(Method):
             ci = float(ci_of(model, J_q, rows, f[v]))
             points.append(PointResult(polished, x, f[v].copy(), ci, iterations))
         return [points[v] for v in column]
+
+    def _path_step(self):
+        """The default joint-step bound, from the path: ``STEP_FACTOR`` times the joint
+        motion the pseudoinverse needs at the start for the path's largest target step,
+        max_k |x_(k+1) - x_k| * sigma_max(J_q^+ J_x)."""
+        model = self.model
+        target_step = (float(np.max(np.linalg.norm(np.diff(self.targets, axis=0), axis=1)))
+                       if len(self.targets) > 1 else 1.0)
+        x = model.task_position(self.q0, self.targets[0])
+        J_x, J_q, _ = model.linearize(x, self.q0)
+        gain = float(np.linalg.norm(np.linalg.pinv(J_q) @ J_x, 2))
+        return max(STEP_FACTOR * target_step * gain, 1e-9)
 
     def _onto_closure(self, q, target, steps=20):
         """Gauss-Newton on F(target, q) = 0 alone (least-norm steps J_q^+ F): the nearest
