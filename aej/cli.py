@@ -36,6 +36,7 @@ from .model import load_model
 from .options import describe
 from .animation import write_animation
 from .report import comparison_table, html_report, to_json, write_run
+from .start import check_search
 from .tasks import load_task, parse_methods
 
 
@@ -102,9 +103,11 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     model = task.model(generated)
     path = task.path(model)
     methods = methods or task.methods
-    if any(v == "auto" for v in task.initial.values()) and not quiet:
-        print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
-              file=sys.stderr)
+    if any(v == "auto" for v in task.initial.values()):
+        check_search(task, model)
+        if not quiet:
+            print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
+                  file=sys.stderr)
     start = start_posture(task)
     if start.search is not None and not quiet:
         found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))

@@ -22,17 +22,25 @@ from .tasks import auto_joints, initial_posture
 MAX_START_CANDIDATES = 10_000
 
 
+def check_search(task, model):
+    """The search's joints and bounds, refused up front where it would be too large."""
+    bounds = auto_joints(task, model)
+    grid = task.initial_search.get("grid", 5)
+    refinements = task.initial_search.get("refinements", 2)
+    candidates = grid ** len(bounds) + refinements * 3 ** len(bounds)
+    if candidates > MAX_START_CANDIDATES:
+        raise task.initial_search_field.error(
+            f"grid {grid} over {len(bounds)} 'auto' joints makes {candidates:.3g} candidate "
+            f"starts, each a whole run of the task; at most {MAX_START_CANDIDATES} are searched")
+    return bounds
+
+
 def search_start(task, model, targets, method, progress=None):
     """(q0, report) for the task's 'auto' joints, followed with ``method``."""
-    bounds = auto_joints(task, model)
+    bounds = check_search(task, model)
     names = list(bounds)
     grid = task.initial_search.get("grid", 5)
     refinements = task.initial_search.get("refinements", 2)
-    candidates = grid ** len(names) + refinements * 3 ** len(names)
-    if candidates > MAX_START_CANDIDATES:
-        raise task.initial_search_field.error(
-            f"grid {grid} over {len(names)} 'auto' joints makes {candidates:.3g} candidate "
-            f"starts, each a whole run of the task; at most {MAX_START_CANDIDATES} are searched")
     tried = {}
 
     def score(values):

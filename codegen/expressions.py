@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ast
 import math
+import warnings
 
 import sympy
 
@@ -57,7 +58,9 @@ def parse_expression(text, symbols):
     if _paren_depth(text) > MAX_DEPTH:
         raise ExpressionError(f"formula nested too deeply (more than {MAX_DEPTH} parentheses)")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        with warnings.catch_warnings():     # Python's own remarks on odd literals: not ours to print
+            warnings.simplefilter("ignore", SyntaxWarning)
+            tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ExpressionError(f"not a valid formula: {exc.msg}") from None
     except (RecursionError, MemoryError, ValueError):

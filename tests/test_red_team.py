@@ -306,7 +306,7 @@ def test_a_start_search_too_large_is_refused(tmp_path, capsys):
                     "initial_search: {bounds: {d1: [0.5, 2], d3: [0.5, 2], d4: [-1, 0.5], "
                     "d6: [0.5, 2]}, grid: 101}\n")
     code, err = _run([str(task), "--out", str(tmp_path / "out")], capsys)
-    assert code == 2 and "at most 10000 are searched" in err
+    assert code == 2 and "at most 10000 are searched" in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.parametrize("argv, message", [
