@@ -192,7 +192,8 @@ def cost(paper_rows, repeats):
 
 
 def optimal_growth(sizes):
-    print("\n### optimal on the paper's circle (12 laps), against the number of points\n")
+    print("\n### optimal on one lap of the paper's circle, one program over all its points "
+          "(cyclic: false), against the number of points\n")
     print("| points | period | program variables | IPOPT iterations | IPOPT s | total s | GCI | "
           "drift, last period |")
     print("|---|---|---|---|---|---|---|---|")
@@ -200,7 +201,8 @@ def optimal_growth(sizes):
     model = base.model()
     for points in sizes:
         t = aej.Task(model, path={"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5,
-                                  "laps": 12, "points": points}, initial={"d1": 1.065, "d4": 0.0})
+                                  "laps": 1, "points": points}, initial={"d1": 1.065, "d4": 0.0},
+                     solver={"optimal": {"cyclic": False}})
         start = time.perf_counter()
         result = aej.solve(t, "optimal")
         total = time.perf_counter() - start
