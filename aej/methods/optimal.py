@@ -169,6 +169,13 @@ class Optimal(Method):
             raise PointFailure(f"optimal: the warm start (adaptive) stopped at point "
                                f"{warm.solved}: {reason}", self.q0, 0)
         self._solve(np.array(warm.q), np.array(warm.f))
+        if self.failure_reason and self.start_is_free:
+            # A free start lets IPOPT's iterates wander onto singular postures (a NaN in the
+            # conditioning matrix); the searched start is then held, as a given one would be.
+            first = {"status": self.stats.get("status"), "reason": self.failure_reason}
+            self.start_is_free, self.failure_reason = False, None
+            self._solve(np.array(warm.q), np.array(warm.f))
+            self.stats["free_start"] = first
 
     # -- the program ----------------------------------------------------------
     def _layout(self):
