@@ -27,18 +27,17 @@ from pathlib import Path
 import casadi as ca
 
 from .atomic import write_text
-from .kernels.point import extended_jacobian_point
-from .methods.adaptive import AdaptiveOptions
+from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, conditioning_size
+from .methods.adaptive import AdaptiveOptions, adaptive_point
+from .methods.base import SolverSettings
+from .methods.fixed import fixed_point
 
 
 def point_solvers(model, tolerance=1e-10, closure="position"):
-    """The fixed and adaptive per-point solvers that ``export_c`` writes."""
-    o = AdaptiveOptions()
-    fixed = extended_jacobian_point(model, tolerance, o.unroll, 0, closure=closure)
-    adaptive = extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
-                                       o.newton_limit, o.improve_iterations, o.final_steps,
-                                       o.proximal, closure)
-    return fixed, adaptive
+    """The fixed and adaptive per-point solvers that ``export_c`` writes: the kernels the
+    ``fixed`` and ``adaptive`` methods run, at their default options."""
+    return (fixed_point(model, tolerance, closure),
+            adaptive_point(model, tolerance, AdaptiveOptions(), closure))
 
 
 def _describe(function):
@@ -68,9 +67,9 @@ EXAMPLE = r"""/* Follow the targets of a CSV file with aej's exported point solv
  * Each target is solved from the posture reached at the one before; a point the solver
  * does not finish within its {unroll} iterations is called again from where it stopped,
  * up to MAX_ITERATIONS iterations in all; a point is accepted, as in aej, when it converged
- * with |F(target, q)| <= 1e-10 and psi above 1e-8 on the way, else the program stops there
- * (exit 1). Output: index, then the {n} joints, the {p} coefficients, the iterations. All
- * buffers are static: no allocation while solving.
+ * with |F(target, q)| <= {residual_bound} and psi above {psi_floor} on the way, else the
+ * program stops there (exit 1). Output: index, then the {n} joints, the {p} coefficients,
+ * the iterations. All buffers are static: no allocation while solving.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -78,7 +77,7 @@ EXAMPLE = r"""/* Follow the targets of a CSV file with aej's exported point solv
 #include "aej_{robot}.h"
 #include "aej_{robot}_solver.h"
 
-#define MAX_ITERATIONS 100
+#define MAX_ITERATIONS {max_iterations}
 
 typedef int (*point_function)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 
@@ -127,7 +126,7 @@ int main(int argc, char** argv) {{
       total += (int)iterations[0];
       memcpy(q, q_next, sizeof q); memcpy(f, f_next, sizeof f); memcpy(x, x_next, sizeof x);
       if (converged[0] > 0.5) {{
-        if (!(residual[0] <= 1e-10) || !(psi_min[0] > 1e-8)) {{
+        if (!(residual[0] <= {residual_bound}) || !(psi_min[0] > {psi_floor})) {{
           fprintf(stderr, "point %d: not reached (|F| = %g, psi_min = %g)\n", index, residual[0],
                   psi_min[0]);
           return 1;
@@ -164,7 +163,7 @@ def export_c(model, directory, tolerance=1e-10):
     for function in functions:
         generator.add(function)
     generator.generate(str(directory) + os.sep)
-    k = model.m if model.eliminate else model.n
+    k = conditioning_size(model)
     fixed_coefficients = ", ".join(repr(float(c.fixed)) for c in model.coefficients)
     header = [f"/* aej: sizes and work buffers of the exported solvers of the robot {model.name}.",
               " * Every call takes its work buffers from the caller (sizes below): no allocation.",
@@ -181,6 +180,8 @@ def export_c(model, directory, tolerance=1e-10):
     write_text(directory / f"{name}_solver.h", "\n".join(header) + "\n")
     write_text(directory / "example.c", EXAMPLE.format(
         robot=model.name, n=model.n, m=model.m, p=model.p, unroll=AdaptiveOptions().unroll,
+        residual_bound=f"{RESIDUAL_BOUND:g}", psi_floor=f"{PSI_FLOOR:g}",
+        max_iterations=SolverSettings().max_iterations,
         fixed_name=fixed.name(), adaptive_name=adaptive.name(),
         fixed_upper=fixed.name().upper(), adaptive_upper=adaptive.name().upper(),
         arg_size=max(fixed.sz_arg(), adaptive.sz_arg()),

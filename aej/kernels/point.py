@@ -33,6 +33,19 @@ def conditioning_size(model):
     return model.m if model.eliminate else model.n
 
 
+def _guarded_step(model, J_x, J_q, H, task_error, lower):
+    """(psi, dq) of one RMC step J_eq dq = [J_x task_error; lower], J_eq = [J_q; H]: psi of
+    the conditioning matrix, and where joints are eliminated also of J_eq itself (the Schur
+    complement cannot see the eliminated block H_a degenerate; for the paper's robot,
+    d1 -> 0), so that a step through a singular matrix is seen."""
+    _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
+    if model.eliminate:
+        _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
+        psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
+    dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, task_error), lower))
+    return psi, dq
+
+
 def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
                             improve_iterations=None, final_steps=0, proximal=0.0,
                             closure="velocity"):
@@ -63,17 +76,10 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
         if coefficient_steps and iteration < improve_iterations:
             f = ca.if_else(active, improve(objective, f, J_q, rows, low, high,
                                            coefficient_steps, newton, f0), f)
-        H = rows_matrix(rows, f)
-        _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
-        if model.eliminate:
-            # The Schur complement cannot see the eliminated block H_a degenerate (for the
-            # paper's robot, d1 -> 0): watch the matrix actually inverted as well.
-            _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
-            psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
-        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         lower = (fn["constraints"](q0, f) - fn["constraints"](q, f) if closure == "position"
                  else zeros)
-        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x), lower))
+        psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(rows, f), target - x, lower)
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         q = q + active * dq
         iterations = iterations + active
         active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
@@ -117,14 +123,9 @@ def levels_point(model, tolerance, unroll):
     for _ in range(unroll):
         x = task_position_sx(model, q, x)
         J_x, J_q = fn["jacobians"](x, q)
-        H = rows_matrix(constraint_rows(model, q), f)
-        _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, H))
-        if model.eliminate:
-            _, psi_full, _ = log_psi_sx(ca.vertcat(J_q, H))
-            psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
+        psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
+                                target - x, level - fn["constraints"](q, f))
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
-        dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, target - x),
-                                                     level - fn["constraints"](q, f)))
         q = q + active * dq
         iterations = iterations + active
         active = active * (ca.mmax(ca.fabs(dq)) > tolerance)

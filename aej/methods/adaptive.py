@@ -35,8 +35,8 @@ from ..grid import coefficient_grid
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
-from ..kernels.point import (PSI_FLOOR, conditioning_size, exact_ci_from_psi,
-                             extended_jacobian_point, levels_point, psi_function)
+from ..kernels.point import (conditioning_size, exact_ci_from_psi, extended_jacobian_point,
+                             levels_point, psi_function)
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock
@@ -80,6 +80,14 @@ class AdaptiveOptions(BatchOptions):
                               "and constraint levels after it (aej.methods.lock)")
 
 
+def adaptive_point(model, tolerance, options, closure):
+    """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
+    o = options
+    return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
+                                   o.newton_limit, o.improve_iterations, o.final_steps,
+                                   o.proximal, closure)
+
+
 @register("adaptive")
 class Adaptive(BatchedMethod):
     """Continuous CI maximization along the path, with global passes and fallbacks."""
@@ -92,9 +100,7 @@ class Adaptive(BatchedMethod):
         o = self.options = options or settings.options_for(type(self))
         self.candidates = self._global_candidates()
         self.exact_psi = conditioning_size(model) == 2
-        point = extended_jacobian_point(model, settings.tolerance, o.unroll, o.coefficient_steps,
-                                        o.newton_limit, o.improve_iterations, o.final_steps,
-                                        o.proximal, self.closure)
+        point = adaptive_point(model, settings.tolerance, o, self.closure)
         lookahead = o.lookahead if o.coefficient_steps else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)

@@ -26,16 +26,19 @@ from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
 
+def fixed_point(model, tolerance, closure):
+    """The per-point kernel function ``fixed`` runs (``aej.export`` writes it as C)."""
+    return extended_jacobian_point(model, tolerance, BatchOptions().unroll, 0, closure=closure)
+
+
 @register("fixed")
 class Fixed(BatchedMethod):
     """Fixed coefficients, compiled; points the kernel does not finish go to plain RMC."""
 
     def __init__(self, model, settings, coefficients=None):
         super().__init__(model, settings)
-        options = BatchOptions()
-        point = extended_jacobian_point(model, settings.tolerance, options.unroll, 0,
-                                        closure=self.closure)
-        self.kernels = PointKernels(point, options.chunk, settings.compile)
+        point = fixed_point(model, settings.tolerance, self.closure)
+        self.kernels = PointKernels(point, BatchOptions().chunk, settings.compile)
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
 
