@@ -42,8 +42,10 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
     if model.drawing is None or not result.solved:
         return False
     targets = result.targets
-    x_reached = [model.task_position(q, t) for q, t in zip(result.joints, targets)]
-    shapes = [model.draw(q, x) for q, x in zip(result.joints, x_reached)]
+    indices = frames_of(result, count)
+    # The mechanism is drawn at the frames only; the axes hold every frame's drawing.
+    shapes = [model.draw(result.joints[k], model.task_position(result.joints[k], targets[k]))
+              for k in indices]
     dims = shapes[0].shape[0]
     fig, ax = _figure(dims)
     every = np.concatenate([s.T for s in shapes] + [targets[:, :dims]])
@@ -52,12 +54,11 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
     norm = colors.Normalize(0.0, 1.0)
     colour = cm.viridis(norm(result.ci))
     links = model.drawing["links"]
-    indices = frames_of(result, count)
 
     def draw(frame):
         ax.clear()
         k = indices[frame]
-        P = shapes[k]
+        P = shapes[frame]
         if dims == 3:
             ax.plot(*targets[:, :3].T, lw=0.5, color="0.6")
             ax.scatter(*targets[:k + 1, :3].T, c=colour[:k + 1], s=3)

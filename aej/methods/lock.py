@@ -57,9 +57,17 @@ class PeriodLock:
         self.blend_start = k + 1
 
     def observe(self, k, f, q):
-        """Keep point ``k``'s coefficients and posture (the schedule repeats them)."""
+        """Keep point ``k``'s coefficients and posture (the schedule repeats them).
+
+        Only the last period is kept (the points from k + 1 on are scheduled from the
+        points from k + 1 - P on), and the coefficients the blend starts from."""
         if k >= self.record_start:
             self.f[k], self.q[k] = np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+            old = k - self.period
+            if old >= self.record_start:
+                del self.q[old]
+                if old != self.blend_start - 1:
+                    del self.f[old]
 
     def scheduled(self, k):
         return self.usable and self.abandoned_at is None and k >= self.blend_start
