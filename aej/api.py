@@ -56,7 +56,7 @@ def start_posture(task: Task, progress=None) -> Start:
     model = task.model()
     targets = task.path(model).targets
     search = None
-    if any(v == "auto" for v in task.initial.values()):
+    if task.searched_joints:
         q0, search = search_start(task, model, targets, make_method("adaptive", model,
                                                                      task.settings), progress)
     else:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import parallel, plots, signals
-from .api import Start, solve, start_posture
+from .api import solve, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, SpecError
@@ -103,10 +103,10 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     model = task.model(generated)
     path = task.path(model)
     methods = methods or task.methods
-    if any(v == "auto" for v in task.initial.values()):
+    if task.searched_joints:
         check_search(task, model)
         if not quiet:
-            print(f"{task.name}: searching the start posture ({', '.join(auto_names(task))})",
+            print(f"{task.name}: searching the start posture ({', '.join(task.searched_joints)})",
                   file=sys.stderr)
     start = start_posture(task)
     if start.search is not None and not quiet:
@@ -117,7 +117,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
         try:
-            result = solve(task, name, Start(start.q, start.search), progress)
+            result = solve(task, name, start, progress)
         except KeyboardInterrupt:   # before the first point (building kernels, say)
             interrupted = True
             break
@@ -167,13 +167,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
 
 def _run_task_quietly(task_path, methods, out_dir, figures, generated):
     """A task as one Dask job: outputs written by the worker, the table returned."""
-    summaries, interrupted, table = run_task(Path(task_path), methods, Path(out_dir), figures,
-                                             True, generated)
-    return summaries, interrupted, table
-
-
-def auto_names(task):
-    return [j for j, v in task.initial.items() if v == "auto"]
+    return run_task(Path(task_path), methods, Path(out_dir), figures, True, generated)
 
 
 def _plots(task, result, run_dir):

@@ -2,7 +2,8 @@
 
 ``load_model`` finds ``generated/<robot>.py``, checks from its text, before
 running any of it, that aej-gen wrote it as it is (its own digest) from the
-robot file as it is now (the file's digest), builds its CasADi functions, and wraps them as a ``Model`` with numpy methods for the quantities
+robot file as it is now (the file's digest), builds its CasADi functions, and
+wraps them as a ``Model`` with numpy methods for the quantities
 of the method: F(x, q), J_x, J_q, the constraint rows A_0 + sum_j f_j A_j, and
 the task position x(q).
 """
@@ -133,6 +134,15 @@ def _robot_name_of(yaml_path):
     return root["name"].name()
 
 
+def module_of(text, name, filename):
+    """The generated model module of robot ``name`` whose text is ``text``, run as it is:
+    only aej-gen's own output, checked by the caller (``load_model`` checks its header)."""
+    module = types.ModuleType(f"aej_generated_{name}")
+    module.__file__ = str(filename)
+    exec(compile(text, str(filename), "exec"), module.__dict__)  # aej-gen's output, checked
+    return module
+
+
 def load_model(robot, generated_dir=None, check_source=True):
     """Load the model of ``robot``: a robot name, or the path of its YAML file."""
     generated_dir = Path(generated_dir) if generated_dir else resources.generated_dir()
@@ -168,11 +178,8 @@ def load_model(robot, generated_dir=None, check_source=True):
         if robot_digest(source) != header.source_sha256:
             raise StaleModelError(f"{module_path.name} is stale: {source} changed since it was "
                                   f"generated; run `aej-gen {source}`")
-    module = types.ModuleType(f"aej_generated_{name}")
-    module.__file__ = str(module_path)
     try:
-        exec(compile(text, str(module_path), "exec"), module.__dict__)  # checked aej-gen output
-        model = Model(module, module_path)
+        model = Model(module_of(text, name, module_path), module_path)
     except Exception as exc:  # noqa: BLE001 - an aej-gen module of another version, say
         raise SpecError(f"{module_path.name}: cannot load the generated model "
                         f"({type(exc).__name__}); regenerate it with aej-gen") from None

@@ -72,10 +72,6 @@ def path_kind(name):
     return decorate
 
 
-def path_kinds():
-    return tuple(_KINDS)
-
-
 def read_path(field: Field, task, base_dir):
     """The path of a task file's ``path`` section, for task coordinates ``task``."""
     if not isinstance(field.value, dict):

@@ -53,13 +53,17 @@ def digest(data):
     return hashlib.sha256(data if isinstance(data, bytes) else data.encode("utf-8")).hexdigest()
 
 
+def included_path(robot_file, name):
+    """The file ``name`` a robot file refers to: as given if absolute, else beside it."""
+    return name if os.path.isabs(name) else os.path.join(os.path.dirname(robot_file), name)
+
+
 def included_files(robot_file, document):
     """The files a robot file's model also comes from (a chain's URDF), resolved."""
     data = document.data if isinstance(document.data, dict) else {}
     chain = data.get("chain")
     if isinstance(chain, dict) and isinstance(chain.get("urdf"), str):
-        urdf = chain["urdf"]
-        return [urdf if os.path.isabs(urdf) else os.path.join(os.path.dirname(robot_file), urdf)]
+        return [included_path(robot_file, chain["urdf"])]
     return []
 
 

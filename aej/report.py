@@ -44,10 +44,6 @@ def trajectory_rows(result):
         yield (line * len(values)) % tuple(v for row in values for v in row)
 
 
-def trajectory_csv(result):
-    return "".join(trajectory_rows(result))
-
-
 def finite_or_null(value):
     """``value`` with every non-finite float replaced by None (JSON null)."""
     if isinstance(value, float):

@@ -50,9 +50,5 @@ def exit_code():
     return 143 if _state["signal"] == signal.SIGTERM else 130
 
 
-def received():
-    return _state["signal"]
-
-
 def reset():
     _state.update(signal=None, pending=False)

@@ -154,6 +154,11 @@ class Task:
                 self.reference["methods"][name] = {k: v.number() for k, v in item.items()}
 
     @property
+    def searched_joints(self):
+        """The joints ``initial`` leaves to the start search ('auto'), in order."""
+        return [j for j, v in self.initial.items() if v == "auto"]
+
+    @property
     def ci_warning(self):
         return self.settings.ci_warning
 
@@ -205,7 +210,7 @@ def parse_methods(text, error):
 
 def auto_joints(task: Task, model):
     """The joints the task leaves to the start search, with their bounds."""
-    names = [j for j, v in task.initial.items() if v == "auto"]
+    names = task.searched_joints
     bounds = {}
     given = task.initial_search.get("bounds", {})
     for name in given:

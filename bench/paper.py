@@ -32,9 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
-from aej.driver import follow  # noqa: E402
-from aej.methods import make_method  # noqa: E402
-from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
+from aej.methods.adaptive import Adaptive  # noqa: E402
 from aej.paths import circle  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,

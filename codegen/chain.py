@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import sympy
 
+from aej.provenance import included_path
+
 from . import urdf
 from .expressions import ExpressionError, parse_expression
 
@@ -61,7 +63,7 @@ def _from_urdf(field, joints, q_syms, robot_file):
     for key in ("base", "tip"):
         if not field[key].present:
             raise field.error(f"a chain from a URDF needs '{key}' (a link name)")
-    path = urdf.relative(robot_file, field["urdf"].string(max_length=4096))
+    path = included_path(robot_file, field["urdf"].string(max_length=4096))
     chain, _ = urdf.chain_joints(path, field["base"].string(), field["tip"].string())
     moving = [j.name for j in chain if j.kind in urdf.MOVING]
     if moving != list(joints):

@@ -106,19 +106,15 @@ def parser():
 def emit_c(files, out):
     """The C library of each robot file, in ``out`` (the runtime's kernels, from the model as
     generated now: this mode alone loads CasADi's runtime side)."""
-    import types
-
     from aej.export import export_c
-    from aej.model import Model
+    from aej.model import Model, module_of
 
     if out is None:
         raise SpecError("--emit c needs --out DIR")
     for path in files:
-        name, text = generate(path, evaluate=True)
-        module = types.ModuleType(f"aej_generated_{name}")
-        exec(compile(text, os.fspath(path), "exec"), module.__dict__)  # codegen's own output
+        name, text = generate(path, evaluate=True)      # codegen's own output, just rendered
         directory = Path(out) / name if len(files) > 1 else Path(out)
-        written = export_c(Model(module), directory)
+        written = export_c(Model(module_of(text, name, os.fspath(path))), directory)
         print(f"wrote {', '.join(written)} in {directory}")
     return 0
 

@@ -45,7 +45,6 @@ class Derived:
 def total_jacobian(matrix, variables, definitions):
     """d matrix / d variables through the definitions (forward mode), and the definitions
     of the derivatives it needs, appended to ``definitions``: linear in the chain's length."""
-    defined = {symbol for symbol, _ in definitions}
     gradient = {}                              # symbol -> [d symbol / d variable]
     for symbol, value in list(definitions):
         if not value.free_symbols & (set(variables) | set(gradient)):
@@ -73,7 +72,6 @@ def total_jacobian(matrix, variables, definitions):
                 if gradient[other][j] != 0:
                     term += entry.diff(other) * gradient[other][j]
             out[i, j] = term
-    assert not (defined - {s for s, _ in definitions})
     return out
 
 

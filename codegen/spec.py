@@ -9,7 +9,6 @@ file, line, key path, the bad value and what is allowed.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from dataclasses import dataclass, field
 
@@ -66,10 +65,6 @@ class RobotSpec:
     @property
     def r(self):
         return self.n - self.m
-
-
-def source_sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
 
 
 def load_robot(path, text=None) -> RobotSpec:

@@ -206,13 +206,10 @@ def transforms(joints, q_syms):
     return out
 
 
-def relative(robot_file, urdf):
-    return urdf if os.path.isabs(urdf) else os.path.join(os.path.dirname(robot_file), urdf)
-
-
 def starter_yaml(path, base, tip, shown_path):
-    """A robot file to start from: the chain's moving joints, their limits, a position task,
-    a default constraint basis and the configurations ``home`` (mid-range) and a zero one."""
+    """A robot file to start from: the chain's moving joints (their limits come from the
+    URDF), a position task, a default constraint basis and the configuration ``home``
+    (mid-range)."""
     chain, robot = chain_joints(path, base, tip)
     moving = [j for j in chain if j.kind in MOVING]
     n = len(moving)

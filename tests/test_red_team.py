@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import aej
-from aej import atomic, cli
+from aej import cli
 from aej.errors import SpecError, StaleModelError
 from aej.model import load_model
 from codegen import cli as gen_cli

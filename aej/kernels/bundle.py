@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .buffer import Kernel, Outputs
+from .buffer import Kernel
 from .compile import compile_function
 from .point import PSI_FLOOR, RESIDUAL_BOUND
 
@@ -71,8 +71,3 @@ def healthy(out, j=0):
     """Point ``j`` stopped short of convergence but nothing went wrong on the way."""
     return (out.converged[0, j] < 0.5 and out.psi_min[0, j] > PSI_FLOOR
             and bool(np.isfinite(out.q_next[:, j]).all()) and np.isfinite(out.residual[0, j]))
-
-
-def column(out, j):
-    """Point ``j`` of a chained result as a one-column result."""
-    return Outputs((name, np.array(a[:, j:j + 1], copy=True)) for name, a in out.items())

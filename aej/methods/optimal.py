@@ -28,16 +28,18 @@ from that start onto the periodic path is part of the program, and each
 variable of the periodic path weighs as many task points as it stands for.
 
 The program starts from ``adaptive``'s solution of the same task. The
-postures IPOPT returns are polished by Newton on F(x_k, q) = 0, h_f(q) =
-h_f(q_IPOPT), so that every reported posture satisfies the closure to
-rounding; the CI reported is the exact one there. IPOPT's status, iterations
-and time go to the summary. A program IPOPT cannot solve is a failure that
-keeps the warm start's points.
+postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
+steps: the nearest posture that meets it), so that every reported posture
+satisfies the closure to rounding; the CI reported is the exact one there.
+IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
+solve is a failure that keeps the warm start's points. IPOPT prints its own log
+at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -119,6 +121,15 @@ class Stall(ca.Callback):
         return [0]
 
 
+def _point_function(model):
+    """(q, f, x) -> (F(x, q), psi of the conditioning matrix): one point of the program."""
+    q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
+    _, J_q = model.functions["jacobians"](x, q)
+    S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
+    _, psi, _ = log_psi_sx(S)
+    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), psi])
+
+
 @dataclass
 class OptimalOptions:
     """``solver.optimal`` in a task file."""
@@ -155,6 +166,7 @@ class Optimal(Method):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
+        self.point = _point_function(model)
         self.solution = None
         self.failure_reason = None
         self.stats = {}
@@ -299,15 +311,9 @@ class Optimal(Method):
         b = np.array([j for _, j in pairs])
         max_step = o.max_step or self._path_step()
 
-        q_sym, f_sym, x_sym = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("x", model.m)
-        _, J_q = model.functions["jacobians"](x_sym, q_sym)
-        S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q_sym), f_sym))
-        _, psi, _ = log_psi_sx(S)
-        point = ca.Function("point", [q_sym, f_sym, x_sym],
-                            [model.functions["closure"](x_sym, q_sym), psi])
         X = ca.MX.sym("X", n + p, V)
         Q, F = X[:n, :], X[n:, :]
-        closure, quality = point.map(V)(Q, F, ca.DM(self.targets[latest].T))
+        closure, quality = self.point.map(V)(Q, F, ca.DM(self.targets[latest].T))
         span = ca.DM([c.span for c in model.coefficients])
         dq = (Q[:, b] - Q[:, a]) / max_step
         df = (F[:, b] - F[:, a]) / ca.repmat(span, 1, len(pairs))
@@ -333,11 +339,10 @@ class Optimal(Method):
         guess = np.clip(guess, lbx, ubx)
         stall = Stall(X.numel(), g.numel(), lbg, ubg)
         solver = ca.nlpsol("optimal", "ipopt", {"x": ca.vec(X), "f": objective, "g": g},
-                           {"ipopt.print_level": int(__import__("os").environ.get("AEJ_IPOPT_PRINT", "0")), "print_time": False, "ipopt.sb": "yes",
-                            "expand": True, "ipopt.mu_strategy": "adaptive",
-                            "iteration_callback": stall,
-                            "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance,
-                            })
+                           {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
+                            "print_time": False, "ipopt.sb": "yes", "expand": True,
+                            "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
+                            "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance})
         start = time.perf_counter()
         out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
                      ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
