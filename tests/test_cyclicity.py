@@ -101,3 +101,41 @@ def test_a_points_path_may_declare_its_period(model, tmp_path):
         aej.Task(model, path=bad).path(model)
     with pytest.raises(SpecError, match="needs more than 300 points"):
         aej.Task(model, path=dict(good, period=300)).path(model)
+
+
+def test_a_locked_point_starts_from_its_own_root(model):
+    # Once locked (w = 1), Newton starts at the posture that defined the levels, whatever
+    # posture is chained in: a posture far along the self-motion still gives that root.
+    from aej.kernels.point import levels_point
+    task = aej.Task(model, path=SMALL, initial=FIG4)
+    root = aej.start_posture(task).q
+    target = task.path(model).targets[0]
+    f = model.fixed_coefficients()
+    levels = model.constraints(root, f)
+    far = root + np.array([0.3, 0.0, -0.2, 0.0])
+    kernel = levels_point(model, 1e-10, 6)
+    out = kernel(q=far, x_guess=target, f=f, c=levels, w=1.0, q_root=root, target=target)
+    assert np.abs(np.ravel(out["q_next"]) - root).max() <= 1e-12
+    # with w < 1 the chained posture is where Newton starts and whose levels it blends
+    blended = kernel(q=far, x_guess=target, f=f, c=levels, w=0.0, q_root=root, target=target)
+    assert np.abs(np.ravel(blended["q_next"]) - root).max() > 1e-3
+
+
+def test_a_method_run_twice_gives_the_same_joints_and_figures(model):
+    # The start search follows the task many times with one method: no run may depend on,
+    # or report, the runs before it (global-pass thresholds, cooldowns, counts, the lock).
+    from aej.driver import follow
+    from aej.methods.adaptive import Adaptive
+    task = aej.Task(model, path=SMALL, initial=FIG4)
+    path = task.path(model)
+    q0 = aej.start_posture(task).q
+    single = Adaptive(model, task.settings)
+    fresh = follow(model, single, path.targets, q0, path=path)
+    untimed = lambda report: {k: v for k, v in report.items() if k != "worst_event_s"}
+    expected = untimed(single.report())
+    method = Adaptive(model, task.settings)
+    good = aej.start_posture(task.with_initial({"d1": 2.0, "d4": 0.5})).q   # CI near 1
+    follow(model, method, path.targets, good, path=path)
+    again = follow(model, method, path.targets, q0, path=path)
+    assert np.array_equal(np.array(fresh.q), np.array(again.q))
+    assert untimed(method.report()) == expected

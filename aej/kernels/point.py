@@ -103,22 +103,125 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
                         "converged", "psi_min", "residual", "S"])
 
 
+STEER_BARRIER = 0.1   # weight of log psi(J_eq) in the steering measure where joints are eliminated
+
+
+def steering_measure(model):
+    """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
+    the self-motion climbs: log psi of the conditioning matrix, plus, where joints are
+    eliminated, ``STEER_BARRIER`` log psi(J_eq), which keeps the eliminated block H_a
+    invertible (the Schur complement alone does not see it degenerate)."""
+    q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
+                        ca.SX.sym("x_guess", model.m), ca.SX.sym("v", model.n))
+    x = task_position_sx(model, q, x_guess)
+    _, J_q = model.functions["jacobians"](x, q)
+    H = rows_matrix(constraint_rows(model, q), f)
+    measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
+    if model.eliminate:
+        measure = measure + STEER_BARRIER * log_psi_sx(ca.vertcat(J_q, H))[0]
+    slope = ca.jtimes(measure, q, v)
+    return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
+                        [ca.gradient(measure, q)]),
+            ca.Function(f"{model.name}_steer_curvature", [q, f, x_guess, v],
+                        [ca.jtimes(slope, q, v)]))
+
+
+def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
+                  final_steps=0):
+    """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
+    the posture, then RMC at position level.
+
+    At the input posture q: the coefficients are the better (by psi) of the best of
+    ``candidates`` (p x count, a grid or a seeded sample of the box) and the previous f
+    improved by ``coefficient_steps`` projected Newton steps, improved again. The
+    self-motion then climbs the steering measure (``steering_measure``): its gradient g
+    is projected onto the self-motion through the constraint rows, w = (J_eq^-T g)[m:],
+    v = J_eq^-1 [0; w] (J_q v = 0), and the levels move by s w, with s the maximizer of
+    the measure's quadratic model along v, capped so that the self-motion is at most
+    the joint motion the target step asks for (no target motion, no self-motion). RMC
+    then solves [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish
+    f at the posture reached (the f the point reports and the next starts from).
+    """
+    n, m, r, p = model.n, model.m, model.r, model.p
+    fn = model.functions
+    q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+    low, high = coefficient_box(model)
+    newton = p <= newton_limit
+    objective = objective_function(model, newton)
+    candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
+    psi_all = psi_function(model, candidates.shape[1])
+    gradient, curvature = steering_measure(model)
+
+    x0 = task_position_sx(model, q0, x_guess)
+    J_x0, J_q0 = fn["jacobians"](x0, q0)
+    rows0 = constraint_rows(model, q0)
+    # Coefficients: the best candidate of the box against the previous ones improved.
+    psi = psi_all(candidates, J_q0, *rows0)
+    best = ca.mmax(psi)
+    top = psi >= best
+    f_box = ca.mtimes(candidates, top.T) / ca.sum2(top)
+    f_warm = improve(objective, f0, J_q0, rows0, low, high, coefficient_steps, newton)
+    psi_warm = objective(f_warm, J_q0, *rows0, f_warm)[0]
+    f = ca.if_else(ca.log(best + 1e-300) > psi_warm, f_box, f_warm)
+    f = improve(objective, f, J_q0, rows0, low, high, coefficient_steps, newton)
+    # Self-motion up the steering measure, no faster than the task moves the joints.
+    J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
+    g = gradient(q0, f, x_guess)
+    w = ca.solve(J_eq.T, g)[m:]
+    v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
+    task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
+    reach = ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300)
+    bend = curvature(q0, f, x_guess, v)
+    s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
+    level = fn["constraints"](q0, f) + s * w
+
+    q, x = q0, x_guess
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    for _ in range(unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        step_psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
+                                     target - x, level - fn["constraints"](q, f))
+        psi_min = ca.if_else(active, ca.fmin(psi_min, step_psi), psi_min)
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    x = task_position_sx(model, q, x)
+    _, J_q = fn["jacobians"](x, q)
+    rows = constraint_rows(model, q)
+    if final_steps:
+        f = improve(objective, f, J_q, rows, low, high, final_steps, newton)
+    S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
+    _, psi_end, ci = log_psi_sx(S)
+    residual = ca.norm_2(fn["closure"](target, q))
+    exact = conditioning_size(model) <= 2
+    return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
+                       [q, f, x, ci if exact else psi_end, iterations, 1 - active, psi_min,
+                        residual, ca.reshape(S, S.numel(), 1)],
+                       ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next", "ci" if exact else "psi", "iterations",
+                        "converged", "psi_min", "residual", "S"])
+
+
 def levels_point(model, tolerance, unroll):
     """RMC to a target with coefficients and constraint levels given with the point.
 
-    (q, x_guess, f, c, w, target) -> ``q_next``, ``x_next``, ``f_next`` (= f) and
-    the outputs of ``extended_jacobian_point``, with the lower rows
-    (1 - w) h_f(q_start) + w c - h_f(q): w = 0 is the position closure, w = 1 the
-    surface h_f(q) = c. q and x chain under ``mapaccum(.., 2)``; f, c and w come
-    per point (a schedule, see ``aej.methods.lock``).
+    (q, x_guess, f, c, w, q_root, target) -> ``q_next``, ``x_next``, ``f_next`` (= f)
+    and the outputs of ``extended_jacobian_point``, with the lower rows
+    (1 - w) h_f(q) + w c - h_f(q_i) (q_i the iterate): w = 0 is the position closure
+    at the input posture q, w = 1 the surface h_f(q) = c, on which Newton starts from
+    ``q_root`` (a known root: the posture that defined c) instead of q. q and x chain
+    under ``mapaccum(.., 2)``; f, c, w and q_root come per point (a schedule, see
+    ``aej.methods.lock``).
     """
     n, m, r, p = model.n, model.m, model.r, model.p
     fn = model.functions
     q0, x_guess = ca.SX.sym("q", n), ca.SX.sym("x_guess", m)
     f, c, target = ca.SX.sym("f", p), ca.SX.sym("c", r), ca.SX.sym("target", m)
-    w = ca.SX.sym("w")
+    w, q_root = ca.SX.sym("w"), ca.SX.sym("q_root", n)
     level = (1 - w) * fn["constraints"](q0, f) + w * c
-    q, x = q0, x_guess
+    q, x = ca.if_else(w >= 1, q_root, q0), x_guess
     active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
     for _ in range(unroll):
         x = task_position_sx(model, q, x)
@@ -135,10 +238,10 @@ def levels_point(model, tolerance, unroll):
     _, psi, ci = log_psi_sx(S)
     residual = ca.norm_2(fn["closure"](target, q))
     exact = conditioning_size(model) <= 2
-    return ca.Function(f"{model.name}_levels_point", [q0, x_guess, f, c, w, target],
+    return ca.Function(f"{model.name}_levels_point", [q0, x_guess, f, c, w, q_root, target],
                        [q, x, f, ci if exact else psi, iterations, 1 - active, psi_min, residual,
                         ca.reshape(S, S.numel(), 1)],
-                       ["q", "x_guess", "f", "c", "w", "target"],
+                       ["q", "x_guess", "f", "c", "w", "q_root", "target"],
                        ["q_next", "x_next", "f_next", "ci" if exact else "psi", "iterations",
                         "converged", "psi_min", "residual", "S"])
 

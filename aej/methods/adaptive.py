@@ -36,7 +36,7 @@ from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
 from ..kernels.point import (conditioning_size, exact_ci_from_psi, extended_jacobian_point,
-                             levels_point, psi_function)
+                             levels_point, psi_function, steered_point)
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock
@@ -78,6 +78,9 @@ class AdaptiveOptions(BatchOptions):
                                minimum=1, maximum=1024)
     lock: bool = option(True, "on a path with a period, repeat the second period's coefficients "
                               "and constraint levels after it (aej.methods.lock)")
+    steer: bool = option(False, "coefficients and self-motion as functions of the posture "
+                                "(aej.kernels.point.steered_point) instead of warm-started "
+                                "search with global passes and lookahead")
 
 
 def adaptive_point(model, tolerance, options, closure):
@@ -100,16 +103,30 @@ class Adaptive(BatchedMethod):
         o = self.options = options or settings.options_for(type(self))
         self.candidates = self._global_candidates()
         self.exact_psi = conditioning_size(model) == 2
-        point = adaptive_point(model, settings.tolerance, o, self.closure)
-        lookahead = o.lookahead if o.coefficient_steps else 0
+        self.steered = o.steer and self.closure == "position"
+        if self.steered:
+            point = steered_point(model, settings.tolerance, o.unroll, self.candidates,
+                                  o.coefficient_steps, o.newton_limit, o.final_steps)
+        else:
+            point = adaptive_point(model, settings.tolerance, o, self.closure)
+        lookahead = o.lookahead if o.coefficient_steps and not self.steered else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)
         psi, compiled = compile_function(psi_function(model, len(self.candidates)),
                                          settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
-        self.lock = None
         self.levels = None
+        if o.lock and self.closure == "position":
+            # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
+            levels = levels_point(model, settings.tolerance, o.unroll)
+            self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)
+            self.compiled = self.compiled and self.levels.compiled
+        self._reset()
+
+    def _reset(self):
+        """The state of one run: a run never depends on the runs before it."""
+        self.lock = None
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
         self.worst_event_s = 0.0
         self.quiet_until = 0
@@ -119,13 +136,12 @@ class Adaptive(BatchedMethod):
 
     def begin(self, targets, q0=None, path=None):
         super().begin(targets, q0, path)
+        self._reset()
         o = self.options
         if o.lock and self.closure == "position" and path is not None and path.period:
-            lock = PeriodLock(path, self.model, len(self.targets))
+            lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
                 self.lock = lock
-                levels = levels_point(self.model, self.settings.tolerance, o.unroll)
-                self.levels = PointKernels(levels, o.chunk, self.settings.compile, accumulate=2)
 
     def _global_candidates(self):
         model, o = self.model, self.options
@@ -207,18 +223,18 @@ class Adaptive(BatchedMethod):
         if self.lock is not None:
             for j, point in enumerate(points):
                 self.lock.observe(k + j, point.f, point.q)
+                if self.lock.scheduled(k + j + 1) and not self.lock.scheduled(k):
+                    return points[:j + 1]    # the lock takes hold at the next point
         return points
 
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
         size = self.levels.chunk_size
         count = min(size, len(self.targets) - k, self.lock.period)   # what one period earlier holds
-        f, c, w = self.lock.schedule(range(k, k + count))
-        if w[0] >= 1.0:
-            # Locked: start Newton at this target's root, the posture one period earlier.
-            q = self.lock.recorded_posture(k)
+        # Once locked, Newton starts at each target's root: the posture one period earlier.
+        f, c, w, roots = self.lock.schedule(range(k, k + count))
         pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
-        out = self.levels.chunk.named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
+        out = self.levels.chunk.named(q, x, f[pad].T, c[pad].T, w[pad][None, :], roots[pad].T,
                                       self.targets[k + pad].T)
         good = accepted_prefix(out, count)
         if good:
@@ -228,7 +244,8 @@ class Adaptive(BatchedMethod):
         while healthy(out) and total < self.settings.max_iterations:
             total += int(out.iterations[0, 0])
             qk, xk = out.q_next[:, 0], out.x_next[:, 0]
-            out = self.levels.single.named(qk, xk, f[0], c[0], 1.0 if w[0] >= 1.0 else w[0],
+            # Go on from the iterate reached (it is also the root to start from once locked).
+            out = self.levels.single.named(qk, xk, f[0], c[0], min(w[0], 1.0), qk,
                                            self.targets[k])
             if accepted(out):
                 out.iterations[0, 0] += total
@@ -244,8 +261,9 @@ class Adaptive(BatchedMethod):
             count = min(o.chunk, len(self.targets) - k)
             if o.lookahead_every:
                 count = min(count, self.next_periodic - k)
-            if self.lock is not None and k < self.lock.blend_start:
-                count = min(count, self.lock.blend_start - k)
+            due = self.lock.free_until(k) if self.lock is not None else None
+            if due is not None:
+                count = min(count, due - k)
             out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
             good = accepted_prefix(out, count)
             ci = (out.ci[0, :good] if "ci" in out
@@ -254,7 +272,7 @@ class Adaptive(BatchedMethod):
             # small by nature (mixed units, say) are not searched again at every point.
             self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
             low = np.flatnonzero(ci < o.global_below * self.best_ci)
-            low = low[low + k >= self.quiet_until]
+            low = low[low + k >= self.quiet_until] if not self.steered else low[:0]
             if low.size:
                 good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
                 self.pass_due = True
