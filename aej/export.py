@@ -6,8 +6,8 @@
   constraints, forward map where there is one) and two point solvers, each a
   whole point of resolved-motion iterations in one call:
   ``<robot>_fixed_<closure>_point`` (fixed coefficients) and
-  ``<robot>_adaptive_<closure>_point`` (``adaptive``'s per-point step: projected
-  Newton steps on the coefficients before each of its first iterations, the
+  ``<robot>_steered_point`` (``adaptive``'s per-point step: the coefficients
+  maximized at the posture, the self-motion step, RMC at position level, the
   polish at the posture reached);
 - ``aej_<robot>_solver.h``: the sizes (joints, task coordinates, coefficients)
   and, for every function, its inputs, outputs and the work-buffer sizes the
@@ -15,8 +15,8 @@
 - ``example.c``: a program that follows the targets of a CSV file from a start
   posture with either solver and prints the postures as CSV; ``Makefile``.
 
-Global passes, lookahead, fallbacks and the period lock stay in Python: the
-exported ``adaptive`` step is the kernel ``adaptive`` runs between them.
+Fallbacks and the period lock stay in Python: the exported ``adaptive`` step is
+the kernel ``adaptive`` runs between them.
 """
 
 from __future__ import annotations

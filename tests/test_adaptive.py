@@ -59,7 +59,7 @@ def test_fallback_recovers_a_point_the_first_choice_cannot_reach(model):
     with pytest.raises(PointFailure):
         resolve(model, q, targets[k], stuck, 1e-10, 100, x)
     # Without coefficient steps the kernel keeps f as given: the first choice fails.
-    options = dataclasses.replace(AdaptiveOptions(), coefficient_steps=0)
+    options = dataclasses.replace(AdaptiveOptions(), coefficient_steps=0, steer=False)
     method = Adaptive(model, task.settings, options)
     method.begin(targets)
     point = method.solve_points(q, x, k, stuck)[0]

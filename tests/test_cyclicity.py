@@ -6,6 +6,7 @@ import pytest
 import aej
 from aej.errors import SpecError
 from aej.metrics import cyclicity
+from aej.methods.adaptive import AdaptiveOptions
 from aej.paths import circle_period
 
 # A circle of 4 laps in 401 points: 100 points a lap, targets repeating every 100 points.
@@ -73,22 +74,36 @@ def test_the_paper_grid_methods_keep_eq_4_unless_told(model):
     assert aej.solve(told, "pinv").summary["closure"] is None
 
 
-def test_adaptive_settles_on_a_closed_path(model):
-    result = aej.solve(aej.Task(model, path=SMALL, initial=FIG4), "adaptive")
+def _settles(result, period, lap):
     assert result.complete, result.failure
     assert result.residuals.max() <= 1e-9
     lock = result.summary["lock"]
-    assert lock["record"] == [100, 200] and lock["abandoned_at"] is None
+    assert lock["abandoned_at"] is None
     figures = result.summary["cyclicity"]
     assert figures["last_period"] <= 1e-9
-    # every posture from the end of the blend on is repeated one period later
+    # every posture from the lock on is repeated one period later
     locked = lock["locked_from_point"]
-    assert locked < 401 and figures["settled_from_point"] <= locked
-    differences = np.abs(result.joints[locked:] - result.joints[locked - 100:-100])
+    assert lock["record"] == [locked - period, locked] or lock["join"] == "blend"
+    assert figures["settled_from_point"] <= locked
+    differences = np.abs(result.joints[locked:] - result.joints[locked - period:-period])
     assert differences.max() <= 1e-9
     steps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
-    blend_start = locked - lock["blend_points"]
-    assert steps[blend_start:].max() <= 2 * steps[:blend_start].max()   # the join adds no jump
+    assert steps.max() <= 2 * steps[:lap].max()   # the join adds no jump
+    return lock, figures
+
+
+def test_adaptive_settles_on_a_closed_path_within_two_laps(model):
+    result = aej.solve(aej.Task(model, path=SMALL, initial=FIG4), "adaptive")
+    lock, figures = _settles(result, 100, 100)
+    assert lock["join"] == "join" and figures["transient_points"] <= 200
+
+
+def test_the_searching_adaptive_settles_by_its_blend(model):
+    task = aej.Task(model, path=SMALL, initial=FIG4).with_settings(
+        method_options={"adaptive": AdaptiveOptions(steer=False)})
+    result = aej.solve(task, "adaptive")
+    lock, _ = _settles(result, 100, 100)
+    assert lock["join"] == "blend" and lock["record"] == [100, 200]
 
 
 def test_a_points_path_may_declare_its_period(model, tmp_path):
@@ -115,10 +130,10 @@ def test_a_locked_point_starts_from_its_own_root(model):
     far = root + np.array([0.3, 0.0, -0.2, 0.0])
     kernel = levels_point(model, 1e-10, 6)
     out = kernel(q=far, x_guess=target, f=f, c=levels, w=1.0, q_root=root, target=target)
-    assert np.abs(np.ravel(out["q_next"]) - root).max() <= 1e-12
+    assert np.abs(out["q_next"].full().ravel() - root).max() <= 1e-12
     # with w < 1 the chained posture is where Newton starts and whose levels it blends
     blended = kernel(q=far, x_guess=target, f=f, c=levels, w=0.0, q_root=root, target=target)
-    assert np.abs(np.ravel(blended["q_next"]) - root).max() > 1e-3
+    assert np.abs(blended["q_next"].full().ravel() - root).max() > 1e-3
 
 
 def test_a_method_run_twice_gives_the_same_joints_and_figures(model):

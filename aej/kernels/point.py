@@ -103,14 +103,12 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
                         "converged", "psi_min", "residual", "S"])
 
 
-STEER_BARRIER = 0.1   # weight of log psi(J_eq) in the steering measure where joints are eliminated
-
-
 def steering_measure(model):
     """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
-    the self-motion climbs: log psi of the conditioning matrix, plus, where joints are
-    eliminated, ``STEER_BARRIER`` log psi(J_eq), which keeps the eliminated block H_a
-    invertible (the Schur complement alone does not see it degenerate)."""
+    the self-motion climbs: log psi of every matrix the point depends on, the conditioning
+    matrix and, where joints are eliminated, also J_eq, the matrix RMC solves, alike:
+    log(psi(S) psi(J_eq)). The Schur complement S alone does not see the eliminated block
+    H_a degenerate; J_eq does."""
     q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
                         ca.SX.sym("x_guess", model.m), ca.SX.sym("v", model.n))
     x = task_position_sx(model, q, x_guess)
@@ -118,7 +116,7 @@ def steering_measure(model):
     H = rows_matrix(constraint_rows(model, q), f)
     measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
     if model.eliminate:
-        measure = measure + STEER_BARRIER * log_psi_sx(ca.vertcat(J_q, H))[0]
+        measure = measure + log_psi_sx(ca.vertcat(J_q, H))[0]
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),

@@ -1,26 +1,33 @@
-"""The ``adaptive`` method: continuous, warm-started coefficient search, compiled.
+"""The ``adaptive`` method: the coefficients maximized at every point, compiled.
 
-Per point, one call of a compiled CasADi kernel does the whole work: up to
-``unroll`` resolved-motion iterations, and before each of the first ones a few
-projected Newton steps on the coefficients f at the current iterate,
-warm-started from the previous point's f (``aej.kernels.point``). The CI is
-therefore maximized at the posture finally reached, which is the posture whose
-CI the point reports.
+By default (``steer``) every point is a function of the posture it starts from:
+one call of a compiled CasADi kernel (``aej.kernels.point.steered_point``) takes
+the coefficients that maximize the CI there (the best candidate of the box
+against the previous ones improved, then projected Newton steps), moves the
+self-motion up the conditioning measure by at most the joint motion the target
+step asks for, and solves the point at position level. The run is then a
+dynamical system of the posture alone: nearby starts are drawn to the same
+joint path, and on a closed path to the same periodic orbit, where the period
+lock (``aej.methods.lock``, join) holds it exactly.
 
-The kernel runs over chunks of points in one call (CasADi ``mapaccum``); the
-cleanly solved prefix of a chunk is kept. At the first point (and wherever the
-CI falls below ``global_below`` times the best reached so far, at most once
-per ``cooldown`` points) a global pass ranks coefficient candidates over the
-box, nearest the previous ones first among the near-best, and a lookahead
-follows the next ``lookahead`` points from each of the best few: the one with
-the highest mean CI there is taken. Greedy CI maximization at each point is
-myopic (coefficients that buy the best CI now can lead to postures where later
-points are ill-conditioned); the lookahead aims at the GCI of the task instead.
+With ``steer: false``, the search of the earlier releases: up to ``unroll``
+resolved-motion iterations, and before each of the first ones a few projected
+Newton steps on the coefficients f at the current iterate, warm-started from the
+previous point's f (``aej.kernels.point.extended_jacobian_point``). At the first
+point (and wherever the CI falls below ``global_below`` times the best reached
+so far, at most once per ``cooldown`` points) a global pass ranks coefficient
+candidates over the box, nearest the previous ones first among the near-best,
+and a lookahead follows the next ``lookahead`` points from each of the best
+few: the one with the highest mean CI there is taken. Its GCI can be higher, but
+it is chaotic in the start: where the run goes is decided by the history of
+these choices.
 
-When a point is not reached (no convergence, a non-finite value, or psi
-collapsing on the way), fallbacks in order: the other global candidates, plain
-RMC with the previous and with the fixed coefficients, then the step split
-into 2, 4, ... sub-steps. Only when all of these fail does the point fail.
+Either kernel runs over chunks of points in one call (CasADi ``mapaccum``); the
+cleanly solved prefix of a chunk is kept. When a point is not reached (no
+convergence, a non-finite value, or psi collapsing on the way), fallbacks in
+order: global candidates, plain RMC with the previous and with the fixed
+coefficients, then the step split into 2, 4, ... sub-steps. Only when all of
+these fail does the point fail.
 """
 
 from __future__ import annotations
@@ -78,14 +85,36 @@ class AdaptiveOptions(BatchOptions):
                                minimum=1, maximum=1024)
     lock: bool = option(True, "on a path with a period, repeat the second period's coefficients "
                               "and constraint levels after it (aej.methods.lock)")
-    steer: bool = option(False, "coefficients and self-motion as functions of the posture "
-                                "(aej.kernels.point.steered_point) instead of warm-started "
-                                "search with global passes and lookahead")
+    steer: bool = option(True, "coefficients and self-motion as functions of the posture "
+                               "(aej.kernels.point.steered_point); false: the warm-started "
+                               "search with global passes and lookahead")
+
+
+def global_candidates(model, options):
+    """The coefficient candidates of the box: its grid, or a seeded sample where the grid
+    would have more than ``max_global_candidates`` points (with the fixed coefficients)."""
+    size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
+                    for c in model.coefficients], dtype=float)
+    if size <= options.max_global_candidates:
+        return coefficient_grid(model.coefficients)
+    rng = np.random.default_rng(0)
+    count = 64 + 16 * model.p
+    low = np.array([c.low for c in model.coefficients])
+    high = np.array([c.high for c in model.coefficients])
+    return np.vstack([low + (high - low) * rng.random((count, model.p)),
+                      model.fixed_coefficients()])
+
+
+def steers(options, closure):
+    return options.steer and closure == "position"
 
 
 def adaptive_point(model, tolerance, options, closure):
     """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
     o = options
+    if steers(o, closure):
+        return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
+                             o.coefficient_steps, o.newton_limit, o.final_steps)
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
                                    o.proximal, closure)
@@ -101,14 +130,10 @@ class Adaptive(BatchedMethod):
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         o = self.options = options or settings.options_for(type(self))
-        self.candidates = self._global_candidates()
+        self.candidates = global_candidates(model, o)
         self.exact_psi = conditioning_size(model) == 2
-        self.steered = o.steer and self.closure == "position"
-        if self.steered:
-            point = steered_point(model, settings.tolerance, o.unroll, self.candidates,
-                                  o.coefficient_steps, o.newton_limit, o.final_steps)
-        else:
-            point = adaptive_point(model, settings.tolerance, o, self.closure)
+        self.steered = steers(o, self.closure)
+        point = adaptive_point(model, settings.tolerance, o, self.closure)
         lookahead = o.lookahead if o.coefficient_steps and not self.steered else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)
@@ -142,20 +167,6 @@ class Adaptive(BatchedMethod):
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
                 self.lock = lock
-
-    def _global_candidates(self):
-        model, o = self.model, self.options
-        size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
-                        for c in model.coefficients], dtype=float)
-        if size <= o.max_global_candidates:
-            return coefficient_grid(model.coefficients)
-        # Too many coefficients for a grid: a fixed, seeded sample of the box.
-        rng = np.random.default_rng(0)
-        count = 64 + 16 * model.p
-        low = np.array([c.low for c in model.coefficients])
-        high = np.array([c.high for c in model.coefficients])
-        return np.vstack([low + (high - low) * rng.random((count, model.p)),
-                          model.fixed_coefficients()])
 
     def _candidate_ci(self, q, x):
         """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
