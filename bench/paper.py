@@ -9,10 +9,13 @@ Prints markdown tables, every figure measured in this one process:
    difference at equal targets in the last period and where the joints settle,
    the largest joint step, time per point (median of --repeats runs) beside the
    paper's, and GCI as a fraction of the optimum's;
-2. adaptive from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05 (--starts of
-   them): min, median and max of GCI and of the last period's drift;
+2. adaptive (steered, and with steer: false) from seeded starts d1 = 1.065 +- 0.05,
+   d4 = 0 +- 0.05 (--starts of them): min, median and max of GCI and of the last
+   period's drift, how many settle within two laps, the largest joint step against
+   the first lap's;
 3. adaptive one point per call, as a control loop calls it: median, 99th
-   percentile and worst time of a point;
+   percentile and worst time of a point (its least over three identical runs),
+   and the raw worst;
 4. cost: adaptive against adaptive-grid (same run) and against pinv on every
    shipped robot task with at most 6 coefficients;
 5. optimal: time and GCI against the number of points on the paper's circle.
@@ -32,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
-from aej.methods.adaptive import Adaptive  # noqa: E402
+from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
 from aej.paths import circle  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,
@@ -43,6 +46,15 @@ PAPER_GCI = {("paper_test1", "fixed"): 0.35276, ("paper_test1", "adaptive"): 0.9
 
 def task(name):
     return aej.load_task(ROOT / "tasks" / f"{name}.yaml")
+
+
+def searching(t):
+    """The task with adaptive's search (steer: false) instead of its default steering."""
+    options = dict(t.settings.method_options, adaptive=AdaptiveOptions(steer=False))
+    return t.with_settings(method_options=options)
+
+
+MODES = (("adaptive", lambda t: t), ("adaptive, steer: false", searching))
 
 
 def timed(t, method, repeats, start=None):
@@ -72,6 +84,8 @@ def paper_tables(repeats, quick):
                 ("adaptive-grid, step 0.5 (the paper's algorithm)", "adaptive-grid", base,
                  max(1, repeats // 3), "adaptive"),
                 ("adaptive", "adaptive", base, repeats, None),
+                ("adaptive, steer: false (search and lookahead)", "adaptive", searching(base),
+                 repeats, None),
                 ("optimal", "optimal", base, 1, None)]
         if not quick:
             runs.insert(3, ("adaptive-grid, step 0.05", "adaptive-grid",
@@ -81,13 +95,14 @@ def paper_tables(repeats, quick):
             aej.solve(t, method) if method != "optimal" else None   # build kernels first
             result, per_point = timed(t, method, count)
             results.append((label, method, result, per_point, paper))
-        searched = task(f"{name}_auto")
-        start = aej.start_posture(searched)
-        result, per_point = timed(searched, "adaptive", repeats, start)
-        posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(result.robot.joints, start.q)
-                            if j in searched.initial)
-        results.append((f"adaptive, searched start ({posture})", "adaptive", result, per_point,
-                        None))
+        for mode, change in MODES:
+            searched = change(task(f"{name}_auto"))
+            start = aej.start_posture(searched)
+            result, per_point = timed(searched, "adaptive", repeats, start)
+            posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(result.robot.joints, start.q)
+                                if j in searched.initial)
+            results.append((f"{mode}, searched start ({posture})", "adaptive", result,
+                            per_point, None))
         best = next(r.gci for _, m, r, _, _ in results if m == "optimal")
         print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
               f"posture unless marked)\n")
@@ -118,75 +133,100 @@ def seeded_starts(count, seed=2024):
 
 def spread(count):
     print(f"\n### adaptive from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
-    print("| test | every point solved | GCI min | GCI median | GCI max | spread | "
-          "drift (last period) min / median / max | settled within two laps |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| test | method | every point solved | GCI min | GCI median | GCI max | spread | "
+          "drift (last period) min / median / max | settled within two laps | "
+          "largest step / first lap's (max) | us/point (median) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ("paper_test2", "paper_test1"):
-        base = task(name)
-        path = base.path(base.model())
-        gci, drifts, complete, settled = [], [], 0, 0
-        for d1, d4 in seeded_starts(count):
-            result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
-            complete += result.complete
-            gci.append(np.sum(result.ci) / len(result.targets))
-            c = result.summary.get("cyclicity")
-            if c:
-                drifts.append(c["last_period"])
-                settled += c["transient_points"] is not None and \
-                    c["transient_points"] <= 2 * path.lap
-        gci = np.array(gci)
-        d = (f"{min(drifts):.1e} / {np.median(drifts):.1e} / {max(drifts):.1e}" if drifts
-             else "- (no period)")
-        s = f"{settled}/{count}" if drifts else "-"
-        print(f"| {name} | {complete}/{count} | {gci.min():.4f} | {np.median(gci):.4f} | "
-              f"{gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | {s} |")
+        for mode, change in MODES:
+            base = change(task(name))
+            path = base.path(base.model())
+            gci, drifts, complete, settled, jumps, us = [], [], 0, 0, [], []
+            for d1, d4 in seeded_starts(count):
+                result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
+                complete += result.complete
+                gci.append(np.sum(result.ci) / len(result.targets))
+                us.append(1e6 * result.elapsed_s / max(result.solved, 1))
+                c = result.summary.get("cyclicity")
+                if c:
+                    drifts.append(c["last_period"])
+                    settled += c["transient_points"] is not None and \
+                        c["transient_points"] <= 2 * path.lap
+                    steps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
+                    jumps.append(steps.max() / steps[:int(np.ceil(path.lap))].max())
+            gci = np.array(gci)
+            d = (f"{min(drifts):.1e} / {np.median(drifts):.1e} / {max(drifts):.1e}" if drifts
+                 else "- (no period)")
+            s = f"{settled}/{count}" if drifts else "-"
+            j = f"{max(jumps):.2f}" if jumps else "-"
+            print(f"| {name} | {mode} | {complete}/{count} | {gci.min():.4f} | "
+                  f"{np.median(gci):.4f} | {gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
+                  f"{s} | {j} | {np.median(us):.1f} |", flush=True)
 
 
-def latency():
-    print("\n### adaptive one point per call\n")
-    print("| test | median us | 99th percentile us | worst us | worst at point | GCI |")
-    print("|---|---|---|---|---|---|")
-    for name in ("paper_test1", "paper_test2"):
-        t = task(name)
-        model = t.model()
-        path = t.path(model)
-        q = aej.start_posture(t).q
-        options = dataclasses.replace(t.settings.options_for(Adaptive), chunk=1)
-        method = Adaptive(model, t.settings, options)
-        method.begin(path.targets, q, path)
-        f, x = model.fixed_coefficients(), model.task_position(q)
-        times, ci = [], []
-        for k in range(len(path.targets)):
-            start = time.perf_counter()
-            point = method.solve_points(q, x, k, f)[0]
-            times.append(time.perf_counter() - start)
-            q, x, f = point.q, point.x, point.f
-            ci.append(point.ci)
-        us = np.array(times) * 1e6
-        print(f"| {name} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | {us.max():.1f} | "
-              f"{int(np.argmax(us))} | {np.mean(ci):.4f} |")
+def control_loop(t, mode_options):
+    """Seconds of every point solved one per call, as a control loop calls the method."""
+    model = t.model()
+    path = t.path(model)
+    q = aej.start_posture(t).q
+    options = dataclasses.replace(mode_options, chunk=1)
+    method = Adaptive(model, t.settings, options)
+    method.begin(path.targets, q, path)
+    f, x = model.fixed_coefficients(), model.task_position(q)
+    times, ci = [], []
+    for k in range(len(path.targets)):
+        start = time.perf_counter()
+        point = method.solve_points(q, x, k, f)[0]
+        times.append(time.perf_counter() - start)
+        q, x, f = point.q, point.x, point.f
+        ci.append(point.ci)
+    return np.array(times), float(np.mean(ci))
+
+
+def latency(runs=3):
+    print(f"\n### adaptive one point per call ({runs} identical runs; a point's time is its "
+          f"least over the runs, which leaves out the machine's own interruptions; the raw "
+          f"worst is the largest single time seen)\n")
+    print("| test | method | median us | 99th percentile us | worst us | worst at point | "
+          "raw worst us | GCI |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, (mode, change) in [(n, m) for n in ("paper_test1", "paper_test2") for m in MODES]:
+        t = change(task(name))
+        measured = [control_loop(t, t.settings.options_for(Adaptive)) for _ in range(runs)]
+        us = np.min([m[0] for m in measured], axis=0) * 1e6
+        raw = max(m[0].max() for m in measured) * 1e6
+        print(f"| {name} | {mode} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | "
+              f"{us.max():.1f} | {int(np.argmax(us))} | {raw:.1f} | {measured[0][1]:.4f} |",
+              flush=True)
 
 
 def cost(paper_rows, repeats):
     print("\n### cost per point\n")
-    print("| task | coefficients | adaptive us/point | other | other us/point | ratio |")
-    print("|---|---|---|---|---|---|")
+    print("| task | coefficients | adaptive us/point (GCI) | steer: false us/point (GCI) | "
+          "other | other us/point (GCI) | adaptive / other | steer: false / other |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, results in paper_rows.items():
-        a = next(pp for label, m, _, pp, _ in results if label == "adaptive")
-        g = next(pp for _, m, _, pp, _ in results if m == "adaptive-grid")
-        print(f"| {name} | 2 | {a * 1e6:.1f} | adaptive-grid (step 0.5) | {g * 1e6:.1f} | "
-              f"grid / adaptive = {g / a:.0f}x |")
+        a = next((r, pp) for label, m, r, pp, _ in results if label == "adaptive")
+        b = next((r, pp) for label, m, r, pp, _ in results if label.startswith("adaptive, steer")
+                 and "searched" not in label)
+        g = next((r, pp) for _, m, r, pp, _ in results if m == "adaptive-grid")
+        print(f"| {name} | 2 | {a[1] * 1e6:.1f} ({a[0].gci:.3f}) | {b[1] * 1e6:.1f} "
+              f"({b[0].gci:.3f}) | adaptive-grid (step 0.5) | {g[1] * 1e6:.1f} ({g[0].gci:.3f}) | "
+              f"{g[1] / a[1]:.0f}x faster | {g[1] / b[1]:.0f}x faster |")
     for path in sorted((ROOT / "tasks").glob("*.yaml")):
         t = aej.load_task(path)
         if path.stem.startswith("paper") or t.model().p > 6:
             continue
-        timings = {}
-        for method in ("adaptive", "pinv"):
-            aej.solve(t, method)
-            _, timings[method] = timed(t, method, repeats)
-        print(f"| {path.stem} | {t.model().p} | {timings['adaptive'] * 1e6:.1f} | pinv | "
-              f"{timings['pinv'] * 1e6:.1f} | adaptive / pinv = "
-              f"{timings['adaptive'] / timings['pinv']:.1f}x |")
+        runs = {}
+        for label, method, variant in (("adaptive", "adaptive", t),
+                                       ("search", "adaptive", searching(t)),
+                                       ("pinv", "pinv", t)):
+            aej.solve(variant, method)
+            runs[label] = timed(variant, method, repeats)
+        (a, ta), (b, tb), (p, tp) = runs["adaptive"], runs["search"], runs["pinv"]
+        print(f"| {path.stem} | {t.model().p} | {ta * 1e6:.1f} ({a.gci:.3f}) | {tb * 1e6:.1f} "
+              f"({b.gci:.3f}) | pinv | {tp * 1e6:.1f} ({p.gci:.3f}) | {ta / tp:.1f}x | "
+              f"{tb / tp:.1f}x |", flush=True)
 
 
 def optimal_growth(sizes):

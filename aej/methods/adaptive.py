@@ -25,9 +25,10 @@ these choices.
 Either kernel runs over chunks of points in one call (CasADi ``mapaccum``); the
 cleanly solved prefix of a chunk is kept. When a point is not reached (no
 convergence, a non-finite value, or psi collapsing on the way), fallbacks in
-order: global candidates, plain RMC with the previous and with the fixed
-coefficients, then the step split into 2, 4, ... sub-steps. Only when all of
-these fail does the point fail.
+order: the step split into 2, 4, ... sub-steps, then plain RMC with the
+previous and with the fixed coefficients (``steer: false``: the global
+candidates first, and plain RMC before the sub-steps). Only when all of these
+fail does the point fail.
 """
 
 from __future__ import annotations
@@ -297,9 +298,11 @@ class Adaptive(BatchedMethod):
         """Global pass + lookahead, then the fallbacks, for the point ``k``."""
         start = time.perf_counter()
         target = self.targets[k]
-        self.fallbacks["global_pass"] += 1
-        starts = self.global_pass(q, x, f_previous, self.options.lookahead_candidates)
-        starts.append(np.array(f_previous, dtype=float))
+        starts = [np.array(f_previous, dtype=float)]
+        if not self.steered:        # the steered kernel ranks the box itself, at every point
+            self.fallbacks["global_pass"] += 1
+            starts = self.global_pass(q, x, f_previous,
+                                      self.options.lookahead_candidates) + starts
         first = self._lookahead(q, x, k, starts)
         out = self._single(q, x, target, first)
         result = self._chunk_results(out, 1)[0] if out is not None else None
@@ -307,25 +310,42 @@ class Adaptive(BatchedMethod):
             result = self._fallbacks(q, x, target, f_previous, starts)
         if result is None:
             raise PointFailure(
-                f"not reached with the continuous search from {len(starts)} global candidates, "
-                f"plain RMC with the previous and the fixed coefficients, or up to "
+                f"not reached with the adaptive kernel from {len(starts)} coefficient "
+                f"start(s), plain RMC with the previous and the fixed coefficients, or up to "
                 f"{self.options.max_substeps} sub-steps", q, 0)
         self.quiet_until = k + 1 + self.options.cooldown
         self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
         return result
 
     def _fallbacks(self, q, x, target, f_previous, starts):
+        # Steered, the fallbacks that keep the method's own kernel come first (its point is a
+        # function of the posture); plain RMC with other coefficients last.
+        order = ((self._split, self._plain) if self.steered
+                 else (self._from_candidates, self._plain, self._split))
+        for fallback in order:
+            result = fallback(q, x, target, f_previous, starts)
+            if result is not None:
+                return result
+        return None
+
+    def _from_candidates(self, q, x, target, f_previous, starts):
         for f_start in starts:
             self.fallbacks["candidates"] += 1
             out = self._single(q, x, target, f_start)
             if out is not None:
                 return self._chunk_results(out, 1)[0]
+        return None
+
+    def _plain(self, q, x, target, f_previous, starts):
         for f_fixed in (f_previous, self.model.fixed_coefficients()):
             self.fallbacks["plain_rmc"] += 1
             try:
                 return self.resolve_point(q, x, target, f_fixed)
             except PointFailure:
                 continue
+        return None
+
+    def _split(self, q, x, target, f_previous, starts):
         pieces = 2
         while pieces <= self.options.max_substeps:
             self.fallbacks["substeps"] += 1
@@ -340,7 +360,7 @@ class Adaptive(BatchedMethod):
         for k in range(1, pieces + 1):
             waypoint = start_x + (np.asarray(target) - start_x) * k / pieces
             out = None
-            for f_start in [f] + self.global_pass(q, x, f, 3):
+            for f_start in [f] + ([] if self.steered else self.global_pass(q, x, f, 3)):
                 out = self._single(q, x, waypoint, f_start)
                 if out is not None:
                     break
