@@ -154,3 +154,21 @@ def test_a_method_run_twice_gives_the_same_joints_and_figures(model):
     again = follow(model, method, path.targets, q0, path=path)
     assert np.array_equal(np.array(fresh.q), np.array(again.q))
     assert untimed(method.report()) == expected
+
+
+def test_adaptive_is_predictable_from_nearby_starts(model):
+    # Steered, a point is a function of the posture it starts from: three starts within
+    # 0.05 of Fig. 4's posture are drawn to the same orbit, locked within two laps, and their
+    # GCIs agree to the bound of 0.03 (the search, steer: false, gave 0.29 to 0.63 from these
+    # starts when this was written).
+    starts = [FIG4, {"d1": 1.1, "d4": 0.04}, {"d1": 1.03, "d4": -0.045}]
+    task = aej.Task(model, path=SMALL)
+    runs = [aej.solve(task.with_initial(s), "adaptive") for s in starts]
+    for run in runs:
+        assert run.complete and run.summary["cyclicity"]["transient_points"] <= 200
+    gci = [run.gci for run in runs]
+    assert max(gci) - min(gci) <= 0.03
+    # the orbits agree to within the joins' tolerance: one joint step of the first lap
+    within = max(run.summary["lock"]["join_within"] for run in runs)
+    last = [run.joints[-100:] for run in runs]
+    assert max(np.abs(a - last[0]).max() for a in last) <= 2 * within

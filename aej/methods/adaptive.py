@@ -299,10 +299,12 @@ class Adaptive(BatchedMethod):
         start = time.perf_counter()
         target = self.targets[k]
         starts = [np.array(f_previous, dtype=float)]
-        if not self.steered:        # the steered kernel ranks the box itself, at every point
+        # Steered, the kernel ranks the box itself at every point; only the first point,
+        # which has no previous coefficients of its own, starts from the box's best.
+        if not self.steered or k == 0:
             self.fallbacks["global_pass"] += 1
-            starts = self.global_pass(q, x, f_previous,
-                                      self.options.lookahead_candidates) + starts
+            count = 1 if self.steered else self.options.lookahead_candidates
+            starts = self.global_pass(q, x, f_previous, count) + starts
         first = self._lookahead(q, x, k, starts)
         out = self._single(q, x, target, first)
         result = self._chunk_results(out, 1)[0] if out is not None else None
