@@ -153,6 +153,7 @@ class Adaptive(BatchedMethod):
     def _reset(self):
         """The state of one run: a run never depends on the runs before it."""
         self.lock = None
+        self.first_f = None
         self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
         self.worst_event_s = 0.0
         self.quiet_until = 0
@@ -164,6 +165,12 @@ class Adaptive(BatchedMethod):
         super().begin(targets, q0, path)
         self._reset()
         o = self.options
+        if self.steered and q0 is not None:
+            # The first point has no coefficients of its own: it starts from the box's best
+            # at the start posture, chosen here, before the run.
+            self.fallbacks["global_pass"] += 1
+            self.first_f = self.global_pass(q0, self.model.task_position(q0),
+                                            self.model.fixed_coefficients())[0]
         if o.lock and self.closure == "position" and path is not None and path.period:
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
@@ -299,12 +306,12 @@ class Adaptive(BatchedMethod):
         start = time.perf_counter()
         target = self.targets[k]
         starts = [np.array(f_previous, dtype=float)]
-        # Steered, the kernel ranks the box itself at every point; only the first point,
-        # which has no previous coefficients of its own, starts from the box's best.
-        if not self.steered or k == 0:
+        if not self.steered:    # steered, the kernel ranks the box itself at every point
             self.fallbacks["global_pass"] += 1
-            count = 1 if self.steered else self.options.lookahead_candidates
-            starts = self.global_pass(q, x, f_previous, count) + starts
+            starts = self.global_pass(q, x, f_previous,
+                                      self.options.lookahead_candidates) + starts
+        elif k == 0 and self.first_f is not None:
+            starts = [self.first_f] + starts
         first = self._lookahead(q, x, k, starts)
         out = self._single(q, x, target, first)
         result = self._chunk_results(out, 1)[0] if out is not None else None
