@@ -103,6 +103,23 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
                         "converged", "psi_min", "residual", "S"])
 
 
+def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
+    """Up to ``unroll`` guarded RMC steps from q towards F(target, q) = 0, h_f(q) = level
+    (f held): (q, x at q, iterations, still active, smallest psi on the way)."""
+    fn = model.functions
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    for _ in range(unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
+                                target - x, level - fn["constraints"](q, f))
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
+    return q, task_position_sx(model, q, x), iterations, active, psi_min
+
+
 def steering_measure(model):
     """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
     the self-motion climbs: log psi of every matrix the point depends on, the conditioning
@@ -174,18 +191,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     level = fn["constraints"](q0, f) + s * w
 
-    q, x = q0, x_guess
-    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
-    for _ in range(unroll):
-        x = task_position_sx(model, q, x)
-        J_x, J_q = fn["jacobians"](x, q)
-        step_psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
-                                     target - x, level - fn["constraints"](q, f))
-        psi_min = ca.if_else(active, ca.fmin(psi_min, step_psi), psi_min)
-        q = q + active * dq
-        iterations = iterations + active
-        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
-    x = task_position_sx(model, q, x)
+    q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
+                                                      tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
     if final_steps:
@@ -219,18 +226,8 @@ def levels_point(model, tolerance, unroll):
     f, c, target = ca.SX.sym("f", p), ca.SX.sym("c", r), ca.SX.sym("target", m)
     w, q_root = ca.SX.sym("w"), ca.SX.sym("q_root", n)
     level = (1 - w) * fn["constraints"](q0, f) + w * c
-    q, x = ca.if_else(w >= 1, q_root, q0), x_guess
-    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
-    for _ in range(unroll):
-        x = task_position_sx(model, q, x)
-        J_x, J_q = fn["jacobians"](x, q)
-        psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
-                                target - x, level - fn["constraints"](q, f))
-        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
-        q = q + active * dq
-        iterations = iterations + active
-        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
-    x = task_position_sx(model, q, x)
+    q, x, iterations, active, psi_min = _rmc_to_level(
+        model, ca.if_else(w >= 1, q_root, q0), x_guess, f, level, target, tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
     S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
     _, psi, ci = log_psi_sx(S)
