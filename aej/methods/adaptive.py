@@ -55,37 +55,43 @@ from .registry import register
 class AdaptiveOptions(BatchOptions):
     """``solver.adaptive`` in a task file."""
 
-    coefficient_steps: int = option(2, "Newton steps on f before each of the first RMC "
-                                       "iterations of a point", minimum=0, maximum=16)
-    improve_iterations: int = option(3, "how many of a point's first RMC iterations improve f",
+    coefficient_steps: int = option(2, "Newton steps on f (steered: on the previous f and "
+                                       "again on the better start; search: before each of "
+                                       "the first RMC iterations)", minimum=0, maximum=16)
+    improve_iterations: int = option(3, "search: how many of a point's first RMC iterations "
+                                        "improve f",
                                      minimum=0, maximum=64)
     final_steps: int = option(2, "Newton steps on f at the posture reached", minimum=0,
                               maximum=16)
     newton_limit: int = option(6, "above this many coefficients, gradient steps (O(p)) instead "
                                   "of Newton steps", minimum=0, maximum=64)
-    global_below: float = option(0.5, "global pass and lookahead when the CI falls below this "
-                                      "fraction of the best CI reached so far",
+    global_below: float = option(0.5, "search: global pass and lookahead when the CI falls "
+                                      "below this fraction of the best CI reached so far",
                                  minimum=0.0, maximum=1.0)
-    cooldown: int = option(16, "points between two such passes", minimum=0, maximum=10**6)
-    lookahead: int = option(64, "points followed from each candidate of a pass (0: none)",
+    cooldown: int = option(16, "search: points between two such passes", minimum=0, maximum=10**6)
+    lookahead: int = option(64, "search: points followed from each candidate of a pass "
+                                 "(0: none)",
                             minimum=0, maximum=4096)
-    lookahead_candidates: int = option(4, "global candidates the lookahead compares",
+    lookahead_candidates: int = option(4, "search: global candidates the lookahead compares",
                                        minimum=1, maximum=64)
-    lookahead_every: int = option(0, "also run a pass every this many points (0: never)",
+    lookahead_every: int = option(0, "search: also run a pass every this many points (0: never)",
                                   minimum=0, maximum=10**6)
-    near_best: float = option(0.02, "global candidates within this CI of the best compete",
+    near_best: float = option(0.02, "search: global candidates within this CI of the best "
+                                     "compete",
                               minimum=0.0, maximum=1.0)
-    switch_margin: float = option(0.02, "a pass leaves the current f only for this much more "
-                                        "mean CI", minimum=0.0, maximum=1.0)
-    proximal: float = option(1e-3, "weight of -|(f - f_previous)/span|^2 in the objective",
+    switch_margin: float = option(0.02, "search: a pass leaves the current f only for this "
+                                        "much more mean CI", minimum=0.0, maximum=1.0)
+    proximal: float = option(1e-3, "search: weight of -|(f - f_previous)/span|^2 in the "
+                                   "objective",
                              minimum=0.0, maximum=1.0)
-    max_global_candidates: int = option(4096, "a coefficient grid larger than this is replaced "
-                                              "by a seeded sample of the box",
+    max_global_candidates: int = option(4096, "the box's candidates: a grid larger than this is "
+                                              "replaced by a seeded sample of the box",
                                         minimum=1, maximum=1_000_000)
     max_substeps: int = option(16, "the last fallback splits a step into up to this many",
                                minimum=1, maximum=1024)
-    lock: bool = option(True, "on a path with a period, repeat the second period's coefficients "
-                              "and constraint levels after it (aej.methods.lock)")
+    lock: bool = option(True, "on a path with a period, lock the coefficients and constraint "
+                              "levels to it (steered: once the run repeats itself; search: "
+                              "the second period, blended onto) (aej.methods.lock)")
     steer: bool = option(True, "coefficients and self-motion as functions of the posture "
                                "(aej.kernels.point.steered_point); false: the warm-started "
                                "search with global passes and lookahead")
@@ -107,6 +113,7 @@ def global_candidates(model, options):
 
 
 def steers(options, closure):
+    """Whether ``adaptive`` steers: the steered step holds its levels at position level."""
     return options.steer and closure == "position"
 
 
