@@ -252,19 +252,21 @@ def optimal_growth(sizes):
 
 def scaling(repeats, sizes, points):
     print(f"\n### scaling: planar nR chains, circle of {points} points, p = n - 2\n")
-    print("| n | p | adaptive us/point | GCI | pinv us/point |")
-    print("|---|---|---|---|---|")
+    print("| n | p | adaptive us/point | GCI | steer: false us/point | GCI | pinv us/point |")
+    print("|---|---|---|---|---|---|---|")
     for n in sizes:
         model = aej.load_robot(f"planar_{n}r")
         home = model.configurations["home"]
         center = model.task_position(home) - np.array([0.3, 0.0])
         t = aej.Task(model, targets=circle(center, 0.3, 1, points, (0, 1)),
                      initial=dict(zip(model.joints[:-2], home[:-2])))
-        for method in ("adaptive", "pinv"):
-            aej.solve(t, method)
+        for variant, method in ((t, "adaptive"), (searching(t), "adaptive"), (t, "pinv")):
+            aej.solve(variant, method)
         a, ta = timed(t, "adaptive", repeats)
+        b, tb = timed(searching(t), "adaptive", repeats)
         _, tp = timed(t, "pinv", repeats)
-        print(f"| {n} | {model.p} | {ta * 1e6:.1f} | {a.gci:.4f} | {tp * 1e6:.1f} |", flush=True)
+        print(f"| {n} | {model.p} | {ta * 1e6:.1f} | {a.gci:.4f} | {tb * 1e6:.1f} | {b.gci:.4f} | "
+              f"{tp * 1e6:.1f} |", flush=True)
 
 
 def main():
