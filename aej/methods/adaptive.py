@@ -171,14 +171,13 @@ class Adaptive(BatchedMethod):
     def begin(self, targets, q0=None, path=None):
         super().begin(targets, q0, path)
         self._reset()
-        o = self.options
         if self.steered and q0 is not None:
             # The first point has no coefficients of its own: it starts from the box's best
             # at the start posture, chosen here, before the run.
             self.fallbacks["global_pass"] += 1
             self.first_f = self.global_pass(q0, self.model.task_position(q0),
                                             self.model.fixed_coefficients())[0]
-        if o.lock and self.closure == "position" and path is not None and path.period:
+        if self.levels is not None and path is not None and path.period:
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
                 self.lock = lock
@@ -292,21 +291,29 @@ class Adaptive(BatchedMethod):
                 count = min(count, due - k)
             out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
             good = accepted_prefix(out, count)
-            ci = (out.ci[0, :good] if "ci" in out
-                  else np.array([r.ci for r in self._chunk_results(out, good)]))
-            # "low" is relative to the best CI this path has reached: robots whose CI is
-            # small by nature (mixed units, say) are not searched again at every point.
-            self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
-            low = np.flatnonzero(ci < o.global_below * self.best_ci)
-            low = low[low + k >= self.quiet_until] if not self.steered else low[:0]
-            if low.size:
-                good = int(low[0]) + 1  # keep the low point; the pass comes at the next one
-                self.pass_due = True
+            if not self.steered:    # steered, the kernel ranks the box at every point
+                good = self._up_to_low(out, good, k)
             kept = self._kept(out, good, k)
             if kept is not None:
                 return kept
         self.pass_due = False
         return [self._event(q, x, k, f_previous)]
+
+    def _up_to_low(self, out, good, k):
+        """The search: how many of a chunk's ``good`` points to keep when the CI falls low
+        (up to the low point; the global pass comes at the next one)."""
+        o = self.options
+        ci = (out.ci[0, :good] if "ci" in out
+              else np.array([r.ci for r in self._chunk_results(out, good)]))
+        # "low" is relative to the best CI this path has reached: robots whose CI is
+        # small by nature (mixed units, say) are not searched again at every point.
+        self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
+        low = np.flatnonzero(ci < o.global_below * self.best_ci)
+        low = low[low + k >= self.quiet_until]
+        if low.size:
+            self.pass_due = True
+            return int(low[0]) + 1
+        return good
 
     def _event(self, q, x, k, f_previous):
         """Global pass + lookahead, then the fallbacks, for the point ``k``."""
