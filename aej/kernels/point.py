@@ -46,6 +46,18 @@ def _guarded_step(model, J_x, J_q, H, task_error, lower):
     return psi, dq
 
 
+def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
+    """The outputs every extended-Jacobian point function ends with, and their names: the
+    CI (k <= 2) or psi of the conditioning matrix at the posture reached, the iterations,
+    whether it converged, the smallest psi on the way, |F(target, q)| and S flattened."""
+    S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
+    _, psi, ci = log_psi_sx(S)
+    exact = conditioning_size(model) <= 2
+    return ([ci if exact else psi, iterations, 1 - active, psi_min,
+             ca.norm_2(model.functions["closure"](target, q)), ca.reshape(S, S.numel(), 1)],
+            ["ci" if exact else "psi", "iterations", "converged", "psi_min", "residual", "S"])
+
+
 def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
                             improve_iterations=None, final_steps=0, proximal=0.0,
                             closure="velocity"):
@@ -90,17 +102,10 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
         # Polish f at the posture reached: the coefficients the point reports and the
         # next point starts from.
         f = improve(objective, f, J_q, rows, low, high, final_steps, newton, f0)
-    S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
-    _, psi, ci = log_psi_sx(S)
-    residual = ca.norm_2(fn["closure"](target, q))
-    exact = conditioning_size(model) <= 2
     name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{closure}_point"
-    return ca.Function(name, [q0, f0, x_guess, target],
-                       [q, f, x, ci if exact else psi, iterations, 1 - active, psi_min, residual,
-                        ca.reshape(S, S.numel(), 1)],
-                       ["q", "f", "x_guess", "target"],
-                       ["q_next", "f_next", "x_next", "ci" if exact else "psi", "iterations",
-                        "converged", "psi_min", "residual", "S"])
+    values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
+    return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values,
+                       ["q", "f", "x_guess", "target"], ["q_next", "f_next", "x_next"] + names)
 
 
 def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
@@ -197,16 +202,10 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     rows = constraint_rows(model, q)
     if final_steps:
         f = improve(objective, f, J_q, rows, low, high, final_steps, newton)
-    S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
-    _, psi_end, ci = log_psi_sx(S)
-    residual = ca.norm_2(fn["closure"](target, q))
-    exact = conditioning_size(model) <= 2
+    values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
-                       [q, f, x, ci if exact else psi_end, iterations, 1 - active, psi_min,
-                        residual, ca.reshape(S, S.numel(), 1)],
-                       ["q", "f", "x_guess", "target"],
-                       ["q_next", "f_next", "x_next", "ci" if exact else "psi", "iterations",
-                        "converged", "psi_min", "residual", "S"])
+                       [q, f, x] + values, ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next"] + names)
 
 
 def levels_point(model, tolerance, unroll):
@@ -229,16 +228,11 @@ def levels_point(model, tolerance, unroll):
     q, x, iterations, active, psi_min = _rmc_to_level(
         model, ca.if_else(w >= 1, q_root, q0), x_guess, f, level, target, tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
-    S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    _, psi, ci = log_psi_sx(S)
-    residual = ca.norm_2(fn["closure"](target, q))
-    exact = conditioning_size(model) <= 2
+    values, names = _reached(model, q, f, J_q, constraint_rows(model, q), target, iterations,
+                             active, psi_min)
     return ca.Function(f"{model.name}_levels_point", [q0, x_guess, f, c, w, q_root, target],
-                       [q, x, f, ci if exact else psi, iterations, 1 - active, psi_min, residual,
-                        ca.reshape(S, S.numel(), 1)],
-                       ["q", "x_guess", "f", "c", "w", "q_root", "target"],
-                       ["q_next", "x_next", "f_next", "ci" if exact else "psi", "iterations",
-                        "converged", "psi_min", "residual", "S"])
+                       [q, x, f] + values, ["q", "x_guess", "f", "c", "w", "q_root", "target"],
+                       ["q_next", "x_next", "f_next"] + names)
 
 
 def baseline_point(model, rule, tolerance, unroll, damping, adaptive_damping, gain, objective):
