@@ -19,8 +19,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .symbolic import (coefficient_box, conditioning_matrix_sx, constraint_rows, improve,
-                       log_psi_sx, objective_function, rows_matrix, symbols, task_position_sx)
+from .symbolic import (coefficient_box, conditioning_matrix_sx, constraint_rows, context_symbols,
+                       improve, log_psi_of_f, log_psi_sx, objective_function, psi_context,
+                       rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
 PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
@@ -86,8 +87,8 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
         J_x, J_q = fn["jacobians"](x, q)
         rows = constraint_rows(model, q)
         if coefficient_steps and iteration < improve_iterations:
-            f = ca.if_else(active, improve(objective, f, J_q, rows, low, high,
-                                           coefficient_steps, newton, f0), f)
+            f = ca.if_else(active, improve(objective, f, psi_context(model, J_q, rows), low,
+                                           high, coefficient_steps, newton, f0), f)
         lower = (fn["constraints"](q0, f) - fn["constraints"](q, f) if closure == "position"
                  else zeros)
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(rows, f), target - x, lower)
@@ -101,7 +102,8 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
     if coefficient_steps and final_steps:
         # Polish f at the posture reached: the coefficients the point reports and the
         # next point starts from.
-        f = improve(objective, f, J_q, rows, low, high, final_steps, newton, f0)
+        f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
+                    newton, f0)
     name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{closure}_point"
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values,
@@ -170,21 +172,22 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     newton = p <= newton_limit
     objective = objective_function(model, newton)
     candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
-    psi_all = psi_function(model, candidates.shape[1])
+    psi_all = _PsiOfCandidates(model, candidates.shape[1])
     gradient, curvature = steering_measure(model)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
     rows0 = constraint_rows(model, q0)
     # Coefficients: the best candidate of the box against the previous ones improved.
-    psi = psi_all(candidates, J_q0, *rows0)
+    context0 = psi_context(model, J_q0, rows0)
+    psi = psi_all.mapped(candidates, *context0)
     best = ca.mmax(psi)
     top = psi >= best
     f_box = ca.mtimes(candidates, top.T) / ca.sum2(top)
-    f_warm = improve(objective, f0, J_q0, rows0, low, high, coefficient_steps, newton)
-    psi_warm = objective(f_warm, J_q0, *rows0, f_warm)[0]
+    f_warm = improve(objective, f0, context0, low, high, coefficient_steps, newton)
+    psi_warm = objective(f_warm, *context0, f_warm)[0]
     f = ca.if_else(ca.log(best + 1e-300) > psi_warm, f_box, f_warm)
-    f = improve(objective, f, J_q0, rows0, low, high, coefficient_steps, newton)
+    f = improve(objective, f, context0, low, high, coefficient_steps, newton)
     # Self-motion up the steering measure, no faster than the task moves the joints.
     J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
     g = gradient(q0, f, x_guess)
@@ -201,7 +204,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
     if final_steps:
-        f = improve(objective, f, J_q, rows, low, high, final_steps, newton)
+        f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps, newton)
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
                        [q, f, x] + values, ["q", "f", "x_guess", "target"],
@@ -299,13 +302,27 @@ def baseline_point(model, rule, tolerance, unroll, damping, adaptive_damping, ga
                         "residual", "G", "lambda2"])
 
 
-def psi_function(model, count):
+class _PsiOfCandidates:
+    """psi of each of ``count`` coefficient vectors at one posture: ``mapped`` takes the
+    candidates (p x count) and ``psi_context``'s pieces, ``function`` (candidates, J_q,
+    A_0..A_p) builds the pieces itself."""
+
+    def __init__(self, model, count, form=None):
+        f, context = ca.SX.sym("f", model.p), context_symbols(model, form)
+        psi = ca.exp(log_psi_of_f(model, f, context, form))
+        single = ca.Function(f"{model.name}_psi", [f] + context, [psi])
+        self.mapped = single.map(f"{model.name}_psi_{count}", "serial", count,
+                                 list(range(1, len(context) + 1)), [])
+        candidates = ca.SX.sym("candidates", model.p, count)
+        _, J_q, rows = symbols(model)
+        self.function = ca.Function(
+            f"{model.name}_psi_{count}", [candidates, J_q] + rows,
+            [self.mapped(candidates, *psi_context(model, J_q, rows, form))])
+
+
+def psi_function(model, count, form=None):
     """(candidates (p x count), J_q, A_0..A_p) -> psi of each candidate (1 x count)."""
-    f, J_q, rows = symbols(model)
-    _, psi, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, rows_matrix(rows, f)))
-    single = ca.Function(f"{model.name}_psi", [f, J_q] + rows, [psi])
-    return single.map(f"{model.name}_psi_{count}", "serial", count,
-                      list(range(1, model.p + 3)), [])
+    return _PsiOfCandidates(model, count, form).function
 
 
 def maximizer_function(model, steps, newton_limit=6):
@@ -314,7 +331,7 @@ def maximizer_function(model, steps, newton_limit=6):
     objective = objective_function(model, newton, 0.0)
     f, J_q, rows = symbols(model)
     low, high = coefficient_box(model)
-    best = improve(objective, f, J_q, rows, low, high, steps, newton)
+    best = improve(objective, f, psi_context(model, J_q, rows), low, high, steps, newton)
     return ca.Function(f"{model.name}_maximize_{steps}", [f, J_q] + rows, [best])
 
 

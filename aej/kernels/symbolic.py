@@ -7,6 +7,13 @@
   geometric to the arithmetic mean of the squared singular values. It is
   smooth, 1 exactly where CI = 1 and 0 exactly where CI = 0; for k = 2 it
   equals 2 CI / (1 + CI^2), so its maximizer is exactly the CI's.
+- ``psi_context`` and ``log_psi_of_f``: log psi as a function of the
+  coefficients at one posture, from pieces computed once a posture. Where the
+  conditioning matrix is larger than 3 x 3 and r is smaller, its determinant is
+  taken through the null space of J_q (the null-space form): with J_q^T = Q R
+  and U an orthonormal basis of J_q's null space, det J_eq^2 = det R^2 det(H U)^2
+  and det S^2 = det J_eq^2 / det H_a^2, so each coefficient vector costs an r x r
+  determinant instead of a k x k factorization.
 - ``objective_function`` and ``improve``: projected ascent steps on log psi
   over the coefficient box.
 - ``task_position_sx``: x(q), from the forward map or by Newton on F(x, q) = 0.
@@ -25,17 +32,21 @@ def conditioning_matrix_sx(model, J_q, H):
     return J_q[:, b] - ca.mtimes(J_q[:, a], ca.solve(H[:, a], H[:, b]))
 
 
+def log_det_sq_sx(A):
+    """log det(A)^2 of a square matrix: explicit up to 3 x 3, else through its QR."""
+    if A.shape[0] <= 3:
+        return ca.log(ca.det(A) ** 2 + 1e-300)
+    _, R = ca.qr(A)
+    return ca.sum1(ca.log(ca.diag(R) ** 2 + 1e-300))
+
+
 def log_psi_sx(S):
     """(log psi(S), psi(S), the exact CI where k <= 2, else psi)."""
     k = S.shape[0]
     trace = ca.sumsqr(S)
     if k == 1:
         return ca.SX(0.0), ca.SX(1.0), ca.SX(1.0)
-    if k <= 3:
-        log_det_sq = ca.log(ca.det(S) ** 2 + 1e-300)
-    else:
-        _, R = ca.qr(S)
-        log_det_sq = ca.sum1(ca.log(ca.diag(R) ** 2 + 1e-300))
+    log_det_sq = log_det_sq_sx(S)
     log_psi = np.log(k) + log_det_sq / k - ca.log(trace + 1e-300)
     psi = ca.exp(log_psi)
     if k == 2:
@@ -74,24 +85,97 @@ def coefficient_box(model):
             ca.DM([c.high for c in model.coefficients]))
 
 
-def objective_function(model, newton, proximal=0.0):
-    """(f, J_q, A_0..A_p, f_anchor) -> log psi - proximal |(f - f_anchor)/span|^2, gradient[, Hessian]."""
-    f, J_q, rows = symbols(model)
+def null_space_form(model):
+    """Whether log psi of f is taken in the null-space form (see the module's notes): where
+    the conditioning matrix (k x k) needs a QR for its determinant and r < k."""
+    k = model.m if model.eliminate else model.n
+    return k > 3 and model.r < k
+
+
+def null_space_sx(M):
+    """(U, log det R^2) for a full-row-rank M (m x n, m < n): U (n x n-m) an orthonormal
+    basis of M's null space and R the triangle of M^T = Q R (Householder reflections)."""
+    m, n = M.shape
+    A = M.T
+    reflections, log_det_sq = [], 0
+    for k in range(m):
+        x = A[k:, k]
+        alpha = -ca.if_else(x[0] >= 0, 1, -1) * ca.norm_2(x)
+        v = ca.vertcat(x[0] - alpha, x[1:])
+        beta = 2 / (ca.sumsqr(v) + 1e-300)
+        A[k:, k:] = A[k:, k:] - beta * ca.mtimes(v, ca.mtimes(v.T, A[k:, k:]))
+        reflections.append((v, beta))
+        log_det_sq = log_det_sq + ca.log(alpha ** 2 + 1e-300)
+    U = ca.vertcat(ca.SX.zeros(m, n - m), ca.SX.eye(n - m))
+    for k in reversed(range(m)):
+        v, beta = reflections[k]
+        U[k:, :] = U[k:, :] - beta * ca.mtimes(v, ca.mtimes(v.T, U[k:, :]))
+    return U, log_det_sq
+
+
+def psi_context(model, J_q, rows, form=None):
+    """The pieces of log psi that do not depend on f, at one posture: J_q and A_0..A_p, and in
+    the null-space form also A_j U (r x r each) and log det R^2 (``null_space_sx`` of J_q).
+    ``form``: None (the model's, ``null_space_form``), "direct" or "null_space"."""
+    if not _uses_null_space(model, form):
+        return [J_q] + list(rows)
+    U, log_det_r = null_space_sx(J_q)
+    return [J_q] + list(rows) + [ca.mtimes(A, U) for A in rows] + [log_det_r]
+
+
+def context_symbols(model, form=None):
+    """Fresh symbols shaped as ``psi_context``'s pieces."""
+    _, J_q, rows = symbols(model)
+    if not _uses_null_space(model, form):
+        return [J_q] + rows
+    r = model.r
+    return ([J_q] + rows + [ca.SX.sym(f"B_{k}", r, r) for k in range(model.p + 1)]
+            + [ca.SX.sym("log_det_r")])
+
+
+def log_psi_of_f(model, f, context, form=None):
+    """log psi of the conditioning matrix at coefficients f, from ``psi_context``'s pieces."""
+    p = model.p
+    J_q, rows = context[0], context[1:p + 2]
+    H = rows_matrix(rows, f)
+    if not _uses_null_space(model, form):
+        return log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
+    log_det_eq = context[-1] + log_det_sq_sx(rows_matrix(context[p + 2:2 * p + 3], f))
+    if not model.eliminate:
+        k = model.n
+        return np.log(k) + log_det_eq / k - ca.log(ca.sumsqr(J_q) + ca.sumsqr(H) + 1e-300)
+    k = model.m
+    a = list(model.eliminate)
+    S = conditioning_matrix_sx(model, J_q, H)
+    return (np.log(k) + (log_det_eq - log_det_sq_sx(H[:, a])) / k
+            - ca.log(ca.sumsqr(S) + 1e-300))
+
+
+def _uses_null_space(model, form):
+    if form not in (None, "direct", "null_space"):
+        raise ValueError(f"form: {form!r}; allowed: None, 'direct', 'null_space'")
+    return null_space_form(model) if form is None else form == "null_space"
+
+
+def objective_function(model, newton, proximal=0.0, form=None):
+    """(f, context..., f_anchor) -> log psi - proximal |(f - f_anchor)/span|^2, gradient[,
+    Hessian], the context being ``psi_context``'s pieces at one posture."""
+    f = ca.SX.sym("f", model.p)
+    context = context_symbols(model, form)
     anchor = ca.SX.sym("f_anchor", model.p)
-    log_psi, _, _ = log_psi_sx(conditioning_matrix_sx(model, J_q, rows_matrix(rows, f)))
+    log_psi = log_psi_of_f(model, f, context, form)
     if proximal:
         span = ca.DM([c.high - c.low for c in model.coefficients])
         log_psi = log_psi - proximal * ca.sumsqr((f - anchor) / span)
-    rows = rows + [anchor]
     if newton:
         hessian, gradient = ca.hessian(log_psi, f)
         outputs = [log_psi, gradient, hessian]
     else:
         outputs = [log_psi, ca.gradient(log_psi, f)]
-    return ca.Function(f"{model.name}_log_psi", [f, J_q] + rows, outputs)
+    return ca.Function(f"{model.name}_log_psi", [f] + context + [anchor], outputs)
 
 
-def improve(objective, f, J_q, rows, low, high, steps, newton, anchor=None):
+def improve(objective, f, context, low, high, steps, newton, anchor=None):
     """``steps`` projected ascent steps on log psi, each the best of five candidates.
 
     Coefficients at a bound whose gradient points out of the box are held
@@ -106,12 +190,12 @@ def improve(objective, f, J_q, rows, low, high, steps, newton, anchor=None):
     p = f.shape[0]
     span = ca.DM(high - low)
     eps = 1e-12 * span
-    rows = list(rows) + [f if anchor is None else anchor]
+    inputs = list(context) + [f if anchor is None else anchor]
     for _ in range(steps):
         if newton:
-            value, gradient, hessian = objective(f, J_q, *rows)
+            value, gradient, hessian = objective(f, *inputs)
         else:
-            value, gradient = objective(f, J_q, *rows)
+            value, gradient = objective(f, *inputs)
         held = ca.logic_or(ca.logic_and(f <= low + eps, gradient < 0),
                            ca.logic_and(f >= high - eps, gradient > 0))
         free = 1 - held
@@ -129,7 +213,7 @@ def improve(objective, f, J_q, rows, low, high, steps, newton, anchor=None):
         best_f, best_value = f, value
         for move in candidates:
             candidate = ca.fmin(ca.fmax(f + move, low), high)
-            candidate_value = objective(candidate, J_q, *rows)[0]
+            candidate_value = objective(candidate, *inputs)[0]
             better = candidate_value > best_value
             best_f = ca.if_else(better, candidate, best_f)
             best_value = ca.if_else(better, candidate_value, best_value)
