@@ -11,7 +11,7 @@ from aej.conditioning import ci_of
 from aej.driver import follow
 from aej.errors import PointFailure
 from aej.grid import coefficient_grid
-from aej.kernels.bundle import PointKernels
+from aej.kernels.bundle import ChunkSpan, PointKernels
 from aej.kernels.point import extended_jacobian_point, maximizer_function
 from aej.methods import SolverSettings, make_method
 from aej.methods.adaptive import Adaptive, AdaptiveOptions
@@ -134,3 +134,30 @@ def test_start_search_finds_a_better_start(model):
     fig4 = follow(model, make_method("adaptive", model, task.settings), targets, q_fig4)
     assert report["best_score"] == pytest.approx(np.sum(searched.ci) / len(targets), abs=1e-9)
     assert np.mean(searched.ci) >= np.mean(fig4.ci)
+
+
+def test_chunk_span_shrinks_after_a_cut_and_doubles_back():
+    class Chains:
+        chunk_size = 64
+        spans = {4: "k4", 8: "k8", 16: "k16", 32: "k32", 64: "k64"}
+
+    span = ChunkSpan(Chains())
+    asked = []
+    for kept_all in (True, False, False, True, True, True, True, True, True):
+        count = span.count(1000)
+        asked.append(count)
+        span.done(count if kept_all else 0, count)
+    assert asked == [64, 64, 4, 4, 8, 16, 32, 64, 64]
+    assert span.count(3) == 3
+
+
+def test_results_do_not_depend_on_the_chunk(model):
+    task, targets, q0 = _paper(model, "paper_test1")
+    runs = []
+    for chunk in (64, 5):
+        options = dataclasses.replace(AdaptiveOptions(), chunk=chunk)
+        runs.append(follow(model, Adaptive(model, task.settings, options), targets, q0))
+    a, b = runs
+    assert a.complete and b.complete
+    assert max(a.iterations) > AdaptiveOptions().unroll     # some calls were cut short
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.f, b.f)

@@ -1,11 +1,21 @@
 """A point function with its compiled single-point, chunk and lookahead kernels.
 
-``PointKernels`` compiles a per-point function (``aej.kernels.point``) once as
-itself, as a ``mapaccum`` chain over ``chunk`` points, and optionally as a
-chain over ``lookahead`` points mapped over several starts on two threads.
-``run`` evaluates a chain on a block of targets and returns its results by
-name; ``accepted_prefix``, ``accepted`` and ``healthy`` are the one test of
-whether a point was solved.
+``PointKernels`` compiles a per-point function (``aej.kernels.point``) once,
+chains the compiled function with ``mapaccum`` over ``chunk`` points and over
+the shorter spans of ``SPANS`` (chaining needs no compilation of its own: CasADi
+calls the compiled point in a loop, as fast as a compiled chain), and
+optionally compiles a chain over ``lookahead`` points mapped over several
+starts on two threads. ``run`` evaluates a chain on a block of targets and
+returns its results by name; ``accepted_prefix``, ``accepted`` and ``healthy``
+are the one test of whether a point was solved.
+
+``ChunkSpan`` says how many points the next call chains: the whole chunk while
+the points come out clean, and after a call cut short (a point stopped short of
+its target, or failed) the shortest span, doubled at every clean call. Points
+that need more than one call's iterations come in runs (a hard stretch of the
+path): a long chain cut at its first point throws away the work of all the
+points after it, again at each point of the run. Results do not depend on the
+span (each point is the same function of the same inputs).
 """
 
 from __future__ import annotations
@@ -17,15 +27,20 @@ from .compile import compile_function
 from .point import PSI_FLOOR, RESIDUAL_BOUND
 
 
+SPANS = (4, 8, 16, 32)
+
+
 class PointKernels:
     def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3):
         self.chunk_size = chunk
         self.point, compiled_point = compile_function(point, compile)
-        chunked, compiled_chunk = compile_function(
-            point.mapaccum(f"{point.name()}_chunk", chunk, accumulate), compile)
         self.single = Kernel(self.point)
-        self.chunk = Kernel(chunked)
-        flags = [compiled_point, compiled_chunk]
+        self.spans = {}
+        for span in sorted({s for s in SPANS if s < chunk} | {chunk}):
+            self.spans[span] = Kernel(self.point.mapaccum(f"{point.name()}_chain_{span}", span,
+                                                          accumulate))
+        self.chunk = self.spans[chunk]
+        flags = [compiled_point]
         self.look_all, self.look_count = None, 0
         if lookahead:
             look, compiled_look = compile_function(
@@ -36,6 +51,14 @@ class PointKernels:
             self.look_all = Kernel(look.map(lookahead_count, "thread", 2))
         self.compiled = all(flags)
         self.output_names = self.single.output_names
+
+    def chain_size(self, count):
+        """The length of the shortest chained kernel of at least ``count`` points."""
+        return min(s for s in self.spans if s >= count)
+
+    def chain(self, count):
+        """The shortest chained kernel of at least ``count`` points."""
+        return self.spans[self.chain_size(count)]
 
     def run(self, kernel, q, f, x, targets):
         """A chained kernel over ``targets`` (count x m, padded with the last one), by name."""
@@ -48,6 +71,30 @@ class PointKernels:
     def one(self, q, f, x, target):
         """The single-point kernel at one target, by name (arrays of one column)."""
         return self.single.named(q, f, x, target)
+
+
+class ChunkSpan:
+    """How many points the next chained call takes (see the module's notes)."""
+
+    def __init__(self, kernels):
+        self.kernels = kernels
+        self.span = kernels.chunk_size
+
+    def reset(self):
+        self.span = self.kernels.chunk_size
+
+    def count(self, available):
+        return min(self.span, available)
+
+    def kernel(self, count):
+        return self.kernels.chain(count)
+
+    def done(self, kept, asked):
+        """After a call that asked for ``asked`` points and kept ``kept`` of them."""
+        if kept < asked:
+            self.span = min(self.kernels.spans)
+        else:
+            self.span = min(2 * self.span, self.kernels.chunk_size)
 
 
 def accepted_mask(out, columns):

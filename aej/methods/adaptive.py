@@ -254,14 +254,17 @@ class Adaptive(BatchedMethod):
 
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
-        size = self.levels.chunk_size
-        count = min(size, len(self.targets) - k, self.lock.period)   # what one period earlier holds
+        span = self.chunk_span(self.levels)
+        # At most what one period earlier holds.
+        count = span.count(min(len(self.targets) - k, self.lock.period))
+        size = self.levels.chain_size(count)
         # Once locked, Newton starts at each target's root: the posture one period earlier.
         f, c, w, roots = self.lock.schedule(range(k, k + count))
         pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
-        out = self.levels.chunk.named(q, x, f[pad].T, c[pad].T, w[pad][None, :], roots[pad].T,
-                                      self.targets[k + pad].T)
+        out = self.levels.spans[size].named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
+                                            roots[pad].T, self.targets[k + pad].T)
         good = accepted_prefix(out, count)
+        span.done(good, count)
         if good:
             return self._chunk_results(out, good)
         # The first point stopped short: go on iterating it with the single-point kernel.
@@ -283,14 +286,18 @@ class Adaptive(BatchedMethod):
             self.pass_due = True
             self.next_periodic = k + o.lookahead_every
         if k > 0 and not self.pass_due:
-            count = min(o.chunk, len(self.targets) - k)
+            count = len(self.targets) - k
             if o.lookahead_every:
                 count = min(count, self.next_periodic - k)
             due = self.lock.free_until(k) if self.lock is not None else None
             if due is not None:
                 count = min(count, due - k)
-            out = self.kernels.run(self.kernels.chunk, q, f_previous, x, self.targets[k:k + count])
+            span = self.chunk_span()
+            count = span.count(count)
+            out = self.kernels.run(span.kernel(count), q, f_previous, x,
+                                   self.targets[k:k + count])
             good = accepted_prefix(out, count)
+            span.done(good, count)
             if not self.steered:    # steered, the kernel ranks the box at every point
                 good = self._up_to_low(out, good, k)
             kept = self._kept(out, good, k)

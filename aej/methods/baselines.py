@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PointFailure
-from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.bundle import PointKernels
 from ..kernels.point import PSI_FLOOR, baseline_point
 from .base import PointResult
 from .batched import BatchedMethod, BatchOptions
@@ -61,8 +61,8 @@ class Baseline(BatchedMethod):
         return results
 
     def solve_points(self, q, x, k, f_previous):
-        out, count = self.solve_chunk(q, f_previous, x, k)
-        kept = self._kept(out, accepted_prefix(out, count), k)
+        out, _, good = self.solve_chunk(q, f_previous, x, k)
+        kept = self._kept(out, good, k)
         if kept is not None:
             return kept
         psi = out.psi_min[0, 0]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conditioning import conditioning_index
-from ..kernels.bundle import accepted, healthy
+from ..kernels.bundle import ChunkSpan, accepted, accepted_prefix, healthy
 from ..kernels.point import PSI_FLOOR
 from ..options import option
 from .base import Method, PointResult
@@ -24,19 +24,39 @@ class BatchOptions:
     """How the compiled kernels are cut: iterations per call and points per chunk."""
 
     unroll: int = option(6, "RMC iterations inside one kernel call", minimum=1, maximum=64)
-    chunk: int = option(64, "points per kernel call", minimum=1, maximum=4096)
+    chunk: int = option(64, "points per kernel call at most (after a call cut short, 4, then "
+                                "doubled at every clean call)", minimum=1, maximum=4096)
 
 
 class BatchedMethod(Method):
     """A method whose ``kernels`` (a ``PointKernels``) solve runs of points."""
 
     kernels = None
+    _spans = None
+
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
+        self._spans = None       # every run starts with whole chunks
+
+    def chunk_span(self, kernels=None):
+        """The ``ChunkSpan`` of ``kernels`` (default ``self.kernels``) in this run."""
+        kernels = kernels or self.kernels
+        if self._spans is None:
+            self._spans = {}
+        key = id(kernels)
+        if key not in self._spans:
+            self._spans[key] = ChunkSpan(kernels)
+        return self._spans[key]
 
     def solve_chunk(self, q, f, x, k):
-        """The chunk kernel from point ``k``; (results, how many leading points were kept)."""
-        count = min(self.kernels.chunk_size, len(self.targets) - k)
-        out = self.kernels.run(self.kernels.chunk, q, f, x, self.targets[k:k + count])
-        return out, count
+        """The chained kernel from point ``k``: (results, points asked for, how many leading
+        points were accepted)."""
+        span = self.chunk_span()
+        count = span.count(len(self.targets) - k)
+        out = self.kernels.run(span.kernel(count), q, f, x, self.targets[k:k + count])
+        good = accepted_prefix(out, count)
+        span.done(good, count)
+        return out, count, good
 
     def _kept(self, out, good, k):
         """The chunk's ``good`` leading points, or point ``k`` iterated on to convergence

@@ -19,7 +19,7 @@ import numpy as np
 from .. import parallel
 from ..driver import follow
 from ..grid import coefficient_grid, first_maximum
-from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.bundle import PointKernels
 from ..kernels.point import extended_jacobian_point
 from .base import Method
 from .batched import BatchedMethod, BatchOptions
@@ -43,8 +43,8 @@ class Fixed(BatchedMethod):
                   else np.asarray(coefficients, dtype=float))
 
     def solve_points(self, q, x, k, f_previous):
-        out, count = self.solve_chunk(q, self.f, x, k)
-        kept = self._kept(out, accepted_prefix(out, count), k)
+        out, _, good = self.solve_chunk(q, self.f, x, k)
+        kept = self._kept(out, good, k)
         if kept is not None:
             return kept
         return [self.solve_point(q, x, self.targets[k], self.f)]
