@@ -43,10 +43,9 @@ class BatchedMethod(Method):
         kernels = kernels or self.kernels
         if self._spans is None:
             self._spans = {}
-        key = id(kernels)
-        if key not in self._spans:
-            self._spans[key] = ChunkSpan(kernels)
-        return self._spans[key]
+        if kernels not in self._spans:
+            self._spans[kernels] = ChunkSpan(kernels)
+        return self._spans[kernels]
 
     def solve_chunk(self, q, f, x, k):
         """The chained kernel from point ``k``: (results, points asked for, how many leading
