@@ -16,6 +16,7 @@ from aej.kernels.point import extended_jacobian_point, maximizer_function
 from aej.methods import SolverSettings, make_method
 from aej.methods.adaptive import Adaptive, AdaptiveOptions
 from aej.rmc import resolve
+from aej.paths import circle
 from aej.start import search_start
 
 SETTINGS = SolverSettings(tolerance=1e-10, max_iterations=100)
@@ -161,3 +162,35 @@ def test_results_do_not_depend_on_the_chunk(model):
     assert a.complete and b.complete
     assert max(a.iterations) > AdaptiveOptions().unroll     # some calls were cut short
     assert np.array_equal(a.q, b.q) and np.array_equal(a.f, b.f)
+
+
+def test_the_self_motion_covers_at_most_half_the_way_to_a_limit():
+    from types import SimpleNamespace
+
+    import casadi as ca
+
+    from aej.kernels.point import _within_limits
+    robot = SimpleNamespace(joints=["a", "b", "c"], limits={"a": [-1.0, 1.0], "b": [0.0, 2.0]})
+    q, v, s = ca.SX.sym("q", 3), ca.SX.sym("v", 3), ca.SX.sym("s")
+    capped = ca.Function("capped", [q, v, s], [_within_limits(robot, q, v, s)])
+    # a moves towards 1 from 0.9: half of 0.1 at speed 2 is s = 0.025.
+    assert float(capped([0.9, 1.0, 0.0], [2.0, 0.0, 5.0], 1.0)) == pytest.approx(0.025)
+    # b moves down from 0.5 at speed 1: s = 0.25; c has no limit.
+    assert float(capped([0.0, 0.5, 9.0], [0.0, -1.0, 100.0], 1.0)) == pytest.approx(0.25)
+    # Far from every limit the length is kept; past a limit, no self-motion outwards.
+    assert float(capped([0.0, 1.0, 0.0], [0.1, 0.1, 1.0], 0.5)) == pytest.approx(0.5)
+    assert float(capped([1.2, 1.0, 0.0], [1.0, 0.0, 0.0], 0.5)) == 0.0
+    assert float(capped([1.2, 1.0, 0.0], [-1.0, 0.0, 0.0], 0.5)) == pytest.approx(0.5)
+
+
+def test_joint_limits_cap_a_chains_self_motion():
+    chain = aej.load_robot("planar_4r")
+    home = chain.configurations["home"]
+    targets = circle(chain.task_position(home) - np.array([0.3, 0.0]), 0.3, 1, 500, (0, 1))
+    task = aej.Task(chain, targets=targets, initial=dict(zip(chain.joints[:2], home[:2])))
+    result = aej.solve(task, "adaptive")
+    assert result.complete
+    # Uncapped, the steered self-motion wound this chain's joints up to 157 rad (GCI 0.198).
+    # Capped it reaches 0.697; the joints still leave their limits, carried by the target
+    # steps' own motion along the constraint surfaces.
+    assert result.gci > 0.5

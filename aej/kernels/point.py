@@ -148,6 +148,18 @@ def steering_measure(model):
                         [ca.jtimes(slope, q, v)]))
 
 
+def _within_limits(model, q, v, s):
+    """The self-motion length s, capped so that the self-motion s v covers at most half the
+    distance from q to each joint limit ahead of it: a limit is approached, never crossed,
+    by the self-motion (the target step alone may still take a joint past it)."""
+    for j, joint in enumerate(model.joints):
+        if joint in model.limits:
+            low, high = model.limits[joint]
+            ahead = ca.if_else(v[j] > 0, high - q[j], q[j] - low)
+            s = ca.fmin(s, 0.5 * ca.fmax(ahead, 0) / (ca.fabs(v[j]) + 1e-300))
+    return s
+
+
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
                   final_steps=0):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
@@ -160,7 +172,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     is projected onto the self-motion through the constraint rows, w = (J_eq^-T g)[m:],
     v = J_eq^-1 [0; w] (J_q v = 0), and the levels move by s w, with s the maximizer of
     the measure's quadratic model along v, capped so that the self-motion is at most
-    the joint motion the target step asks for (no target motion, no self-motion). RMC
+    the joint motion the target step asks for (no target motion, no self-motion) and
+    covers at most half the distance to each joint limit ahead (``_within_limits``). RMC
     then solves [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish
     f at the posture reached (the f the point reports and the next starts from).
     """
@@ -197,6 +210,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     reach = ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300)
     bend = curvature(q0, f, x_guess, v)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
+    s = _within_limits(model, q0, v, s)
     level = fn["constraints"](q0, f) + s * w
 
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
