@@ -27,7 +27,8 @@ from pathlib import Path
 import casadi as ca
 
 from .atomic import write_text
-from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, conditioning_size
+from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND
+from .kernels.symbolic import conditioning_size
 from .methods.adaptive import AdaptiveOptions, adaptive_point
 from .methods.base import SolverSettings
 from .methods.fixed import fixed_point

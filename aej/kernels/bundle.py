@@ -80,9 +80,6 @@ class ChunkSpan:
         self.kernels = kernels
         self.span = kernels.chunk_size
 
-    def reset(self):
-        self.span = self.kernels.chunk_size
-
     def count(self, available):
         return min(self.span, available)
 

@@ -19,19 +19,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .symbolic import (coefficient_box, conditioning_matrix_sx, constraint_rows, context_symbols,
-                       improve, log_psi_of_f, log_psi_sx, objective_function, psi_context,
-                       rows_matrix, symbols, task_position_sx)
+from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
+                       constraint_rows, context_symbols, improve, log_psi_of_f, log_psi_sx,
+                       objective_function, psi_context, rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
 PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
 RESIDUAL_BOUND = 1e-10
 MAX_SECONDARY_STEP = 0.05
-
-
-def conditioning_size(model):
-    """k: the size of the matrix whose CI is reported (m for a Schur complement, else n)."""
-    return model.m if model.eliminate else model.n
 
 
 def _guarded_step(model, J_x, J_q, H, task_error, lower):

@@ -85,10 +85,15 @@ def coefficient_box(model):
             ca.DM([c.high for c in model.coefficients]))
 
 
+def conditioning_size(model):
+    """k: the size of the matrix whose CI is reported (m for a Schur complement, else n)."""
+    return model.m if model.eliminate else model.n
+
+
 def null_space_form(model):
     """Whether log psi of f is taken in the null-space form (see the module's notes): where
     the conditioning matrix (k x k) needs a QR for its determinant and r < k."""
-    k = model.m if model.eliminate else model.n
+    k = conditioning_size(model)
     return k > 3 and model.r < k
 
 

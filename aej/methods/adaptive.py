@@ -43,8 +43,9 @@ from ..grid import coefficient_grid
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
-from ..kernels.point import (conditioning_size, exact_ci_from_psi, extended_jacobian_point,
-                             levels_point, psi_function, steered_point)
+from ..kernels.point import (exact_ci_from_psi, extended_jacobian_point, levels_point,
+                             psi_function, steered_point)
+from ..kernels.symbolic import conditioning_size
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock

@@ -61,7 +61,7 @@ class Baseline(BatchedMethod):
         return results
 
     def solve_points(self, q, x, k, f_previous):
-        out, _, good = self.solve_chunk(q, f_previous, x, k)
+        out, good = self.solve_chunk(q, f_previous, x, k)
         kept = self._kept(out, good, k)
         if kept is not None:
             return kept

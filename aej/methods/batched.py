@@ -48,14 +48,14 @@ class BatchedMethod(Method):
         return self._spans[kernels]
 
     def solve_chunk(self, q, f, x, k):
-        """The chained kernel from point ``k``: (results, points asked for, how many leading
-        points were accepted)."""
+        """The chained kernel from point ``k``: (results, how many leading points were
+        accepted)."""
         span = self.chunk_span()
         count = span.count(len(self.targets) - k)
         out = self.kernels.run(span.kernel(count), q, f, x, self.targets[k:k + count])
         good = accepted_prefix(out, count)
         span.done(good, count)
-        return out, count, good
+        return out, good
 
     def _kept(self, out, good, k):
         """The chunk's ``good`` leading points, or point ``k`` iterated on to convergence

@@ -43,7 +43,7 @@ class Fixed(BatchedMethod):
                   else np.asarray(coefficients, dtype=float))
 
     def solve_points(self, q, x, k, f_previous):
-        out, _, good = self.solve_chunk(q, self.f, x, k)
+        out, good = self.solve_chunk(q, self.f, x, k)
         kept = self._kept(out, good, k)
         if kept is not None:
             return kept
