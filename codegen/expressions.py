@@ -68,10 +68,15 @@ def parse_expression(text, symbols):
     count = sum(1 for _ in ast.walk(tree))
     if count > MAX_NODES:
         raise ExpressionError(f"formula has {count} terms; at most {MAX_NODES} allowed")
-    expr = _Walker(symbols).visit(tree.body, 0)
+    expr = _defined(_Walker(symbols).visit(tree.body, 0))
+    check_constants(expr)
+    return expr
+
+
+def _defined(expr):
+    """``expr``, refused where it holds an infinite or undefined value."""
     if expr.has(sympy.zoo, sympy.oo, -sympy.oo, sympy.nan):
         raise ExpressionError("formula evaluates to an infinite or undefined value")
-    check_constants(expr)
     return expr
 
 
@@ -178,7 +183,9 @@ class _Walker:
         if len(node.args) != arity:
             raise ExpressionError(f"'{node.func.id}' takes {arity} argument(s), "
                                   f"got {len(node.args)}")
-        return function(*(self.visit(a, depth) for a in node.args))
+        # An undefined argument is refused before the call: sympy raises TypeError on some
+        # (atan2 compares its arguments with 0, and nan cannot be compared).
+        return function(*(_defined(self.visit(a, depth)) for a in node.args))
 
 
 def _paren_depth(text):

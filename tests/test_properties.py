@@ -38,6 +38,14 @@ leaves = st.one_of(
 )
 
 
+def _atan2(a, b):
+    """sympy's atan2, except that an undefined argument (atan2(0, 0) = nan inside) gives
+    nan instead of raising, so that the test below skips such formulas as it skips others."""
+    if a.has(sympy.nan, sympy.zoo) or b.has(sympy.nan, sympy.zoo):
+        return sympy.nan
+    return sympy.atan2(a, b)
+
+
 def _extend(children):
     binary = st.tuples(children, st.sampled_from(["+", "-", "*"]), children).map(
         lambda t: (f"({t[0][0]} {t[1]} {t[2][0]})",
@@ -50,7 +58,7 @@ def _extend(children):
     call = st.tuples(st.sampled_from(["sin", "cos", "exp", "atan", "sqrt"]), children).map(
         lambda t: (f"{t[0]}({t[1][0]})", getattr(sympy, t[0])(t[1][1])))
     atan2 = st.tuples(children, children).map(
-        lambda t: (f"atan2({t[0][0]}, {t[1][0]})", sympy.atan2(t[0][1], t[1][1])))
+        lambda t: (f"atan2({t[0][0]}, {t[1][0]})", _atan2(t[0][1], t[1][1])))
     negate = children.map(lambda c: (f"-({c[0]})", -c[1]))
     return st.one_of(binary, power, divide, call, atan2, negate)
 

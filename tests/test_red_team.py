@@ -124,6 +124,7 @@ def test_a_bad_cache_entry_is_rebuilt_never_loaded(model, private_cache, tmp_pat
     ("log(-1)*x", "complex constant"),
     ("(-8)**(1/3)*x", "not real"),
     ("(10**60)**5*(10**60)**5*x", "constants must be finite"),
+    ("atan2(0, atan2(0, 0))*x", "infinite or undefined"),     # sympy itself raised TypeError
 ])
 def test_constants_that_cannot_be_printed_are_refused(tmp_path, capsys, formula, message):
     path = _robot(tmp_path, text=GOOD.replace("x*(d1 - d4) - (d1", f"{formula}*(d1 - d4) - (d1"))
