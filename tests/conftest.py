@@ -12,11 +12,19 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parents[1]
 _CACHE = tempfile.mkdtemp(prefix="aej-test-cache-")
 os.environ["AEJ_CACHE_DIR"] = _CACHE
 os.environ["AEJ_COMPILE"] = "0"
+
+# The property tests draw the same cases at every run (a run's verdict does not
+# depend on its luck); HYPOTHESIS_PROFILE=explore draws new ones to look for
+# faults no earlier run met.
+settings.register_profile("repeatable", derandomize=True, database=None)
+settings.register_profile("explore")
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 def pytest_sessionfinish(session, exitstatus):
