@@ -194,3 +194,49 @@ def test_joint_limits_cap_a_chains_self_motion():
     # Capped it reaches 0.697; the joints still leave their limits, carried by the target
     # steps' own motion along the constraint surfaces.
     assert result.gci > 0.5
+
+
+def test_candidates_in_a_loop_rank_as_unrolled_and_keep_the_code_small(monkeypatch):
+    import casadi as ca
+
+    import aej.kernels.point as point
+    from aej.kernels.symbolic import constraint_rows, psi_context
+
+    model = aej.load_robot("planar_4p")
+    q, x = ca.SX.sym("q", model.n), ca.SX.sym("x", model.m)
+    _, J_q = model.functions["jacobians"](x, q)
+    pieces = psi_context(model, J_q, constraint_rows(model, q))
+    rng = np.random.default_rng(3)
+    posture, position = np.array([1.1, 0.9, -0.4, 1.3]), np.array([0.4, 0.7])
+
+    def evaluated(count, budget):
+        monkeypatch.setattr(point, "UNROLL_BUDGET", budget)
+        psi = point._PsiOfCandidates(model, candidates[:, :count], pieces)
+        values = ca.Function("v", [q, x], [psi.of_context(psi.free)])(posture, position)
+        return np.ravel(values), ca.Function("s", [q, x], [psi.of_context(psi.free)])
+
+    candidates = rng.uniform(-4, 4, (model.p, 400))
+    unrolled, small = evaluated(400, 10**9)
+    looped, loop = evaluated(400, 0)
+    assert np.allclose(unrolled, looped, rtol=1e-13, atol=0)      # the same but for rounding
+    _, J_q_value, rows = model.linearize(position, posture)
+    ci = ci_of(model, J_q_value, rows, candidates.T)                # numpy's SVD
+    assert np.allclose(looped, 2 * ci / (1 + ci ** 2), rtol=1e-9, atol=1e-12)
+    # Unrolled, each candidate adds its code; in a loop only its output.
+    growth = small.n_instructions() - evaluated(40, 10**9)[1].n_instructions()
+    assert growth >= 10 * (400 - 40)
+    assert loop.n_instructions() - evaluated(40, 0)[1].n_instructions() == 400 - 40
+
+
+def test_results_do_not_depend_on_whether_the_candidates_are_unrolled(model, monkeypatch):
+    import aej.kernels.point as point
+
+    task, targets, q0 = _paper(model, "paper_test2")
+    targets = targets[:400]
+    runs = []
+    for budget in (point.UNROLL_BUDGET, 0):
+        monkeypatch.setattr(point, "UNROLL_BUDGET", budget)
+        runs.append(follow(model, Adaptive(model, task.settings), targets, q0))
+    a, b = runs
+    assert a.complete and b.complete
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.f, b.f)

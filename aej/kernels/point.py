@@ -20,13 +20,17 @@ import casadi as ca
 import numpy as np
 
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
-                       constraint_rows, context_symbols, improve, log_psi_of_f, log_psi_sx,
+                       constraint_rows, improve, log_psi_of_f, log_psi_sx,
                        objective_function, psi_context, rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
 PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
 RESIDUAL_BOUND = 1e-10
 MAX_SECONDARY_STEP = 0.05
+# Instructions of unrolled candidate code (_PsiOfCandidates) above which the candidates run
+# in a loop instead: up to about this size the C compiler's time grows in step with the
+# code (3.5 s for 22,000 instructions here), beyond it faster (113 s for 356,000).
+UNROLL_BUDGET = 20_000
 
 
 def _guarded_step(model, J_x, J_q, H, task_error, lower):
@@ -180,7 +184,6 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     newton = p <= newton_limit
     objective = objective_function(model, newton)
     candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
-    psi_all = _PsiOfCandidates(model, candidates.shape[1])
     gradient, curvature = steering_measure(model)
 
     x0 = task_position_sx(model, q0, x_guess)
@@ -188,7 +191,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     rows0 = constraint_rows(model, q0)
     # Coefficients: the best candidate of the box against the previous ones improved.
     context0 = psi_context(model, J_q0, rows0)
-    psi = psi_all.mapped(candidates, *context0)
+    psi_all = _PsiOfCandidates(model, candidates, context0)
+    psi = psi_all.of_context(psi_all.free)
     best = ca.mmax(psi)
     top = psi >= best
     f_box = ca.mtimes(candidates, top.T) / ca.sum2(top)
@@ -312,26 +316,60 @@ def baseline_point(model, rule, tolerance, unroll, damping, adaptive_damping, ga
 
 
 class _PsiOfCandidates:
-    """psi of each of ``count`` coefficient vectors at one posture: ``mapped`` takes the
-    candidates (p x count) and ``psi_context``'s pieces, ``function`` (candidates, J_q,
-    A_0..A_p) builds the pieces itself."""
+    """psi of each of the ``candidates`` (p x count) at one posture, from ``psi_context``'s
+    ``pieces`` (expressions of the caller's inputs): ``of_context`` takes the pieces' entries
+    that are not constants (``free``).
 
-    def __init__(self, model, count, form=None):
-        f, context = ca.SX.sym("f", model.p), context_symbols(model, form)
-        psi = ca.exp(log_psi_of_f(model, f, context, form))
-        single = ca.Function(f"{model.name}_psi", [f] + context, [psi])
-        self.mapped = single.map(f"{model.name}_psi_{count}", "serial", count,
-                                 list(range(1, len(context) + 1)), [])
-        candidates = ca.SX.sym("candidates", model.p, count)
-        _, J_q, rows = symbols(model)
-        self.function = ca.Function(
-            f"{model.name}_psi_{count}", [candidates, J_q] + rows,
-            [self.mapped(candidates, *psi_context(model, J_q, rows, form))])
+    The candidates are unrolled, one copy of the code per candidate with its coefficients
+    folded in, while that code stays within ``UNROLL_BUDGET`` instructions. Beyond it they
+    are evaluated in a loop over one candidate's code (a serial map inside a function the
+    callers' SX graphs call, never inline), with the candidates as data: code of one
+    candidate's size whatever their number (unrolled, the full grid of 3125 candidates of a
+    5-joint chain made a C file that took the compiler minutes and gigabytes). Either way the
+    pieces' constant entries (the zeros and ones of most constraint rows) stay constants."""
+
+    def __init__(self, model, candidates, pieces, form=None):
+        candidates = ca.DM(candidates)
+        count = candidates.shape[1]
+        symbols_, values, templates = [], [], []
+        for k, piece in enumerate(pieces):
+            template = ca.SX(piece)
+            for i in range(piece.nnz()):
+                if not piece.nz[i].is_constant():
+                    symbol = ca.SX.sym(f"c{k}_{i}")
+                    template.nz[i] = symbol
+                    symbols_.append(symbol)
+                    values.append(piece.nz[i])
+            templates.append(template)
+        free = ca.vertcat(*symbols_)
+        self.free = ca.vertcat(*values)
+        f = ca.SX.sym("f", model.p)
+        single = ca.Function(f"{model.name}_psi", [f, free],
+                             [ca.exp(log_psi_of_f(model, f, templates, form))])
+        mapped = single.map(f"{model.name}_psi_map_{count}", "serial", count, [1], [])
+        name = f"{model.name}_psi_of_{count}"
+        if count * _code_per_candidate(single, free, candidates) <= UNROLL_BUDGET:
+            self.of_context = ca.Function(name, [free], [mapped(candidates, free)])
+        else:
+            entries = ca.MX.sym("free", free.shape)
+            self.of_context = ca.Function(name, [entries], [mapped(ca.MX(candidates), entries)],
+                                          {"never_inline": True})
 
 
-def psi_function(model, count, form=None):
-    """(candidates (p x count), J_q, A_0..A_p) -> psi of each candidate (1 x count)."""
-    return _PsiOfCandidates(model, count, form).function
+def _code_per_candidate(single, free, candidates):
+    """Instructions one more unrolled candidate adds (the inputs are read once for all)."""
+    def unrolled(count):
+        return ca.Function("unrolled", [free], [ca.vertcat(*[
+            single(candidates[:, j % candidates.shape[1]], free) for j in range(count)])])
+    return unrolled(2).n_instructions() - unrolled(1).n_instructions()
+
+
+def psi_function(model, candidates, form=None):
+    """(J_q, A_0..A_p) -> psi of each of the ``candidates`` (p x count) (1 x count)."""
+    _, J_q, rows = symbols(model)
+    psi = _PsiOfCandidates(model, candidates, psi_context(model, J_q, rows, form), form)
+    return ca.Function(f"{model.name}_psi_{candidates.shape[1]}", [J_q] + rows,
+                       [psi.of_context(psi.free)])
 
 
 def maximizer_function(model, steps, newton_limit=6):

@@ -146,7 +146,7 @@ class Adaptive(BatchedMethod):
         lookahead = o.lookahead if o.coefficient_steps and not self.steered else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)
-        psi, compiled = compile_function(psi_function(model, len(self.candidates)),
+        psi, compiled = compile_function(psi_function(model, self.candidates.T),
                                          settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
@@ -186,7 +186,7 @@ class Adaptive(BatchedMethod):
     def _candidate_ci(self, q, x):
         """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
         _, J_q, rows = self.model.linearize(x, q)
-        psi = np.ravel(self.psi(self.candidates.T, J_q, *rows)[0])
+        psi = np.ravel(self.psi(J_q, *rows)[0])
         return exact_ci_from_psi(psi) if self.exact_psi else psi
 
     def global_pass(self, q, x, f_previous, count=1):
