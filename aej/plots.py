@@ -85,22 +85,36 @@ def plot_ci(result, ax=None):
     return ax
 
 
+def path_plane(targets):
+    """The two task coordinates a path is drawn over: the two along which its targets
+    spread most (in their order; the first two where they spread alike), so that a circle
+    in the (px, pz) plane of a three-coordinate task is drawn as a circle, not a line."""
+    targets = np.asarray(targets, dtype=float)
+    if targets.ndim != 2 or targets.shape[1] <= 2 or not len(targets):
+        return 0, 1
+    spread = np.ptp(targets, axis=0)
+    order = np.argsort(-spread, kind="stable")
+    return tuple(sorted(int(i) for i in order[:2]))
+
+
 def plot_ci_over_targets(result, ax=None):
-    """CI at each target over the plane of the first two task coordinates (Fig. 10)."""
+    """CI at each target over the path's plane (``path_plane``; Fig. 10)."""
     ax = _axes(ax)
     model, targets = result.robot, result.targets[: result.solved]
-    shown = ax.scatter(targets[:, 0], targets[:, 1], c=result.ci, s=14, marker="s",
+    a, b = path_plane(result.targets)
+    shown = ax.scatter(targets[:, a], targets[:, b], c=result.ci, s=14, marker="s",
                        cmap="viridis", vmin=0, vmax=1)
     ax.figure.colorbar(shown, ax=ax, label="CI")
-    ax.set_xlabel(model.task[0])
-    ax.set_ylabel(model.task[1])
+    ax.set_xlabel(model.task[a])
+    ax.set_ylabel(model.task[b])
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("CI at each target")
     return ax
 
 
-def workspace_samples(model, fixed, count=6000, seed=0):
-    """Task positions reached by joints drawn in their ranges, ``fixed`` joints held."""
+def workspace_samples(model, fixed, count=6000, seed=0, plane=(0, 1)):
+    """Task positions reached by joints drawn in their ranges, ``fixed`` joints held, in the
+    two task coordinates ``plane``."""
     if not model.has_forward:
         return None
     rng = np.random.default_rng(seed)
@@ -117,7 +131,7 @@ def workspace_samples(model, fixed, count=6000, seed=0):
                 q[model.joints.index(j)] = rng.uniform(low, high)
             x = model.task_position(q)
             if np.all(np.isfinite(x)) and np.linalg.norm(model.closure(x, q)) < 1e-8:
-                points.append(x[:2])
+                points.append(x[list(plane)])
     return np.array(points) if points else None
 
 
@@ -128,22 +142,23 @@ def plot_path(result, ax=None, held=None):
     """
     ax = _axes(ax, figsize=(6.5, 6))
     model, held = result.robot, held or {}
-    cloud = workspace_samples(model, held)
+    a, b = path_plane(result.targets)
+    cloud = workspace_samples(model, held, plane=(a, b))
     if cloud is not None:
         shown = ", ".join(f"{k}={v:g}" for k, v in held.items())
         ax.scatter(cloud[:, 0], cloud[:, 1], s=1, color="0.8",
                    label=f"workspace ({shown})" if shown else "workspace")
     targets = result.targets
-    ax.plot(targets[:, 0], targets[:, 1], lw=0.6, color="C0", label="path")
-    ax.plot(targets[0, 0], targets[0, 1], "o", color="C2", label="start")
+    ax.plot(targets[:, a], targets[:, b], lw=0.6, color="C0", label="path")
+    ax.plot(targets[0, a], targets[0, b], "o", color="C2", label="start")
     if result.solved:
         reached = np.array([model.task_position(q, t) for q, t in zip(result.joints, targets)])
-        ax.plot(reached[:, 0], reached[:, 1], ".", ms=2, color="C1", label="reached")
+        ax.plot(reached[:, a], reached[:, b], ".", ms=2, color="C1", label="reached")
     if result.failure and result.failure.get("target"):
         t = result.failure["target"]
-        ax.plot(t[0], t[1], "x", color="C3", ms=9, label="failed point")
-    ax.set_xlabel(model.task[0])
-    ax.set_ylabel(model.task[1])
+        ax.plot(t[a], t[b], "x", color="C3", ms=9, label="failed point")
+    ax.set_xlabel(model.task[a])
+    ax.set_ylabel(model.task[b])
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=8)
     return ax

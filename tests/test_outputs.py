@@ -53,3 +53,28 @@ def test_a_run_writes_a_self_contained_report(tmp_path, model):
     assert "GCI" in page and "<h2>fixed</h2>" in page and "<h2>adaptive</h2>" in page
     assert page.count("data:image/png;base64,") >= 8 and "data:image/gif;base64," in page
     assert (out / "adaptive" / "animation.gif").stat().st_size > 1000
+
+
+def test_a_path_is_drawn_over_the_plane_it_moves_in():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from aej.plots import path_plane
+
+    robot = aej.load_robot("panda_position")
+    start = robot.task_position(robot.configurations["home"])
+    task = aej.Task(robot, path={"kind": "circle", "center": list(map(float, start)),
+                                 "radius": 0.05, "laps": 1, "points": 40, "plane": ["px", "pz"]})
+    assert path_plane(task.path(robot).targets) == (0, 2)
+    result = aej.solve(task, "fixed")
+    fig, axes = plt.subplots(1, 2)
+    aej.plot_path(result, axes[0])
+    aej.plot_ci_over_targets(result, axes[1])
+    for ax in axes:
+        assert (ax.get_xlabel(), ax.get_ylabel()) == ("px", "pz")
+    line = axes[0].lines[0]
+    assert np.ptp(line.get_ydata()) > 0.09          # the circle, not its edge-on line
+    plt.close(fig)
+    assert path_plane(np.zeros((5, 2))) == (0, 1)
+    assert path_plane(np.c_[np.zeros(5), np.arange(5.0), np.arange(5.0)]) == (1, 2)
