@@ -129,6 +129,11 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if summary["points_below_ci_warning"] and not quiet:
             print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
                   f"with CI below {task.ci_warning:g}", file=sys.stderr)
+        outside = summary.get("limit_violations") or {}
+        if outside.get("points") and not quiet:
+            joints = ", ".join(j for j, count in outside["per_joint"].items() if count)
+            print(f"warning: {task.name} {name}: {outside['points']} of {result.solved} point(s) "
+                  f"outside the joint limits ({joints})", file=sys.stderr)
         summaries.append(summary)
         results.append(result)
         if result.failure and result.failure.get("reason") == "interrupted":

@@ -1,7 +1,7 @@
 """Benchmark: the Panda tasks with aej beside roboticstoolbox-python and Pinocchio.
 
     pip install roboticstoolbox-python pin   # optional, development only
-    python bench/peers.py [--points 800]
+    python bench/peers.py [--points 800] [--repeats 5]
 
 Both peers get the same robot (the Franka Panda's modified DH table with the
 flange, built here and checked against aej's model), the same targets, and
@@ -10,7 +10,9 @@ the previous solution as the seed of each point: roboticstoolbox's
 Pinocchio's frame Jacobian (lambda = 0.01) that stops, like aej, when
 max|dq| <= tolerance. Every row reports the CI of J_q at the postures reached
 (so the columns compare like with like; aej's own GCI column is that of the
-matrix each of its methods inverts).
+matrix each of its methods inverts). Times per point are medians of ``--repeats``
+runs, side by side in one process (aej's ``optimal``, which takes tens of seconds
+a run, is timed once).
 """
 
 from __future__ import annotations
@@ -148,6 +150,7 @@ def run_pinocchio(pmodel, data, frame, targets, q0, pose, reference, tolerance=1
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--points", type=int, default=None, help="first N points of each task")
+    p.add_argument("--repeats", type=int, default=5, help="runs per solver; the median is shown")
     args = p.parse_args()
     robot = rtb_robot()
     pmodel, data, frame = pinocchio_model()
@@ -181,11 +184,14 @@ def main():
             if name != "optimal":   # build and compile outside the timing
                 follow(model, make_method(name, model, task.settings), targets[:5], q0)
             path = task.path(model)
-            result = follow(model, make_method(name, model, task.settings), targets, q0,
-                            path=path)
+            seconds = []
+            for _ in range(1 if name == "optimal" else args.repeats):
+                result = follow(model, make_method(name, model, task.settings), targets, q0,
+                                path=path)
+                seconds.append(result.elapsed_s)
             residual = float(np.max(result.residual)) if result.solved else float("nan")
-            print(metrics(model, task, f"aej {name}", result.q, targets, result.elapsed_s,
-                          residual))
+            print(metrics(model, task, f"aej {name}", result.q, targets,
+                          float(np.median(seconds)), residual))
         for label, runner in ((f"roboticstoolbox {rtb_version} ik_LM (C++)",
                                lambda: run_rtb_cpp(robot, model, targets, q0, pose, reference)),
                               (f"roboticstoolbox {rtb_version} ikine_LM (Python)",
@@ -193,7 +199,8 @@ def main():
                               (f"Pinocchio {pin.__version__} frame-Jacobian DLS loop",
                                lambda: run_pinocchio(pmodel, data, frame, targets, q0, pose,
                                                      reference))):
-            qs, seconds = runner()
+            runs = [runner() for _ in range(args.repeats)]
+            qs, seconds = runs[-1][0], float(np.median([t for _, t in runs]))
             error = max((np.linalg.norm(model.task_position(q, t)[:3] - t[:3])
                          for q, t in zip(qs, targets)), default=float("nan"))
             print(metrics(model, task, label, qs, targets, seconds, error))

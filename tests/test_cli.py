@@ -89,3 +89,19 @@ def test_points_path_from_csv(tmp_path):
     assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 0
     rows = list(csv.DictReader((out / "adaptive-grid" / "trajectory.csv").read_text().splitlines()))
     assert [float(r["target_x"]) for r in rows] == [-0.2675, -0.2264, -0.1854]
+
+
+def test_points_outside_the_joint_limits_are_warned_about(tmp_path, capsys):
+    inside = _task(tmp_path, "robot: planar_3r\npath: {kind: circle, center: [0.9, 1.2], "
+                   "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 0.3}\n", "inside.yaml")
+    outside = _task(tmp_path, "robot: planar_3r\npath: {kind: circle, center: [-0.9, -1.2], "
+                    "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 3.3}\n", "outside.yaml")
+    for task, warned in ((inside, False), (outside, True)):
+        out = tmp_path / task.stem
+        assert cli.main([str(task), "--method", "fixed", "--out", str(out), "--no-plots"]) == 0
+        err = capsys.readouterr().err
+        summary = json.loads((out / "fixed" / "summary.json").read_text())
+        assert (summary["limit_violations"]["points"] > 0) == warned
+        lines = [line for line in err.splitlines() if "joint limits" in line]
+        assert lines == ([f"warning: {task.stem} fixed: {summary['limit_violations']['points']} "
+                          "of 30 point(s) outside the joint limits (q1)"] if warned else [])
