@@ -116,6 +116,29 @@ def test_a_bad_cache_entry_is_rebuilt_never_loaded(model, private_cache, tmp_pat
     assert compiled and library.with_name(library.name + ".sha256").exists()
 
 
+def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypatch):
+    from aej.kernels import compile as kernels_compile
+
+    pidfile = tmp_path / "child.pid"
+    slow = tmp_path / "cc"           # a compiler driver whose own child runs on (as cc1 does)
+    slow.write_text(f"#!/bin/sh\nsleep 60 &\necho $! > {pidfile}\nwait\n")
+    slow.chmod(0o755)
+    started = time.monotonic()
+    with pytest.raises(subprocess.TimeoutExpired):
+        kernels_compile._run_compiler([str(slow)], timeout=1)
+    assert time.monotonic() - started < 30
+    child = int(pidfile.read_text())
+    for _ in range(50):
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        pytest.fail("the compiler's child outlived the timeout")
+
+
 # -- models that cannot load ------------------------------------------------------------
 
 @pytest.mark.parametrize("formula, message", [

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import signal
 import stat
 import subprocess
 import tempfile
@@ -35,6 +36,7 @@ import casadi as ca
 from ..atomic import write_text
 
 CFLAGS = ("-O2", "-fPIC", "-shared")
+COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
 MAX_LIBRARY_BYTES = 256 << 20
 _private = {}
 
@@ -104,6 +106,26 @@ def _load(name, data):
         os.unlink(path)
 
 
+def _run_compiler(command, timeout=None):
+    """Run the compiler in a process group of its own; on a timeout, an interrupt or any
+    other exception the whole group is killed (the driver's own children, cc1 and as,
+    outlived a timeout that killed only the driver, at gigabytes of memory each)."""
+    timeout = COMPILE_TIMEOUT_S if timeout is None else timeout
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               start_new_session=True)
+    try:
+        out, err = process.communicate(timeout=timeout)
+    except BaseException:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        process.communicate()
+        raise
+    if process.returncode:
+        raise subprocess.CalledProcessError(process.returncode, command, out, err)
+
+
 def _build(cc, name, source, directory, library):
     """Compile ``source`` into ``library`` and record its digest; its bytes."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -111,8 +133,7 @@ def _build(cc, name, source, directory, library):
         c_file = Path(work, f"{name}.c")
         c_file.write_bytes(source)
         built = Path(work, library.name)
-        subprocess.run([cc, *CFLAGS, "-o", str(built), str(c_file), "-lm"], check=True,
-                       capture_output=True, timeout=600)
+        _run_compiler([cc, *CFLAGS, "-o", str(built), str(c_file), "-lm"])
         data = built.read_bytes()
         os.replace(built, library)
     write_text(library.with_name(library.name + ".sha256"), _digest(data) + "\n")
