@@ -103,5 +103,7 @@ def test_points_outside_the_joint_limits_are_warned_about(tmp_path, capsys):
         summary = json.loads((out / "fixed" / "summary.json").read_text())
         assert (summary["limit_violations"]["points"] > 0) == warned
         lines = [line for line in err.splitlines() if "joint limits" in line]
-        assert lines == ([f"warning: {task.stem} fixed: {summary['limit_violations']['points']} "
+        assert lines == ([f"warning: {task.stem}: the start posture is outside the joint "
+                          "limits: q1 = 3.3 (limits [-3.1416, 3.1416])",
+                          f"warning: {task.stem} fixed: {summary['limit_violations']['points']} "
                           "of 30 point(s) outside the joint limits (q1)"] if warned else [])

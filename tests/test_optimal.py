@@ -72,3 +72,15 @@ def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):
     row = next(line for line in table.splitlines() if line.startswith("GCI / optimal"))
     fraction = summaries[0]["gci"] / summaries[1]["gci"]
     assert f"{fraction:.4f}" in row and "1.0000" in row
+
+
+def test_a_start_outside_the_joint_limits_is_named_when_the_program_fails():
+    robot = aej.load_robot("planar_3r")
+    task = aej.Task(robot, path={"kind": "circle", "center": [-0.9, -1.2], "radius": 0.2,
+                                 "laps": 1, "points": 30}, initial={"q1": 3.3})
+    result = aej.solve(task, "optimal")
+    assert result.failure is not None
+    assert "start posture is outside the joint limits of q1" in result.failure["reason"]
+    inside = aej.Task(robot, path={"kind": "circle", "center": [0.9, 1.2], "radius": 0.2,
+                                   "laps": 1, "points": 30}, initial={"q1": 0.3})
+    assert aej.solve(inside, "optimal").failure is None

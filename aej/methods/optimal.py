@@ -362,10 +362,19 @@ class Optimal(Method):
                       "period": (V - transient) if cyclic else None, "max_step": max_step,
                       "warm_start_gci": float(np.mean(self.warm_run.ci))}
         if stats["return_status"] not in SOLVED:
-            self.failure_reason = f"IPOPT: {stats['return_status']}"
+            self.failure_reason = f"IPOPT: {stats['return_status']}" + self._outside_limits()
             self.solution = self._warm_points()
             return
         self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
+
+    def _outside_limits(self):
+        """Why a program may have no solution: a held start outside the joint limits."""
+        if self.start_is_free:
+            return ""
+        outside = [j for j, (low, high) in self.model.limits.items()
+                   if not low <= self.q0[self.model.joints.index(j)] <= high]
+        return (f" (the start posture is outside the joint limits of {', '.join(outside)}, "
+                f"which the program holds at every point)") if outside else ""
 
     def _polished(self, q, f, latest, column):
         """Each variable's posture moved onto its closure exactly; laid along the task."""
