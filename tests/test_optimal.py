@@ -84,3 +84,19 @@ def test_a_start_outside_the_joint_limits_is_named_when_the_program_fails():
     inside = aej.Task(robot, path={"kind": "circle", "center": [0.9, 1.2], "radius": 0.2,
                                    "laps": 1, "points": 30}, initial={"q1": 0.3})
     assert aej.solve(inside, "optimal").failure is None
+
+
+def test_postures_are_polished_onto_the_closure_within_the_joint_limits():
+    from aej.methods import SolverSettings, make_method
+
+    robot = aej.load_robot("planar_3r")
+    method = make_method("optimal", robot, SolverSettings())
+    low, high = robot.limits["q2"]
+    at_limit = np.array([0.3, high, 0.4])
+    target = robot.task_position(at_limit) + np.array([1e-8, -1e-8])  # IPOPT's tolerance
+    past = at_limit + np.array([0.0, 7e-9, 0.0])                     # IPOPT's bound relaxation
+    q, _ = method._onto_closure(past, target)
+    assert np.linalg.norm(robot.closure(target, q)) <= 1e-10
+    assert low <= q[1] <= high
+    free, _ = method._onto_closure(at_limit - np.array([0.0, 0.5, 0.0]), target)
+    assert free is not None and np.linalg.norm(robot.closure(target, free)) <= 1e-10

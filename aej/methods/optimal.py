@@ -409,16 +409,24 @@ class Optimal(Method):
     def _onto_closure(self, q, target, steps=20):
         """Gauss-Newton on F(target, q) = 0 alone (least-norm steps J_q^+ F): the nearest
         posture that meets the closure to rounding, from one that meets it to IPOPT's
-        tolerance."""
+        tolerance. Within the joint limits: IPOPT may end a few 1e-9 past a limit its
+        solution rests on, so the posture is first brought back onto the limit, and a joint
+        a step would carry past its limit is held there while the others take the step."""
         model = self.model
-        q = np.array(q, dtype=float)
+        low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
+        high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
+        q = np.clip(np.array(q, dtype=float), low, high)
         for iteration in range(1, steps + 1):
             F = model.closure(target, q)
             if np.linalg.norm(F) <= 1e-13 * (1.0 + np.max(np.abs(q))):
                 return q, iteration - 1
             _, J_q, _ = model.linearize(target, q)
             step, *_ = np.linalg.lstsq(J_q, F, rcond=None)   # F(q + dq) ~ F - J_q dq
-            q += step
+            held = (q + step < low) | (q + step > high)
+            if held.any():
+                J_q[:, held] = 0.0
+                step, *_ = np.linalg.lstsq(J_q, F, rcond=None)
+            q = np.clip(q + step, low, high)
             if not np.all(np.isfinite(q)):
                 return None, iteration
         return (q, steps) if np.linalg.norm(model.closure(target, q)) <= 1e-10 else (None, steps)
