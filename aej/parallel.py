@@ -48,9 +48,16 @@ def client():
                                 f"{CONNECT_TIMEOUT_S} s ({reason})") from None
         else:
             workers = _config["workers"] or os.cpu_count() or 1
-            _state["cluster"] = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                             processes=True, dashboard_address=None,
-                                             silence_logs=40)
+            try:
+                _state["cluster"] = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                                 processes=True, dashboard_address=None,
+                                                 silence_logs=40)
+            except RuntimeError as exc:
+                # Worker processes are spawned: they import the calling script, and one
+                # that starts the run at import time starts it again in every worker.
+                raise SpecError("the Dask workers could not start (" + str(exc)[:80] + "); a "
+                                "script that runs fixed-search or several tasks in parallel "
+                                "must start them under `if __name__ == \"__main__\":`") from None
             _state["client"] = Client(_state["cluster"])
         atexit.register(close)
     return _state["client"]

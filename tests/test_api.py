@@ -139,3 +139,19 @@ def test_every_option_is_documented_in_the_readme(capsys):
     assert cli.main(["options"]) == 0
     printed = capsys.readouterr().out
     assert all(f"{n} (" in printed for n in names)
+
+
+def test_a_script_that_starts_dask_workers_unguarded_gets_a_clear_error(tmp_path):
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import aej\n"
+        "task = aej.Task('planar_4p', path={'kind': 'circle', 'center': [0.5325, 0.8],"
+        " 'radius': 0.5, 'laps': 1, 'points': 20}, initial={'d1': 1.065, 'd4': 0.0})\n"
+        "try:\n"
+        "    aej.solve(task, 'fixed-search')\n"
+        "except aej.SpecError as exc:\n"
+        "    print('refused:', exc)\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    refusals = [line for line in done.stdout.splitlines() if line.startswith("refused:")]
+    assert refusals and 'under `if __name__ == "__main__":`' in refusals[0]
