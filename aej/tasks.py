@@ -254,25 +254,49 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
             q[i] = assigned.get(j, task.initial[j])
     free = [i for i, j in enumerate(model.joints) if j not in task.initial]
     target = np.asarray(first_target, dtype=float)
-    residual = np.inf
-    for _ in range(max_iterations):
-        F = model.closure(target, q)
-        residual = float(np.linalg.norm(F))
-        if not np.isfinite(residual):
-            break
-        if residual <= tolerance:
-            return q
-        if not free:
-            break
-        _, J_q, _ = model.linearize(target, q)
-        # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
-        step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
-        q[free] += step
+    # Within the joint limits where that can be had (a joint a step would carry past its
+    # limit is held there); else as near the guess as Newton goes, limits or not.
+    q_within, residual = _solved_start(model, target, q.copy(), free, tolerance,
+                                       max_iterations, within_limits=True)
+    if residual <= tolerance:
+        return q_within
+    q, residual = _solved_start(model, target, q, free, tolerance, max_iterations)
+    if residual <= tolerance:
+        return q
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
     raise where.error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
         f"joints or the guess")
+
+
+def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):
+    """(q, |F|): Newton's least-norm steps on the ``free`` joints for F(target, q) = 0."""
+    low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
+    high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
+    residual = np.inf
+    for _ in range(max_iterations):
+        F = model.closure(target, q)
+        residual = float(np.linalg.norm(F))
+        if not np.isfinite(residual) or residual <= tolerance or not free:
+            break
+        _, J_q, _ = model.linearize(target, q)
+        # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
+        moving = list(free)
+        step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
+        inside = (q >= low) & (q <= high)
+        while within_limits and moving:
+            past = [i for i, d in zip(moving, step)
+                    if inside[i] and not low[i] <= q[i] + d <= high[i]]
+            if not past:
+                break
+            q[past] = np.clip(q[past] + step[[moving.index(i) for i in past]],
+                              low[past], high[past])
+            moving = [i for i in moving if i not in past]
+            step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
+        if moving:
+            q[moving] += step
+    return q, residual
 
 
 def check_eliminate(model, q0, x0, task):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import aej
 from aej.conditioning import ci_of
 from aej.driver import follow
 from aej.errors import PointFailure
@@ -101,3 +102,19 @@ def test_circle_is_counter_clockwise_from_angle_zero():
     np.testing.assert_allclose(t[-1], [1.0325, 0.8], atol=1e-12)
     assert t[1, 1] > 0.8  # moving up first: counter-clockwise
     np.testing.assert_allclose(np.hypot(t[:, 0] - 0.5325, t[:, 1] - 0.8), 0.5)
+
+
+def test_the_start_is_solved_within_the_joint_limits_where_it_can_be():
+    robot = aej.load_robot("planar_3r")
+    low, high = np.array([robot.limits[j] for j in robot.joints]).T
+    for target in ([0.4692, 1.0098], [1.598, 0.1824], [1.9754, -0.1758]):
+        task = aej.Task(robot, targets=[target], initial={"q1": 0.3})
+        q = aej.start_posture(task).q
+        assert np.linalg.norm(robot.closure(np.array(target), q)) <= 1e-12
+        assert np.all((low <= q) & (q <= high)), q        # least-norm Newton left them
+    # Where Newton within the limits does not reach the target, the start is still solved
+    # (here q3 = 3.02 past its 2.6), and aej-run warns of it.
+    target = [-1.0925, -0.3625]
+    task = aej.Task(robot, targets=[target], initial={"q1": -2.9651})
+    q = aej.start_posture(task).q
+    assert np.linalg.norm(robot.closure(np.array(target), q)) <= 1e-12 and q[2] > high[2]
