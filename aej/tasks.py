@@ -256,13 +256,14 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
     target = np.asarray(first_target, dtype=float)
     # Within the joint limits where that can be had (a joint a step would carry past its
     # limit is held there); else as near the guess as Newton goes, limits or not.
-    q_within, residual = _solved_start(model, target, q.copy(), free, tolerance,
-                                       max_iterations, within_limits=True)
+    q_within, residual, held = _solved_start(model, target, q.copy(), free, tolerance,
+                                             max_iterations, within_limits=True)
     if residual <= tolerance:
         return q_within
-    q, residual = _solved_start(model, target, q, free, tolerance, max_iterations)
-    if residual <= tolerance:
-        return q
+    if held:    # else that was the plain solve already
+        q, residual, _ = _solved_start(model, target, q, free, tolerance, max_iterations)
+        if residual <= tolerance:
+            return q
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
     raise where.error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
@@ -271,10 +272,11 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
 
 
 def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):
-    """(q, |F|): Newton's least-norm steps on the ``free`` joints for F(target, q) = 0."""
+    """(q, |F|, whether a joint was held at a limit): Newton's least-norm steps on the
+    ``free`` joints for F(target, q) = 0."""
     low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
     high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
-    residual = np.inf
+    residual, held = np.inf, False
     for _ in range(max_iterations):
         F = model.closure(target, q)
         residual = float(np.linalg.norm(F))
@@ -290,13 +292,14 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
                     if inside[i] and not low[i] <= q[i] + d <= high[i]]
             if not past:
                 break
+            held = True
             q[past] = np.clip(q[past] + step[[moving.index(i) for i in past]],
                               low[past], high[past])
             moving = [i for i in moving if i not in past]
             step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
         if moving:
             q[moving] += step
-    return q, residual
+    return q, residual, held
 
 
 def check_eliminate(model, q0, x0, task):
