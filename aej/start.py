@@ -35,6 +35,14 @@ def check_search(task, model):
     return bounds
 
 
+OUTSIDE_LIMITS = 2.0    # more than any score spans (a mean CI, in [0, 1])
+
+
+def _outside_limits(model, q):
+    return any(not low <= q[model.joints.index(j)] <= high
+               for j, (low, high) in model.limits.items())
+
+
 def search_start(task, model, targets, method, progress=None):
     """(q0, report) for the task's 'auto' joints, followed with ``method``."""
     bounds = check_search(task, model)
@@ -50,16 +58,18 @@ def search_start(task, model, targets, method, progress=None):
         try:
             q0 = initial_posture(task, model, targets[0], assigned=dict(zip(names, values)))
         except SpecError:
-            tried[key] = (-1.0, None, None)
-            return -1.0
+            tried[key] = (-1.0 - OUTSIDE_LIMITS, None, None, None)
+            return tried[key][0]
         result = follow(model, method, targets, q0)
         if result.failure and result.failure.get("reason") == "interrupted":
             raise KeyboardInterrupt   # an interrupt ends the search, never just one candidate
         value = float(np.sum(result.ci)) / len(targets)
-        tried[key] = (value, q0, result)
+        # A start outside the joint limits ranks after every start within them.
+        rank = value - (OUTSIDE_LIMITS if _outside_limits(model, q0) else 0.0)
+        tried[key] = (rank, q0, result, value)
         if progress is not None:
             progress(1)
-        return value
+        return rank
 
     axes = [np.linspace(lo, hi, grid) for lo, hi in bounds.values()]
     spacing = np.array([(hi - lo) / (grid - 1) for lo, hi in bounds.values()])
@@ -71,7 +81,7 @@ def search_start(task, model, targets, method, progress=None):
         local = [sorted({float(np.clip(b - s, lo, hi)), float(b), float(np.clip(b + s, lo, hi))})
                  for b, s, lo, hi in zip(best, spacing, low, high)]
         best = max(itertools.product(*local), key=score)
-    value, q0, result = tried[tuple(round(v, 12) for v in best)]
+    _, q0, result, value = tried[tuple(round(v, 12) for v in best)]
     if q0 is None:
         raise SpecError(f"{task.source}: initial_search: no candidate start posture satisfies "
                         f"the closure at the first target")

@@ -118,3 +118,21 @@ def test_the_start_is_solved_within_the_joint_limits_where_it_can_be():
     task = aej.Task(robot, targets=[target], initial={"q1": -2.9651})
     q = aej.start_posture(task).q
     assert np.linalg.norm(robot.closure(np.array(target), q)) <= 1e-12 and q[2] > high[2]
+
+
+def test_the_start_search_prefers_starts_within_the_joint_limits():
+    robot = aej.load_robot("planar_3r")
+    low, high = np.array([robot.limits[j] for j in robot.joints]).T
+
+    def searched(center):
+        task = aej.Task(robot, path={"kind": "circle", "center": center, "radius": 0.2,
+                                     "laps": 1, "points": 30}, initial={"q1": "auto"},
+                        initial_search={"bounds": {"q1": [2.6, 3.6]}, "grid": 5,
+                                        "refinements": 1})
+        return aej.start_posture(task)
+
+    start = searched([-1.4, 0.6])
+    assert np.all((low <= start.q) & (start.q <= high)), start.q
+    assert 0 < start.search["best_score"] <= 1            # the mean CI, not the rank
+    start = searched([-1.2, 0.3])          # every candidate has q3 past its limit 2.6
+    assert start.q[2] > high[2] and 0 < start.search["best_score"] <= 1
