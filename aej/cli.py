@@ -113,9 +113,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))
         print(f"{task.name}: start posture {found} (score {start.search['best_score']:.5f} "
               f"over {start.search['candidates_tried']} candidates)", file=sys.stderr)
-    outside = [f"{j} = {start.q[model.joints.index(j)]:.6g} (limits [{low:g}, {high:g}])"
-               for j, (low, high) in model.limits.items()
-               if not low <= start.q[model.joints.index(j)] <= high]
+    outside = [f"{j} = {start.q[model.joints.index(j)]:.6g} (limits [{model.limits[j][0]:g}, "
+               f"{model.limits[j][1]:g}])" for j in model.outside_limits(start.q)]
     if outside and not quiet:
         print(f"warning: {task.name}: the start posture is outside the joint limits: "
               f"{', '.join(outside)}", file=sys.stderr)

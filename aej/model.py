@@ -44,6 +44,11 @@ class Model:
         self.configurations = {k: np.array([v[j] for j in self.joints])
                                for k, v in meta["configurations"].items()}
         self.limits = dict(meta["limits"])
+        # per joint, -inf and inf where a joint has no limit
+        self.lower_limits = np.array([self.limits.get(j, (-np.inf, np.inf))[0]
+                                      for j in self.joints], dtype=float)
+        self.upper_limits = np.array([self.limits.get(j, (-np.inf, np.inf))[1]
+                                      for j in self.joints], dtype=float)
         # joint ranges for workspace plots: the robot's own, else its limits
         self.workspace = {**self.limits, **meta.get("workspace", {})}
         self.has_forward = bool(meta["has_forward"])
@@ -73,6 +78,11 @@ class Model:
     # -- numeric evaluation ----------------------------------------------------
     def fixed_coefficients(self):
         return np.array([c.fixed for c in self.coefficients])
+
+    def outside_limits(self, q):
+        """The joints of posture ``q`` outside their limits, in joint order."""
+        return [j for j, v, low, high in zip(self.joints, q, self.lower_limits, self.upper_limits)
+                if not low <= v <= high]
 
     def closure(self, x, q):
         """F(x, q), a fresh array."""

@@ -29,6 +29,28 @@ class Reached:
     iterations: int
 
 
+def step_within_limits(model, J_q, F, q, moving):
+    """(q after the step, whether a joint was held): the least-norm step of the ``moving``
+    joints with J_q dq = F (F(x, q + dq) ~ F - J_q dq, J_q = -dF/dq), where a joint inside
+    its limits that the step would carry past one is held at it and the others take the
+    step again without it."""
+    low, high = model.lower_limits, model.upper_limits
+    q, moving, held = np.array(q, dtype=float), list(moving), False
+    step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
+    inside = (q >= low) & (q <= high)
+    while moving:
+        past = [i for i, d in zip(moving, step) if inside[i] and not low[i] <= q[i] + d <= high[i]]
+        if not past:
+            break
+        held = True
+        q[past] = np.clip(q[past] + step[[moving.index(i) for i in past]], low[past], high[past])
+        moving = [i for i in moving if i not in past]
+        step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
+    if moving:
+        q[moving] += step
+    return q, held
+
+
 def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None,
             closure="velocity"):
     """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.

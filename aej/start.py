@@ -38,11 +38,6 @@ def check_search(task, model):
 OUTSIDE_LIMITS = 2.0    # more than any score spans (a mean CI, in [0, 1])
 
 
-def _outside_limits(model, q):
-    return any(not low <= q[model.joints.index(j)] <= high
-               for j, (low, high) in model.limits.items())
-
-
 def search_start(task, model, targets, method, progress=None):
     """(q0, report) for the task's 'auto' joints, followed with ``method``."""
     bounds = check_search(task, model)
@@ -65,7 +60,7 @@ def search_start(task, model, targets, method, progress=None):
             raise KeyboardInterrupt   # an interrupt ends the search, never just one candidate
         value = float(np.sum(result.ci)) / len(targets)
         # A start outside the joint limits ranks after every start within them.
-        rank = value - (OUTSIDE_LIMITS if _outside_limits(model, q0) else 0.0)
+        rank = value - (OUTSIDE_LIMITS if model.outside_limits(q0) else 0.0)
         tried[key] = (rank, q0, result, value)
         if progress is not None:
             progress(1)

@@ -26,6 +26,7 @@ from .methods import SolverSettings, method_names, option_sections
 from .model import Model, load_model
 from .options import options_of, read_options
 from .paths import TaskPath, read_path
+from .rmc import step_within_limits
 from .schema import Field
 from .yamlio import Document, load_yaml, read_text
 
@@ -273,9 +274,7 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
 
 def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):
     """(q, |F|, whether a joint was held at a limit): Newton's least-norm steps on the
-    ``free`` joints for F(target, q) = 0."""
-    low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
-    high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
+    ``free`` joints for F(target, q) = 0 (``aej.rmc.step_within_limits`` within the limits)."""
     residual, held = np.inf, False
     for _ in range(max_iterations):
         F = model.closure(target, q)
@@ -283,22 +282,13 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
         if not np.isfinite(residual) or residual <= tolerance or not free:
             break
         _, J_q, _ = model.linearize(target, q)
-        # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
-        moving = list(free)
-        step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
-        inside = (q >= low) & (q <= high)
-        while within_limits and moving:
-            past = [i for i, d in zip(moving, step)
-                    if inside[i] and not low[i] <= q[i] + d <= high[i]]
-            if not past:
-                break
-            held = True
-            q[past] = np.clip(q[past] + step[[moving.index(i) for i in past]],
-                              low[past], high[past])
-            moving = [i for i in moving if i not in past]
-            step, *_ = np.linalg.lstsq(J_q[:, moving], F, rcond=None)
-        if moving:
-            q[moving] += step
+        if within_limits:
+            q, was_held = step_within_limits(model, J_q, F, q, free)
+            held = held or was_held
+        else:
+            # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
+            step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
+            q[free] += step
     return q, residual, held
 
 

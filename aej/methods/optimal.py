@@ -51,6 +51,7 @@ from ..driver import follow
 from ..errors import PointFailure
 from ..kernels.symbolic import conditioning_matrix_sx, log_psi_sx, rows_matrix, constraint_rows
 from ..options import option
+from ..rmc import step_within_limits
 from .adaptive import Adaptive
 from .base import Method, PointResult
 from .registry import register
@@ -323,8 +324,7 @@ class Optimal(Method):
         g = ca.vertcat(ca.vec(closure), ca.vec(Q[:, b] - Q[:, a]))
         lbg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), -max_step)]
         ubg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), max_step)]
-        low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
-        high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
+        low, high = model.lower_limits, model.upper_limits
         f_low = np.array([c.low for c in model.coefficients])
         f_high = np.array([c.high for c in model.coefficients])
         lbx = np.tile(np.r_[low, f_low][:, None], (1, V))
@@ -371,8 +371,7 @@ class Optimal(Method):
         """Why a program may have no solution: a held start outside the joint limits."""
         if self.start_is_free:
             return ""
-        outside = [j for j, (low, high) in self.model.limits.items()
-                   if not low <= self.q0[self.model.joints.index(j)] <= high]
+        outside = self.model.outside_limits(self.q0)
         return (f" (the start posture is outside the joint limits of {', '.join(outside)}, "
                 f"which the program holds at every point)") if outside else ""
 
@@ -413,20 +412,13 @@ class Optimal(Method):
         solution rests on, so the posture is first brought back onto the limit, and a joint
         a step would carry past its limit is held there while the others take the step."""
         model = self.model
-        low = np.array([model.limits.get(j, (-np.inf, np.inf))[0] for j in model.joints])
-        high = np.array([model.limits.get(j, (-np.inf, np.inf))[1] for j in model.joints])
-        q = np.clip(np.array(q, dtype=float), low, high)
+        q = np.clip(np.array(q, dtype=float), model.lower_limits, model.upper_limits)
         for iteration in range(1, steps + 1):
             F = model.closure(target, q)
             if np.linalg.norm(F) <= 1e-13 * (1.0 + np.max(np.abs(q))):
                 return q, iteration - 1
             _, J_q, _ = model.linearize(target, q)
-            step, *_ = np.linalg.lstsq(J_q, F, rcond=None)   # F(q + dq) ~ F - J_q dq
-            held = (q + step < low) | (q + step > high)
-            if held.any():
-                J_q[:, held] = 0.0
-                step, *_ = np.linalg.lstsq(J_q, F, rcond=None)
-            q = np.clip(q + step, low, high)
+            q, _ = step_within_limits(model, J_q, F, q, range(model.n))
             if not np.all(np.isfinite(q)):
                 return None, iteration
         return (q, steps) if np.linalg.norm(model.closure(target, q)) <= 1e-10 else (None, steps)
