@@ -169,8 +169,10 @@ def load_model(robot, generated_dir=None, check_source=True):
     if not module_path.is_file():
         known = sorted(p.stem for p in generated_dir.glob("*.py") if p.stem != "__init__")
         hint = f"; known robots: {', '.join(known)}" if known else ""
+        source = yaml_path if yaml_path is not None else f"robots/{name}.yaml"
+        out = "" if generated_dir == resources.generated_dir() else f" --out {generated_dir}"
         raise SpecError(f"robot '{name}': no generated model {module_path.name} in "
-                        f"{generated_dir}; run `aej-gen robots/{name}.yaml`{hint}")
+                        f"{generated_dir}; run `aej-gen {source}{out}`{hint}")
     # The module's text is read once, checked, and run from that same text: nothing of a
     # module that is not aej-gen's, or that was changed since, ever runs.
     raw = read_regular(module_path, MAX_MODULE_BYTES, "generated model")

@@ -64,7 +64,11 @@ def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose
     zeros = np.zeros(model.r)
     x = x_guess
     for iteration in range(1, max_iterations + 1):
-        x = model.task_position(q, x)
+        try:
+            x = model.task_position(q, x)
+        except PointFailure as failure:
+            raise PointFailure(f"{failure.reason}: the step left the mechanism's workspace",
+                               q, iteration) from None
         if not np.all(np.isfinite(x)):
             raise PointFailure("the task position x(q) is not real at the iterate: the step "
                                "left the mechanism's workspace", q, iteration)

@@ -266,10 +266,13 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
         if residual <= tolerance:
             return q
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
+    # More given joints than the redundancy leaves m closure equations in fewer unknowns.
+    over = (f"; {len(task.initial)} joints are given, but {model.m} closure equations leave "
+            f"n - m = {model.r} free: give at most {model.r}" if len(free) < model.m else "")
     raise where.error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
-        f"joints or the guess")
+        f"joints or the guess{over}")
 
 
 def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):

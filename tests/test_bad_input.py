@@ -218,7 +218,8 @@ TASK_CASES = {
     "initial not a joint": (_task_sub("{d1: 1.065, d4: 0.0}", "{d1: 1.065, q9: 0.0}"),
                             "'q9' is not a joint"),
     "initial unsolvable": (_task_sub("{d1: 1.065, d4: 0.0}", "{d1: 1.065, d3: 1.0, d4: 0.0, d6: 1.0}"),
-                           "cannot satisfy the closure"),
+                           "4 joints are given, but 2 closure equations leave n - m = 2 free: "
+                           "give at most 2"),
     "negative tolerance": (_task_sub("tolerance: 1.0e-10", "tolerance: -1"), "greater than 0.0"),
     "unknown solver key": (_task_sub("max_iterations: 100", "max_iterations: 100, speed: 11"),
                            "unknown key"),
@@ -241,3 +242,15 @@ def test_bad_task_file(case, tmp_path, capsys):
     assert len(err.splitlines()) == 1
     assert str(path) in err or "no generated model" in err
     assert not os.path.exists(tmp_path / "out" / "adaptive-grid" / "summary.json")
+
+
+def test_a_robot_file_not_generated_names_the_command_for_that_file(root, tmp_path, capsys):
+    robot = tmp_path / "mine.yaml"
+    robot.write_text((root / "robots" / "planar_4p.yaml").read_text()
+                     .replace("name: planar_4p", "name: mine"))
+    task = tmp_path / "task.yaml"
+    task.write_text(_task_sub("robot: planar_4p", f"robot: {robot}"))
+    code = run_cli.main([str(task), "--generated", str(tmp_path / "gen"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert f"run `aej-gen {robot} --out {tmp_path / 'gen'}`" in err

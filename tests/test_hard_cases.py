@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
+import aej
 from aej import cli
+from codegen import cli as gen_cli
 from aej.driver import follow
 from aej.methods import SolverSettings, make_method
 from aej.methods.fixed import Fixed
@@ -116,3 +118,22 @@ def test_nonfinite_kernel_values_never_reach_the_results(model):
         result = follow(model, make_method(name, model, SETTINGS), targets, q0)
         assert result.solved == 1 and result.failure["point"] == 1
         assert all(np.isfinite(q).all() for q in result.q)
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive", "adaptive-grid"])
+def test_a_robot_without_a_forward_map_follows_as_the_one_with_it(root, tmp_path, method):
+    # The same mechanism with x(q) found by Newton on F(x, q) = 0: the same joints.
+    text = (root / "robots" / "planar_4p.yaml").read_text()
+    head, rest = text.split("\nforward:", 1)
+    implicit = head + "\nconstraints:" + rest.split("\nconstraints:", 1)[1]
+    robot = tmp_path / "implicit_4p.yaml"
+    robot.write_text(implicit.replace("name: planar_4p", "name: implicit_4p"))
+    assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 0
+    path = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 1, "points": 60}
+    solver = {"method": method, "compile": False}
+    runs = [aej.solve(aej.Task(aej.load_robot(r, g), path=path, solver=solver,
+                               initial={"d1": 1.065, "d4": 0.0}))
+            for r, g in ((str(robot), tmp_path), ("planar_4p", None))]
+    assert not runs[0].robot.has_forward and runs[1].robot.has_forward
+    assert all(run.failure is None and run.solved == 60 for run in runs)
+    assert np.max(np.abs(runs[0].joints - runs[1].joints)) < 1e-8

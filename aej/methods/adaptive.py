@@ -176,7 +176,7 @@ class Adaptive(BatchedMethod):
             # The first point has no coefficients of its own: it starts from the box's best
             # at the start posture, chosen here, before the run.
             self.fallbacks["global_pass"] += 1
-            self.first_f = self.global_pass(q0, self.model.task_position(q0),
+            self.first_f = self.global_pass(q0, self.model.task_position(q0, self.targets[0]),
                                             self.model.fixed_coefficients())[0]
         if self.levels is not None and path is not None and path.period:
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
