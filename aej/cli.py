@@ -147,8 +147,10 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if figures and result.solved:
             try:
                 _plots(task, result, run_dir)
-                if animate:
-                    write_animation(result, run_dir / "animation.gif", f"{task.name} ({name})")
+                if animate and not write_animation(result, run_dir / "animation.gif",
+                                                   f"{task.name} ({name})"):
+                    print(f"warning: {task.name} {name}: no animation.gif: {model.name} has no "
+                          f"drawing (give the robot file a 'drawing:' section)", file=sys.stderr)
             except KeyboardInterrupt:
                 interrupted = True
                 break

@@ -55,6 +55,24 @@ def test_a_run_writes_a_self_contained_report(tmp_path, model):
     assert (out / "adaptive" / "animation.gif").stat().st_size > 1000
 
 
+def test_an_animation_asked_of_a_robot_without_a_drawing_is_refused_aloud(root, tmp_path,
+                                                                          capsys):
+    from codegen import cli as gen_cli
+    text = (root / "robots" / "planar_4p.yaml").read_text()
+    robot = tmp_path / "plain.yaml"
+    robot.write_text(text.split("\ndrawing:")[0].replace("name: planar_4p", "name: plain") + "\n")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 0
+    task = tmp_path / "arc.yaml"
+    task.write_text(f"robot: {robot}\npath: {{kind: circle, center: [0.5325, 0.8], radius: 0.5, "
+                    "laps: 0.5, points: 20}\ninitial: {d1: 1.065, d4: 0.0}\n"
+                    "solver: {compile: false}\n")
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--method", "fixed", "--out", str(out), "--quiet", "--animate",
+                     "--generated", str(tmp_path)]) == 0
+    assert "no animation.gif: plain has no drawing" in capsys.readouterr().err
+    assert not (out / "fixed" / "animation.gif").exists() and (out / "fixed" / "path.png").exists()
+
+
 def test_a_path_is_drawn_over_the_plane_it_moves_in():
     import matplotlib
     matplotlib.use("Agg")
