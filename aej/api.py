@@ -111,6 +111,7 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
     summary = summarize(model, task.name, run, task.settings, path, solver.closure)
+    summary["ci_matrix"] = solver.ci_matrix
     summary.update(solver.report())
     if start.search is not None:
         summary["initial_search"] = start.search

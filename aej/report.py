@@ -90,7 +90,11 @@ def comparison_table(task, summaries):
         if s["method"] in reference:
             columns.append((f"{s['method']} [{source}]", {**reference[s["method"]], "_ref": True}))
     first = summaries[0]
-    best = next((s["gci"] for s in summaries if s["method"] == "optimal" and s.get("gci")), None)
+    optimal = next((s for s in summaries if s["method"] == "optimal" and s.get("gci")), None)
+    best = optimal["gci"] if optimal else None
+    # A GCI is a ratio to optimal's only where it is the CI of the same matrix.
+    comparable = (lambda s: s.get("ci_matrix", optimal.get("ci_matrix"))
+                  == optimal.get("ci_matrix")) if optimal else None
     rows = [
         ("solved points", lambda s: "-" if s.get("_ref") else f"{s['solved_points']}/{s['points']}"),
         ("GCI", lambda s: _fmt(s.get("gci"))),
@@ -109,10 +113,11 @@ def comparison_table(task, summaries):
         ("settles from point", lambda s: "-" if not s.get("cyclicity")
          else _fmt(s["cyclicity"]["settled_from_point"], "int")),
         ("closure", lambda s: s.get("closure") or "-"),
+        ("CI of", lambda s: s.get("ci_matrix") or "-"),
     ]
     if best:
         rows.insert(2, ("GCI / optimal", lambda s: "-" if s.get("_ref") or s.get("gci") is None
-                        else f"{s['gci'] / best:.4f}"))
+                        or not comparable(s) else f"{s['gci'] / best:.4f}"))
     for joint in first["initial_posture"]:
         rows.append((f"step {joint} min", _getter("joint_step_min", joint)))
         rows.append((f"step {joint} max", _getter("joint_step_max", joint)))

@@ -67,11 +67,15 @@ def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):
     from aej.report import comparison_table
 
     task = aej.Task(model, path=ARC, initial=FIG4)
-    summaries = [aej.solve(task, m).summary for m in ("fixed", "optimal")]
+    summaries = [aej.solve(task, m).summary for m in ("fixed", "pinv", "optimal")]
+    assert [s["ci_matrix"] for s in summaries] == ["S", "J_q", "S"]
     table = comparison_table(task, summaries)
     row = next(line for line in table.splitlines() if line.startswith("GCI / optimal"))
-    fraction = summaries[0]["gci"] / summaries[1]["gci"]
-    assert f"{fraction:.4f}" in row and "1.0000" in row
+    fraction = summaries[0]["gci"] / summaries[2]["gci"]
+    # pinv's CI is of J_q, not of the reduced matrix: no ratio.
+    assert row.split()[3:] == [f"{fraction:.4f}", "-", "1.0000"]
+    row = next(line for line in table.splitlines() if line.startswith("CI of"))
+    assert row.split()[2:] == ["S", "J_q", "S"]
 
 
 def test_a_start_outside_the_joint_limits_is_named_when_the_program_fails():

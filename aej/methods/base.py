@@ -76,6 +76,11 @@ class Method:
         self.settings = settings
         self.closure = (settings.closure or self.default_closure) if self.default_closure else None
 
+    @property
+    def ci_matrix(self):
+        """The matrix whose CI this method reports (README, "Methods")."""
+        return "S" if self.model.eliminate else "J_eq"
+
     def choose(self, q, x, J_q, rows, f_previous):
         raise NotImplementedError
 

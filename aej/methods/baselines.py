@@ -44,6 +44,10 @@ class Baseline(BatchedMethod):
                                settings.nullspace_gain or 0.0, settings.nullspace_objective)
         self.kernels = PointKernels(point, options.chunk, settings.compile)
 
+    @property
+    def ci_matrix(self):
+        return "J_q J_q^T + lambda^2 I" if self.rule == "dls" else "J_q"
+
     def _chunk_results(self, out, count):
         m = self.model.m
         results = []
