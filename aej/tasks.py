@@ -277,7 +277,10 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
 
 def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):
     """(q, |F|, whether a joint was held at a limit): Newton's least-norm steps on the
-    ``free`` joints for F(target, q) = 0 (``aej.rmc.step_within_limits`` within the limits)."""
+    ``free`` joints for F(target, q) = 0 (``aej.rmc.step_within_limits`` within the limits),
+    each shortened by halving until |F| decreases (Armijo), so that a step from near a
+    singularity does not throw the posture onto a far root; a step that no halving makes
+    decrease |F| (at rounding level) is taken whole."""
     residual, held = np.inf, False
     for _ in range(max_iterations):
         F = model.closure(target, q)
@@ -286,13 +289,27 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
             break
         _, J_q, _ = model.linearize(target, q)
         if within_limits:
-            q, was_held = step_within_limits(model, J_q, F, q, free)
+            stepped, was_held = step_within_limits(model, J_q, F, q, free)
             held = held or was_held
         else:
             # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
             step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
-            q[free] += step
+            stepped = q.copy()
+            stepped[free] += step
+        q = _decreasing(model, target, q, stepped - q, residual)
     return q, residual, held
+
+
+def _decreasing(model, target, q, step, residual, halvings=30):
+    """q + a step, a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a) |F(q)|, else 1."""
+    scale = 1.0
+    with np.errstate(all="ignore"):
+        for _ in range(halvings):
+            trial = q + scale * step
+            if np.linalg.norm(model.closure(target, trial)) <= (1.0 - 1e-4 * scale) * residual:
+                return trial
+            scale /= 2
+    return q + step
 
 
 def check_eliminate(model, q0, x0, task):

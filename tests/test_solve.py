@@ -120,6 +120,17 @@ def test_the_start_is_solved_within_the_joint_limits_where_it_can_be():
     assert np.linalg.norm(robot.closure(np.array(target), q)) <= 1e-12 and q[2] > high[2]
 
 
+def test_the_start_solve_does_not_jump_to_a_far_root():
+    # From home (q3 = q4 = 0.3, near the stretched singularity) the first Newton step is
+    # (-4.1, 7.2); taken whole, Newton ends at the root q3 = -7.50, q4 = 14.34. Halved until
+    # |F| decreases, it ends at the root near home: q3 = -1.214, q4 = 1.771.
+    robot = aej.load_robot("planar_4r")
+    task = aej.Task(robot, targets=[[1.5, 0.6]], initial={"q1": 0.3, "q2": 0.3})
+    q = aej.start_posture(task).q
+    assert np.linalg.norm(robot.closure(np.array([1.5, 0.6]), q)) <= 1e-12
+    np.testing.assert_allclose(q[2:], [-1.214, 1.771], atol=1e-3)
+
+
 def test_the_start_search_prefers_starts_within_the_joint_limits():
     robot = aej.load_robot("planar_3r")
     low, high = np.array([robot.limits[j] for j in robot.joints]).T
