@@ -91,10 +91,13 @@ def comparison_table(task, summaries):
             columns.append((f"{s['method']} [{source}]", {**reference[s["method"]], "_ref": True}))
     first = summaries[0]
     optimal = next((s for s in summaries if s["method"] == "optimal" and s.get("gci")), None)
-    best = optimal["gci"] if optimal else None
-    # A GCI is a ratio to optimal's only where it is the CI of the same matrix.
-    comparable = (lambda s: s.get("ci_matrix", optimal.get("ci_matrix"))
-                  == optimal.get("ci_matrix")) if optimal else None
+
+    def fraction_of_optimal(s):
+        # Only a GCI of the same matrix's CI is a fraction of the optimum's.
+        if s.get("_ref") or s.get("gci") is None or s.get("ci_matrix") != optimal["ci_matrix"]:
+            return "-"
+        return f"{s['gci'] / optimal['gci']:.4f}"
+
     rows = [
         ("solved points", lambda s: "-" if s.get("_ref") else f"{s['solved_points']}/{s['points']}"),
         ("GCI", lambda s: _fmt(s.get("gci"))),
@@ -115,9 +118,8 @@ def comparison_table(task, summaries):
         ("closure", lambda s: s.get("closure") or "-"),
         ("CI of", lambda s: s.get("ci_matrix") or "-"),
     ]
-    if best:
-        rows.insert(2, ("GCI / optimal", lambda s: "-" if s.get("_ref") or s.get("gci") is None
-                        or not comparable(s) else f"{s['gci'] / best:.4f}"))
+    if optimal:
+        rows.insert(2, ("GCI / optimal", fraction_of_optimal))
     for joint in first["initial_posture"]:
         rows.append((f"step {joint} min", _getter("joint_step_min", joint)))
         rows.append((f"step {joint} max", _getter("joint_step_max", joint)))
