@@ -137,3 +137,18 @@ def test_a_robot_without_a_forward_map_follows_as_the_one_with_it(root, tmp_path
     assert not runs[0].robot.has_forward and runs[1].robot.has_forward
     assert all(run.failure is None and run.solved == 60 for run in runs)
     assert np.max(np.abs(runs[0].joints - runs[1].joints)) < 1e-8
+
+
+def test_the_compiled_methods_keep_to_max_iterations(model):
+    # A kernel call runs up to `unroll` (6) iterations; with max_iterations below that, a
+    # point needing more must fail as the plain numpy RMC (fixed-plain) fails, not be kept.
+    path = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 1, "points": 50}
+    runs = {method: aej.solve(aej.Task(model, path=path, initial={"d1": 1.065, "d4": 0.0},
+                                       solver={"max_iterations": 4}), method)
+            for method in ("fixed", "fixed-plain", "adaptive", "pinv")}
+    assert runs["fixed"].solved == runs["fixed-plain"].solved < 50
+    np.testing.assert_allclose(runs["fixed"].joints, runs["fixed-plain"].joints, atol=1e-12)
+    for method, run in runs.items():
+        assert run.failure is not None and run.iterations.max() <= 4, method
+        assert ("not reached" if method == "adaptive" else "in 4 iterations") in \
+            run.failure["reason"]

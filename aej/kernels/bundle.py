@@ -94,21 +94,25 @@ class ChunkSpan:
             self.span = min(2 * self.span, self.kernels.chunk_size)
 
 
-def accepted_mask(out, columns):
-    """Which points of ``columns`` were solved cleanly."""
-    return ((out.converged[0, columns] > 0.5) & (out.psi_min[0, columns] > PSI_FLOOR)
-            & (out.residual[0, columns] <= RESIDUAL_BOUND))
+def accepted_mask(out, columns, max_iterations=None):
+    """Which points of ``columns`` were solved cleanly (within ``max_iterations`` where given:
+    a kernel call runs up to its ``unroll`` iterations, which may be more)."""
+    clean = ((out.converged[0, columns] > 0.5) & (out.psi_min[0, columns] > PSI_FLOOR)
+             & (out.residual[0, columns] <= RESIDUAL_BOUND))
+    if max_iterations is not None:
+        clean &= out.iterations[0, columns] <= max_iterations
+    return clean
 
 
-def accepted_prefix(out, limit):
+def accepted_prefix(out, limit, max_iterations=None):
     """How many leading points of a chained result were solved cleanly."""
-    bad = np.flatnonzero(~accepted_mask(out, slice(0, limit)))
+    bad = np.flatnonzero(~accepted_mask(out, slice(0, limit), max_iterations))
     return int(bad[0]) if bad.size else limit
 
 
-def accepted(out, j=0):
+def accepted(out, j=0, max_iterations=None):
     """Point ``j`` of a result was solved cleanly."""
-    return bool(accepted_mask(out, slice(j, j + 1))[0])
+    return bool(accepted_mask(out, slice(j, j + 1), max_iterations)[0])
 
 
 def healthy(out, j=0):

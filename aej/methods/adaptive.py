@@ -222,19 +222,22 @@ class Adaptive(BatchedMethod):
         scores = []
         for c in range(len(starts)):
             columns = slice(c * length, c * length + horizon)
-            bad = np.flatnonzero(~accepted_mask(out, columns))
+            bad = np.flatnonzero(~accepted_mask(out, columns, self.settings.max_iterations))
             good = int(bad[0]) if bad.size else horizon
             scores.append(float(np.sum(quality[0, columns][:good])) / horizon)
         # The last start is the current f: keep it unless another is clearly better.
         scores[-1] += self.options.switch_margin
         return starts[int(np.argmax(scores))]
 
-    def _single(self, q, x, target, f_start):
+    def _single(self, q, x, target, f_start, budget=None):
+        """The point solved by the single-point kernel within ``budget`` iterations (default
+        ``max_iterations``), or None."""
+        budget = self.settings.max_iterations if budget is None else budget
         out = self.kernels.one(q, f_start, x, target)
-        if accepted(out):
+        if accepted(out, max_iterations=budget):
             return out
         if healthy(out):
-            return self._continue(out, 0, target)
+            return self._continue(out, 0, target, budget)
         return None
 
     def solve_points(self, q, x, k, f_previous):
@@ -264,7 +267,7 @@ class Adaptive(BatchedMethod):
         pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
         out = self.levels.spans[size].named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
                                             roots[pad].T, self.targets[k + pad].T)
-        good = accepted_prefix(out, count)
+        good = accepted_prefix(out, count, self.settings.max_iterations)
         span.done(good, count)
         if good:
             return self._chunk_results(out, good)
@@ -276,7 +279,7 @@ class Adaptive(BatchedMethod):
             # Go on from the iterate reached (it is also the root to start from once locked).
             out = self.levels.single.named(qk, xk, f[0], c[0], min(w[0], 1.0), qk,
                                            self.targets[k])
-            if accepted(out):
+            if accepted(out, max_iterations=self.settings.max_iterations - total):
                 out.iterations[0, 0] += total
                 return self._chunk_results(out, 1)
         return []
@@ -297,7 +300,7 @@ class Adaptive(BatchedMethod):
             count = span.count(count)
             out = self.kernels.run(span.kernel(count), q, f_previous, x,
                                    self.targets[k:k + count])
-            good = accepted_prefix(out, count)
+            good = accepted_prefix(out, count, self.settings.max_iterations)
             span.done(good, count)
             if not self.steered:    # steered, the kernel ranks the box at every point
                 good = self._up_to_low(out, good, k)
@@ -387,12 +390,14 @@ class Adaptive(BatchedMethod):
         return None
 
     def _substeps(self, q, x, target, f_previous, pieces):
+        """The point in ``pieces`` sub-steps, within ``max_iterations`` in all."""
         start_x, f, total, out = np.array(x, dtype=float), f_previous, 0, None
         for k in range(1, pieces + 1):
             waypoint = start_x + (np.asarray(target) - start_x) * k / pieces
             out = None
             for f_start in [f] + ([] if self.steered else self.global_pass(q, x, f, 3)):
-                out = self._single(q, x, waypoint, f_start)
+                out = self._single(q, x, waypoint, f_start,
+                                   self.settings.max_iterations - total)
                 if out is not None:
                     break
             if out is None:

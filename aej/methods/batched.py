@@ -53,7 +53,7 @@ class BatchedMethod(Method):
         span = self.chunk_span()
         count = span.count(len(self.targets) - k)
         out = self.kernels.run(span.kernel(count), q, f, x, self.targets[k:k + count])
-        good = accepted_prefix(out, count)
+        good = accepted_prefix(out, count, self.settings.max_iterations)
         span.done(good, count)
         return out, good
 
@@ -68,16 +68,18 @@ class BatchedMethod(Method):
                 return self._chunk_results(more, 1)
         return None
 
-    def _continue(self, out, j, target):
-        """Go on iterating point ``j`` of a chained result from where the kernel stopped."""
+    def _continue(self, out, j, target, budget=None):
+        """Go on iterating point ``j`` of a chained result from where the kernel stopped,
+        within ``budget`` iterations in all (default ``max_iterations``)."""
+        budget = self.settings.max_iterations if budget is None else budget
         q, f, x = out.q_next[:, j], out.f_next[:, j], out.x_next[:, j]
         total = int(out.iterations[0, j])
-        while total < self.settings.max_iterations:
+        while total < budget:
             step = self.kernels.one(q, f, x, target)
             total += int(step.iterations[0, 0])
             if step.psi_min[0, 0] <= PSI_FLOOR or not np.isfinite(step.q_next).all():
                 return None
-            if accepted(step) and total <= self.settings.max_iterations:
+            if accepted(step) and total <= budget:
                 step.iterations[0, 0] = total
                 return step
             if step.iterations[0, 0] == 0:
