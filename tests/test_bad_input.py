@@ -220,7 +220,9 @@ TASK_CASES = {
     "initial unsolvable": (_task_sub("{d1: 1.065, d4: 0.0}", "{d1: 1.065, d3: 1.0, d4: 0.0, d6: 1.0}"),
                            "4 joints are given, but 2 closure equations leave n - m = 2 free: "
                            "give at most 2"),
-    "negative tolerance": (_task_sub("tolerance: 1.0e-10", "tolerance: -1"), "greater than 0.0"),
+    "negative tolerance": (_task_sub("tolerance: 1.0e-10", "tolerance: -1"), "at least 1e-15"),
+    "tolerance below rounding": (_task_sub("tolerance: 1.0e-10", "tolerance: 1.0e-17"),
+                                 "must be at least 1e-15, got 1e-17"),
     "unknown solver key": (_task_sub("max_iterations: 100", "max_iterations: 100, speed: 11"),
                            "unknown key"),
     "unknown top key": (TASK + "colour: red\n", "unknown key"),

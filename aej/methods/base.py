@@ -21,8 +21,9 @@ from ..rmc import resolve
 class SolverSettings:
     """Settings shared by the methods (a task file's ``solver`` section)."""
 
-    tolerance: float = option(1e-10, "RMC stops a point when max|dq| <= tolerance",
-                              exclusive_minimum=0.0)
+    tolerance: float = option(1e-10, "RMC stops a point when max|dq| <= tolerance (at least "
+                                     "1e-15: a step below that is rounding for joints of unit "
+                                     "size, and would never be seen)", minimum=1e-15)
     max_iterations: int = option(100, "RMC iterations a point may take", minimum=1,
                                  maximum=100_000)
     compile: bool = option(True, "build native kernels with the C compiler (else interpreted "
