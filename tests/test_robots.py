@@ -116,6 +116,24 @@ def test_every_method_that_claims_success_reached_every_target(task_runs, name, 
         assert result.complete, result.failure
 
 
+def test_every_shipped_closed_path_repeats_its_targets_within_its_length():
+    # A circle of `points` over `laps` repeats only when a whole number of laps spans a whole
+    # number of steps: 800 points over two laps repeat only at the very last point.
+    for path in sorted((ROOT / "tasks").glob("*.yaml")):
+        task = aej.load_task(path)
+        track = task.path(task.model())
+        if track.period is not None:
+            assert 2 * track.period <= len(track.targets) - 1, path.name
+
+
+def test_adaptive_settles_on_the_panda_circle():
+    task = aej.load_task(ROOT / "tasks" / "panda_position_circle.yaml")
+    result = aej.solve(task, "adaptive")
+    cyclicity = result.summary["cyclicity"]
+    assert cyclicity["period_points"] == 400          # one lap
+    assert cyclicity["transient_points"] <= 2 * 400 and cyclicity["last_period"] <= 1e-9
+
+
 def test_adaptive_beats_the_classic_solvers_on_the_hyper_redundant_chain(task_runs):
     task, model, targets, q0 = task_runs["planar_8r_circle"]
     gci = {m: np.mean(follow(model, make_method(m, model, task.settings), targets, q0).ci)
