@@ -103,7 +103,9 @@ def chain_joints(path, base, tip):
     """The joints from ``base`` to ``tip``, in order, and the robot's name."""
     root, lines = parse(path)
     by_child, names = {}, set()
-    for joint in root.iter("joint"):
+    # The kinematic joints are the <robot>'s own children; <joint> elements inside
+    # <transmission>, <ros2_control> or <gazebo> only name them.
+    for joint in root.findall("joint"):
         where = f"{path}:{lines.get(id(joint), '?')}: <joint>"
         name = joint.get("name")
         kind = joint.get("type")

@@ -75,6 +75,18 @@ def test_hostile_or_broken_urdfs_are_refused_in_one_line(tmp_path, body, message
     assert "\n" not in str(caught.value)
 
 
+def test_joints_named_inside_transmission_and_ros2_control_blocks_are_not_kinematic(tmp_path):
+    # ROS 2 URDFs name every joint again inside <ros2_control> and <transmission>.
+    body = ('<robot name="x">\n<link name="a"/>\n'
+            '<ros2_control name="hw" type="system"><joint name="j1">'
+            '<command_interface name="position"/></joint></ros2_control>\n'
+            + _joint("j1", "a", "b") + _joint("j2", "b", "tip") +
+            '<transmission name="t1"><joint name="j1"><hardwareInterface>x</hardwareInterface>'
+            '</joint></transmission>\n</robot>')
+    joints, _ = chain_joints(_urdf(tmp_path, body), "a", "tip")
+    assert [j.name for j in joints] == ["j1", "j2"]
+
+
 def test_a_starter_robot_file_from_a_urdf_generates(tmp_path, root, capsys):
     starter = tmp_path / "arm.yaml"
     assert gen_cli.main(["--from-urdf", str(root / "robots" / "panda.urdf"), "--base",
