@@ -229,7 +229,7 @@ def _read_csv(item, task, base_dir):
     except SpecError as exc:
         raise item.error(str(exc)) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")     # a spreadsheet's byte-order mark is no content
         rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     except (UnicodeDecodeError, csv.Error):
         raise item.error(f"{path}: not a readable CSV file of UTF-8 text") from None

@@ -80,8 +80,12 @@ def test_bad_arguments_exit_2_with_one_line(argv, message, capsys, root, monkeyp
     assert message in err and len(err.splitlines()) == 1
 
 
-def test_points_path_from_csv(tmp_path):
-    (tmp_path / "targets.csv").write_text("y,x\n1.4,-0.2675\n1.4,-0.2264\n1.4,-0.1854\n")
+@pytest.mark.parametrize("text", [
+    "y,x\n1.4,-0.2675\n1.4,-0.2264\n1.4,-0.1854\n",
+    "\ufeffx,y\r\n-0.2675,1.4\r\n-0.2264,1.4\r\n-0.1854,1.4\r\n\r\n",   # a spreadsheet's
+])
+def test_points_path_from_csv(tmp_path, text):
+    (tmp_path / "targets.csv").write_text(text, encoding="utf-8")
     task = _task(tmp_path, SHORT.replace(
         "path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 1.3692307692307693], rows: 2, "
         "points_per_row: 40}", "path: {kind: points, file: targets.csv}"))
