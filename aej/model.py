@@ -101,8 +101,9 @@ class Model:
     def linearize(self, x, q):
         """J_x, J_q and the stacked constraint rows A (p+1, r, n), fresh arrays."""
         out = self._linearization(x, q)
-        return out[0].copy(), out[1].copy(), np.stack([np.atleast_2d(a) for a in out[2:]]).reshape(
-            self.p + 1, self.r, self.n)
+        # (A one-column output comes back flat: J_x of a single task coordinate, say.)
+        rows = np.stack([np.atleast_2d(a) for a in out[2:]]).reshape(self.p + 1, self.r, self.n)
+        return out[0].reshape(self.m, self.m).copy(), out[1].reshape(self.m, self.n).copy(), rows
 
     def constraint_jacobian(self, rows, f):
         """dh/dq = A_0 + sum_j f_j A_j for one coefficient vector (r, n)."""
@@ -118,7 +119,7 @@ class Model:
         x = np.array(x_guess, dtype=float)
         for _ in range(max_iterations):
             F = self._closure(x, q)[0]
-            J_x = self._jacobians(x, q)[0]
+            J_x = self._jacobians(x, q)[0].reshape(self.m, self.m)
             try:
                 dx = np.linalg.solve(J_x, -F)
             except np.linalg.LinAlgError:

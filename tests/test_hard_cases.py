@@ -152,3 +152,35 @@ def test_the_compiled_methods_keep_to_max_iterations(model):
         assert run.failure is not None and run.iterations.max() <= 4, method
         assert ("not reached" if method == "adaptive" else "in 4 iterations") in \
             run.failure["reason"]
+
+
+ONE_COORDINATE = """\
+name: reach1
+joints: [a, b]
+task: [X]
+forward:
+  X: cos(a) + cos(a + b)
+closure:
+  - X - (cos(a) + cos(a + b))
+constraints:
+  - b + k*a**2
+coefficients:
+  k: {range: [-2, 2], step: 0.5, fixed: 1}
+configurations:
+  home: {a: 0.5, b: 0.7}
+"""
+
+
+@pytest.mark.parametrize("method", ["fixed", "adaptive", "adaptive-grid", "pinv", "optimal"])
+def test_a_task_of_one_coordinate_is_followed(tmp_path, method):
+    # J_x is 1 x 1: a one-column CasADi output came back flat and the start check raised.
+    robot = tmp_path / "reach1.yaml"
+    robot.write_text(ONE_COORDINATE)
+    assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 0
+    model = aej.load_robot(str(robot), tmp_path)
+    targets = [[1.2], [1.15], [1.1], [1.05], [1.0]]
+    result = aej.solve(aej.Task(model, targets=targets, initial={"a": 0.5},
+                                solver={"compile": False}), method)
+    assert result.failure is None and result.solved == 5
+    for target, q in zip(targets, result.joints):
+        assert abs(np.cos(q[0]) + np.cos(q[0] + q[1]) - target[0]) <= 1e-9
