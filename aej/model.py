@@ -156,11 +156,12 @@ def module_of(text, name, filename):
 
 def load_model(robot, generated_dir=None, check_source=True):
     """Load the model of ``robot``: a robot name, or the path of its YAML file."""
-    generated_dir = Path(generated_dir) if generated_dir else resources.generated_dir()
+    generated_dir = (Path(generated_dir).expanduser() if generated_dir
+                     else resources.generated_dir())
     robot = str(robot)
     yaml_path = None
     if robot.endswith((".yaml", ".yml")):
-        yaml_path = Path(robot)
+        yaml_path = Path(robot).expanduser()
         if not yaml_path.is_file():
             raise SpecError(f"{robot}: no such robot file")
         name = _robot_name_of(yaml_path)

@@ -155,3 +155,17 @@ def test_a_script_that_starts_dask_workers_unguarded_gets_a_clear_error(tmp_path
                           timeout=300, cwd=tmp_path)
     refusals = [line for line in done.stdout.splitlines() if line.startswith("refused:")]
     assert refusals and 'under `if __name__ == "__main__":`' in refusals[0]
+
+
+def test_a_robot_outside_the_project_loads_from_its_own_models(tmp_path, monkeypatch, root):
+    from codegen import cli as gen_cli
+    monkeypatch.setenv("HOME", str(tmp_path))
+    arms = tmp_path / "arms"
+    arms.mkdir()
+    (arms / "arm.yaml").write_text((root / "robots" / "planar_3r.yaml").read_text()
+                                   .replace("name: planar_3r", "name: arm"))
+    assert gen_cli.main([str(arms / "arm.yaml"), "--out", str(arms / "models")]) == 0
+    model = aej.load_robot("~/arms/arm.yaml", "~/arms/models")     # '~' is the home folder
+    q = model.configurations["home"]
+    np.testing.assert_allclose(model.task_position(q),
+                               aej.load_robot("planar_3r").task_position(q), atol=1e-15)
