@@ -114,6 +114,12 @@ class Task:
         self.initial_field = root["initial"]
         self.initial = {}
         if root["initial"].present:
+            if not isinstance(root["initial"].value, dict):
+                raise root["initial"].error(
+                    f"expected a mapping of joint names to values, got "
+                    f"{str(root['initial'].value)[:40]!r}; the joints not given are solved at "
+                    f"the first target from the robot's 'home' (or from 'guess:'), and 'auto' "
+                    f"ones are searched")
             for key, item in root["initial"].items():
                 self.initial[key] = "auto" if item.value == "auto" else item.number()
         self.guess = ({key: item.number() for key, item in root["guess"].items()}

@@ -215,6 +215,9 @@ TASK_CASES = {
     "points wrong size": (_task_sub(
         "{kind: raster, x: [-0.2675, 1.3325], y: [1.4, 0.2], rows: 2, points_per_row: 3}",
         "{kind: points, points: [[0.5, 1.0, 2.0]]}"), "exactly 2 items"),
+    "initial a configuration name": (_task_sub("{d1: 1.065, d4: 0.0}", "home"),
+                                     "expected a mapping of joint names to values, got 'home'; "
+                                     "the joints not given are solved"),
     "initial not a joint": (_task_sub("{d1: 1.065, d4: 0.0}", "{d1: 1.065, q9: 0.0}"),
                             "'q9' is not a joint"),
     "initial unsolvable": (_task_sub("{d1: 1.065, d4: 0.0}", "{d1: 1.065, d3: 1.0, d4: 0.0, d6: 1.0}"),
