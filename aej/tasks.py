@@ -267,18 +267,34 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
                                              max_iterations, within_limits=True)
     if residual <= tolerance:
         return q_within
+    reached = q_within
     if held:    # else that was the plain solve already
-        q, residual, _ = _solved_start(model, target, q, free, tolerance, max_iterations)
+        reached, residual, _ = _solved_start(model, target, q, free, tolerance, max_iterations)
         if residual <= tolerance:
-            return q
+            return reached
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
     # More given joints than the redundancy leaves m closure equations in fewer unknowns.
-    over = (f"; {len(task.initial)} joints are given, but {model.m} closure equations leave "
-            f"n - m = {model.r} free: give at most {model.r}" if len(free) < model.m else "")
+    why = (f"; {len(task.initial)} joints are given, but {model.m} closure equations leave "
+           f"n - m = {model.r} free: give at most {model.r}" if len(free) < model.m
+           else _singular_free_joints(model, target, reached, free))
     raise where.error(
         f"initial posture ({given}) cannot satisfy the closure at the first target "
         f"{np.array2string(target, precision=6)} (|F| = {residual:.3g}); change the given "
-        f"joints or the guess{over}")
+        f"joints or the guess{why}")
+
+
+def _singular_free_joints(model, target, q, free, limit=1e-8):
+    """How close to a singularity of the joints it moves Newton stopped: a clause for the
+    message, where their Jacobian is finite."""
+    with np.errstate(all="ignore"):
+        _, J_q, _ = model.linearize(target, q)
+        sigma = np.linalg.svd(J_q[:, free], compute_uv=False)
+    if not np.all(np.isfinite(sigma)):
+        return ""
+    ratio = sigma[-1] / sigma[0] if sigma[0] else 0.0
+    names = ", ".join(model.joints[i] for i in free)
+    return (f"; where Newton stopped, the Jacobian of the joints solved for ({names}) has "
+            f"sigma_min/sigma_max = {ratio:.2g}" + (" (a singularity)" if ratio < limit else ""))
 
 
 def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):

@@ -147,3 +147,19 @@ def test_the_start_search_prefers_starts_within_the_joint_limits():
     assert 0 < start.search["best_score"] <= 1            # the mean CI, not the rank
     start = searched([-1.2, 0.3])          # every candidate has q3 past its limit 2.6
     assert start.q[2] > high[2] and 0 < start.search["best_score"] <= 1
+
+
+def test_a_start_that_stalls_at_a_singularity_says_so():
+    # q1 = 0 puts joint 2 at (1, 0); the last two links reach 1.4, so (2.401, 0) is just
+    # out of reach and Newton ends stretched out, q2 = q3 = 0, where their Jacobian is singular.
+    robot = aej.load_robot("planar_3r")
+    task = aej.Task(robot, targets=[[2.401, 0.0]], initial={"q1": 0.0})
+    with pytest.raises(aej.SpecError, match=r"where Newton stopped, the Jacobian of the joints "
+                                            r"solved for \(q2, q3\) has sigma_min/sigma_max = ") \
+            as caught:
+        aej.start_posture(task)
+    ratio = float(str(caught.value).split("sigma_min/sigma_max = ")[1].split()[0])
+    assert ratio < 0.05                                      # nearly stretched out
+    task = aej.Task(robot, targets=[[3.0, 0.0]], initial={"q1": 0.0, "q2": 0.0, "q3": 0.0})
+    with pytest.raises(aej.SpecError, match="give at most 1"):
+        aej.start_posture(task)
