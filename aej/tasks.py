@@ -304,8 +304,8 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
     singularity does not throw the posture onto a far root; a step that no halving makes
     decrease |F| (at rounding level) is taken whole."""
     residual, held = np.inf, False
+    F = model.closure(target, q)
     for _ in range(max_iterations):
-        F = model.closure(target, q)
         residual = float(np.linalg.norm(F))
         if not np.isfinite(residual) or residual <= tolerance or not free:
             break
@@ -318,20 +318,22 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
             step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
             stepped = q.copy()
             stepped[free] += step
-        q = _decreasing(model, target, q, stepped - q, residual)
+        q, F = _decreasing(model, target, q, stepped - q, residual)
     return q, residual, held
 
 
 def _decreasing(model, target, q, step, residual, halvings=30):
-    """q + a step, a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a) |F(q)|, else 1."""
+    """(q + a step, F there), a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a)
+    |F(q)|, else a = 1."""
     scale = 1.0
     with np.errstate(all="ignore"):
         for _ in range(halvings):
             trial = q + scale * step
-            if np.linalg.norm(model.closure(target, trial)) <= (1.0 - 1e-4 * scale) * residual:
-                return trial
+            F = model.closure(target, trial)
+            if np.linalg.norm(F) <= (1.0 - 1e-4 * scale) * residual:
+                return trial, F
             scale /= 2
-    return q + step
+        return q + step, model.closure(target, q + step)
 
 
 def check_eliminate(model, q0, x0, task):
