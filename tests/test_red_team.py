@@ -116,6 +116,29 @@ def test_a_bad_cache_entry_is_rebuilt_never_loaded(model, private_cache, tmp_pat
     assert compiled and library.with_name(library.name + ".sha256").exists()
 
 
+def test_a_run_leaves_no_temporary_folders_behind(tmp_path):
+    """The private copies kernels are loaded from, and the temporary cache used in place of a
+    shared one, are gone when the process ends."""
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    temporary, shared = tmp_path / "tmp", tmp_path / "shared"
+    temporary.mkdir()
+    shared.mkdir()
+    shared.chmod(0o777)                                   # others can write: not used
+    script = ("import casadi as ca, warnings; from aej.kernels.compile import compile_function\n"
+              "warnings.simplefilter('ignore'); x = ca.SX.sym('x')\n"
+              "f, compiled = compile_function(ca.Function('twice', [x], [2 * x]))\n"
+              "assert compiled and float(f(3.0)) == 6.0\n"
+              "import os; print(sorted(os.listdir(os.environ['TMPDIR'])))\n")
+    env = dict(os.environ, TMPDIR=str(temporary), AEJ_CACHE_DIR=str(shared), AEJ_COMPILE="1")
+    done = subprocess.run([sys.executable, "-c", script], env=env, cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "aej-cache-" in done.stdout                   # in use while the process runs ...
+    assert "aej-kernels-" not in done.stdout             # ... the copies gone once loaded
+    assert list(temporary.iterdir()) == []               # ... and nothing left at exit
+
+
 def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypatch):
     from aej.kernels import compile as kernels_compile
 

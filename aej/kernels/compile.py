@@ -16,11 +16,12 @@ SHA-256 of its own bytes, written when it was built. An entry is read once,
 its bytes checked against that digest, and loaded from a private copy of
 exactly those bytes; an entry that is missing its digest, truncated or
 changed is rebuilt, never loaded, and never fatal. A cache folder that others
-can write to is not used (a private temporary one is).
+can write to is not used (a private temporary one is, removed at exit).
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import shutil
@@ -63,6 +64,7 @@ def _trusted_dir():
         return directory
     if "fallback" not in _private:
         _private["fallback"] = Path(tempfile.mkdtemp(prefix="aej-cache-"))
+        atexit.register(shutil.rmtree, _private["fallback"], ignore_errors=True)
         warnings.warn(f"the kernel cache {directory} is not private to this user; using a "
                       f"temporary one", stacklevel=3)
     return _private["fallback"]
@@ -94,16 +96,19 @@ def _checked_bytes(library):
 
 
 def _load(name, data):
-    """``casadi.external`` of a private copy of ``data`` (removed once loaded)."""
-    if "loads" not in _private:
-        _private["loads"] = tempfile.mkdtemp(prefix="aej-kernels-")
-    handle, path = tempfile.mkstemp(dir=_private["loads"], suffix=".so")
+    """``casadi.external`` of a private copy of ``data``, in a private folder of its own;
+    both are removed once the library is loaded (the loader keeps its mapping)."""
+    folder = tempfile.mkdtemp(prefix="aej-kernels-")
     try:
-        with os.fdopen(handle, "wb") as out:
-            out.write(data)
-        return ca.external(name, path)
+        handle, path = tempfile.mkstemp(dir=folder, suffix=".so")
+        try:
+            with os.fdopen(handle, "wb") as out:
+                out.write(data)
+            return ca.external(name, path)
+        finally:
+            os.unlink(path)
     finally:
-        os.unlink(path)
+        os.rmdir(folder)
 
 
 def _run_compiler(command, timeout=None):
