@@ -127,7 +127,8 @@ def comparison_table(task, summaries):
         rows.append((f"{name} range", _range_getter(name)))
         rows.append((f"{name} total variation", _getter("coefficient_total_variation", name)))
     rows.append(("failure", lambda s: "-" if s.get("_ref") or not s.get("failure")
-                 else f"point {s['failure']['point']}"))
+                 else f"point {s['failure']['point']}" if s["failure"].get("target") is not None
+                 else "as a whole"))
     width0 = max(len(r[0]) for r in rows)
     cells = [[fn(s) for _, s in columns] for _, fn in rows]
     widths = [max(len(name), *(len(row[i]) for row in cells)) for i, (name, _) in enumerate(columns)]
@@ -143,8 +144,11 @@ def comparison_table(task, summaries):
                 extra += f"; |F| = {fl['residual']:.3g}"
             if fl.get("ci") is not None:
                 extra += f", CI = {fl['ci']:.3g}"
-            lines.append(f"{s['method']}: stopped at point {fl['point']} "
-                         f"(target {_vector(fl.get('target'))}): {fl['reason']}{extra}")
+            if fl.get("target") is None:     # not at a point: a step over the whole path
+                lines.append(f"{s['method']}: failed as a whole: {fl['reason']}{extra}")
+            else:
+                lines.append(f"{s['method']}: stopped at point {fl['point']} "
+                             f"(target {_vector(fl.get('target'))}): {fl['reason']}{extra}")
     return "\n".join(lines)
 
 

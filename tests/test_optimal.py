@@ -47,6 +47,17 @@ def test_a_periodic_optimum_repeats_exactly(model):
     _check_feasible(model, result)
 
 
+def test_a_task_of_one_point_takes_the_best_coefficients_there(model):
+    """One point, its posture held: the program has no steps, only the coefficients to
+    choose (its smoothness terms once divided by the number of steps, 0: NaN)."""
+    task = aej.Task(model, targets=np.array([[0.2, 1.0]]), initial=FIG4)
+    optimal = aej.solve(task, "optimal")
+    assert optimal.complete, optimal.failure
+    grid = aej.solve(task.with_settings(grid_step=0.05), "adaptive-grid")
+    np.testing.assert_allclose(optimal.joints, grid.joints, atol=1e-9)
+    assert grid.ci[0] - 1e-3 <= optimal.ci[0] <= 1.0
+
+
 def test_an_infeasible_task_fails_cleanly(tmp_path):
     task = tmp_path / "task.yaml"
     task.write_text("""
@@ -61,6 +72,24 @@ solver: {method: optimal}
     assert summary["complete"] is False
     assert "warm start" in summary["failure"]["reason"]
     assert summary["solved_points"] == 0
+
+
+def test_a_program_that_fails_is_reported_as_a_whole_path_failure(tmp_path):
+    task = tmp_path / "task.yaml"
+    task.write_text("""
+robot: planar_4p
+path: {kind: circle, center: [0.5325, 0.8], radius: 0.5, laps: 0.25, points: 30}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: optimal, optimal: {max_iterations: 1}}
+""")
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 1
+    summary = json.loads((out / "optimal" / "summary.json").read_text())
+    assert summary["complete"] is False and summary["solved_points"] == 30   # the warm start
+    assert summary["failure"]["target"] is None
+    table = (out / "table.txt").read_text()
+    assert "optimal: failed as a whole: IPOPT: Maximum_Iterations_Exceeded" in table
+    assert "stopped at point" not in table
 
 
 def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):

@@ -318,9 +318,10 @@ class Optimal(Method):
         span = ca.DM([c.span for c in model.coefficients])
         dq = (Q[:, b] - Q[:, a]) / max_step
         df = (F[:, b] - F[:, a]) / ca.repmat(span, 1, len(pairs))
+        steps = max(len(pairs), 1)          # a path of one point has no steps
         objective = (-ca.dot(ca.DM(weight), quality.T) / weight.sum()
-                     + o.smoothness * ca.sumsqr(dq) / len(pairs)
-                     + o.coefficient_smoothness * ca.sumsqr(df) / len(pairs))
+                     + o.smoothness * ca.sumsqr(dq) / steps
+                     + o.coefficient_smoothness * ca.sumsqr(df) / steps)
         g = ca.vertcat(ca.vec(closure), ca.vec(Q[:, b] - Q[:, a]))
         lbg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), -max_step)]
         ubg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), max_step)]
