@@ -8,7 +8,8 @@
         - {a: 0, alpha: 0, d: 0.1, joint: s3, type: prismatic}   # prismatic: d + s3
       tool: {d: 0.107}              # optional fixed transform after the last link
       position: [px, py, pz]        # task coordinates holding the tool position (2 or 3)
-      orientation: [ox, oy, oz]     # optional: task coordinates of the orientation error
+      orientation: [ox, oy, oz]     # optional: task coordinates of the orientation error;
+                                    #   null leaves a component out ([null, null, yaw])
       reference: home               # the reference orientation: a configuration, or 3x3 rows
 
 The orientation coordinates are vee(R_e - R_e^T) / 2 with R_e = R_ref^T R(q):
@@ -125,8 +126,12 @@ def read_chain(field, joints, numbers, robot_file="."):
 def _task_names(field):
     """(position names, orientation names, reference) of a chain."""
     position = [item.name() for item in field["position"].elements(2, 3)]
-    orientation = ([item.name() for item in field["orientation"].elements(3, 3)]
+    orientation = ([None if item.value is None else item.name()
+                    for item in field["orientation"].elements(3, 3)]
                    if field["orientation"].present else [])
+    if orientation and all(name is None for name in orientation):
+        raise field["orientation"].error("name at least one of the three orientation "
+                                         "coordinates (null leaves one out)")
     reference = None
     if orientation:
         ref = field["reference"]
@@ -169,7 +174,8 @@ def expand(transforms, position, orientation, reference_rotation, origins=False,
         R_e = reference_rotation.T * T[:3, :3]
         skew = (R_e - R_e.T) / 2
         for name, value in zip(orientation, (skew[2, 1], skew[0, 2], skew[1, 0])):
-            out[name] = value
+            if name is not None:
+                out[name] = value
     if origins:
         dims = len(position)
         return out, [[f[i] for i in range(dims)] for f in frames]

@@ -226,7 +226,7 @@ def _chain(root, joints, task, numbers, x_syms, configurations, robot_file, defi
     field = root["chain"]
     transforms, position, orientation, reference, q_syms, limits = read_chain(
         field, joints, numbers, robot_file)
-    named = position + orientation
+    named = position + [name for name in orientation if name is not None]
     if sorted(named) != sorted(task) or len(set(named)) != len(named):
         raise field.error(f"position and orientation must name each task coordinate once; "
                           f"task: {', '.join(task)}; chain names: {', '.join(named)}")

@@ -71,6 +71,49 @@ def test_planar_chains_match_the_standard_dh_formula():
             np.testing.assert_allclose(model.task_position(q), expected, atol=1e-12)
 
 
+def test_a_chain_may_take_one_orientation_component(tmp_path):
+    """A SCARA-like arm: tool position and its rotation about z only ([null, null, yaw]),
+    the other two components left out of the task; yaw = sin of the turn from home."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "scara.yaml"
+    robot.write_text("""
+name: scara
+joints: [t1, t2, t3, z4, t5]
+task: [px, py, pz, yaw]
+chain:
+  convention: standard
+  links:
+    - {a: 0.35, alpha: 0, d: 0.4, joint: t1}
+    - {a: 0.3, alpha: 0, d: 0, joint: t2}
+    - {a: 0.2, alpha: pi, d: 0, joint: t3}
+    - {a: 0, alpha: 0, d: 0.05, joint: z4, type: prismatic}
+    - {a: 0, alpha: 0, d: 0.1, joint: t5}
+  position: [px, py, pz]
+  orientation: [null, null, yaw]
+  reference: home
+constraints: [t1 + c*t3]
+coefficients: {c: {range: [-2, 2], step: 0.5, fixed: 0.5}}
+configurations:
+  home: {t1: 0.3, t2: 0.8, t3: 0.6, z4: 0.1, t5: 0.2}
+""")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    model = load_model(str(robot), tmp_path / "gen")
+    home = np.array([0.3, 0.8, 0.6, 0.1, 0.2])
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-1, 1, (5, 5)):
+        a1, a2, a3 = q[0], q[0] + q[1], q[0] + q[1] + q[2]
+        reach = [0.35 * np.cos(a1) + 0.3 * np.cos(a2) + 0.2 * np.cos(a3),
+                 0.35 * np.sin(a1) + 0.3 * np.sin(a2) + 0.2 * np.sin(a3),
+                 0.4 - 0.05 - q[3] - 0.1]
+        # R_ref^T R is the rotation in the tool's frame, whose z points down (alpha = pi):
+        # about it the tool turns by t5 less the turn of t1..t3 about the base's z
+        angle = (q[4] - a3) - (home[4] - home[0] - home[1] - home[2])
+        np.testing.assert_allclose(model.task_position(q), reach + [np.sin(angle)], atol=1e-12)
+    robot.write_text(robot.read_text().replace("[null, null, yaw]", "[null, null, null]"))
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen2")]) == 2
+
+
 def test_singular_configurations_are_singular():
     for name in ("planar_3r", "panda_position", "planar_8r"):
         model = load_model(name)
