@@ -2,6 +2,7 @@
 
 import json
 
+import casadi as ca
 import numpy as np
 
 import aej
@@ -133,3 +134,46 @@ def test_postures_are_polished_onto_the_closure_within_the_joint_limits():
     assert low <= q[1] <= high
     free, _ = method._onto_closure(at_limit - np.array([0.0, 0.5, 0.0]), target)
     assert free is not None and np.linalg.norm(robot.closure(target, free)) <= 1e-10
+
+
+def test_the_programs_measure_has_the_ci_of_s_and_stays_finite_where_h_a_is_singular(model):
+    """det(H_a) S has S's CI with no division; psi is smooth and finite at a singular S."""
+    from aej.conditioning import ci_of
+    from aej.kernels.symbolic import (constraint_rows, log_psi_sx, rows_matrix,
+                                      scaled_conditioning_matrix_sx, smooth_psi_sx)
+
+    q, f, x = ca.SX.sym("q", 4), ca.SX.sym("f", 2), ca.SX.sym("x", 2)
+    _, J_q = model.functions["jacobians"](x, q)
+    S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
+    sigma = ca.Function("sigma", [q, f, x], [S, smooth_psi_sx(S, 1e-6), log_psi_sx(S)[1]])
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        qk, fk = rng.uniform(-2, 2, 4), rng.uniform(-4, 4, 2)
+        target = model.task_position(qk)
+        if not np.all(np.isfinite(target)):
+            continue
+        scaled, smooth, psi = (np.array(v, dtype=float) for v in sigma(qk, fk, target))
+        _, Jq, rows = model.linearize(target, qk)
+        s = np.linalg.svd(scaled, compute_uv=False)
+        np.testing.assert_allclose(s[-1] / s[0], ci_of(model, Jq, rows, fk), rtol=1e-9)
+        assert abs(smooth.item() - psi.item()) <= 1e-9
+    singular = np.array([0.0, 1.3, -0.4, 1.1])          # d1 = 0: H_a = diag(d1, d3) singular
+    target = model.task_position(singular)
+    scaled, smooth, _ = (np.array(v, dtype=float) for v in sigma(singular, [1.0, -1.0], target))
+    assert np.all(np.isfinite(scaled)) and 0 <= smooth.item() <= 1
+
+
+def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(model):
+    """From (0.5, -1) on six laps of 100 points, the transient onto the periodic path has
+    no solution IPOPT finds (the run once failed there): the whole task is then one program."""
+    laps = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 6, "points": 601}
+    task = aej.Task(model, path=laps, initial={"d1": 0.5, "d4": -1.0})
+    result = aej.solve(task, "optimal")
+    assert result.complete, result.failure
+    info = result.summary["optimal"]
+    assert info["staged"]["transient_path"]["status"] not in ("Solve_Succeeded",
+                                                               "Stalled_Feasible")
+    assert info["cyclic"] is True and info["points_optimized"] == 100 + info["transient"]
+    assert result.gci >= info["warm_start_gci"] - 1e-6
+    _check_feasible(model, result)
+

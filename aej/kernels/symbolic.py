@@ -32,12 +32,55 @@ def conditioning_matrix_sx(model, J_q, H):
     return J_q[:, b] - ca.mtimes(J_q[:, a], ca.solve(H[:, a], H[:, b]))
 
 
+ADJUGATE_MAX = 3
+
+
+def adjugate_sx(A):
+    """adj(A), so that A adj(A) = det(A) I: cofactors, for up to ADJUGATE_MAX rows."""
+    r = A.shape[0]
+    if r == 1:
+        return ca.SX.eye(1)
+    out = ca.SX(r, r)
+    for i in range(r):
+        for j in range(r):
+            rows = [k for k in range(r) if k != j]
+            columns = [k for k in range(r) if k != i]
+            out[i, j] = (-1) ** (i + j) * ca.det(A[rows, columns])
+    return out
+
+
+def scaled_conditioning_matrix_sx(model, J_q, H):
+    """A matrix with the CI (and psi) of ``conditioning_matrix_sx`` and no division:
+    det(H_a) S = det(H_a) J_b - J_a adj(H_a) H_b. Both are scale-free measures, and this one
+    stays finite where H_a loses rank (S itself does not: it divides by H_a), its measures
+    the limit of S's there. The full J_eq, and r above ADJUGATE_MAX, as they are."""
+    if not model.eliminate or model.r > ADJUGATE_MAX:
+        return conditioning_matrix_sx(model, J_q, H)
+    a, b = list(model.eliminate), list(model.keep)
+    H_a = H[:, a]
+    return ca.det(H_a) * J_q[:, b] - ca.mtimes([J_q[:, a], adjugate_sx(H_a), H[:, b]])
+
+
 def log_det_sq_sx(A):
     """log det(A)^2 of a square matrix: explicit up to 3 x 3, else through its QR."""
     if A.shape[0] <= 3:
         return ca.log(ca.det(A) ** 2 + 1e-300)
     _, R = ca.qr(A)
     return ca.sum1(ca.log(ca.diag(R) ** 2 + 1e-300))
+
+
+def smooth_psi_sx(S, floor):
+    """(psi^k + floor^k)^(1/k), psi = k det(S^T S)^(1/k) / tr(S^T S), without logarithms up
+    to 3 x 3: smooth where S is singular (psi 0), where log psi and its derivatives are not
+    (log det^2 of a singular S is -inf, and the Hessian of exp(log psi) gives inf * 0), and
+    within floor^k / (k psi^(k-1)) of psi elsewhere."""
+    k = S.shape[0]
+    if k == 1:
+        return ca.SX(1.0)
+    trace = ca.sumsqr(S) + 1e-300
+    if k > 3:
+        return (log_psi_sx(S)[1] ** k + floor ** k) ** (1.0 / k)
+    return (k ** k * ca.det(S) ** 2 / trace ** k + floor ** k) ** (1.0 / k)
 
 
 def log_psi_sx(S):

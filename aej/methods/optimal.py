@@ -49,7 +49,8 @@ import numpy as np
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure
-from ..kernels.symbolic import conditioning_matrix_sx, log_psi_sx, rows_matrix, constraint_rows
+from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditioning_matrix_sx,
+                                smooth_psi_sx)
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive
@@ -61,6 +62,7 @@ STEP_FACTOR = 4.0          # the default step bound: room for self-motion over t
 STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
 FEASIBLE = 1e-8            # while every constraint holds to this
+PSI_FLOOR = 1e-6           # psi as (psi^k + PSI_FLOOR^k)^(1/k): smooth where S is singular
 
 
 class Stall(ca.Callback):
@@ -126,8 +128,8 @@ def _point_function(model):
     """(q, f, x) -> (F(x, q), psi of the conditioning matrix): one point of the program."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
     _, J_q = model.functions["jacobians"](x, q)
-    S = conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    _, psi, _ = log_psi_sx(S)
+    S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
+    psi = smooth_psi_sx(S, PSI_FLOOR)
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), psi])
 
 
@@ -256,21 +258,40 @@ class Optimal(Method):
                       "period": period, "max_step": self._last_max_step,
                       "warm_start_gci": float(np.mean(self.warm_run.ci))}
         if q_part is None:
-            self.failure_reason = f"IPOPT, the transient onto the periodic path: {self._last_status}"
-            self.solution = self._warm_points()
+            # No transient onto that periodic path within the step bound: the whole task
+            # as one program instead, from the warm start.
+            staged = {key: self.stats[key] for key in ("periodic_path", "transient_path")}
+            self._program(q_warm, f_warm, True, column, transient)
+            self.stats["staged"] = staged
             return
         q_laid[:transient + 1], f_laid[:transient + 1] = q_part, f_part
         self.solution = self._polished(q_laid, f_laid, np.arange(N), np.arange(N))
         self._compare_with_warm_start()
 
     def _compare_with_warm_start(self):
+        """A failure where IPOPT's path is worse than its warm start by both measures: the
+        GCI (below the warm start's by more than IPOPT's tolerance) and the mean psi the
+        program maximizes (below by more than the smoothness terms could ever pay for,
+        a n + b p: every joint and coefficient step at its bound). Near CI = 1, where many
+        paths are equally good, the two can rank paths differently."""
         if self.failure_reason is None:
-            gci = float(np.mean([point.ci for point in self.solution]))
-            self.stats["gci"] = gci
-            if gci < self.stats["warm_start_gci"]:
+            o, model = self.options, self.model
+            gci, warm_gci = (float(np.mean([point.ci for point in self.solution])),
+                             self.stats["warm_start_gci"])
+            psi = self._mean_psi(np.array([point.q for point in self.solution]),
+                                 np.array([point.f for point in self.solution]))
+            warm_psi = self._mean_psi(np.array(self.warm_run.q), np.array(self.warm_run.f))
+            self.stats.update(gci=gci, mean_psi=psi, warm_start_mean_psi=warm_psi)
+            margin = o.smoothness * model.n + o.coefficient_smoothness * model.p
+            if gci < warm_gci - o.ipopt_tolerance and psi < warm_psi - margin - o.ipopt_tolerance:
                 self.failure_reason = (f"IPOPT ended at a path worse than its warm start (GCI "
-                                       f"{gci:.4f} against {self.stats['warm_start_gci']:.4f})")
+                                       f"{gci:.6f} against {warm_gci:.6f}, mean psi {psi:.6f} "
+                                       f"against {warm_psi:.6f})")
                 self.solution = self._warm_points()
+
+    def _mean_psi(self, q, f):
+        _, psi = self.point.map(len(q))(q.T, f.T, self.targets.T)
+        return float(np.mean(np.array(psi)))
 
     def _lap_warm_start(self, q_warm, f_warm):
         path, count = self.path, int(round(self.path.lap))
@@ -343,6 +364,7 @@ class Optimal(Method):
                            {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
                             "print_time": False, "ipopt.sb": "yes", "expand": True,
                             "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
+                            "ipopt.acceptable_iter": 0,
                             "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance})
         start = time.perf_counter()
         out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
@@ -367,6 +389,7 @@ class Optimal(Method):
             self.solution = self._warm_points()
             return
         self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
+        self._compare_with_warm_start()
 
     def _outside_limits(self):
         """Why a program may have no solution: a held start outside the joint limits."""
