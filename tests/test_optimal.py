@@ -157,6 +157,12 @@ def test_the_programs_measure_has_the_ci_of_s_and_stays_finite_where_h_a_is_sing
         s = np.linalg.svd(scaled, compute_uv=False)
         np.testing.assert_allclose(s[-1] / s[0], ci_of(model, Jq, rows, fk), rtol=1e-9)
         assert abs(smooth.item() - psi.item()) <= 1e-9
+    from aej.kernels.symbolic import adjugate_sx
+
+    for size in (1, 2, 3):
+        A = rng.normal(size=(size, size))
+        adjugate = np.array(ca.evalf(adjugate_sx(ca.SX(A))), dtype=float)
+        np.testing.assert_allclose(A @ adjugate, np.linalg.det(A) * np.eye(size), atol=1e-12)
     singular = np.array([0.0, 1.3, -0.4, 1.1])          # d1 = 0: H_a = diag(d1, d3) singular
     target = model.task_position(singular)
     scaled, smooth, _ = (np.array(v, dtype=float) for v in sigma(singular, [1.0, -1.0], target))
