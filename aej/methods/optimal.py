@@ -12,27 +12,33 @@ where the task gives one. Objective, minimized:
 
 with psi the smooth CI measure of ``aej.kernels.symbolic`` (for k = 2 an
 increasing function of the CI, so its mean is the GCI's proxy), S the number
-of steps, and a = ``smoothness``, b = ``coefficient_smoothness``. The
+of steps, and a = ``smoothness``, b = ``coefficient_smoothness``. psi is taken
+of det(H_a) S (``scaled_conditioning_matrix_sx``: S's CI, no division, finite
+where H_a loses rank) as (psi^k + PSI_FLOOR^k)^(1/k) (``smooth_psi_sx``: smooth
+where S is singular), since IPOPT's iterates may pass such postures. The
 smoothness terms are regularizers, not goals: each is a mean of squared steps
 measured in their own natural unit (the step bound, the coefficient box), so a
-path whose every step is as large as allowed pays exactly its weight, 1e-3 by
-default, a thousandth of the largest possible mean psi, however many points
-the path has; they choose among paths of equal conditioning, they never buy
-smoothness with conditioning.
+path whose every joint and coefficient step is as large as allowed pays
+a n + b p, 6e-3 of the largest possible mean psi on the paper's robot by
+default, however many points the path has; they choose among paths of nearly
+equal conditioning and can buy smoothness with at most that much of it.
 
 On a path with a period P (``cyclic``, by default where the task holds two
 periods or more) the program has one period's variables, with q and f periodic
 (the last point's step wraps onto the first), laid along the task: the joints
 repeat exactly. With a given start, a transient of one lap (``transient``)
 from that start onto the periodic path is part of the program, and each
-variable of the periodic path weighs as many task points as it stands for.
+variable of the periodic path weighs as many task points as it stands for:
+the periodic path is solved first, then the transient onto it with both ends
+held, and where that has no solution IPOPT finds, the whole task at once.
 
 The program starts from ``adaptive``'s solution of the same task. The
 postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
 steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
-solve is a failure that keeps the warm start's points. IPOPT prints its own log
+solve, or a path worse than the warm start by both its GCI and its mean psi,
+is a failure that keeps the warm start's points. IPOPT prints its own log
 at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 """
 
