@@ -73,6 +73,25 @@ initial: {d1: 0.0, d4: -0.5}
     assert "robots/planar_4p.yaml:" in err and "conditioning.eliminate" in err and "singular" in err
 
 
+def test_a_start_singular_for_every_coefficient_is_named_so():
+    """The planar 4R chain at q3 = q4 = 0: its constraint rows' coefficient terms vanish
+    (f q3, f q4) and links 3 and 4 are aligned, so S is singular for every coefficient."""
+    model = aej.load_robot("planar_4r")
+    q0 = np.array([0.3, 0.3, 0.0, 0.0])
+    x0 = model.task_position(q0)
+    targets = x0 + 0.01 * np.array([[0.0, 0.0], [-0.1, 0.2], [-0.2, 0.4]])
+    task = aej.Task(model, targets=targets, initial={"q1": 0.3, "q2": 0.3},
+                    guess={"q3": 0.0, "q4": 0.0})
+    result = aej.solve(task, "adaptive")
+    assert result.solved == 0 and result.failure["point"] == 0
+    assert "singular at the posture the point starts from, for every candidate" in \
+        result.failure["reason"]
+    q0[2] = 0.4                                      # away from it: no such words
+    task = aej.Task(model, targets=np.array([model.task_position(q0)] * 2),
+                    initial={"q1": 0.3, "q2": 0.3}, guess={"q3": 0.4, "q4": 0.0})
+    assert aej.solve(task, "adaptive").complete
+
+
 def test_interrupt_keeps_the_solved_points(tmp_path, monkeypatch, capsys):
     original = Fixed.solve_points
     calls = {"n": 0}

@@ -51,6 +51,8 @@ from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock
 from .registry import register
 
+SINGULAR_CI = 1e-8      # below it at every candidate, no coefficient can reach the self-motion
+
 
 @dataclass
 class AdaptiveOptions(BatchOptions):
@@ -346,10 +348,23 @@ class Adaptive(BatchedMethod):
             raise PointFailure(
                 f"not reached with the adaptive kernel from {len(starts)} coefficient "
                 f"start(s), plain RMC with the previous and the fixed coefficients, or up to "
-                f"{self.options.max_substeps} sub-steps", q, 0)
+                f"{self.options.max_substeps} sub-steps{self._singular_here(q, x)}", q, 0)
         self.quiet_until = k + 1 + self.options.cooldown
         self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
         return result
+
+    def _singular_here(self, q, x):
+        """Why no coefficient can help at the posture a point starts from, or ''."""
+        with np.errstate(all="ignore"):
+            try:
+                ci = self._candidate_ci(q, x)
+            except (ArithmeticError, ValueError, RuntimeError):
+                return ""
+        best = float(np.max(np.nan_to_num(ci, nan=0.0)))
+        return ("; the extended Jacobian is singular at the posture the point starts from, "
+                f"for every candidate of the coefficient box (best "
+                f"{'CI' if self.exact_psi else 'psi'} {best:.2g})"
+                if best < SINGULAR_CI else "")
 
     def _fallbacks(self, q, x, target, f_previous, starts):
         # Steered, the fallbacks that keep the method's own kernel come first (its point is a
