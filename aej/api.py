@@ -22,7 +22,7 @@ import numpy as np
 
 from .driver import MAX_MEMORY_BYTES, PathResult, follow, memory_estimate
 from .errors import SpecError
-from .methods import make_method
+from .methods import make_method, method_class
 from .metrics import summarize
 from .model import Model, load_model
 from .start import search_start
@@ -105,6 +105,7 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
     model = task.model()
     path = task.path(model)
     name = method or task.methods[0]
+    method_class(name).check_task(task, path)
     check_memory(model, len(path.targets), task.source)
     start = start or start_posture(task)
     solver = make_method(name, model, task.settings)

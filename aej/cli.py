@@ -31,7 +31,7 @@ from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, SpecError
 from .grid import grid_values
-from .methods import SolverSettings, method_names, option_sections
+from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
 from .options import describe
 from .animation import write_animation
@@ -103,6 +103,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     model = task.model(generated)
     path = task.path(model)
     methods = methods or task.methods
+    for name in methods:
+        method_class(name).check_task(task, path)
     if task.searched_joints:
         check_search(task, model)
         if not quiet:

@@ -4,6 +4,7 @@ import json
 
 import casadi as ca
 import numpy as np
+import pytest
 
 import aej
 from aej import cli
@@ -91,6 +92,25 @@ solver: {method: optimal, optimal: {max_iterations: 1}}
     table = (out / "table.txt").read_text()
     assert "optimal: failed as a whole: IPOPT: Maximum_Iterations_Exceeded" in table
     assert "stopped at point" not in table
+
+
+def test_cyclic_on_a_path_without_a_period_is_refused_before_any_run(tmp_path, capsys):
+    task = tmp_path / "task.yaml"
+    task.write_text("""
+robot: planar_4p
+path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 0.2], rows: 4, points_per_row: 5}
+initial: {d1: 1.065, d4: 0.0}
+solver: {method: "fixed,optimal", optimal: {cyclic: true}}
+""")
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--out", str(out), "--no-plots", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "task.yaml:5:" in err
+    assert "solver.optimal.cyclic" in err and "not a closed one" in err
+    assert not (out / "fixed").exists()                        # nothing ran
+    api_task = aej.Task("planar_4p", path=ARC, initial=FIG4, solver={"optimal": {"cyclic": True}})
+    with pytest.raises(aej.SpecError, match="solver.optimal.cyclic"):
+        aej.solve(api_task, "optimal")
 
 
 def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):

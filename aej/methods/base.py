@@ -77,6 +77,11 @@ class Method:
         self.settings = settings
         self.closure = (settings.closure or self.default_closure) if self.default_closure else None
 
+    @classmethod
+    def check_task(cls, task, path):
+        """Refuse (``SpecError``) settings this method cannot run on this path, before any
+        method of the run starts."""
+
     @property
     def ci_matrix(self):
         """The matrix whose CI this method reports (README, "Methods")."""

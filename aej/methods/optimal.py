@@ -54,7 +54,7 @@ import numpy as np
 
 from ..conditioning import ci_of
 from ..driver import follow
-from ..errors import PointFailure
+from ..errors import PointFailure, SpecError
 from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditioning_matrix_sx,
                                 smooth_psi_sx)
 from ..options import option
@@ -170,6 +170,15 @@ class Optimal(Method):
 
     Options = OptimalOptions
     options_key = "optimal"
+
+    @classmethod
+    def check_task(cls, task, path):
+        if task.settings.options_for(cls).cyclic and not path.period:
+            document = getattr(task, "document", None)
+            where = (document.where(("solver", "optimal", "cyclic")) if document is not None
+                     else task.source)
+            raise SpecError(f"{where}: solver.optimal.cyclic: true needs a path whose targets "
+                            f"repeat ({path.period_reason}); set it false or leave it out")
 
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
