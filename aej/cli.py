@@ -30,7 +30,7 @@ from .api import solve, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, SpecError
-from .grid import grid_values
+from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
 from .options import describe
@@ -120,6 +120,14 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     if outside and not quiet:
         print(f"warning: {task.name}: the start posture is outside the joint limits: "
               f"{', '.join(outside)}", file=sys.stderr)
+    if not quiet and any(method_class(name).uses_coefficients for name in methods):
+        with np.errstate(all="ignore"):
+            x0 = model.task_position(start.q, path.targets[0])
+        best = best_ci_at(model, start.q, x0) if np.all(np.isfinite(x0)) else None
+        if best is not None and best < NEAR_SINGULAR_CI:
+            print(f"warning: {task.name}: the start posture is near a singularity of the "
+                  f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
+                  f"its first steps may jump far", file=sys.stderr)
     summaries, results, interrupted = [], [], False
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)

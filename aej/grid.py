@@ -80,3 +80,20 @@ def first_maximum(ci, tie=TIE_TOLERANCE):
     the choice among them would be decided by rounding.
     """
     return int(np.argmax(ci >= np.max(ci) - tie))
+
+
+NEAR_SINGULAR_CI = 1e-6     # an RMC step there amplifies a residual a million-fold
+MAX_CHECKED = 100_000       # candidates ranked for the check at most
+
+
+def best_ci_at(model, q, x):
+    """The highest CI over the coefficient grid at one posture, or None where the grid has
+    more than MAX_CHECKED candidates (the check is then skipped)."""
+    counts = [grid_count(c.low, c.high, c.step) for c in model.coefficients]
+    if float(np.prod(counts, dtype=float)) > MAX_CHECKED:
+        return None
+    _, J_q, rows = model.linearize(x, q)
+    with np.errstate(all="ignore"):
+        ci = ci_of(model, J_q, rows, coefficient_grid(model.coefficients))
+    return float(np.max(np.nan_to_num(ci, nan=0.0)))
+

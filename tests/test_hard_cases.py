@@ -92,6 +92,31 @@ def test_a_start_singular_for_every_coefficient_is_named_so():
     assert aej.solve(task, "adaptive").complete
 
 
+def test_a_near_singular_start_is_warned_of_and_no_jump_is_claimed(tmp_path, capsys):
+    """The planar 4R chain at q3 = 1e-7, q4 = 0 (best CI 2.4e-8 over the box): Newton's
+    first step from there lands 6e4 rad away, outside the joint limits (+-pi). adaptive
+    refuses a step larger than a joint's whole range and stops cleanly instead."""
+    model = aej.load_robot("planar_4r")
+    q0 = np.array([0.3, 0.3, 1e-7, 0.0])
+    x0 = model.task_position(q0)
+    targets = [list(map(float, x0 + d)) for d in ([0, 0], [-0.01, 0.005], [-0.02, 0.01])]
+    code, out = _run(tmp_path, f"""
+robot: planar_4r
+path: {{kind: points, points: {targets}}}
+initial: {{q1: 0.3, q2: 0.3}}
+guess: {{q3: 1.0e-7, q4: 0.0}}
+solver: {{method: adaptive}}
+""")
+    assert code == 1
+    summary = json.loads((out / "adaptive" / "summary.json").read_text())
+    assert summary["solved_points"] == 1 and summary["failure"]["point"] == 1
+    assert "more than its whole range" in summary["failure"]["reason"]
+    assert capsys.readouterr().err == ""                    # --quiet
+    cli.main([str(tmp_path / "task.yaml"), "--out", str(tmp_path / "again"), "--no-plots"])
+    assert ("near a singularity of the extended Jacobian for every coefficient of the box "
+            "(best CI 2.4e-08)") in capsys.readouterr().err
+
+
 def test_interrupt_keeps_the_solved_points(tmp_path, monkeypatch, capsys):
     original = Fixed.solve_points
     calls = {"n": 0}

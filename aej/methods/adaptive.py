@@ -170,6 +170,7 @@ class Adaptive(BatchedMethod):
         self.pass_due = False
         self.next_periodic = 0
         self.best_ci = 0.0
+        self.jumped = None          # why the last refused solution was refused
 
     def begin(self, targets, q0=None, path=None):
         super().begin(targets, q0, path)
@@ -251,6 +252,9 @@ class Adaptive(BatchedMethod):
                 points = self._free(q, x, k, f_previous)[:1]
         if not points:
             points = self._free(q, x, k, f_previous)
+            jump = self._first_jump(q, points)
+            if jump is not None:
+                points = points[:jump] or [self._event(q, x, k, f_previous)]
         if self.lock is not None:
             for j, point in enumerate(points):
                 self.lock.observe(k + j, point.f, point.q)
@@ -332,6 +336,7 @@ class Adaptive(BatchedMethod):
         """Global pass + lookahead, then the fallbacks, for the point ``k``."""
         start = time.perf_counter()
         target = self.targets[k]
+        self.jumped = None
         starts = [np.array(f_previous, dtype=float)]
         if not self.steered:    # steered, the kernel ranks the box itself at every point
             self.fallbacks["global_pass"] += 1
@@ -342,13 +347,16 @@ class Adaptive(BatchedMethod):
         first = self._lookahead(q, x, k, starts)
         out = self._single(q, x, target, first)
         result = self._chunk_results(out, 1)[0] if out is not None else None
+        if result is not None and self._first_jump(q, [result]) is not None:
+            result = None
         if result is None:
             result = self._fallbacks(q, x, target, f_previous, starts)
         if result is None:
             raise PointFailure(
                 f"not reached with the adaptive kernel from {len(starts)} coefficient "
                 f"start(s), plain RMC with the previous and the fixed coefficients, or up to "
-                f"{self.options.max_substeps} sub-steps{self._singular_here(q, x)}", q, 0)
+                f"{self.options.max_substeps} sub-steps{self._singular_here(q, x)}"
+                f"{'; ' + self.jumped if self.jumped else ''}", q, 0)
         self.quiet_until = k + 1 + self.options.cooldown
         self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
         return result
@@ -373,8 +381,28 @@ class Adaptive(BatchedMethod):
                  else (self._from_candidates, self._plain, self._split))
         for fallback in order:
             result = fallback(q, x, target, f_previous, starts)
-            if result is not None:
+            if result is not None and self._first_jump(q, [result]) is None:
                 return result
+        return None
+
+    def _first_jump(self, q, points):
+        """Index of the first point whose step moves a joint by more than its whole range
+        between its limits (no step between postures within the limits can: Newton has
+        landed on a root outside them, as from a near-singular posture), else None."""
+        span = self.model.upper_limits - self.model.lower_limits
+        limited = np.isfinite(span)
+        if not limited.any():
+            return None
+        previous = np.asarray(q, dtype=float)
+        for j, point in enumerate(points):
+            step = np.abs(point.q - previous)
+            if np.any(step[limited] > span[limited]):
+                worst = int(np.argmax(np.where(limited, step - span, -np.inf)))
+                self.jumped = (f"a solution moved {self.model.joints[worst]} by "
+                               f"{step[worst]:.3g} in one point, more than its whole range "
+                               f"({span[worst]:.3g}); refused")
+                return j
+            previous = point.q
         return None
 
     def _from_candidates(self, q, x, target, f_previous, starts):
