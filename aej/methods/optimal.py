@@ -144,7 +144,8 @@ class OptimalOptions:
     """``solver.optimal`` in a task file."""
 
     cyclic: bool | None = option(None, "solve one period with periodic joints and coefficients "
-                                       "(default: where the path holds two periods or more)",
+                                       "(default: where the path holds two periods or more; "
+                                       "true needs a path whose targets repeat)",
                                  kind="boolean")
     max_step: float | None = option(None, "bound on every joint step (default: 4 times the "
                                           "joint motion the pseudoinverse needs at the start "
