@@ -96,4 +96,3 @@ def best_ci_at(model, q, x):
     with np.errstate(all="ignore"):
         ci = ci_of(model, J_q, rows, coefficient_grid(model.coefficients))
     return float(np.max(np.nan_to_num(ci, nan=0.0)))
-

@@ -252,9 +252,6 @@ class Adaptive(BatchedMethod):
                 points = self._free(q, x, k, f_previous)[:1]
         if not points:
             points = self._free(q, x, k, f_previous)
-            jump = self._first_jump(q, points)
-            if jump is not None:
-                points = points[:jump] or [self._event(q, x, k, f_previous)]
         if self.lock is not None:
             for j, point in enumerate(points):
                 self.lock.observe(k + j, point.f, point.q)
@@ -312,7 +309,12 @@ class Adaptive(BatchedMethod):
                 good = self._up_to_low(out, good, k)
             kept = self._kept(out, good, k)
             if kept is not None:
-                return kept
+                jump = self._first_jump(q, kept)
+                if jump is None:
+                    return kept
+                if jump:
+                    return kept[:jump]
+                return [self._event(q, x, k, f_previous)]   # the first point jumped
         self.pass_due = False
         return [self._event(q, x, k, f_previous)]
 
