@@ -18,9 +18,12 @@ def _check_feasible(model, result):
     for target, q in zip(result.targets, result.joints):
         assert np.linalg.norm(model.closure(target, q)) <= 1e-9
     f = result.coefficients
-    assert np.all(f >= -4 - 1e-12) and np.all(f <= 4 + 1e-12)
+    low, high = (np.array([getattr(c, side) for c in model.coefficients]) for side in ("low", "high"))
+    assert np.all(f >= low - 1e-12) and np.all(f <= high + 1e-12)
+    # IPOPT holds the step bound; the polish onto the closure then moves each posture by its
+    # correction of IPOPT's residual (2e-6 rad on the 6R chain below)
     bound = result.summary["optimal"]["max_step"]
-    assert np.abs(np.diff(result.joints, axis=0)).max() <= bound + 1e-8
+    assert np.abs(np.diff(result.joints, axis=0)).max() <= bound * (1 + 1e-5) + 1e-8
 
 
 def test_the_optimum_is_at_least_adaptive_on_the_same_path(model):
@@ -203,3 +206,71 @@ def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(
     assert result.gci >= info["warm_start_gci"] - 1e-6
     _check_feasible(model, result)
 
+
+
+def test_the_measure_above_two_by_two_is_the_frobenius_conditioning_index():
+    """For k > 2 the program's measure is k / (|S|_F |S^-1|_F), within [CI, k CI]; for
+    k = 2 it is psi; at a singular 3 x 3 it is the floor, finite."""
+    from aej.kernels.symbolic import log_psi_sx, smooth_kci_sx
+
+    rng = np.random.default_rng(11)
+    for k in (2, 3, 4, 6):
+        S = ca.SX.sym("S", k, k)
+        measure = ca.Function("mu", [S], [smooth_kci_sx(S, 1e-6), log_psi_sx(S)[1]])
+        for _ in range(10):
+            A = rng.normal(size=(k, k)) @ np.diag(rng.uniform(0.05, 3.0, k))
+            mu, psi = (float(v) for v in measure(A))
+            kci = k / (np.linalg.norm(A) * np.linalg.norm(np.linalg.inv(A)))
+            assert abs(mu - kci) <= 1e-9
+            s = np.linalg.svd(A, compute_uv=False)
+            assert s[-1] / s[0] - 1e-12 <= mu <= k * s[-1] / s[0] + 1e-12
+            if k == 2:
+                assert abs(mu - psi) <= 1e-9
+    S = ca.SX.sym("S", 3, 3)
+    singular = np.array([[1.0, 2.0, 3.0], [0.5, -1.0, 2.0], [1.5, 1.0, 5.0]])
+    floor = float(ca.Function("mu", [S], [smooth_kci_sx(S, 1e-6)])(singular))
+    assert np.isfinite(floor) and abs(floor - 1e-6) <= 1e-12
+
+
+def test_the_optimum_beats_the_papers_grid_where_its_matrix_is_larger_than_two(tmp_path):
+    """A planar 6R chain with no joints eliminated (k = 6): the grid's pointwise-best CI
+    (adaptive-grid) is beaten by the whole-path optimum. With psi as the program's measure,
+    whose mean ranked paths apart from their GCI, it was not (0.108 against 0.143)."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "chain6.yaml"
+    robot.write_text("""
+name: chain6
+joints: [j0, j1, j2, j3, j4, j5]
+task: [x, y]
+chain:
+  convention: standard
+  links:
+    - {a: 0.416, alpha: 0, d: 0, joint: j0}
+    - {a: 0.233, alpha: 0, d: 0, joint: j1}
+    - {a: 0.213, alpha: 0, d: 0, joint: j2}
+    - {a: 0.851, alpha: 0, d: 0, joint: j3}
+    - {a: 0.930, alpha: 0, d: 0, joint: j4}
+    - {a: 0.685, alpha: 0, d: 0, joint: j5}
+  position: [x, y]
+constraints: [j0 + c0*sin(j2), j1 + c1*sin(j3), j2 + c2*j4, j3 + c3*j5**2/2]
+coefficients:
+  c0: {range: [-2, 2], step: 0.5, fixed: 1}
+  c1: {range: [-2, 2], step: 0.5, fixed: 1}
+  c2: {range: [-2, 2], step: 0.5, fixed: 1}
+  c3: {range: [-2, 2], step: 0.5, fixed: 1}
+configurations:
+  home: {j0: 0.202, j1: 0.714, j2: 0.22, j3: 0.638, j4: 0.305, j5: 0.718}
+""")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    chain = aej.load_robot(str(robot), tmp_path / "gen")
+    x0 = chain.task_position(np.array([0.202, 0.714, 0.22, 0.638, 0.305, 0.718]))
+    raster = {"kind": "raster", "x": [float(x0[0]), float(x0[0]) - 0.33],
+              "y": [float(x0[1]), float(x0[1]) - 0.33], "rows": 5, "points_per_row": 8}
+    task = aej.Task(chain, path=raster,
+                    initial={"j0": 0.202, "j1": 0.714, "j2": 0.22, "j3": 0.638})
+    grid = aej.solve(task, "adaptive-grid")
+    optimal = aej.solve(task, "optimal")
+    assert grid.complete and optimal.complete, (grid.failure, optimal.failure)
+    _check_feasible(chain, optimal)
+    assert optimal.gci > grid.gci

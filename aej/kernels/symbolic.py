@@ -7,6 +7,9 @@
   geometric to the arithmetic mean of the squared singular values. It is
   smooth, 1 exactly where CI = 1 and 0 exactly where CI = 0; for k = 2 it
   equals 2 CI / (1 + CI^2), so its maximizer is exactly the CI's.
+- ``smooth_kci_sx``: for k > 2 the Frobenius-norm conditioning index
+  k / (|S|_F |S^-1|_F), within [CI, k CI] (psi is within [CI^2, k CI^(2/k)]);
+  psi for k <= 2, where the two are equal. ``optimal`` maximizes its mean.
 - ``psi_context`` and ``log_psi_of_f``: log psi as a function of the
   coefficients at one posture, from pieces computed once a posture. Where the
   conditioning matrix is larger than 3 x 3 and r is smaller, its determinant is
@@ -81,6 +84,24 @@ def smooth_psi_sx(S, floor):
     if k > 3:
         return (log_psi_sx(S)[1] ** k + floor ** k) ** (1.0 / k)
     return (k ** k * ca.det(S) ** 2 / trace ** k + floor ** k) ** (1.0 / k)
+
+
+def smooth_kci_sx(S, floor):
+    """A smooth CI measure for a program to maximize: psi (``smooth_psi_sx``) for k <= 2, and
+    for larger k the Frobenius-norm conditioning index KCI = k / (|S|_F |S^-1|_F), as
+    sqrt(KCI^2 + floor^2). Where psi ranges over [CI^2, k CI^(2/k)], KCI stays within
+    [CI, k CI], so its mean follows the GCI more closely; for k = 2 the two are equal. KCI^2 is
+    k^2 det(S)^2 / (|S|_F^2 |adj S|_F^2) up to 3 x 3 (finite where S is singular), else
+    k^2 / (|S|_F^2 |S^-1|_F^2) through a solve."""
+    k = S.shape[0]
+    if k <= 2:
+        return smooth_psi_sx(S, floor)
+    trace = ca.sumsqr(S) + 1e-300
+    if k <= ADJUGATE_MAX:
+        kci_sq = k ** 2 * ca.det(S) ** 2 / (trace * ca.sumsqr(adjugate_sx(S)) + 1e-300)
+    else:
+        kci_sq = k ** 2 / (trace * ca.sumsqr(ca.solve(S, ca.SX.eye(k))))
+    return ca.sqrt(kci_sq + floor ** 2)
 
 
 def log_psi_sx(S):

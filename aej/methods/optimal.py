@@ -8,18 +8,20 @@ four times the joint motion the pseudoinverse needs at the start for the path's
 largest target step: room for self-motion, never a jump), and the start posture
 where the task gives one. Objective, minimized:
 
-    - (1/N) sum_k psi(S_k)  +  a (1/S) sum |dq / max_step|^2  +  b (1/S) sum |df / span|^2
+    - (1/N) sum_k mu(S_k)  +  a (1/S) sum |dq / max_step|^2  +  b (1/S) sum |df / span|^2
 
-with psi the smooth CI measure of ``aej.kernels.symbolic`` (for k = 2 an
-increasing function of the CI, so its mean is the GCI's proxy), S the number
-of steps, and a = ``smoothness``, b = ``coefficient_smoothness``. psi is taken
-of det(H_a) S (``scaled_conditioning_matrix_sx``: S's CI, no division, finite
-where H_a loses rank) as (psi^k + PSI_FLOOR^k)^(1/k) (``smooth_psi_sx``: smooth
-where S is singular), since IPOPT's iterates may pass such postures. The
+with mu the smooth CI measure ``aej.kernels.symbolic.smooth_kci_sx`` (for k = 2
+psi = 2 CI / (1 + CI^2), an increasing function of the CI; for k > 2 the
+Frobenius-norm index k / (|S|_F |S^-1|_F), within [CI, k CI]: so its mean is the
+GCI's proxy), S the number of steps, and a = ``smoothness``, b =
+``coefficient_smoothness``. mu is taken of det(H_a) S
+(``scaled_conditioning_matrix_sx``: S's CI, no division, finite where H_a loses
+rank), with a floor PSI_FLOOR that keeps it smooth where S is singular, since
+IPOPT's iterates may pass such postures. The
 smoothness terms are regularizers, not goals: each is a mean of squared steps
 measured in their own natural unit (the step bound, the coefficient box), so a
 path whose every joint and coefficient step is as large as allowed pays
-a n + b p, 6e-3 of the largest possible mean psi on the paper's robot by
+a n + b p, 6e-3 of the largest possible mean mu on the paper's robot by
 default, however many points the path has; they choose among paths of nearly
 equal conditioning and can buy smoothness with at most that much of it.
 
@@ -37,7 +39,7 @@ postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
 steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
-solve, or a path worse than the warm start by both its GCI and its mean psi,
+solve, or a path worse than the warm start by both its GCI and its mean mu,
 is a failure that keeps the warm start's points. IPOPT prints its own log
 at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 """
@@ -56,7 +58,7 @@ from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
 from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditioning_matrix_sx,
-                                smooth_psi_sx)
+                                smooth_kci_sx)
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive
@@ -68,7 +70,7 @@ STEP_FACTOR = 4.0          # the default step bound: room for self-motion over t
 STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
 FEASIBLE = 1e-8            # while every constraint holds to this
-PSI_FLOOR = 1e-6           # psi as (psi^k + PSI_FLOOR^k)^(1/k): smooth where S is singular
+PSI_FLOOR = 1e-6           # the measure's floor (smooth_kci_sx): smooth where S is singular
 
 
 class Stall(ca.Callback):
@@ -131,12 +133,13 @@ class Stall(ca.Callback):
 
 
 def _point_function(model):
-    """(q, f, x) -> (F(x, q), psi of the conditioning matrix): one point of the program."""
+    """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
+    the program."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
     _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    psi = smooth_psi_sx(S, PSI_FLOOR)
-    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), psi])
+    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q),
+                                            smooth_kci_sx(S, PSI_FLOOR)])
 
 
 @dataclass
@@ -286,7 +289,7 @@ class Optimal(Method):
 
     def _compare_with_warm_start(self):
         """A failure where IPOPT's path is worse than its warm start by both measures: the
-        GCI (below the warm start's by more than IPOPT's tolerance) and the mean psi the
+        GCI (below the warm start's by more than IPOPT's tolerance) and the mean measure the
         program maximizes (below by more than the smoothness terms could ever pay for,
         a n + b p: every joint and coefficient step at its bound). Near CI = 1, where many
         paths are equally good, the two can rank paths differently."""
@@ -294,20 +297,20 @@ class Optimal(Method):
             o, model = self.options, self.model
             gci, warm_gci = (float(np.mean([point.ci for point in self.solution])),
                              self.stats["warm_start_gci"])
-            psi = self._mean_psi(np.array([point.q for point in self.solution]),
-                                 np.array([point.f for point in self.solution]))
-            warm_psi = self._mean_psi(np.array(self.warm_run.q), np.array(self.warm_run.f))
-            self.stats.update(gci=gci, mean_psi=psi, warm_start_mean_psi=warm_psi)
+            mu = self._mean_measure(np.array([point.q for point in self.solution]),
+                                    np.array([point.f for point in self.solution]))
+            warm_mu = self._mean_measure(np.array(self.warm_run.q), np.array(self.warm_run.f))
+            self.stats.update(gci=gci, mean_measure=mu, warm_start_mean_measure=warm_mu)
             margin = o.smoothness * model.n + o.coefficient_smoothness * model.p
-            if gci < warm_gci - o.ipopt_tolerance and psi < warm_psi - margin - o.ipopt_tolerance:
+            if gci < warm_gci - o.ipopt_tolerance and mu < warm_mu - margin - o.ipopt_tolerance:
                 self.failure_reason = (f"IPOPT ended at a path worse than its warm start (GCI "
-                                       f"{gci:.6f} against {warm_gci:.6f}, mean psi {psi:.6f} "
-                                       f"against {warm_psi:.6f})")
+                                       f"{gci:.6f} against {warm_gci:.6f}, mean measure "
+                                       f"{mu:.6f} against {warm_mu:.6f})")
                 self.solution = self._warm_points()
 
-    def _mean_psi(self, q, f):
-        _, psi = self.point.map(len(q))(q.T, f.T, self.targets.T)
-        return float(np.mean(np.array(psi)))
+    def _mean_measure(self, q, f):
+        _, mu = self.point.map(len(q))(q.T, f.T, self.targets.T)
+        return float(np.mean(np.array(mu)))
 
     def _lap_warm_start(self, q_warm, f_warm):
         path, count = self.path, int(round(self.path.lap))
