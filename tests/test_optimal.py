@@ -274,3 +274,46 @@ configurations:
     assert grid.complete and optimal.complete, (grid.failure, optimal.failure)
     _check_feasible(chain, optimal)
     assert optimal.gci > grid.gci
+
+
+def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_ipopts_warm_start(
+        tmp_path):
+    """A spatial 5-joint chain on a raster: from IPOPT's cold initialization (the start
+    re-centred in its bounds) the program ends at a path worse than its warm start (GCI
+    0.1967 against 0.2003, a failure); from IPOPT's warm-start initialization it ends above
+    it. Then the second is the result, the first kept in the summary."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "spatial5.yaml"
+    robot.write_text("""
+name: spatial5
+joints: [j0, j1, j2, j3, j4]
+task: [x, y, z]
+chain:
+  convention: standard
+  links:
+    - {a: 0.981, alpha: 0.0000, d: 0.103, joint: j0}
+    - {a: 0.821, alpha: 1.5708, d: 0.298, joint: j1}
+    - {a: 0.447, alpha: -1.5708, d: 0.055, joint: j2}
+    - {a: 0.416, alpha: 0.0000, d: 0.264, joint: j3}
+    - {a: 0.890, alpha: 0.0000, d: 0.200, joint: j4}
+  position: [x, y, z]
+constraints: [j0 + c0*j3, j1 + c1*sin(j4)]
+coefficients:
+  c0: {range: [-2, 2], step: 0.5, fixed: 1}
+  c1: {range: [-2, 2], step: 0.5, fixed: 1}
+configurations:
+  home: {j0: 0.649, j1: 0.716, j2: 0.348, j3: 0.285, j4: 0.602}
+""")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    chain = aej.load_robot(str(robot), tmp_path / "gen")
+    raster = {"kind": "raster", "x": [0.4515448121052632, 0.096027383109483],
+              "y": [2.6914326683089085, 2.3359152393131284], "rows": 5, "points_per_row": 8,
+              "z": 1.3174997949205536}
+    result = aej.solve(aej.Task(chain, path=raster, initial={"j0": 0.649, "j1": 0.716}),
+                       "optimal")
+    assert result.complete, result.failure
+    info = result.summary["optimal"]
+    assert "worse than its warm start" in info["cold_initialization"]["reason"]
+    assert result.gci > info["warm_start_gci"]
+    _check_feasible(chain, result)

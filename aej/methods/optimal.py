@@ -39,8 +39,11 @@ postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
 steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
-solve, or a path worse than the warm start by both its GCI and its mean mu,
-is a failure that keeps the warm start's points. IPOPT prints its own log
+solve, or a path worse than the warm start by both its GCI and its mean mu, is
+solved once more from IPOPT's warm-start initialization (the start taken as it
+is, ``WARM_INITIALIZATION``; the first attempt goes to the summary as
+``cold_initialization``); where that fails too, it is a failure that keeps the
+warm start's points. IPOPT prints its own log
 at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 """
 
@@ -71,6 +74,10 @@ STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
 FEASIBLE = 1e-8            # while every constraint holds to this
 PSI_FLOOR = 1e-6           # the measure's floor (smooth_kci_sx): smooth where S is singular
+# IPOPT's own warm-start initialization: the start taken as it is, nothing pushed off its
+# bounds, a small barrier (a cold start re-centres it: bound_push 1e-2, mu_init 0.1)
+WARM_INITIALIZATION = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
 
 
 class Stall(ca.Callback):
@@ -192,6 +199,7 @@ class Optimal(Method):
         self.solution = None
         self.failure_reason = None
         self.stats = {}
+        self.initialization = {}
 
     def begin(self, targets, q0=None, path=None):
         super().begin(targets, q0, path)
@@ -210,6 +218,16 @@ class Optimal(Method):
             self.start_is_free, self.failure_reason = False, None
             self._solve(np.array(warm.q), np.array(warm.f))
             self.stats["free_start"] = first
+        self.initialization = {}
+        if self.failure_reason:
+            # Neither initialization of IPOPT is better everywhere: from its cold one a
+            # 5-joint chain's program ended below its warm start, from its warm-start one a
+            # six-lap circle's whole-task program did. A failure is solved again from the other.
+            first = {"status": self.stats.get("status"), "reason": self.failure_reason}
+            self.failure_reason, self.initialization = None, WARM_INITIALIZATION
+            self._solve(np.array(warm.q), np.array(warm.f))
+            self.stats["cold_initialization"] = first
+            self.initialization = {}
 
     # -- the program ----------------------------------------------------------
     def _layout(self):
@@ -383,7 +401,7 @@ class Optimal(Method):
                            {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
                             "print_time": False, "ipopt.sb": "yes", "expand": True,
                             "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
-                            "ipopt.acceptable_iter": 0,
+                            "ipopt.acceptable_iter": 0, **self.initialization,
                             "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance})
         start = time.perf_counter()
         out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
