@@ -317,3 +317,64 @@ configurations:
     assert "worse than its warm start" in info["cold_initialization"]["reason"]
     assert result.gci > info["warm_start_gci"]
     _check_feasible(chain, result)
+
+
+def test_a_second_warm_start_from_the_papers_grid_finds_a_better_optimum(tmp_path):
+    """IPOPT's optimum is a local one. On a planar 4R chain's two-lap circle the program from
+    adaptive's solution ends at GCI 0.165, its warm start's; from adaptive-grid's it ends at
+    0.208 (adaptive-grid itself: 0.216, a path that does not repeat). With
+    ``grid_warm_start`` both are solved and the better is kept."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "chain4.yaml"
+    robot.write_text("""
+name: chain4
+joints: [j0, j1, j2, j3]
+task: [x, y]
+chain:
+  convention: standard
+  links:
+    - {a: 0.960, alpha: 0, d: 0, joint: j0}
+    - {a: 0.315, alpha: 0, d: 0, joint: j1}
+    - {a: 0.959, alpha: 0, d: 0, joint: j2}
+    - {a: 0.449, alpha: 0, d: 0, joint: j3}
+  position: [x, y]
+constraints: [j0 + c0*sin(j2), j1 + c1*j3**2/2]
+coefficients:
+  c0: {range: [-2, 2], step: 0.5, fixed: 1}
+  c1: {range: [-2, 2], step: 0.5, fixed: 1}
+configurations:
+  home: {j0: 0.53, j1: 0.217, j2: 0.652, j3: 0.523}
+""")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    chain = aej.load_robot(str(robot), tmp_path / "gen")
+    circle = {"kind": "circle", "center": [0.8004863227141059, 2.0658113495722774],
+              "radius": 0.2684083366554639, "laps": 2, "points": 121}
+    initial = {"j0": 0.53, "j1": 0.217}
+    alone = aej.solve(aej.Task(chain, path=circle, initial=initial), "optimal")
+    both = aej.solve(aej.Task(chain, path=circle, initial=initial,
+                              solver={"optimal": {"grid_warm_start": True}}), "optimal")
+    assert alone.complete and both.complete, (alone.failure, both.failure)
+    info = both.summary["optimal"]
+    assert info["warm_start"] == "adaptive-grid" and info["grid_warm_start"]["complete"]
+    assert both.gci > alone.gci + 0.02
+    assert info["mean_measure"] > alone.summary["optimal"]["mean_measure"]
+    _check_feasible(chain, both)
+    assert both.summary["cyclicity"]["last_period"] <= 1e-9      # the periodic program's joints
+
+
+@pytest.mark.parametrize("path, grid_completes", [(ARC, True), (LOOPS, False)])
+def test_the_second_warm_start_keeps_adaptives_optimum_where_it_is_no_better(model, path,
+                                                                             grid_completes):
+    """On a quarter circle the program from adaptive-grid's solution ends lower than from
+    adaptive's; on three laps adaptive-grid stops at point 4. Either way adaptive's optimum is
+    the result, the same as without the option."""
+    alone = aej.solve(aej.Task(model, path=path, initial=FIG4), "optimal")
+    both = aej.solve(aej.Task(model, path=path, initial=FIG4,
+                              solver={"optimal": {"grid_warm_start": True}}), "optimal")
+    info = both.summary["optimal"]
+    assert info["warm_start"] == "adaptive"
+    assert info["grid_warm_start"]["complete"] is grid_completes
+    if grid_completes:
+        assert info["grid_warm_start"]["mean_measure"] < info["mean_measure"]
+    np.testing.assert_array_equal(both.joints, alone.joints)

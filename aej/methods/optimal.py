@@ -34,7 +34,9 @@ variable of the periodic path weighs as many task points as it stands for:
 the periodic path is solved first, then the transient onto it with both ends
 held, and where that has no solution IPOPT finds, the whole task at once.
 
-The program starts from ``adaptive``'s solution of the same task. The
+The program starts from ``adaptive``'s solution of the same task (with
+``grid_warm_start`` also, as a second program, from ``adaptive-grid``'s, the
+optimum with the higher mean mu kept: IPOPT's optimum is a local one). The
 postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
 steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
@@ -65,6 +67,7 @@ from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditionin
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive
+from .grid import AdaptiveGrid
 from .base import Method, PointResult
 from .registry import register
 
@@ -173,6 +176,10 @@ class OptimalOptions:
     ipopt_tolerance: float = option(1e-6, "IPOPT's convergence tolerance (the postures are "
                                           "polished onto the closure afterwards)",
                                     exclusive_minimum=0.0)
+    grid_warm_start: bool = option(False, "also solve the program from adaptive-grid's "
+                                          "solution (where it completes) and keep the optimum "
+                                          "with the higher mean measure: IPOPT's optimum is a "
+                                          "local one; about twice the time")
 
 
 @register("optimal")
@@ -205,18 +212,54 @@ class Optimal(Method):
         super().begin(targets, q0, path)
         self.q0 = np.asarray(q0, dtype=float)
         warm = follow(self.model, self.warm, self.targets, self.q0, path=path)
-        self.warm_run = warm
         if not warm.complete:
             reason = (warm.failure or {}).get("reason", "incomplete")
             raise PointFailure(f"optimal: the warm start (adaptive) stopped at point "
                                f"{warm.solved}: {reason}", self.q0, 0)
-        self._solve(np.array(warm.q), np.array(warm.f))
+        free = self.start_is_free
+        self._optimize_from(warm)
+        if self.options.grid_warm_start:
+            first = (self.warm_run, self.solution, self.stats, self.failure_reason,
+                     self.start_is_free)
+            grid = follow(self.model, AdaptiveGrid(self.model, self.settings), self.targets,
+                          self.q0, path=path)
+            record = {"gci": float(np.mean(grid.ci)) if grid.solved else None,
+                      "complete": bool(grid.complete)}
+            if grid.complete:
+                self.start_is_free = free
+                self._optimize_from(grid)
+                record.update(status=self.stats.get("status"), gci_reached=self.stats.get("gci"),
+                              mean_measure=self.stats.get("mean_measure"),
+                              failure=self.failure_reason)
+                if not self._better_than(first):
+                    (self.warm_run, self.solution, self.stats, self.failure_reason,
+                     self.start_is_free) = first
+            else:
+                (self.warm_run, self.solution, self.stats, self.failure_reason,
+                 self.start_is_free) = first
+            self.stats["grid_warm_start"] = record
+            self.stats["warm_start"] = ("adaptive-grid" if self.warm_run is grid
+                                        else "adaptive")
+
+    def _better_than(self, other):
+        """Whether the program just solved beat ``other`` (a saved outcome): solved where it
+        failed, or a higher mean of the measure the program maximizes."""
+        if self.failure_reason:
+            return False
+        if other[3]:
+            return True
+        return self.stats.get("mean_measure", -1.0) > other[2].get("mean_measure", -1.0)
+
+    def _optimize_from(self, run):
+        """The program from ``run``'s joints and coefficients, and its retries."""
+        self.warm_run, self.solution, self.failure_reason, self.stats = run, None, None, {}
+        self._solve(np.array(run.q), np.array(run.f))
         if self.failure_reason and self.start_is_free:
             # A free start lets IPOPT's iterates wander onto singular postures (a NaN in the
             # conditioning matrix); the searched start is then held, as a given one would be.
             first = {"status": self.stats.get("status"), "reason": self.failure_reason}
             self.start_is_free, self.failure_reason = False, None
-            self._solve(np.array(warm.q), np.array(warm.f))
+            self._solve(np.array(run.q), np.array(run.f))
             self.stats["free_start"] = first
         self.initialization = {}
         if self.failure_reason:
@@ -225,7 +268,7 @@ class Optimal(Method):
             # six-lap circle's whole-task program did. A failure is solved again from the other.
             first = {"status": self.stats.get("status"), "reason": self.failure_reason}
             self.failure_reason, self.initialization = None, WARM_INITIALIZATION
-            self._solve(np.array(warm.q), np.array(warm.f))
+            self._solve(np.array(run.q), np.array(run.f))
             self.stats["cold_initialization"] = first
             self.initialization = {}
 
