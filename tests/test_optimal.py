@@ -26,6 +26,16 @@ def _check_feasible(model, result):
     assert np.abs(np.diff(result.joints, axis=0)).max() <= bound * (1 + 1e-5) + 1e-8
 
 
+def _generated(tmp_path, text):
+    """The model of a robot file written from ``text``, generated into ``tmp_path``."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(text)
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    return aej.load_robot(str(robot), tmp_path / "gen")
+
+
 def test_the_optimum_is_at_least_adaptive_on_the_same_path(model):
     task = aej.Task(model, path=ARC, initial=FIG4)
     adaptive = aej.solve(task, "adaptive")
@@ -236,10 +246,7 @@ def test_the_optimum_beats_the_papers_grid_where_its_matrix_is_larger_than_two(t
     """A planar 6R chain with no joints eliminated (k = 6): the grid's pointwise-best CI
     (adaptive-grid) is beaten by the whole-path optimum. With psi as the program's measure,
     whose mean ranked paths apart from their GCI, it was not (0.108 against 0.143)."""
-    from codegen import cli as gen_cli
-
-    robot = tmp_path / "chain6.yaml"
-    robot.write_text("""
+    chain = _generated(tmp_path, """
 name: chain6
 joints: [j0, j1, j2, j3, j4, j5]
 task: [x, y]
@@ -262,8 +269,6 @@ coefficients:
 configurations:
   home: {j0: 0.202, j1: 0.714, j2: 0.22, j3: 0.638, j4: 0.305, j5: 0.718}
 """)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
-    chain = aej.load_robot(str(robot), tmp_path / "gen")
     x0 = chain.task_position(np.array([0.202, 0.714, 0.22, 0.638, 0.305, 0.718]))
     raster = {"kind": "raster", "x": [float(x0[0]), float(x0[0]) - 0.33],
               "y": [float(x0[1]), float(x0[1]) - 0.33], "rows": 5, "points_per_row": 8}
@@ -282,10 +287,7 @@ def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_ipopts_wa
     re-centred in its bounds) the program ends at a path worse than its warm start (GCI
     0.1967 against 0.2003, a failure); from IPOPT's warm-start initialization it ends above
     it. Then the second is the result, the first kept in the summary."""
-    from codegen import cli as gen_cli
-
-    robot = tmp_path / "spatial5.yaml"
-    robot.write_text("""
+    chain = _generated(tmp_path, """
 name: spatial5
 joints: [j0, j1, j2, j3, j4]
 task: [x, y, z]
@@ -305,8 +307,6 @@ coefficients:
 configurations:
   home: {j0: 0.649, j1: 0.716, j2: 0.348, j3: 0.285, j4: 0.602}
 """)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
-    chain = aej.load_robot(str(robot), tmp_path / "gen")
     raster = {"kind": "raster", "x": [0.4515448121052632, 0.096027383109483],
               "y": [2.6914326683089085, 2.3359152393131284], "rows": 5, "points_per_row": 8,
               "z": 1.3174997949205536}
@@ -324,10 +324,7 @@ def test_a_second_warm_start_from_the_papers_grid_finds_a_better_optimum(tmp_pat
     adaptive's solution ends at GCI 0.165, its warm start's; from adaptive-grid's it ends at
     0.208 (adaptive-grid itself: 0.216, a path that does not repeat). With
     ``grid_warm_start`` both are solved and the better is kept."""
-    from codegen import cli as gen_cli
-
-    robot = tmp_path / "chain4.yaml"
-    robot.write_text("""
+    chain = _generated(tmp_path, """
 name: chain4
 joints: [j0, j1, j2, j3]
 task: [x, y]
@@ -346,8 +343,6 @@ coefficients:
 configurations:
   home: {j0: 0.53, j1: 0.217, j2: 0.652, j3: 0.523}
 """)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
-    chain = aej.load_robot(str(robot), tmp_path / "gen")
     circle = {"kind": "circle", "center": [0.8004863227141059, 2.0658113495722774],
               "radius": 0.2684083366554639, "laps": 2, "points": 121}
     initial = {"j0": 0.53, "j1": 0.217}
