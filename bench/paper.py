@@ -8,7 +8,8 @@ Prints markdown tables, every figure measured in this one process:
 1. per test and method: closure, points solved, GCI, CI min, the largest joint
    difference at equal targets in the last period and where the joints settle,
    the largest joint step, time per point (median of --repeats runs) beside the
-   paper's, and GCI as a fraction of the optimum's;
+   paper's, and GCI as a fraction of the optimum's (optimal also with
+   grid_warm_start, a second program from adaptive-grid's solution);
 2. adaptive (steered, and with steer: false) from seeded starts d1 = 1.065 +- 0.05,
    d4 = 0 +- 0.05 (--starts of them): min, median and max of GCI and of the last
    period's drift, how many settle within two laps, the largest joint step against
@@ -36,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
 from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
+from aej.methods.optimal import OptimalOptions  # noqa: E402
 from aej.paths import circle  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,
@@ -55,6 +57,12 @@ def searching(t):
 
 
 MODES = (("adaptive", lambda t: t), ("adaptive, steer: false", searching))
+
+
+def second_warm_start(t):
+    """The task with optimal also solved from adaptive-grid's solution."""
+    options = dict(t.settings.method_options, optimal=OptimalOptions(grid_warm_start=True))
+    return t.with_settings(method_options=options)
 
 
 def timed(t, method, repeats, start=None):
@@ -90,6 +98,8 @@ def paper_tables(repeats, quick):
         if not quick:
             runs.insert(3, ("adaptive-grid, step 0.05", "adaptive-grid",
                             base.with_settings(grid_step=0.05), 1, None))
+            runs.append(("optimal, grid_warm_start", "optimal", second_warm_start(base), 1,
+                         None))
         results = []
         for label, method, t, count, paper in runs:
             aej.solve(t, method) if method != "optimal" else None   # build kernels first
@@ -103,7 +113,7 @@ def paper_tables(repeats, quick):
                                 if j in searched.initial)
             results.append((f"{mode}, searched start ({posture})", "adaptive", result,
                             per_point, None))
-        best = next(r.gci for _, m, r, _, _ in results if m == "optimal")
+        best = next(r.gci for label, _, r, _, _ in results if label == "optimal")
         print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
               f"posture unless marked)\n")
         print("| method | closure | solved | GCI | GCI / optimal | CI min | drift, last period "
