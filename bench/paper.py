@@ -3,6 +3,7 @@
     python bench/paper.py              # the tables of the README (about ten minutes)
     python bench/paper.py --quick      # fewer repeats and starts, no 0.05-step grid
     python bench/paper.py --scaling    # also time against the number of coefficients
+    python bench/paper.py --optimal-starts   # also optimal from the seeded starts
 
 Prints markdown tables, every figure measured in this one process:
 1. per test and method: closure, points solved, GCI, CI min, the largest joint
@@ -174,6 +175,30 @@ def spread(count):
                   f"{s} | {j} | {np.median(us):.1f} |", flush=True)
 
 
+def optimal_spread(count):
+    """optimal from the seeded starts: the whole-path reference for the spread table."""
+    print(f"\n### optimal from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
+    print("| test | every point solved | GCI min | GCI median | GCI max | spread | "
+          "drift (last period) max | s per run (median) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in ("paper_test2", "paper_test1"):
+        base = task(name)
+        gci, drifts, complete, seconds = [], [], 0, []
+        for d1, d4 in seeded_starts(count):
+            result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "optimal")
+            complete += result.complete
+            gci.append(np.sum(result.ci) / len(result.targets))
+            seconds.append(result.elapsed_s)
+            c = result.summary.get("cyclicity")
+            if c:
+                drifts.append(c["last_period"])
+        gci = np.array(gci)
+        d = f"{max(drifts):.1e}" if drifts else "- (no period)"
+        print(f"| {name} | {complete}/{count} | {gci.min():.4f} | {np.median(gci):.4f} | "
+              f"{gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
+              f"{np.median(seconds):.1f} |", flush=True)
+
+
 def control_loop(t, mode_options):
     """Seconds of every point solved one per call, as a control loop calls the method."""
     model = t.model()
@@ -285,10 +310,14 @@ def main():
     p.add_argument("--starts", type=int, default=20)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--scaling", action="store_true")
+    p.add_argument("--optimal-starts", action="store_true",
+                   help="also optimal from the seeded starts (about 15 minutes more)")
     args = p.parse_args()
     repeats = 3 if args.quick else args.repeats
     rows = paper_tables(repeats, args.quick)
     spread(5 if args.quick else args.starts)
+    if args.optimal_starts:
+        optimal_spread(5 if args.quick else args.starts)
     latency()
     cost(rows, repeats)
     optimal_growth([250, 500, 1000, 2000, 4000])
