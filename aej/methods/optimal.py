@@ -179,7 +179,7 @@ class OptimalOptions:
     grid_warm_start: bool = option(False, "also solve the program from adaptive-grid's "
                                           "solution (where it completes) and keep the optimum "
                                           "with the higher mean measure: IPOPT's optimum is a "
-                                          "local one; about twice the time")
+                                          "local one; up to about three times the time")
 
 
 @register("optimal")
