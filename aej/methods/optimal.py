@@ -67,8 +67,8 @@ from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditionin
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive
-from .grid import AdaptiveGrid
 from .base import Method, PointResult
+from .grid import AdaptiveGrid
 from .registry import register
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
