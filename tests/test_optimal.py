@@ -18,7 +18,8 @@ def _check_feasible(model, result):
     for target, q in zip(result.targets, result.joints):
         assert np.linalg.norm(model.closure(target, q)) <= 1e-9
     f = result.coefficients
-    low, high = (np.array([getattr(c, side) for c in model.coefficients]) for side in ("low", "high"))
+    low = np.array([c.low for c in model.coefficients])
+    high = np.array([c.high for c in model.coefficients])
     assert np.all(f >= low - 1e-12) and np.all(f <= high + 1e-12)
     # IPOPT holds the step bound; the polish onto the closure then moves each posture by its
     # correction of IPOPT's residual (2e-6 rad on the 6R chain below)
