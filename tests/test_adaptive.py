@@ -240,3 +240,70 @@ def test_results_do_not_depend_on_whether_the_candidates_are_unrolled(model, mon
     a, b = runs
     assert a.complete and b.complete
     assert np.array_equal(a.q, b.q) and np.array_equal(a.f, b.f)
+
+
+def test_tied_box_candidates_whose_mean_is_worse_give_the_first_of_them():
+    """The box's best is the mean of the tied candidates where that mean is as good (a
+    coefficient with no effect goes to the middle of its range), else the first of them:
+    with psi symmetric in a coefficient's sign, the mean of +c and -c is 0."""
+    import casadi as ca
+
+    from aej.kernels.point import _box_best
+
+    f, anchor = ca.SX.sym("f", 2), ca.SX.sym("anchor", 2)
+    score = -(f[0] ** 2 - 1) ** 2          # best at f0 = +-1, whatever f1 is; 0 is worse
+    objective = ca.Function("objective", [f, anchor], [score])
+    candidates = ca.DM([[-1.0, 1.0, -1.0, 1.0], [0.0, 0.0, 2.0, 2.0]])
+    values = ca.exp(ca.vertcat(*[objective(candidates[:, j], candidates[:, j])
+                                 for j in range(4)])).T
+    chosen = ca.Function("box", [], [_box_best(objective, [], candidates, values,
+                                                ca.mmax(values))])()
+    np.testing.assert_array_equal(np.ravel(np.array(chosen["o0"])), [-1.0, 0.0])
+    flat = -(f[0] - 1) ** 2                # best at f0 = 1 for every f1: the mean of f1
+    objective = ca.Function("objective", [f, anchor], [flat])
+    values = ca.exp(ca.vertcat(*[objective(candidates[:, j], candidates[:, j])
+                                 for j in range(4)])).T
+    chosen = ca.Function("box", [], [_box_best(objective, [], candidates, values,
+                                                ca.mmax(values))])()
+    np.testing.assert_array_equal(np.ravel(np.array(chosen["o0"])), [1.0, 1.0])
+
+
+def test_a_constraint_whose_coefficient_enters_with_either_sign_alike(tmp_path):
+    """A planar chain whose last joint slides out of the plane (it moves only through the
+    constraint j1 + c1 j3): psi is the same at +c1 and -c1, the tied box candidates averaged
+    to c1 = 0, where the extended Jacobian is singular, and every steered point failed over
+    to plain RMC (GCI 0.120, against adaptive-grid's 0.436)."""
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / "slider.yaml"
+    robot.write_text("""
+name: slider
+joints: [j0, j1, j2, j3]
+task: [x, y]
+chain:
+  convention: standard
+  links:
+    - {a: 0.648, alpha: 0, d: 0, joint: j0}
+    - {a: 0.771, alpha: 0, d: 0, joint: j1}
+    - {a: 0.354, alpha: 0, d: 0, joint: j2}
+    - {a: 0.639, alpha: 0, d: 0, theta: -0.789, joint: j3, type: prismatic}
+  position: [x, y]
+constraints: [j0 + c0*j2**2/2, j1 + c1*j3]
+coefficients:
+  c0: {range: [-2, 2], step: 0.5, fixed: 1}
+  c1: {range: [-2, 2], step: 0.5, fixed: 1}
+conditioning:
+  eliminate: [j0, j1]
+configurations:
+  home: {j0: 0.603, j1: 0.323, j2: 0.355, j3: 0.479}
+""")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    chain = aej.load_robot(str(robot), tmp_path / "gen")
+    raster = {"kind": "raster", "x": [1.6614820161262749, 1.42033781053638],
+              "y": [1.6247873451079977, 1.3836431395181028], "rows": 5, "points_per_row": 8}
+    result = aej.solve(aej.Task(chain, path=raster, initial={"j0": 0.603, "j1": 0.323}),
+                       "adaptive")
+    assert result.complete
+    assert result.summary["fallbacks"]["plain_rmc"] == 0
+    assert result.gci > 0.8
+    assert np.all(np.abs(result.coefficients[:, 1]) > 0.1)

@@ -159,14 +159,33 @@ def _within_limits(model, q, v, s):
     return s
 
 
+TIE = 1e-9     # the mean of tied candidates counts as theirs within this of log psi
+
+
+def _box_best(objective, context, candidates, psi, best):
+    """The box's best coefficients: the mean of the candidates tied at the best psi (a
+    coefficient with no effect at this posture goes to the middle of its range), unless that
+    mean is worse than they are, as where psi is symmetric in a coefficient's sign and the
+    mean of +c and -c is a singular 0; then the first of them in grid order."""
+    count = candidates.shape[1]
+    top = psi >= best
+    mean = ca.mtimes(candidates, top.T) / ca.sum2(top)
+    order = ca.DM(np.arange(count, dtype=float)).T
+    first = ca.mmin(ca.if_else(top, order, count))
+    first_best = ca.mtimes(candidates, (order == first).T)
+    as_good = objective(mean, *context, mean)[0] >= ca.log(best + 1e-300) - TIE
+    return ca.if_else(as_good, mean, first_best)
+
+
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
                   final_steps=0):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
     At the input posture q: the coefficients are the better (by psi) of the best of
-    ``candidates`` (p x count, a grid or a seeded sample of the box) and the previous f
-    improved by ``coefficient_steps`` projected Newton steps, improved again. The
+    ``candidates`` (p x count, a grid or a seeded sample of the box; ``_box_best`` among
+    ties) and the previous f improved by ``coefficient_steps`` projected Newton steps,
+    improved again. The
     self-motion then climbs the steering measure (``steering_measure``): its gradient g
     is projected onto the self-motion through the constraint rows, w = (J_eq^-T g)[m:],
     v = J_eq^-1 [0; w] (J_q v = 0), and the levels move by s w, with s the maximizer of
@@ -194,8 +213,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     psi_all = _PsiOfCandidates(model, candidates, context0)
     psi = psi_all.of_context(psi_all.free)
     best = ca.mmax(psi)
-    top = psi >= best
-    f_box = ca.mtimes(candidates, top.T) / ca.sum2(top)
+    f_box = _box_best(objective, context0, candidates, psi, best)
     f_warm = improve(objective, f0, context0, low, high, coefficient_steps, newton)
     psi_warm = objective(f_warm, *context0, f_warm)[0]
     f = ca.if_else(ca.log(best + 1e-300) > psi_warm, f_box, f_warm)
