@@ -57,6 +57,17 @@ def derived():
     return derive(load_robot(ROOT / "robots" / "planar_4p.yaml"))
 
 
+def generated_robot(tmp_path, text, name="robot"):
+    """The model of a robot file written from ``text`` into ``tmp_path`` and generated there."""
+    import aej
+    from codegen import cli as gen_cli
+
+    robot = tmp_path / f"{name}.yaml"
+    robot.write_text(text)
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    return aej.load_robot(str(robot), tmp_path / "gen")
+
+
 def paper_task(name):
     """A shipped task by name (tasks/<name>.yaml)."""
     import aej

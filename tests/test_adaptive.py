@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import paper_task
+from conftest import generated_robot, paper_task
 
 import aej
 from aej.conditioning import ci_of
@@ -273,10 +273,7 @@ def test_a_constraint_whose_coefficient_enters_with_either_sign_alike(tmp_path):
     constraint j1 + c1 j3): psi is the same at +c1 and -c1, the tied box candidates averaged
     to c1 = 0, where the extended Jacobian is singular, and every steered point failed over
     to plain RMC (GCI 0.120, against adaptive-grid's 0.436)."""
-    from codegen import cli as gen_cli
-
-    robot = tmp_path / "slider.yaml"
-    robot.write_text("""
+    chain = generated_robot(tmp_path, """
 name: slider
 joints: [j0, j1, j2, j3]
 task: [x, y]
@@ -297,8 +294,6 @@ conditioning:
 configurations:
   home: {j0: 0.603, j1: 0.323, j2: 0.355, j3: 0.479}
 """)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
-    chain = aej.load_robot(str(robot), tmp_path / "gen")
     raster = {"kind": "raster", "x": [1.6614820161262749, 1.42033781053638],
               "y": [1.6247873451079977, 1.3836431395181028], "rows": 5, "points_per_row": 8}
     result = aej.solve(aej.Task(chain, path=raster, initial={"j0": 0.603, "j1": 0.323}),

@@ -8,6 +8,7 @@ import pytest
 import aej
 from aej import cli
 from codegen import cli as gen_cli
+from conftest import generated_robot
 from aej.driver import follow
 from aej.methods import SolverSettings, make_method
 from aej.methods.fixed import Fixed
@@ -218,10 +219,7 @@ configurations:
 @pytest.mark.parametrize("method", ["fixed", "adaptive", "adaptive-grid", "pinv", "optimal"])
 def test_a_task_of_one_coordinate_is_followed(tmp_path, method):
     # J_x is 1 x 1: a one-column CasADi output came back flat and the start check raised.
-    robot = tmp_path / "reach1.yaml"
-    robot.write_text(ONE_COORDINATE)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 0
-    model = aej.load_robot(str(robot), tmp_path)
+    model = generated_robot(tmp_path, ONE_COORDINATE, "reach1")
     targets = [[1.2], [1.15], [1.1], [1.05], [1.0]]
     result = aej.solve(aej.Task(model, targets=targets, initial={"a": 0.5},
                                 solver={"compile": False}), method)

@@ -8,6 +8,7 @@ import pytest
 
 import aej
 from aej import cli
+from conftest import generated_robot
 
 FIG4 = {"d1": 1.065, "d4": 0.0}
 ARC = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 0.25, "points": 30}
@@ -25,16 +26,6 @@ def _check_feasible(model, result):
     # correction of IPOPT's residual (2e-6 rad on the 6R chain below)
     bound = result.summary["optimal"]["max_step"]
     assert np.abs(np.diff(result.joints, axis=0)).max() <= bound * (1 + 1e-5) + 1e-8
-
-
-def _generated(tmp_path, text):
-    """The model of a robot file written from ``text``, generated into ``tmp_path``."""
-    from codegen import cli as gen_cli
-
-    robot = tmp_path / "robot.yaml"
-    robot.write_text(text)
-    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
-    return aej.load_robot(str(robot), tmp_path / "gen")
 
 
 def test_the_optimum_is_at_least_adaptive_on_the_same_path(model):
@@ -247,7 +238,7 @@ def test_the_optimum_beats_the_papers_grid_where_its_matrix_is_larger_than_two(t
     """A planar 6R chain with no joints eliminated (k = 6): the grid's pointwise-best CI
     (adaptive-grid) is beaten by the whole-path optimum. With psi as the program's measure,
     whose mean ranked paths apart from their GCI, it was not (0.108 against 0.143)."""
-    chain = _generated(tmp_path, """
+    chain = generated_robot(tmp_path, """
 name: chain6
 joints: [j0, j1, j2, j3, j4, j5]
 task: [x, y]
@@ -288,7 +279,7 @@ def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_ipopts_wa
     re-centred in its bounds) the program ends at a path worse than its warm start (GCI
     0.1967 against 0.2003, a failure); from IPOPT's warm-start initialization it ends above
     it. Then the second is the result, the first kept in the summary."""
-    chain = _generated(tmp_path, """
+    chain = generated_robot(tmp_path, """
 name: spatial5
 joints: [j0, j1, j2, j3, j4]
 task: [x, y, z]
@@ -325,7 +316,7 @@ def test_a_second_warm_start_from_the_papers_grid_finds_a_better_optimum(tmp_pat
     adaptive's solution ends at GCI 0.165, its warm start's; from adaptive-grid's it ends at
     0.208 (adaptive-grid itself: 0.216, a path that does not repeat). With
     ``grid_warm_start`` both are solved and the better is kept."""
-    chain = _generated(tmp_path, """
+    chain = generated_robot(tmp_path, """
 name: chain4
 joints: [j0, j1, j2, j3]
 task: [x, y]
