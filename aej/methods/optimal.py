@@ -219,8 +219,7 @@ class Optimal(Method):
         free = self.start_is_free
         self._optimize_from(warm)
         if self.options.grid_warm_start:
-            first = (self.warm_run, self.solution, self.stats, self.failure_reason,
-                     self.start_is_free)
+            first = self._outcome()
             grid = follow(self.model, AdaptiveGrid(self.model, self.settings), self.targets,
                           self.q0, path=path)
             record = {"gci": float(np.mean(grid.ci)) if grid.solved else None,
@@ -232,23 +231,29 @@ class Optimal(Method):
                               mean_measure=self.stats.get("mean_measure"),
                               failure=self.failure_reason)
                 if not self._better_than(first):
-                    (self.warm_run, self.solution, self.stats, self.failure_reason,
-                     self.start_is_free) = first
-            else:
-                (self.warm_run, self.solution, self.stats, self.failure_reason,
-                 self.start_is_free) = first
+                    self._restore(first)
             self.stats["grid_warm_start"] = record
             self.stats["warm_start"] = ("adaptive-grid" if self.warm_run is grid
                                         else "adaptive")
 
+    _OUTCOME = ("warm_run", "solution", "stats", "failure_reason", "start_is_free")
+
+    def _outcome(self):
+        """What one program's solve leaves behind, to compare and restore."""
+        return {name: getattr(self, name) for name in self._OUTCOME}
+
+    def _restore(self, outcome):
+        for name, value in outcome.items():
+            setattr(self, name, value)
+
     def _better_than(self, other):
-        """Whether the program just solved beat ``other`` (a saved outcome): solved where it
+        """Whether the program just solved beat ``other`` (an ``_outcome``): solved where it
         failed, or a higher mean of the measure the program maximizes."""
         if self.failure_reason:
             return False
-        if other[3]:
+        if other["failure_reason"]:
             return True
-        return self.stats.get("mean_measure", -1.0) > other[2].get("mean_measure", -1.0)
+        return self.stats.get("mean_measure", -1.0) > other["stats"].get("mean_measure", -1.0)
 
     def _optimize_from(self, run):
         """The program from ``run``'s joints and coefficients, and its retries."""
@@ -261,16 +266,17 @@ class Optimal(Method):
             self.start_is_free, self.failure_reason = False, None
             self._solve(np.array(run.q), np.array(run.f))
             self.stats["free_start"] = first
-        self.initialization = {}
         if self.failure_reason:
             # Neither initialization of IPOPT is better everywhere: from its cold one a
             # 5-joint chain's program ended below its warm start, from its warm-start one a
             # six-lap circle's whole-task program did. A failure is solved again from the other.
             first = {"status": self.stats.get("status"), "reason": self.failure_reason}
             self.failure_reason, self.initialization = None, WARM_INITIALIZATION
-            self._solve(np.array(run.q), np.array(run.f))
+            try:
+                self._solve(np.array(run.q), np.array(run.f))
+            finally:
+                self.initialization = {}
             self.stats["cold_initialization"] = first
-            self.initialization = {}
 
     # -- the program ----------------------------------------------------------
     def _layout(self):
