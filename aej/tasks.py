@@ -301,8 +301,10 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
     """(q, |F|, whether a joint was held at a limit): Newton's least-norm steps on the
     ``free`` joints for F(target, q) = 0 (``aej.rmc.step_within_limits`` within the limits),
     each shortened by halving until |F| decreases (Armijo), so that a step from near a
-    singularity does not throw the posture onto a far root; a step that no halving makes
-    decrease |F| (at rounding level) is taken whole."""
+    singularity does not throw the posture onto a far root. Where no halving decreases |F|
+    (a target out of reach, Newton at the closest posture, or |F| at rounding level), Newton
+    stops there: taken whole, such steps carried an out-of-reach start thousands of radians
+    away."""
     residual, held = np.inf, False
     F = model.closure(target, q)
     for _ in range(max_iterations):
@@ -318,13 +320,16 @@ def _solved_start(model, target, q, free, tolerance, max_iterations, within_limi
             step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
             stepped = q.copy()
             stepped[free] += step
-        q, F = _decreasing(model, target, q, stepped - q, residual)
+        decreased = _decreasing(model, target, q, stepped - q, residual)
+        if decreased is None:
+            break
+        q, F = decreased
     return q, residual, held
 
 
 def _decreasing(model, target, q, step, residual, halvings=30):
     """(q + a step, F there), a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a)
-    |F(q)|, else a = 1."""
+    |F(q)|, else None."""
     scale = 1.0
     with np.errstate(all="ignore"):
         for _ in range(halvings):
@@ -333,7 +338,7 @@ def _decreasing(model, target, q, step, residual, halvings=30):
             if np.linalg.norm(F) <= (1.0 - 1e-4 * scale) * residual:
                 return trial, F
             scale /= 2
-        return q + step, model.closure(target, q + step)
+    return None
 
 
 def check_eliminate(model, q0, x0, task):
