@@ -8,19 +8,22 @@
 Prints markdown tables, every figure measured in this one process:
 1. per test and method: closure, points solved, GCI, CI min, the largest joint
    difference at equal targets in the last period and where the joints settle,
-   the largest joint step, time per point (median of --repeats runs) beside the
-   paper's, and GCI as a fraction of the optimum's (optimal also with
-   grid_warm_start, a second program from adaptive-grid's solution);
-2. adaptive (steered, and with steer: false) from seeded starts d1 = 1.065 +- 0.05,
-   d4 = 0 +- 0.05 (--starts of them): min, median and max of GCI and of the last
-   period's drift, how many settle within two laps, the largest joint step against
-   the first lap's;
+   the largest joint step and joint value, time per point (median of --repeats
+   runs) beside the paper's, and GCI as a fraction of the optimum's (optimal also
+   with grid_warm_start, a second program from adaptive-grid's solution);
+2. adaptive (steered, with steer: false, and steered by the eliminated measure at
+   ten times the speed) from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05
+   (--starts of them): min, median and max of GCI and of the last period's
+   drift, how many settle within two laps, the largest joint step against the
+   first lap's, the largest joint value;
 3. adaptive one point per call, as a control loop calls it: median, 99th
    percentile and worst time of a point (its least over three identical runs),
    and the raw worst;
 4. cost: adaptive against adaptive-grid (same run) and against pinv on every
    shipped robot task with at most 6 coefficients;
-5. optimal: time and GCI against the number of points on the paper's circle.
+5. adaptive's steering measure and speed (steer_measure, steer_speed) on every
+   shipped task whose robot eliminates joints;
+6. optimal: time and GCI against the number of points on the paper's circle.
 """
 
 from __future__ import annotations
@@ -57,7 +60,16 @@ def searching(t):
     return t.with_settings(method_options=options)
 
 
-MODES = (("adaptive", lambda t: t), ("adaptive, steer: false", searching))
+def steered_by(measure, speed):
+    """The change of a task to adaptive's steering with another measure and speed."""
+    def change(t):
+        chosen = AdaptiveOptions(steer_measure=measure, steer_speed=speed)
+        return t.with_settings(method_options=dict(t.settings.method_options, adaptive=chosen))
+    return change
+
+
+MODES = (("adaptive", lambda t: t), ("adaptive, steer: false", searching),
+         ("adaptive, steer_measure: eliminated, steer_speed: 10", steered_by("eliminated", 10.0)))
 
 
 def second_warm_start(t):
@@ -118,8 +130,9 @@ def paper_tables(repeats, quick):
         print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
               f"posture unless marked)\n")
         print("| method | closure | solved | GCI | GCI / optimal | CI min | drift, last period "
-              "| settled from point | max joint step | us/point | paper us/point | paper / ours |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+              "| settled from point | max joint step | max abs joint | us/point | paper us/point "
+              "| paper / ours |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for label, method, result, per_point, paper in results:
             steps = np.abs(np.diff(result.joints, axis=0)).max() if result.solved > 1 else 0.0
             d, settled = drift(result)
@@ -131,7 +144,7 @@ def paper_tables(repeats, quick):
             print(f"| {label} | {result.summary['closure'] or '-'} | {result.solved}/"
                   f"{len(result.targets)} | {gci} | "
                   f"{(result.gci or 0) / best:.4f} | {result.ci.min():.3f} | {d} | {settled} | "
-                  f"{steps:.3f} | {us:.1f} | {ref or '-'} | "
+                  f"{steps:.3f} | {np.abs(result.joints).max():.2f} | {us:.1f} | {ref or '-'} | "
                   f"{f'{ref / us:.0f}x' if ref else '-'} |")
         rows[name] = results
     return rows
@@ -146,18 +159,19 @@ def spread(count):
     print(f"\n### adaptive from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
     print("| test | method | every point solved | GCI min | GCI median | GCI max | spread | "
           "drift (last period) min / median / max | settled within two laps | "
-          "largest step / first lap's (max) | us/point (median) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "largest step / first lap's (max) | max abs joint (max) | us/point (median) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ("paper_test2", "paper_test1"):
         for mode, change in MODES:
             base = change(task(name))
             path = base.path(base.model())
-            gci, drifts, complete, settled, jumps, us = [], [], 0, 0, [], []
+            gci, drifts, complete, settled, jumps, us, reach = [], [], 0, 0, [], [], []
             for d1, d4 in seeded_starts(count):
                 result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
                 complete += result.complete
                 gci.append(np.sum(result.ci) / len(result.targets))
                 us.append(1e6 * result.elapsed_s / max(result.solved, 1))
+                reach.append(np.abs(result.joints).max())
                 c = result.summary.get("cyclicity")
                 if c:
                     drifts.append(c["last_period"])
@@ -172,7 +186,7 @@ def spread(count):
             j = f"{max(jumps):.2f}" if jumps else "-"
             print(f"| {name} | {mode} | {complete}/{count} | {gci.min():.4f} | "
                   f"{np.median(gci):.4f} | {gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
-                  f"{s} | {j} | {np.median(us):.1f} |", flush=True)
+                  f"{s} | {j} | {max(reach):.2f} | {np.median(us):.1f} |", flush=True)
 
 
 def optimal_spread(count):
@@ -264,6 +278,34 @@ def cost(paper_rows, repeats):
               f"{tb / tp:.1f}x |", flush=True)
 
 
+STEERING = (("extended", 1.0), ("extended", 10.0), ("eliminated", 1.0), ("eliminated", 10.0))
+STEERING_TASKS = ("paper_test1", "paper_test2", "panda_position_circle", "panda_pose_circle",
+                  "planar_3r_circle", "planar_8r_circle")
+
+
+def steering_table(repeats):
+    """adaptive's steering measure and speed on every shipped task whose robot eliminates
+    joints (the defaults are the first row of each task)."""
+    print("\n### adaptive's steering: measure (steer_measure) and speed (steer_speed)\n")
+    print("| task | steer_measure | steer_speed | solved | GCI | CI min | drift, last period | "
+          "settled from point | max joint step | max abs joint | limit violations | "
+          "us/point |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for name in STEERING_TASKS:
+        for measure, speed in STEERING:
+            t = steered_by(measure, speed)(task(name))
+            aej.solve(t, "adaptive")
+            result, per_point = timed(t, "adaptive", repeats)
+            d, settled = drift(result)
+            steps = np.abs(np.diff(result.joints, axis=0)).max()
+            violations = result.summary.get("limit_violations")
+            print(f"| {name} | {measure} | {speed:g} | {result.solved}/{len(result.targets)} | "
+                  f"{result.gci:.4f} | {result.ci.min():.3f} | {d} | {settled} | {steps:.3f} | "
+                  f"{np.abs(result.joints).max():.2f} | "
+                  f"{violations['points'] if violations else '-'} | {per_point * 1e6:.1f} |",
+                  flush=True)
+
+
 def optimal_growth(sizes):
     print("\n### optimal on one lap of the paper's circle, one program over all its points "
           "(cyclic: false), against the number of points\n")
@@ -318,6 +360,7 @@ def main():
     spread(5 if args.quick else args.starts)
     if args.optimal_starts:
         optimal_spread(5 if args.quick else args.starts)
+    steering_table(repeats)
     latency()
     cost(rows, repeats)
     optimal_growth([250, 500, 1000, 2000, 4000])

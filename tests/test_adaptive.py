@@ -302,3 +302,81 @@ configurations:
     assert result.summary["fallbacks"]["plain_rmc"] == 0
     assert result.gci > 0.8
     assert np.all(np.abs(result.coefficients[:, 1]) > 0.1)
+
+
+def _log_psi(matrix):
+    """log psi = log(k det(A^T A)^(1/k) / tr(A^T A)), from numpy (k: A's columns)."""
+    gram = matrix.T @ matrix
+    return np.log(len(gram) * np.linalg.det(gram) ** (1 / len(gram)) / np.trace(gram))
+
+
+@pytest.mark.parametrize("kind", ["extended", "eliminated"])
+def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
+    """extended: log psi(S) + log psi(J_eq); eliminated: log psi(S) + log psi(H_a), against
+    central differences of those matrices taken from the model in numpy."""
+    from aej.conditioning import schur_complement
+    from aej.kernels.point import steering_measure
+
+    gradient, _ = steering_measure(model, kind)
+    a, b = list(model.eliminate), list(model.keep)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = model.configurations["feasible"] + rng.uniform(-0.1, 0.1, model.n)
+        f = rng.uniform(-2, 2, model.p)
+        x_guess = model.task_position(q)
+
+        def measure(q):
+            x = model.task_position(q, x_guess)
+            _, J_q, rows = model.linearize(x, q)
+            H = rows[0] + np.tensordot(f, rows[1:], axes=1)
+            second = np.vstack([J_q, H]) if kind == "extended" else H[:, a]
+            return _log_psi(schur_complement(J_q, H, a, b)) + _log_psi(second)
+
+        h = 1e-6
+        expected = [(measure(q + h * e) - measure(q - h * e)) / (2 * h) for e in np.eye(model.n)]
+        np.testing.assert_allclose(gradient(q, f, x_guess).full().ravel(), expected, rtol=1e-5,
+                                   atol=1e-7)
+
+
+def test_the_steering_measure_and_speed_choose_the_run(model):
+    """On two laps of the paper's circle from Fig. 4's posture the default steering holds an
+    orbit of GCI 0.794 with the joints within 1.5; the eliminated block's psi in place of
+    J_eq's, with the self-motion allowed ten times the target step's joint motion, reaches
+    0.987, the joints out to 5.2 (the CI of S rises as the legs lengthen)."""
+    base = aej.Task(model, path={"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5,
+                                 "laps": 2, "points": 667}, initial={"d1": 1.065, "d4": 0.0})
+    chosen = AdaptiveOptions(steer_measure="eliminated", steer_speed=10.0)
+    default = aej.solve(base, "adaptive")
+    steered = aej.solve(base.with_settings(method_options={"adaptive": chosen}), "adaptive")
+    assert default.complete and steered.complete
+    assert steered.gci > default.gci + 0.1
+    assert np.abs(steered.joints).max() > np.abs(default.joints).max()
+
+
+def test_without_eliminated_joints_the_steering_measures_are_one(tmp_path):
+    """Where S is J_eq itself, both measures are log psi(J_eq): the same run."""
+    chain = generated_robot(tmp_path, """
+name: chain3
+joints: [j0, j1, j2]
+task: [x, y]
+chain:
+  convention: standard
+  links:
+    - {a: 0.7, alpha: 0, d: 0, joint: j0}
+    - {a: 0.6, alpha: 0, d: 0, joint: j1}
+    - {a: 0.5, alpha: 0, d: 0, joint: j2}
+  position: [x, y]
+constraints: [j0 + c0*j2]
+coefficients:
+  c0: {range: [-2, 2], step: 0.5, fixed: 1}
+configurations:
+  home: {j0: 0.3, j1: 0.9, j2: 0.7}
+""")
+    home = chain.configurations["home"]
+    targets = circle(chain.task_position(home) - np.array([0.2, 0.0]), 0.2, 1, 120, (0, 1))
+    task = aej.Task(chain, targets=targets, initial={"j0": 0.3})
+    runs = [aej.solve(task.with_settings(method_options={
+        "adaptive": AdaptiveOptions(steer_measure=kind)}), "adaptive")
+        for kind in ("extended", "eliminated")]
+    assert runs[0].complete
+    np.testing.assert_array_equal(runs[0].joints, runs[1].joints)

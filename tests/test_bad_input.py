@@ -228,6 +228,12 @@ TASK_CASES = {
                                  "must be at least 1e-15, got 1e-17"),
     "unknown solver key": (_task_sub("max_iterations: 100", "max_iterations: 100, speed: 11"),
                            "unknown key"),
+    "unknown steering measure": (
+        _task_sub("max_iterations: 100", "max_iterations: 100, adaptive: {steer_measure: s}"),
+        "solver.adaptive.steer_measure: got 's'; allowed: extended, eliminated"),
+    "steering speed zero": (
+        _task_sub("max_iterations: 100", "max_iterations: 100, adaptive: {steer_speed: 0}"),
+        "solver.adaptive.steer_speed: must be greater than 0.0, got 0"),
     "unknown top key": (TASK + "colour: red\n", "unknown key"),
     "missing path": ("robot: planar_4p\n", "missing key 'path'"),
     "duplicate key": (TASK + "robot: planar_4p\n", "duplicate key"),

@@ -126,12 +126,18 @@ def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
     return q, task_position_sx(model, q, x), iterations, active, psi_min
 
 
-def steering_measure(model):
+STEER_MEASURES = ("extended", "eliminated")
+
+
+def steering_measure(model, kind="extended"):
     """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
-    the self-motion climbs: log psi of every matrix the point depends on, the conditioning
-    matrix and, where joints are eliminated, also J_eq, the matrix RMC solves, alike:
-    log(psi(S) psi(J_eq)). The Schur complement S alone does not see the eliminated block
-    H_a degenerate; J_eq does."""
+    the self-motion climbs: log psi of the conditioning matrix S and, where joints are
+    eliminated (S alone does not see the eliminated block H_a degenerate), of a second
+    matrix, alike: ``extended``, J_eq, the matrix RMC solves, log(psi(S) psi(J_eq));
+    ``eliminated``, H_a, the other matrix J_eq's block elimination inverts,
+    log(psi(S) psi(H_a)). Without eliminated joints S is J_eq and both are log psi(J_eq)."""
+    if kind not in STEER_MEASURES:
+        raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
     q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
                         ca.SX.sym("x_guess", model.m), ca.SX.sym("v", model.n))
     x = task_position_sx(model, q, x_guess)
@@ -139,7 +145,9 @@ def steering_measure(model):
     H = rows_matrix(constraint_rows(model, q), f)
     measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
     if model.eliminate:
-        measure = measure + log_psi_sx(ca.vertcat(J_q, H))[0]
+        second = (ca.vertcat(J_q, H) if kind == "extended"
+                  else H[:, list(model.eliminate)])
+        measure = measure + log_psi_sx(second)[0]
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),
@@ -178,7 +186,7 @@ def _box_best(objective, context, candidates, psi, best):
 
 
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                  final_steps=0):
+                  final_steps=0, measure="extended", speed=1.0):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
@@ -190,7 +198,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     is projected onto the self-motion through the constraint rows, w = (J_eq^-T g)[m:],
     v = J_eq^-1 [0; w] (J_q v = 0), and the levels move by s w, with s the maximizer of
     the measure's quadratic model along v, capped so that the self-motion is at most
-    the joint motion the target step asks for (no target motion, no self-motion) and
+    ``speed`` times the joint motion the target step asks for (no target motion, no
+    self-motion) and
     covers at most half the distance to each joint limit ahead (``_within_limits``). RMC
     then solves [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish
     f at the posture reached (the f the point reports and the next starts from).
@@ -203,7 +212,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     newton = p <= newton_limit
     objective = objective_function(model, newton)
     candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
-    gradient, curvature = steering_measure(model)
+    gradient, curvature = steering_measure(model, measure)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
@@ -225,6 +234,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
     task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
     reach = ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300)
+    if speed != 1:
+        reach = speed * reach
     bend = curvature(q0, f, x_guess, v)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     s = _within_limits(model, q0, v, s)

@@ -44,7 +44,7 @@ from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
 from ..kernels.point import (exact_ci_from_psi, extended_jacobian_point, levels_point,
-                             psi_function, steered_point)
+                             psi_function, steered_point, STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
@@ -98,6 +98,14 @@ class AdaptiveOptions(BatchOptions):
     steer: bool = option(True, "coefficients and self-motion as functions of the posture "
                                "(aej.kernels.point.steered_point); false: the warm-started "
                                "search with global passes and lookahead")
+    steer_measure: str = option("extended", "steered, where joints are eliminated: the "
+                                            "self-motion climbs log psi(S) + log psi(J_eq) "
+                                            "(extended) or log psi(S) + log psi(H_a), the "
+                                            "eliminated block (eliminated)",
+                                choices=STEER_MEASURES)
+    steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
+                                     "many times as far as the target step does",
+                                exclusive_minimum=0.0, maximum=1000.0)
 
 
 def global_candidates(model, options):
@@ -125,7 +133,8 @@ def adaptive_point(model, tolerance, options, closure):
     o = options
     if steers(o, closure):
         return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
-                             o.coefficient_steps, o.newton_limit, o.final_steps)
+                             o.coefficient_steps, o.newton_limit, o.final_steps,
+                             o.steer_measure, o.steer_speed)
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
                                    o.proximal, closure)
