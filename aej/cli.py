@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import parallel, plots, signals
-from .api import solve, start_posture
+from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, SpecError
@@ -103,8 +103,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     model = task.model(generated)
     path = task.path(model)
     methods = methods or task.methods
-    for name in methods:
-        method_class(name).check_task(task, path)
+    check_methods(task, methods)
     if task.searched_joints:
         check_search(task, model)
         if not quiet:
@@ -132,7 +131,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
         try:
-            result = solve(task, name, start, progress)
+            result = solve_checked(task, name, start, progress)
         except KeyboardInterrupt:   # before the first point (building kernels, say)
             interrupted = True
             break

@@ -86,13 +86,17 @@ NEAR_SINGULAR_CI = 1e-6     # an RMC step there amplifies a residual a million-f
 MAX_CHECKED = 100_000       # candidates ranked for the check at most
 
 
-def best_ci_at(model, q, x):
-    """The highest CI over the coefficient grid at one posture, or None where the grid has
-    more than MAX_CHECKED candidates (the check is then skipped)."""
-    counts = [grid_count(c.low, c.high, c.step) for c in model.coefficients]
-    if float(np.prod(counts, dtype=float)) > MAX_CHECKED:
-        return None
+def best_ci_at(model, q, x, candidates=None):
+    """The highest CI at one posture over ``candidates`` (rows of coefficients; default the
+    coefficient grid), or None where the grid has more than MAX_CHECKED candidates (the
+    check is then skipped). Below NEAR_SINGULAR_CI no coefficient of the box helps there:
+    the start warning and ``adaptive``'s account of a failed point both ask this."""
+    if candidates is None:
+        counts = [grid_count(c.low, c.high, c.step) for c in model.coefficients]
+        if float(np.prod(counts, dtype=float)) > MAX_CHECKED:
+            return None
+        candidates = coefficient_grid(model.coefficients)
     _, J_q, rows = model.linearize(x, q)
     with np.errstate(all="ignore"):
-        ci = ci_of(model, J_q, rows, coefficient_grid(model.coefficients))
+        ci = ci_of(model, J_q, rows, candidates)
     return float(np.max(np.nan_to_num(ci, nan=0.0)))

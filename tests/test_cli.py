@@ -111,3 +111,20 @@ def test_points_outside_the_joint_limits_are_warned_about(tmp_path, capsys):
                           "limits: q1 = 3.3 (limits [-3.1416, 3.1416])",
                           f"warning: {task.stem} fixed: {summary['limit_violations']['points']} "
                           "of 30 point(s) outside the joint limits (q1)"] if warned else [])
+
+
+def test_each_method_is_checked_once_before_any_runs(tmp_path, monkeypatch):
+    """aej-run checks every method's settings before the first starts, and the run itself
+    does not check them again."""
+    from aej.methods import method_class
+    checked = []
+    for name in ("fixed", "adaptive-grid"):
+        cls = method_class(name)
+        original = cls.check_task.__func__
+        monkeypatch.setattr(cls, "check_task", classmethod(
+            lambda c, task, path, original=original, name=name:
+            (checked.append(name), original(c, task, path))[1]))
+    code = cli.main([str(_task(tmp_path, SHORT)), "--method", "fixed,adaptive-grid",
+                     "--out", str(tmp_path / "out"), "--no-plots", "--quiet"])
+    assert code in (0, 1)
+    assert checked == ["fixed", "adaptive-grid"]

@@ -85,7 +85,7 @@ def test_a_start_singular_for_every_coefficient_is_named_so():
                     guess={"q3": 0.0, "q4": 0.0})
     result = aej.solve(task, "adaptive")
     assert result.solved == 0 and result.failure["point"] == 0
-    assert "singular at the posture the point starts from, for every candidate" in \
+    assert "singular or nearly so at the posture the point starts from, for every candidate" in \
         result.failure["reason"]
     q0[2] = 0.4                                      # away from it: no such words
     task = aej.Task(model, targets=np.array([model.task_position(q0)] * 2),

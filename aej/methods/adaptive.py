@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PointFailure
-from ..grid import coefficient_grid
+from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
@@ -51,7 +51,6 @@ from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock
 from .registry import register
 
-SINGULAR_CI = 1e-8      # below it at every candidate, no coefficient can reach the self-motion
 
 
 @dataclass
@@ -374,16 +373,13 @@ class Adaptive(BatchedMethod):
 
     def _singular_here(self, q, x):
         """Why no coefficient can help at the posture a point starts from, or ''."""
-        with np.errstate(all="ignore"):
-            try:
-                ci = self._candidate_ci(q, x)
-            except (ArithmeticError, ValueError, RuntimeError):
-                return ""
-        best = float(np.max(np.nan_to_num(ci, nan=0.0)))
-        return ("; the extended Jacobian is singular at the posture the point starts from, "
-                f"for every candidate of the coefficient box (best "
-                f"{'CI' if self.exact_psi else 'psi'} {best:.2g})"
-                if best < SINGULAR_CI else "")
+        try:
+            best = best_ci_at(self.model, q, x, self.candidates)
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError):
+            return ""
+        return ("; the extended Jacobian is singular or nearly so at the posture the point "
+                f"starts from, for every candidate of the coefficient box (best CI {best:.2g}, "
+                f"below {NEAR_SINGULAR_CI:g})" if best < NEAR_SINGULAR_CI else "")
 
     def _fallbacks(self, q, x, target, f_previous, starts):
         # Steered, the fallbacks that keep the method's own kernel come first (its point is a
