@@ -4,8 +4,8 @@
 chains the compiled function with ``mapaccum`` over ``chunk`` points and over
 the shorter spans of ``SPANS`` (chaining needs no compilation of its own: CasADi
 calls the compiled point in a loop, as fast as a compiled chain), and
-optionally compiles a chain over ``lookahead`` points mapped over several
-starts on two threads. ``run`` evaluates a chain on a block of targets and
+optionally chains it over ``lookahead`` points, mapped over several starts on
+two threads. ``run`` evaluates a chain on a block of targets and
 returns its results by name; ``accepted_prefix``, ``accepted`` and ``healthy``
 are the one test of whether a point was solved.
 
@@ -43,10 +43,9 @@ class PointKernels:
         flags = [compiled_point]
         self.look_all, self.look_count = None, 0
         if lookahead:
-            look, compiled_look = compile_function(
-                point.mapaccum(f"{point.name()}_look", lookahead, accumulate), compile)
-            flags.append(compiled_look)
-            # Every candidate of a lookahead in one call, on two threads: the same results.
+            # The compiled point chained over the lookahead, every candidate in one call on
+            # two threads: the same results, and no second compilation of the same code.
+            look = self.point.mapaccum(f"{point.name()}_look", lookahead, accumulate)
             self.look_count = lookahead_count
             self.look_all = Kernel(look.map(lookahead_count, "thread", 2))
         self.compiled = all(flags)
