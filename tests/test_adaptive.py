@@ -213,7 +213,7 @@ def test_candidates_in_a_loop_rank_as_unrolled_and_keep_the_code_small(monkeypat
         monkeypatch.setattr(point, "UNROLL_BUDGET", budget)
         psi = point._PsiOfCandidates(model, candidates[:, :count], pieces)
         values = ca.Function("v", [q, x], [psi.of_context(psi.free)])(posture, position)
-        return np.ravel(values), ca.Function("s", [q, x], [psi.of_context(psi.free)])
+        return values.full().ravel(), ca.Function("s", [q, x], [psi.of_context(psi.free)])
 
     candidates = rng.uniform(-4, 4, (model.p, 400))
     unrolled, small = evaluated(400, 10**9)

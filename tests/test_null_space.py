@@ -85,7 +85,7 @@ def test_candidates_are_ranked_alike_in_both_forms():
     candidates = rng.uniform(-4, 4, (model.p, 50))
     J_q = rng.normal(size=(model.m, model.n))
     rows = rng.normal(size=(model.p + 1, model.r, model.n))
-    direct = np.ravel(psi_function(model, candidates, "direct")(J_q, *rows))
-    null_space = np.ravel(psi_function(model, candidates, "null_space")(J_q, *rows))
+    direct = psi_function(model, candidates, "direct")(J_q, *rows).full().ravel()
+    null_space = psi_function(model, candidates, "null_space")(J_q, *rows).full().ravel()
     assert np.allclose(direct, null_space, rtol=1e-9)
     assert len(context_symbols(model)) == 2 * (model.p + 1) + 2
