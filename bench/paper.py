@@ -23,7 +23,10 @@ Prints markdown tables, every figure measured in this one process:
    shipped robot task with at most 6 coefficients;
 5. adaptive's steering measure and speed (steer_measure, steer_speed) on every
    shipped task whose robot eliminates joints;
-6. optimal: time and GCI against the number of points on the paper's circle.
+6. the paper's robot given Fig. 4's stroke (d3, d6 in [0, 2]) as joint limits:
+   adaptive from the seeded starts, its self-motion steered by the limits or not
+   (steer_limits), and optimal;
+7. optimal: time and GCI against the number of points on the paper's circle.
 """
 
 from __future__ import annotations
@@ -60,10 +63,10 @@ def searching(t):
     return t.with_settings(method_options=options)
 
 
-def steered_by(measure, speed):
-    """The change of a task to adaptive's steering with another measure and speed."""
+def steered_by(measure, speed, limits=False):
+    """The change of a task to adaptive's steering with another measure, speed and limits."""
     def change(t):
-        chosen = AdaptiveOptions(steer_measure=measure, steer_speed=speed)
+        chosen = AdaptiveOptions(steer_measure=measure, steer_speed=speed, steer_limits=limits)
         return t.with_settings(method_options=dict(t.settings.method_options, adaptive=chosen))
     return change
 
@@ -155,6 +158,34 @@ def seeded_starts(count, seed=2024):
     return [(1.065 + rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05)) for _ in range(count)]
 
 
+def spread_row(base, count):
+    """adaptive on ``base`` from the seeded starts: the cells of a spread table's row."""
+    path = base.path(base.model())
+    gci, drifts, complete, settled, jumps, us, reach, outside = [], [], 0, 0, [], [], [], []
+    for d1, d4 in seeded_starts(count):
+        result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
+        complete += result.complete
+        gci.append(np.sum(result.ci) / len(result.targets))
+        us.append(1e6 * result.elapsed_s / max(result.solved, 1))
+        reach.append(np.abs(result.joints).max())
+        outside.append((result.summary.get("limit_violations") or {}).get("points", 0))
+        c = result.summary.get("cyclicity")
+        if c:
+            drifts.append(c["last_period"])
+            settled += c["transient_points"] is not None and \
+                c["transient_points"] <= 2 * path.lap
+            steps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
+            jumps.append(steps.max() / steps[:int(np.ceil(path.lap))].max())
+    gci = np.array(gci)
+    d = (f"{min(drifts):.1e} / {np.median(drifts):.1e} / {max(drifts):.1e}" if drifts
+         else "- (no period)")
+    return {"solved": f"{complete}/{count}", "gci": f"{gci.min():.4f} | {np.median(gci):.4f} | "
+            f"{gci.max():.4f} | {gci.max() - gci.min():.4f}", "drift": d,
+            "settled": f"{settled}/{count}" if drifts else "-",
+            "jump": f"{max(jumps):.2f}" if jumps else "-", "reach": f"{max(reach):.2f}",
+            "outside": str(max(outside)), "us": f"{np.median(us):.1f}"}
+
+
 def spread(count):
     print(f"\n### adaptive from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
     print("| test | method | every point solved | GCI min | GCI median | GCI max | spread | "
@@ -163,30 +194,68 @@ def spread(count):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ("paper_test2", "paper_test1"):
         for mode, change in MODES:
-            base = change(task(name))
-            path = base.path(base.model())
-            gci, drifts, complete, settled, jumps, us, reach = [], [], 0, 0, [], [], []
-            for d1, d4 in seeded_starts(count):
-                result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "adaptive")
-                complete += result.complete
-                gci.append(np.sum(result.ci) / len(result.targets))
-                us.append(1e6 * result.elapsed_s / max(result.solved, 1))
-                reach.append(np.abs(result.joints).max())
-                c = result.summary.get("cyclicity")
-                if c:
-                    drifts.append(c["last_period"])
-                    settled += c["transient_points"] is not None and \
-                        c["transient_points"] <= 2 * path.lap
-                    steps = np.abs(np.diff(result.joints, axis=0)).max(axis=1)
-                    jumps.append(steps.max() / steps[:int(np.ceil(path.lap))].max())
-            gci = np.array(gci)
-            d = (f"{min(drifts):.1e} / {np.median(drifts):.1e} / {max(drifts):.1e}" if drifts
-                 else "- (no period)")
-            s = f"{settled}/{count}" if drifts else "-"
-            j = f"{max(jumps):.2f}" if jumps else "-"
-            print(f"| {name} | {mode} | {complete}/{count} | {gci.min():.4f} | "
-                  f"{np.median(gci):.4f} | {gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
-                  f"{s} | {j} | {max(reach):.2f} | {np.median(us):.1f} |", flush=True)
+            r = spread_row(change(task(name)), count)
+            print(f"| {name} | {mode} | {r['solved']} | {r['gci']} | {r['drift']} | "
+                  f"{r['settled']} | {r['jump']} | {r['reach']} | {r['us']} |", flush=True)
+
+
+def bounded_robot(directory):
+    """The paper's robot given Fig. 4's stroke, d3, d6 in [0, 2], as joint limits (the paper
+    states none), generated into ``directory``."""
+    from codegen import cli as gen_cli
+
+    text = (ROOT / "robots" / "planar_4p.yaml").read_text().replace(
+        "name: planar_4p", "name: planar_4p_bounded")
+    robot = Path(directory) / "planar_4p_bounded.yaml"
+    robot.write_text(text + "limits:\n  d3: [0, 2]\n  d6: [0, 2]\n")
+    if gen_cli.main([str(robot), "--out", str(Path(directory) / "generated")]) != 0:
+        raise SystemExit("the bounded robot did not generate")
+    return aej.load_robot(str(robot), Path(directory) / "generated")
+
+
+def on_robot(model, t):
+    """The task ``t`` on another robot of the same joints and task coordinates."""
+    return aej.Task(model, path=t.path_field.value, initial=dict(t.initial), solver=t.settings,
+                    name=t.name)
+
+
+BOUNDED_MODES = (("adaptive", lambda t: t),
+                 ("adaptive, steer_limits: true", steered_by("extended", 1.0, True)),
+                 ("adaptive, steer_measure: eliminated, steer_limits: true",
+                  steered_by("eliminated", 1.0, True)),
+                 ("adaptive, steer_measure: eliminated, steer_speed: 10",
+                  steered_by("eliminated", 10.0)),
+                 ("adaptive, steer_measure: eliminated, steer_speed: 10, steer_limits: true",
+                  steered_by("eliminated", 10.0, True)))
+
+
+def bounded_spread(count):
+    """The seeded starts on the paper's robot with Fig. 4's stroke as limits, and optimal."""
+    import tempfile
+
+    print(f"\n### the paper's robot with d3, d6 in [0, 2] as joint limits: adaptive from "
+          f"{count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05; optimal from Fig. 4's "
+          f"posture\n")
+    print("| test | method | every point solved | GCI min | GCI median | GCI max | spread | "
+          "drift (last period) min / median / max | settled within two laps | "
+          "largest step / first lap's (max) | max abs joint (max) | "
+          "points outside the limits (max) | us/point (median) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as directory:
+        model = bounded_robot(directory)
+        for name in ("paper_test2", "paper_test1"):
+            for mode, change in BOUNDED_MODES:
+                r = spread_row(change(on_robot(model, task(name))), count)
+                print(f"| {name} | {mode} | {r['solved']} | {r['gci']} | {r['drift']} | "
+                      f"{r['settled']} | {r['jump']} | {r['reach']} | {r['outside']} | "
+                      f"{r['us']} |", flush=True)
+            result = aej.solve(on_robot(model, task(name)), "optimal")
+            outside = (result.summary.get("limit_violations") or {}).get("points", 0)
+            drifted, settled = drift(result)
+            print(f"| {name} | optimal | {result.solved}/{len(result.targets)} | "
+                  f"{result.gci:.4f} | - | - | - | {drifted} | {settled} | - | "
+                  f"{np.abs(result.joints).max():.2f} | {outside} | "
+                  f"{1e6 * result.elapsed_s / max(result.solved, 1):.0f} |", flush=True)
 
 
 def optimal_spread(count):
@@ -361,6 +430,7 @@ def main():
     if args.optimal_starts:
         optimal_spread(5 if args.quick else args.starts)
     steering_table(repeats)
+    bounded_spread(5 if args.quick else args.starts)
     latency()
     cost(rows, repeats)
     optimal_growth([250, 500, 1000, 2000, 4000])

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import generated_robot, paper_task
+from conftest import ROOT, generated_robot, paper_task
 
 import aej
 from aej.conditioning import ci_of
@@ -380,3 +380,54 @@ configurations:
         for kind in ("extended", "eliminated")]
     assert runs[0].complete
     np.testing.assert_array_equal(runs[0].joints, runs[1].joints)
+
+
+@pytest.fixture(scope="module")
+def bounded_paper_robot(tmp_path_factory):
+    """The paper's robot given Fig. 4's stroke as limits: d3, d6 in [0, 2]."""
+    text = (ROOT / "robots" / "planar_4p.yaml").read_text().replace(
+        "name: planar_4p", "name: planar_4p_bounded")
+    return generated_robot(tmp_path_factory.mktemp("bounded"),
+                           text + "limits:\n  d3: [0, 2]\n  d6: [0, 2]\n", "planar_4p_bounded")
+
+
+def test_the_limit_term_of_the_steering_measure_is_that_of_its_definition(bounded_paper_robot):
+    """steer_limits adds log((q - low)(high - q) / half^2) per limited joint to the measure."""
+    from aej.kernels.point import steering_measure
+
+    model = bounded_paper_robot
+    plain, _ = steering_measure(model, "eliminated")
+    limited, _ = steering_measure(model, "eliminated", limits=True)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = model.configurations["home"] + rng.uniform(-0.3, 0.3, model.n)
+        f = rng.uniform(-2, 2, model.p)
+        x = model.task_position(q)
+
+        def term(q):
+            return sum(np.log((q[j] - 0) * (2 - q[j]) / 1.0) for j in (1, 3))
+
+        h = 1e-6
+        expected = [(term(q + h * e) - term(q - h * e)) / (2 * h) for e in np.eye(model.n)]
+        difference = limited(q, f, x).full().ravel() - plain(q, f, x).full().ravel()
+        np.testing.assert_allclose(difference, expected, rtol=1e-6, atol=1e-8)
+
+
+def test_steering_by_the_limits_keeps_a_run_within_them(bounded_paper_robot):
+    """Two laps of the paper's circle from Fig. 4's posture, eliminated block at speed 10:
+    limits that only cap the self-motion's length leave the legs past 2 at hundreds of
+    points (the CI of S rises as they lengthen); with the limits in the measure no point
+    leaves them, the run settles within a lap, and the GCI stays above 0.95."""
+    base = aej.Task(bounded_paper_robot, path={"kind": "circle", "center": [0.5325, 0.8],
+                                               "radius": 0.5, "laps": 2, "points": 667},
+                    initial={"d1": 1.065, "d4": 0.0})
+    runs = [aej.solve(base.with_settings(method_options={"adaptive": AdaptiveOptions(
+        steer_measure="eliminated", steer_speed=10.0, steer_limits=limits)}), "adaptive")
+        for limits in (False, True)]
+    assert all(run.complete for run in runs)
+    capped, steered = runs
+    assert capped.summary["limit_violations"]["points"] > 100
+    assert steered.summary["limit_violations"]["points"] == 0
+    assert np.all((steered.joints[:, [1, 3]] > 0) & (steered.joints[:, [1, 3]] < 2))
+    assert steered.summary["cyclicity"]["transient_points"] < 333
+    assert steered.gci > 0.95

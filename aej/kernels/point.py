@@ -129,13 +129,18 @@ def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
 STEER_MEASURES = ("extended", "eliminated")
 
 
-def steering_measure(model, kind="extended"):
+def steering_measure(model, kind="extended", limits=False):
     """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
     the self-motion climbs: log psi of the conditioning matrix S and, where joints are
     eliminated (S alone does not see the eliminated block H_a degenerate), of a second
     matrix, alike: ``extended``, J_eq, the matrix RMC solves, log(psi(S) psi(J_eq));
     ``eliminated``, H_a, the other matrix J_eq's block elimination inverts,
-    log(psi(S) psi(H_a)). Without eliminated joints S is J_eq and both are log psi(J_eq)."""
+    log(psi(S) psi(H_a)). Without eliminated joints S is J_eq and both are log psi(J_eq).
+
+    With ``limits``, each joint with limits [low, high] adds log of its distance measure
+    (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
+    where the joint must not go, so the measure is the log of a product of such factors
+    (``limit_measure_sx``)."""
     if kind not in STEER_MEASURES:
         raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
     q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
@@ -148,11 +153,25 @@ def steering_measure(model, kind="extended"):
         second = (ca.vertcat(J_q, H) if kind == "extended"
                   else H[:, list(model.eliminate)])
         measure = measure + log_psi_sx(second)[0]
+    if limits:
+        measure = measure + limit_measure_sx(model, q)
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),
             ca.Function(f"{model.name}_steer_curvature", [q, f, x_guess, v],
                         [ca.jtimes(slope, q, v)]))
+
+
+def limit_measure_sx(model, q):
+    """The sum over the joints with limits [low, high] of log((q - low)(high - q) / half^2),
+    half = (high - low) / 2: 0 at mid-range, -inf at a limit (floored past it)."""
+    total = ca.SX(0.0)
+    for j, joint in enumerate(model.joints):
+        if joint in model.limits:
+            low, high = model.limits[joint]
+            half = (high - low) / 2
+            total = total + ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
+    return total
 
 
 def _within_limits(model, q, v, s):
@@ -186,15 +205,15 @@ def _box_best(objective, context, candidates, psi, best):
 
 
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                  final_steps=0, measure="extended", speed=1.0):
+                  final_steps=0, measure="extended", speed=1.0, limits=False):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
     At the input posture q: the coefficients are the better (by psi) of the best of
     ``candidates`` (p x count, a grid or a seeded sample of the box; ``_box_best`` among
     ties) and the previous f improved by ``coefficient_steps`` projected Newton steps,
-    improved again. The self-motion then climbs the steering measure (``measure``, see
-    ``steering_measure``): its gradient g is projected onto the self-motion through the
+    improved again. The self-motion then climbs the steering measure (``measure`` and
+    ``limits``, see ``steering_measure``): its gradient g is projected onto the self-motion through the
     constraint rows, w = (J_eq^-T g)[m:], v = J_eq^-1 [0; w] (J_q v = 0), and the levels
     move by s w, with s the maximizer of the measure's quadratic model along v, capped so
     that the self-motion is at most ``speed`` times the joint motion the target step asks
@@ -211,7 +230,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     newton = p <= newton_limit
     objective = objective_function(model, newton)
     candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
-    gradient, curvature = steering_measure(model, measure)
+    gradient, curvature = steering_measure(model, measure, limits)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)

@@ -105,6 +105,10 @@ class AdaptiveOptions(BatchOptions):
     steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
                                      "many times as far as the target step does",
                                 exclusive_minimum=0.0, maximum=1000.0)
+    steer_limits: bool = option(False, "steered: the self-motion also climbs the log of each "
+                                       "limited joint's distance to its limits, "
+                                       "(q - low)(high - q) / (half range)^2, and so keeps "
+                                       "off them (false: limits only cap its length)")
 
 
 def global_candidates(model, options):
@@ -133,7 +137,7 @@ def adaptive_point(model, tolerance, options, closure):
     if steers(o, closure):
         return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                              o.coefficient_steps, o.newton_limit, o.final_steps,
-                             o.steer_measure, o.steer_speed)
+                             o.steer_measure, o.steer_speed, o.steer_limits)
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
                                    o.proximal, closure)
