@@ -304,6 +304,20 @@ configurations:
     assert np.all(np.abs(result.coefficients[:, 1]) > 0.1)
 
 
+def _postures_near(model, configuration, spread, seed, count=5):
+    """(q, f, x): postures within ``spread`` of a named configuration, coefficients in
+    [-2, 2], and each posture's task position."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        q = model.configurations[configuration] + rng.uniform(-spread, spread, model.n)
+        yield q, rng.uniform(-2, 2, model.p), model.task_position(q)
+
+
+def _central_differences(function, q, h=1e-6):
+    """The gradient of ``function`` at ``q`` by central differences."""
+    return [(function(q + h * e) - function(q - h * e)) / (2 * h) for e in np.eye(len(q))]
+
+
 def _log_psi(matrix):
     """log psi = log(k det(A^T A)^(1/k) / tr(A^T A)), from numpy (k: A's columns)."""
     gram = matrix.T @ matrix
@@ -319,11 +333,7 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
 
     gradient, _ = steering_measure(model, kind)
     a, b = list(model.eliminate), list(model.keep)
-    rng = np.random.default_rng(7)
-    for _ in range(5):
-        q = model.configurations["feasible"] + rng.uniform(-0.1, 0.1, model.n)
-        f = rng.uniform(-2, 2, model.p)
-        x_guess = model.task_position(q)
+    for q, f, x_guess in _postures_near(model, "feasible", 0.1, seed=7):
 
         def measure(q):
             x = model.task_position(q, x_guess)
@@ -332,8 +342,7 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
             second = np.vstack([J_q, H]) if kind == "extended" else H[:, a]
             return _log_psi(schur_complement(J_q, H, a, b)) + _log_psi(second)
 
-        h = 1e-6
-        expected = [(measure(q + h * e) - measure(q - h * e)) / (2 * h) for e in np.eye(model.n)]
+        expected = _central_differences(measure, q)
         np.testing.assert_allclose(gradient(q, f, x_guess).full().ravel(), expected, rtol=1e-5,
                                    atol=1e-7)
 
@@ -398,17 +407,12 @@ def test_the_limit_term_of_the_steering_measure_is_that_of_its_definition(bounde
     model = bounded_paper_robot
     plain, _ = steering_measure(model, "eliminated")
     limited, _ = steering_measure(model, "eliminated", limits=True)
-    rng = np.random.default_rng(5)
-    for _ in range(5):
-        q = model.configurations["home"] + rng.uniform(-0.3, 0.3, model.n)
-        f = rng.uniform(-2, 2, model.p)
-        x = model.task_position(q)
+    for q, f, x in _postures_near(model, "home", 0.3, seed=5):
 
         def term(q):
             return sum(np.log((q[j] - 0) * (2 - q[j]) / 1.0) for j in (1, 3))
 
-        h = 1e-6
-        expected = [(term(q + h * e) - term(q - h * e)) / (2 * h) for e in np.eye(model.n)]
+        expected = _central_differences(term, q)
         difference = limited(q, f, x).full().ravel() - plain(q, f, x).full().ravel()
         np.testing.assert_allclose(difference, expected, rtol=1e-6, atol=1e-8)
 
