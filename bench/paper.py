@@ -19,7 +19,8 @@ Prints markdown tables, every figure measured in this one process:
 3. adaptive one point per call, as a control loop calls it: median, 99th
    percentile and worst time of a point (its least over three identical runs),
    and the raw worst;
-4. cost: adaptive against adaptive-grid (same run) and against pinv on every
+4. cost: adaptive against adaptive-grid (one run of each a round, back to back;
+   the median of the rounds' ratios, and their range) and against pinv on every
    shipped robot task with at most 6 coefficients;
 5. adaptive's steering measure and speed (steer_measure, steer_speed) on every
    shipped task whose robot eliminates joints;
@@ -323,14 +324,16 @@ def cost(paper_rows, repeats):
     print("| task | coefficients | adaptive us/point (GCI) | steer: false us/point (GCI) | "
           "other | other us/point (GCI) | adaptive / other | steer: false / other |")
     print("|---|---|---|---|---|---|---|---|")
+    ratios = {}
     for name, results in paper_rows.items():
-        a = next((r, pp) for label, m, r, pp, _ in results if label == "adaptive")
         b = next((r, pp) for label, m, r, pp, _ in results if label.startswith("adaptive, steer")
                  and "searched" not in label)
-        g = next((r, pp) for _, m, r, pp, _ in results if m == "adaptive-grid")
-        print(f"| {name} | 2 | {a[1] * 1e6:.1f} ({a[0].gci:.3f}) | {b[1] * 1e6:.1f} "
-              f"({b[0].gci:.3f}) | adaptive-grid (step 0.5) | {g[1] * 1e6:.1f} ({g[0].gci:.3f}) | "
-              f"{g[1] / a[1]:.0f}x faster | {g[1] / b[1]:.0f}x faster |")
+        t = task(name)
+        (a, ta), (g, tg), ratio = side_by_side(t, ("adaptive", "adaptive-grid"), repeats)
+        ratios[name] = ratio
+        print(f"| {name} | 2 | {ta * 1e6:.1f} ({a.gci:.3f}) | {b[1] * 1e6:.1f} "
+              f"({b[0].gci:.3f}) | adaptive-grid (step 0.5) | {tg * 1e6:.1f} ({g.gci:.3f}) | "
+              f"{np.median(ratio):.0f}x faster | {tg / b[1]:.0f}x faster |")
     for path in sorted((ROOT / "tasks").glob("*.yaml")):
         t = aej.load_task(path)
         if path.stem.startswith("paper") or t.model().p > 6:
@@ -345,6 +348,27 @@ def cost(paper_rows, repeats):
         print(f"| {path.stem} | {t.model().p} | {ta * 1e6:.1f} ({a.gci:.3f}) | {tb * 1e6:.1f} "
               f"({b.gci:.3f}) | pinv | {tp * 1e6:.1f} ({p.gci:.3f}) | {ta / tp:.1f}x | "
               f"{tb / tp:.1f}x |", flush=True)
+    print("\nadaptive-grid / adaptive, run by run (each round one run of each, back to back):")
+    for name, ratio in ratios.items():
+        print(f"- {name}: median {np.median(ratio):.0f}x, min {min(ratio):.0f}x, max "
+              f"{max(ratio):.0f}x over {len(ratio)} rounds")
+
+
+def side_by_side(t, methods, rounds):
+    """Each method run once a round, back to back, so that both see the same machine:
+    ((result, median s/point) per method, the per-round ratios of the second to the first)."""
+    for method in methods:
+        aej.solve(t, method)                      # kernels built before any timing
+    start = aej.start_posture(t)
+    times = {method: [] for method in methods}
+    results = {}
+    for _ in range(rounds):
+        for method in methods:
+            results[method] = aej.solve(t, method, start)
+            times[method].append(results[method].elapsed_s / max(results[method].solved, 1))
+    first, second = methods
+    ratio = [b / a for a, b in zip(times[first], times[second])]
+    return ([(results[m], float(np.median(times[m]))) for m in methods] + [ratio])
 
 
 STEERING = (("extended", 1.0), ("extended", 10.0), ("eliminated", 1.0), ("eliminated", 10.0))
