@@ -16,7 +16,7 @@ points solved before it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
 
 import numpy as np
 
@@ -110,6 +110,18 @@ def check_methods(task: Task, methods) -> None:
     check_memory(model, len(path.targets), task.source)
 
 
+def settings_record(settings, solver):
+    """The settings a run used, for its summary: the solver section's shared settings and,
+    for a method with options of its own, those under its key (defaults filled in)."""
+    record = {f.name: getattr(settings, f.name) for f in fields(settings)
+              if f.name != "method_options"}
+    key = getattr(type(solver), "options_key", None)
+    options = getattr(solver, "options", None)
+    if key and is_dataclass(options):
+        record[key] = asdict(options)
+    return record
+
+
 def solve(task: Task, method=None, start: Start | None = None, progress=None) -> Result:
     """Follow ``task`` with ``method`` (default: the task's first); see ``Result``."""
     name = method or task.methods[0]
@@ -127,6 +139,7 @@ def solve_checked(task: Task, name, start: Start | None = None, progress=None) -
     run = follow(model, solver, path.targets, start.q, progress, path)
     summary = summarize(model, task.name, run, task.settings, path, solver.closure)
     summary["ci_matrix"] = solver.ci_matrix
+    summary["settings"] = settings_record(task.settings, solver)
     summary.update(solver.report())
     if start.search is not None:
         summary["initial_search"] = start.search
