@@ -26,7 +26,7 @@ Prints markdown tables, every figure measured in this one process:
    shipped task whose robot eliminates joints;
 6. the paper's robot given Fig. 4's stroke (d3, d6 in [0, 2]) as joint limits:
    adaptive from the seeded starts, its self-motion steered by the limits or not
-   (steer_limits), and optimal;
+   (steer_limits), optimal, and adaptive from the searched start;
 7. optimal: time and GCI against the number of points on the paper's circle.
 """
 
@@ -216,8 +216,9 @@ def bounded_robot(directory):
 
 def on_robot(model, t):
     """The task ``t`` on another robot of the same joints and task coordinates."""
+    search = t.initial_search_field.value if t.initial_search_field.present else None
     return aej.Task(model, path=t.path_field.value, initial=dict(t.initial), solver=t.settings,
-                    name=t.name)
+                    name=t.name, initial_search=search)
 
 
 BOUNDED_MODES = (("adaptive", lambda t: t),
@@ -236,7 +237,7 @@ def bounded_spread(count):
 
     print(f"\n### the paper's robot with d3, d6 in [0, 2] as joint limits: adaptive from "
           f"{count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05; optimal from Fig. 4's "
-          f"posture\n")
+          f"posture; adaptive from the start searched in the task's box (initial: auto)\n")
     print("| test | method | every point solved | GCI min | GCI median | GCI max | spread | "
           "drift (last period) min / median / max | settled within two laps | "
           "largest step / first lap's (max) | max abs joint (max) | "
@@ -250,13 +251,21 @@ def bounded_spread(count):
                 print(f"| {name} | {mode} | {r['solved']} | {r['gci']} | {r['drift']} | "
                       f"{r['settled']} | {r['jump']} | {r['reach']} | {r['outside']} | "
                       f"{r['us']} |", flush=True)
-            result = aej.solve(on_robot(model, task(name)), "optimal")
-            outside = (result.summary.get("limit_violations") or {}).get("points", 0)
-            drifted, settled = drift(result)
-            print(f"| {name} | optimal | {result.solved}/{len(result.targets)} | "
-                  f"{result.gci:.4f} | - | - | - | {drifted} | {settled} | - | "
-                  f"{np.abs(result.joints).max():.2f} | {outside} | "
-                  f"{1e6 * result.elapsed_s / max(result.solved, 1):.0f} |", flush=True)
+            single = [("optimal", "optimal", on_robot(model, task(name)))]
+            for mode, change in (BOUNDED_MODES[0], BOUNDED_MODES[-1]):
+                searched = change(on_robot(model, task(f"{name}_auto")))
+                start = aej.start_posture(searched)
+                posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(model.joints, start.q)
+                                    if j in searched.initial)
+                single.append((f"{mode}, searched start ({posture})", "adaptive", searched))
+            for label, method, t in single:
+                result = aej.solve(t, method)
+                outside = (result.summary.get("limit_violations") or {}).get("points", 0)
+                drifted, settled = drift(result)
+                print(f"| {name} | {label} | {result.solved}/{len(result.targets)} | "
+                      f"{result.gci:.4f} | - | - | - | {drifted} | {settled} | - | "
+                      f"{np.abs(result.joints).max():.2f} | {outside} | "
+                      f"{1e6 * result.elapsed_s / max(result.solved, 1):.0f} |", flush=True)
 
 
 def optimal_spread(count):
