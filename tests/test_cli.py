@@ -133,8 +133,8 @@ def test_each_method_is_checked_once_before_any_runs(tmp_path, monkeypatch):
 def test_the_summary_records_the_settings_used(tmp_path):
     """summary.json keeps the solver settings a run used, the method's section included, with
     the defaults of what the task file left out."""
-    text = SHORT.replace("solver: {method: adaptive-grid, tolerance: 1.0e-10, max_iterations: 100}",
-                         "solver: {method: adaptive, max_iterations: 50, "
+    given = "solver: {method: adaptive-grid, tolerance: 1.0e-10, max_iterations: 100}"
+    text = SHORT.replace(given, "solver: {method: adaptive, max_iterations: 50, "
                          "adaptive: {steer_speed: 2.5, steer_limits: true}}")
     out = tmp_path / "out"
     assert cli.main([str(_task(tmp_path, text)), "--out", str(out), "--no-plots",

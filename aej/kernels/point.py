@@ -213,14 +213,14 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     ``candidates`` (p x count, a grid or a seeded sample of the box; ``_box_best`` among
     ties) and the previous f improved by ``coefficient_steps`` projected Newton steps,
     improved again. The self-motion then climbs the steering measure (``measure`` and
-    ``limits``, see ``steering_measure``): its gradient g is projected onto the self-motion through the
-    constraint rows, w = (J_eq^-T g)[m:], v = J_eq^-1 [0; w] (J_q v = 0), and the levels
-    move by s w, with s the maximizer of the measure's quadratic model along v, capped so
-    that the self-motion is at most ``speed`` times the joint motion the target step asks
-    for (no target motion, no self-motion) and covers at most half the distance to each
-    joint limit ahead (``_within_limits``). RMC then solves [F; h_f(q) - h_f(q_in) - s w]
-    = 0 with these f. ``final_steps`` polish f at the posture reached (the f the point
-    reports and the next starts from).
+    ``limits``, see ``steering_measure``): its gradient g is projected onto the self-motion
+    through the constraint rows, w = (J_eq^-T g)[m:], v = J_eq^-1 [0; w] (J_q v = 0), and
+    the levels move by s w, with s the maximizer of the measure's quadratic model along v,
+    capped so that the self-motion is at most ``speed`` times the joint motion the target
+    step asks for (no target motion, no self-motion) and covers at most half the distance
+    to each joint limit ahead (``_within_limits``). RMC then solves
+    [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish f at the posture
+    reached (the f the point reports and the next starts from).
     """
     n, m, r, p = model.n, model.m, model.r, model.p
     fn = model.functions
