@@ -100,11 +100,11 @@ class Result:
         return self.summary["gci"]
 
 
-def check_methods(task: Task, methods) -> None:
-    """Refuse (``SpecError``) up front a task that one of ``methods`` cannot run: settings
-    the method cannot use on this path, or a path too long to fit in memory."""
+def check_methods(task: Task, methods, path) -> None:
+    """Refuse (``SpecError``) up front a task that one of ``methods`` cannot run on
+    ``path`` (the task's): settings the method cannot use there, or a path too long to fit
+    in memory."""
     model = task.model()
-    path = task.path(model)
     for name in methods:
         method_class(name).check_task(task, path)
     check_memory(model, len(path.targets), task.source)
@@ -125,14 +125,16 @@ def settings_record(settings, solver):
 def solve(task: Task, method=None, start: Start | None = None, progress=None) -> Result:
     """Follow ``task`` with ``method`` (default: the task's first); see ``Result``."""
     name = method or task.methods[0]
-    check_methods(task, [name])
-    return solve_checked(task, name, start, progress)
+    path = task.path(task.model())
+    check_methods(task, [name], path)
+    return solve_checked(task, name, path, start, progress)
 
 
-def solve_checked(task: Task, name, start: Start | None = None, progress=None) -> Result:
-    """``solve`` for a task ``check_methods`` has passed with ``name`` among its methods."""
+def solve_checked(task: Task, name, path, start: Start | None = None,
+                  progress=None) -> Result:
+    """``solve`` on the task's ``path``, once ``check_methods`` has passed it with ``name``
+    among its methods."""
     model = task.model()
-    path = task.path(model)
     start = start or start_posture(task)
     solver = make_method(name, model, task.settings)
     solver.start_is_free = start.search is not None

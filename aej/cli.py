@@ -103,7 +103,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     model = task.model(generated)
     path = task.path(model)
     methods = methods or task.methods
-    check_methods(task, methods)
+    check_methods(task, methods, path)
     if task.searched_joints:
         check_search(task, model)
         if not quiet:
@@ -131,7 +131,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
         try:
-            result = solve_checked(task, name, start, progress)
+            result = solve_checked(task, name, path, start, progress)
         except KeyboardInterrupt:   # before the first point (building kernels, say)
             interrupted = True
             break
