@@ -96,7 +96,7 @@ def best_ci_at(model, q, x, candidates=None):
         if float(np.prod(counts, dtype=float)) > MAX_CHECKED:
             return None
         candidates = coefficient_grid(model.coefficients)
-    _, J_q, rows = model.linearize(x, q)
     with np.errstate(all="ignore"):
+        _, J_q, rows = model.linearize(x, q)
         ci = ci_of(model, J_q, rows, candidates)
     return float(np.max(np.nan_to_num(ci, nan=0.0)))

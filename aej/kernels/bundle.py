@@ -40,7 +40,6 @@ class PointKernels:
             self.spans[span] = Kernel(self.point.mapaccum(f"{point.name()}_chain_{span}", span,
                                                           accumulate))
         self.chunk = self.spans[chunk]
-        flags = [compiled_point]
         self.look_all, self.look_count = None, 0
         if lookahead:
             # The compiled point chained over the lookahead, every candidate in one call on
@@ -48,7 +47,7 @@ class PointKernels:
             look = self.point.mapaccum(f"{point.name()}_look", lookahead, accumulate)
             self.look_count = lookahead_count
             self.look_all = Kernel(look.map(lookahead_count, "thread", 2))
-        self.compiled = all(flags)
+        self.compiled = compiled_point
         self.output_names = self.single.output_names
 
     def chain_size(self, count):

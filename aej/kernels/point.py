@@ -251,9 +251,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     w = ca.solve(J_eq.T, g)[m:]
     v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
     task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
-    reach = ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300)
-    if speed != 1:
-        reach = speed * reach
+    reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
     bend = curvature(q0, f, x_guess, v)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     s = _within_limits(model, q0, v, s)

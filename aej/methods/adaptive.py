@@ -52,7 +52,6 @@ from .lock import PeriodLock
 from .registry import register
 
 
-
 @dataclass
 class AdaptiveOptions(BatchOptions):
     """``solver.adaptive`` in a task file."""
@@ -379,7 +378,7 @@ class Adaptive(BatchedMethod):
         """Why no coefficient can help at the posture a point starts from, or ''."""
         try:
             best = best_ci_at(self.model, q, x, self.candidates)
-        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError):
+        except (ArithmeticError, ValueError, RuntimeError):   # LinAlgError is a ValueError
             return ""
         return ("; the extended Jacobian is singular or nearly so at the posture the point "
                 f"starts from, for every candidate of the coefficient box (best CI {best:.2g}, "
