@@ -124,10 +124,8 @@ def paper_tables(repeats, quick):
             results.append((label, method, result, per_point, paper))
         for mode, change in MODES:
             searched = change(task(f"{name}_auto"))
-            start = aej.start_posture(searched)
+            start, posture = searched_start(searched)
             result, per_point = timed(searched, "adaptive", repeats, start)
-            posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(result.robot.joints, start.q)
-                                if j in searched.initial)
             results.append((f"{mode}, searched start ({posture})", "adaptive", result,
                             per_point, None))
         best = next(r.gci for label, _, r, _, _ in results if label == "optimal")
@@ -152,6 +150,14 @@ def paper_tables(repeats, quick):
                   f"{f'{ref / us:.0f}x' if ref else '-'} |")
         rows[name] = results
     return rows
+
+
+def searched_start(t):
+    """A task's searched start (``aej.start_posture``) and its searched joints as text."""
+    start = aej.start_posture(t)
+    posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(t.model().joints, start.q)
+                        if j in t.initial)
+    return start, posture
 
 
 def seeded_starts(count, seed=2024):
@@ -251,15 +257,14 @@ def bounded_spread(count):
                 print(f"| {name} | {mode} | {r['solved']} | {r['gci']} | {r['drift']} | "
                       f"{r['settled']} | {r['jump']} | {r['reach']} | {r['outside']} | "
                       f"{r['us']} |", flush=True)
-            single = [("optimal", "optimal", on_robot(model, task(name)))]
+            single = [("optimal", "optimal", on_robot(model, task(name)), None)]
             for mode, change in (BOUNDED_MODES[0], BOUNDED_MODES[-1]):
                 searched = change(on_robot(model, task(f"{name}_auto")))
-                start = aej.start_posture(searched)
-                posture = ", ".join(f"{j} = {v:.3g}" for j, v in zip(model.joints, start.q)
-                                    if j in searched.initial)
-                single.append((f"{mode}, searched start ({posture})", "adaptive", searched))
-            for label, method, t in single:
-                result = aej.solve(t, method)
+                start, posture = searched_start(searched)
+                single.append((f"{mode}, searched start ({posture})", "adaptive", searched,
+                               start))
+            for label, method, t, start in single:
+                result = aej.solve(t, method, start)
                 outside = (result.summary.get("limit_violations") or {}).get("points", 0)
                 drifted, settled = drift(result)
                 print(f"| {name} | {label} | {result.solved}/{len(result.targets)} | "
