@@ -103,7 +103,10 @@ def test_the_searching_adaptive_settles_by_its_blend(model):
         method_options={"adaptive": AdaptiveOptions(steer=False)})
     result = aej.solve(task, "adaptive")
     lock, _ = _settles(result, 100, 100)
-    assert lock["join"] == "blend" and lock["record"] == [100, 200]
+    assert lock["join"] == "blend"
+    # the record is the period just before the blend (after a restart, the last blend's)
+    start = lock["locked_from_point"] - lock["blend_points"]
+    assert lock["record"] == [start - 100, start]
 
 
 def test_a_points_path_may_declare_its_period(model, tmp_path):

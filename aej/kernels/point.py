@@ -204,6 +204,27 @@ def _box_best(objective, context, candidates, psi, best):
     return ca.if_else(as_good, mean, first_best)
 
 
+def _chosen_coefficients(model, objective, J_q0, rows0, candidates, warm, coefficient_steps,
+                         newton):
+    """The coefficients at a posture (its J_q and constraint rows): the best of
+    ``candidates`` (``_box_best`` among ties) against each of ``warm`` improved by
+    ``coefficient_steps`` projected Newton steps, the best by psi improved again."""
+    low, high = coefficient_box(model)
+    candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
+    context0 = psi_context(model, J_q0, rows0)
+    psi_all = _PsiOfCandidates(model, candidates, context0)
+    psi = psi_all.of_context(psi_all.free)
+    best = ca.mmax(psi)
+    f = _box_best(objective, context0, candidates, psi, best)
+    score = ca.log(best + 1e-300)
+    for start in warm:
+        f_warm = improve(objective, start, context0, low, high, coefficient_steps, newton)
+        psi_warm = objective(f_warm, *context0, f_warm)[0]
+        f = ca.if_else(score > psi_warm, f, f_warm)
+        score = ca.fmax(score, psi_warm)
+    return improve(objective, f, context0, low, high, coefficient_steps, newton)
+
+
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
                   final_steps=0, measure="extended", speed=1.0, limits=False):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
@@ -229,22 +250,13 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     low, high = coefficient_box(model)
     newton = p <= newton_limit
     objective = objective_function(model, newton)
-    candidates = ca.DM(np.asarray(candidates, dtype=float).T)          # p x count
     gradient, curvature = steering_measure(model, measure, limits)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
     rows0 = constraint_rows(model, q0)
-    # Coefficients: the best candidate of the box against the previous ones improved.
-    context0 = psi_context(model, J_q0, rows0)
-    psi_all = _PsiOfCandidates(model, candidates, context0)
-    psi = psi_all.of_context(psi_all.free)
-    best = ca.mmax(psi)
-    f_box = _box_best(objective, context0, candidates, psi, best)
-    f_warm = improve(objective, f0, context0, low, high, coefficient_steps, newton)
-    psi_warm = objective(f_warm, *context0, f_warm)[0]
-    f = ca.if_else(ca.log(best + 1e-300) > psi_warm, f_box, f_warm)
-    f = improve(objective, f, context0, low, high, coefficient_steps, newton)
+    f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0],
+                             coefficient_steps, newton)
     # Self-motion up the steering measure, no faster than the task moves the joints.
     J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
     g = gradient(q0, f, x_guess)
@@ -267,6 +279,44 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
                        [q, f, x] + values, ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next"] + names)
+
+
+def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6):
+    """A point of a steered run's blend onto the period it recorded (``aej.methods.lock``).
+
+    (q, f, f_record, q_record, w, x_guess, target) -> the outputs of ``steered_point``
+    and ``level``. The coefficients are chosen at q as ``steered_point`` chooses them, with
+    the record's coefficients at this target (``f_record``) as a second warm start; the
+    lower rows aim at (1 - w) h_f(q) + w h_f(q_record), q_record the posture one period
+    earlier at this target. At w = 1 q_record is a root of F(target, q) = 0,
+    h_f(q) = h_f(q_record) whatever f is, so the run comes onto its record with the
+    coefficients its postures on the way condition best, instead of the coefficients moved
+    from the last free ones to the record's, or the record's at a posture that is not yet
+    the record's (which took the paper's circle down to a CI of 0.1). ``f_next`` is the f
+    RMC held and ``level`` the level aimed at, to go on from an iterate with
+    ``levels_point`` (w = 1)."""
+    n, m, p = model.n, model.m, model.p
+    fn = model.functions
+    q0, f0, f_record = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("f_record", p)
+    q_record, w = ca.SX.sym("q_record", n), ca.SX.sym("w")
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+    objective = objective_function(model, p <= newton_limit)
+
+    x0 = task_position_sx(model, q0, x_guess)
+    _, J_q0 = fn["jacobians"](x0, q0)
+    f = _chosen_coefficients(model, objective, J_q0, constraint_rows(model, q0), candidates,
+                             [f0, f_record], coefficient_steps, p <= newton_limit)
+    level = (1 - w) * fn["constraints"](q0, f) + w * fn["constraints"](q_record, f)
+    q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
+                                                      tolerance, unroll)
+    _, J_q = fn["jacobians"](x, q)
+    values, names = _reached(model, q, f, J_q, constraint_rows(model, q), target, iterations,
+                             active, psi_min)
+    return ca.Function(f"{model.name}_blend_point",
+                       [q0, f0, f_record, q_record, w, x_guess, target],
+                       [q, f, x] + values + [level],
+                       ["q", "f", "f_record", "q_record", "w", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next"] + names + ["level"])
 
 
 def levels_point(model, tolerance, unroll):

@@ -43,7 +43,7 @@ from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
-from ..kernels.point import (exact_ci_from_psi, extended_jacobian_point, levels_point,
+from ..kernels.point import (blend_point, exact_ci_from_psi, extended_jacobian_point, levels_point,
                              psi_function, steered_point, STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
 from ..options import option
@@ -164,6 +164,7 @@ class Adaptive(BatchedMethod):
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
         self.levels = None
+        self.closer = None
         if o.lock and self.closure == "position":
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
             levels = levels_point(model, settings.tolerance, o.unroll)
@@ -257,7 +258,10 @@ class Adaptive(BatchedMethod):
     def solve_points(self, q, x, k, f_previous):
         points = None
         if self.lock is not None and self.lock.scheduled(k):
-            points = self._scheduled(q, x, k)
+            if self.lock.closing_at(k):
+                points = self._closing(q, x, k, f_previous)
+            else:
+                points = self._scheduled(q, x, k)
             if not points:
                 self.lock.restart(k)         # point k is solved free; the blend starts again
                 points = self._free(q, x, k, f_previous)[:1]
@@ -269,6 +273,21 @@ class Adaptive(BatchedMethod):
                 if self.lock.scheduled(k + j + 1) and not self.lock.scheduled(k):
                     return points[:j + 1]    # the lock takes hold at the next point
         return points
+
+    def _closing(self, q, x, k, f_previous):
+        """Point ``k`` of a steered run's closing onto its record (``aej.methods.lock``)."""
+        if self.closer is None:
+            # Built when a run first closes: most runs come back to themselves.
+            o = self.options
+            point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
+                                o.coefficient_steps, o.newton_limit)
+            self.closer = Kernel(compile_function(point, self.settings.compile)[0])
+        f_record, q_record, w = self.lock.aim(k)
+        out = self.closer.named(q, f_previous, f_record, q_record, w, x, self.targets[k])
+        if accepted(out, max_iterations=self.settings.max_iterations):
+            return self._chunk_results(out, 1)
+        # Go on to the same levels with the same coefficients (levels_point at w = 1).
+        return self._go_on(out, out.f_next[:, 0], out.level[:, 0], 1.0, k)
 
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
@@ -286,13 +305,18 @@ class Adaptive(BatchedMethod):
         if good:
             return self._chunk_results(out, good)
         # The first point stopped short: go on iterating it with the single-point kernel.
-        total, qk, xk = 0, q, x
+        return self._go_on(out, f[0], c[0], w[0], k)
+
+    def _go_on(self, out, f, c, w, k):
+        """Point ``k``, stopped short in ``out``, iterated on from there with the levels
+        kernel (coefficients f, levels c, weight w) within ``max_iterations``; [] where it is
+        not reached."""
+        total = 0
         while healthy(out) and total < self.settings.max_iterations:
             total += int(out.iterations[0, 0])
             qk, xk = out.q_next[:, 0], out.x_next[:, 0]
             # Go on from the iterate reached (it is also the root to start from once locked).
-            out = self.levels.single.named(qk, xk, f[0], c[0], min(w[0], 1.0), qk,
-                                           self.targets[k])
+            out = self.levels.single.named(qk, xk, f, c, min(w, 1.0), qk, self.targets[k])
             if accepted(out, max_iterations=self.settings.max_iterations - total):
                 out.iterations[0, 0] += total
                 return self._chunk_results(out, 1)

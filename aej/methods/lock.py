@@ -16,7 +16,17 @@ the posture one period earlier. How the run is joined to its record:
   point k >= P at which the run has come back to itself: the posture at k - 1
   is within ``join_within`` (the largest joint step of the path's first lap) of
   the posture one period earlier. The join then moves the joints by at most one
-  more such step.
+  more such step. A run that has not come back to itself by point L + P (L the
+  lap, rounded down) is closed instead: over the next L points it comes onto
+  the period it has just run, [L, L + P), the lower rows of each RMC step
+  aiming at (1 - w) h_f(q_(k-1)) + w h_f(q_(k-P)) with w rising along a raised
+  cosine, and the coefficients chosen at each posture of the way as the steered
+  point chooses them, with those of the record as one more warm start
+  (``aej.kernels.point.blend_point``). At w = 1 the posture is the record's, so
+  every posture from point 2 L - 1 on is repeated a period later: the run
+  settles within two laps. (Moving the coefficients instead, as below, or
+  taking the record's at postures not yet the record's, took the paper's circle
+  down to a CI of 0.1 in the closing lap.)
 - blend (a run that does not settle by itself, ``adaptive`` with its global
   passes): the first ``after`` periods are the run's transient and the next,
   points [T, T + P), its record. Over the next B points (one lap, or P where
@@ -50,21 +60,39 @@ class PeriodLock:
         self.join = join
         lap = path.lap if path.lap is not None else path.period
         self.lap = max(1, int(math.ceil(min(lap, path.period or 0))))
-        self.blend = 1 if join else self.lap
+        # A steered run's closing: L points, from L + P on, so that it ends within two laps.
+        self.closing = max(1, int(math.floor(min(lap, path.period or 0))))
         self.record_start = 0 if join else after * (self.period or 0)
-        self.blend_start = None if join else self.record_start + (self.period or 0)
         self.usable = self.period is not None and points > self.record_start + self.period
         self.join_within = 0.0          # the first lap's largest joint step (join)
         self.f, self.q = {}, {}
         self.restarts = 0
         self.abandoned_at = None
+        if join:
+            self._seek(self.closing + (self.period or 0))
+        else:
+            self._blend_from(self.record_start + (self.period or 0))
+
+    def _seek(self, deadline):
+        """Look for the run's return to itself until ``deadline``, then blend."""
+        self.blend_start, self.blend, self.blending = None, 1, False
+        self.deadline = deadline
+
+    def _blend_from(self, k):
+        """Blend over a lap from point ``k`` onto the period before it."""
+        self.blend_start, self.blending = k, True
+        self.blend = self.closing if self.join else self.lap
+        self.deadline = None
 
     def restart(self, k):
         """Point ``k`` of the lock was not reached: lock again from the next point."""
         if self.restarts >= MAX_RESTARTS:
             self.abandoned_at = k
         self.restarts += 1
-        self.blend_start = None if self.join else k + 1   # join: look for the return again
+        if self.join:
+            self._seek(k + 1 + self.closing)     # look for the return again, for a lap
+        else:
+            self._blend_from(k + 1)
 
     def observe(self, k, f, q):
         """Keep point ``k``'s coefficients and posture (the schedule repeats them).
@@ -77,12 +105,14 @@ class PeriodLock:
         if k >= self.record_start:
             self.f[k], self.q[k] = np.asarray(f, dtype=float), q
             old = k - self.period
-            if self.join and self.blend_start is None and old >= self.record_start:
+            if self.blend_start is None and old >= self.record_start:
                 if float(np.max(np.abs(q - self.q[old]))) <= self.join_within:
                     self.blend_start = k + 1    # back to itself: locked from the next point
+                elif k + 1 >= self.deadline:
+                    self._blend_from(k + 1)     # not back by the deadline: blended
             if old >= self.record_start:
                 del self.q[old]
-                if self.join or old != self.blend_start - 1:
+                if not self.blending or old != self.blend_start - 1:
                     del self.f[old]
 
     def scheduled(self, k):
@@ -93,11 +123,22 @@ class PeriodLock:
         """How far the free run may go from ``k`` before the lock is due (None: no bound)."""
         if self.blend_start is not None and k < self.blend_start:
             return self.blend_start
+        if self.blend_start is None and self.deadline is not None and k < self.deadline:
+            return self.deadline
         return None
 
     def weight(self, k):
         s = min(1.0, (k - self.blend_start + 1) / self.blend)
         return 0.5 * (1.0 - math.cos(math.pi * s))
+
+    def closing_at(self, k):
+        """Point ``k`` is on a steered run's closing (``aim`` says where it goes)."""
+        return self.join and self.blending and self.weight(k) < 1.0
+
+    def aim(self, k):
+        """A closing point's record: the coefficients and posture one period earlier at
+        its target, and its weight w."""
+        return self.f[k - self.period], self.q[k - self.period], self.weight(k)
 
     def schedule(self, indices):
         """Coefficients, target levels h_f(q_(k-P)), weights w and the postures q_(k-P)
@@ -105,7 +146,7 @@ class PeriodLock:
 
         ``indices`` may run at most one period ahead of the points kept."""
         P = self.period
-        last = None if self.join else self.f[self.blend_start - 1]
+        last = self.f[self.blend_start - 1] if self.blending else None
         f, levels, weights, roots = [], [], [], []
         for k in indices:
             w = self.weight(k)
@@ -119,11 +160,15 @@ class PeriodLock:
     def report(self):
         locked = (None if not self.usable or self.abandoned_at is not None
                   or self.blend_start is None
-                  else self.blend_start + (0 if self.join else self.blend))
-        start = locked - self.period if self.join and locked is not None else self.record_start
+                  else self.blend_start + (self.blend if self.blending else 0))
+        if self.blending:
+            start = self.blend_start - self.period
+        else:
+            start = locked - self.period if locked is not None else self.record_start
         record = [start, start + (self.period or 0)]
-        return {"period": self.period, "join": "join" if self.join else "blend",
-                "record": record, "blend_points": 0 if self.join else self.blend,
+        kind = ("close" if self.join else "blend") if self.blending else "join"
+        return {"period": self.period, "join": kind,
+                "record": record, "blend_points": self.blend if self.blending else 0,
                 "join_within": self.join_within if self.join else None,
                 "locked_from_point": locked,
                 "blend_restarts": min(self.restarts, MAX_RESTARTS),
