@@ -257,18 +257,8 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0],
                              coefficient_steps, newton)
-    # Self-motion up the steering measure, no faster than the task moves the joints.
-    J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
-    g = gradient(q0, f, x_guess)
-    w = ca.solve(J_eq.T, g)[m:]
-    v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
-    task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
-    reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
-    bend = curvature(q0, f, x_guess, v)
-    s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
-    s = _within_limits(model, q0, v, s)
-    level = fn["constraints"](q0, f) + s * w
-
+    level = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
+                           curvature, speed)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
@@ -281,7 +271,25 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
                        ["q_next", "f_next", "x_next"] + names)
 
 
-def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6):
+def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, curvature,
+                   speed):
+    """The levels of ``steered_point``'s self-motion at q0: h_f(q0) + s w."""
+    m, r = model.m, model.r
+    # Self-motion up the steering measure, no faster than the task moves the joints.
+    J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
+    g = gradient(q0, f, x_guess)
+    w = ca.solve(J_eq.T, g)[m:]
+    v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
+    task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
+    reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
+    bend = curvature(q0, f, x_guess, v)
+    s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
+    s = _within_limits(model, q0, v, s)
+    return model.functions["constraints"](q0, f) + s * w
+
+
+def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
+                measure="extended", speed=1.0, limits=False):
     """A point of a steered run's blend onto the period it recorded (``aej.methods.lock``).
 
     (q, f, f_record, q_record, w, x_guess, target) -> the outputs of ``steered_point``
@@ -301,12 +309,16 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     q_record, w = ca.SX.sym("q_record", n), ca.SX.sym("w")
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     objective = objective_function(model, p <= newton_limit)
+    gradient, curvature = steering_measure(model, measure, limits)
 
     x0 = task_position_sx(model, q0, x_guess)
-    _, J_q0 = fn["jacobians"](x0, q0)
-    f = _chosen_coefficients(model, objective, J_q0, constraint_rows(model, q0), candidates,
-                             [f0, f_record], coefficient_steps, p <= newton_limit)
-    level = (1 - w) * fn["constraints"](q0, f) + w * fn["constraints"](q_record, f)
+    J_x0, J_q0 = fn["jacobians"](x0, q0)
+    rows0 = constraint_rows(model, q0)
+    f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0, f_record],
+                             coefficient_steps, p <= newton_limit)
+    steered = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
+                             curvature, speed)
+    level = (1 - w) * steered + w * fn["constraints"](q_record, f)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)

@@ -280,7 +280,8 @@ class Adaptive(BatchedMethod):
             # Built when a run first closes: most runs come back to themselves.
             o = self.options
             point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                                o.coefficient_steps, o.newton_limit)
+                                o.coefficient_steps, o.newton_limit, o.steer_measure,
+                                o.steer_speed, o.steer_limits)
             self.closer = Kernel(compile_function(point, self.settings.compile)[0])
         f_record, q_record, w = self.lock.aim(k)
         out = self.closer.named(q, f_previous, f_record, q_record, w, x, self.targets[k])
