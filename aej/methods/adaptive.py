@@ -197,6 +197,8 @@ class Adaptive(BatchedMethod):
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
                 self.lock = lock
+                if self.steered and self.closer is None:
+                    self.closer = self._closing_kernel()
 
     def _candidate_ci(self, q, x):
         """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
@@ -274,15 +276,19 @@ class Adaptive(BatchedMethod):
                     return points[:j + 1]    # the lock takes hold at the next point
         return points
 
+    def _closing_kernel(self):
+        """The closing's point (``blend_point``), built before the first run on a closed
+        path (not when a run first closes: no point of a run waits for a compilation)."""
+        o = self.options
+        point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
+                            o.coefficient_steps, o.newton_limit, o.steer_measure, o.steer_speed,
+                            o.steer_limits)
+        function, compiled = compile_function(point, self.settings.compile)
+        self.compiled = self.compiled and compiled
+        return Kernel(function)
+
     def _closing(self, q, x, k, f_previous):
         """Point ``k`` of a steered run's closing onto its record (``aej.methods.lock``)."""
-        if self.closer is None:
-            # Built when a run first closes: most runs come back to themselves.
-            o = self.options
-            point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                                o.coefficient_steps, o.newton_limit, o.steer_measure,
-                                o.steer_speed, o.steer_limits)
-            self.closer = Kernel(compile_function(point, self.settings.compile)[0])
         f_record, q_record, w = self.lock.aim(k)
         out = self.closer.named(q, f_previous, f_record, q_record, w, x, self.targets[k])
         if accepted(out, max_iterations=self.settings.max_iterations):
