@@ -83,7 +83,7 @@ def _settles(result, period, lap):
     assert figures["last_period"] <= 1e-9
     # every posture from the lock on is repeated one period later
     locked = lock["locked_from_point"]
-    assert lock["record"] == [locked - period, locked] or lock["join"] == "blend"
+    assert lock["record"] == [locked - period, locked] or lock["join"] in ("blend", "close")
     assert figures["settled_from_point"] <= locked
     differences = np.abs(result.joints[locked:] - result.joints[locked - period:-period])
     assert differences.max() <= 1e-9
@@ -107,6 +107,29 @@ def test_the_searching_adaptive_settles_by_its_blend(model):
     # the record is the period just before the blend (after a restart, the last blend's)
     start = lock["locked_from_point"] - lock["blend_points"]
     assert lock["record"] == [start - 100, start]
+
+
+def test_a_run_that_does_not_come_back_by_itself_is_closed_within_two_laps(model):
+    # eliminated at speed 10 from Fig. 4's posture: the free run comes back to itself only
+    # from point 247 (a period later than the lock can see within two laps). The closing
+    # from point L + P = 200 onto [100, 200) must repeat every posture within two laps,
+    # without a jump, and choose its coefficients at each posture: with the record's
+    # coefficients at postures not yet the record's, this run's closing lap fell to a CI
+    # of 0.57 (GCI 0.948).
+    options = dict(steer_measure="eliminated", steer_speed=10.0)
+    task = aej.Task(model, path=SMALL, initial=FIG4)
+    closed = aej.solve(task.with_settings(
+        method_options={"adaptive": AdaptiveOptions(**options)}), "adaptive")
+    free = aej.solve(task.with_settings(
+        method_options={"adaptive": AdaptiveOptions(lock=False, **options)}), "adaptive")
+    lock, figures = _settles(closed, 100, 100)
+    assert lock["join"] == "close" and lock["record"] == [100, 200]
+    assert lock["blend_points"] == 100 and lock["locked_from_point"] == 300
+    assert figures["transient_points"] <= 200
+    assert closed.ci[200:300].min() >= 0.9
+    assert closed.gci >= free.gci - 0.02
+    # the free run has not come back to itself by then: its closing was needed
+    assert np.abs(free.joints[199] - free.joints[99]).max() > lock["join_within"]
 
 
 def test_a_points_path_may_declare_its_period(model, tmp_path):
