@@ -8,7 +8,9 @@ self-motion up the conditioning measure by at most the joint motion the target
 step asks for, and solves the point at position level. The run is then a
 dynamical system of the posture alone: nearby starts are drawn to the same
 joint path, and on a closed path to the same periodic orbit, where the period
-lock (``aej.methods.lock``, join) holds it exactly.
+lock (``aej.methods.lock``, join) holds it exactly; a run not seen back by the
+end of its first lap after a period is closed onto the period it has just run
+(``aej.kernels.point.blend_point``).
 
 With ``steer: false``, the search of the earlier releases: up to ``unroll``
 resolved-motion iterations, and before each of the first ones a few projected
@@ -91,8 +93,10 @@ class AdaptiveOptions(BatchOptions):
     max_substeps: int = option(16, "the last fallback splits a step into up to this many",
                                minimum=1, maximum=1024)
     lock: bool = option(True, "on a path with a period, lock the coefficients and constraint "
-                              "levels to it (steered: once the run repeats itself; search: "
-                              "the second period, blended onto) (aej.methods.lock)")
+                              "levels to it (steered: once the run repeats itself, or closed "
+                              "onto the period it has run where it is not back a lap after a "
+                              "period; search: the second period, blended onto) "
+                              "(aej.methods.lock)")
     steer: bool = option(True, "coefficients and self-motion as functions of the posture "
                                "(aej.kernels.point.steered_point); false: the warm-started "
                                "search with global passes and lookahead")
