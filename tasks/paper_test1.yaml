@@ -5,7 +5,13 @@ robot: planar_4p
 description: Paper test 1, sweeping a rectangle
 path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 0.2], rows: 40, points_per_row: 40}
 initial: {d1: 1.065, d4: 0.0}
-solver: {method: adaptive, tolerance: 1.0e-10, max_iterations: 100}
+solver:
+  method: adaptive
+  tolerance: 1.0e-10
+  max_iterations: 100
+  # The robot reports the CI of S and has no joint limits: see "Steering the paper's robot"
+  # in README.md.
+  adaptive: {steer_measure: eliminated, steer_speed: 10}
 reference:
   source: paper
   methods:

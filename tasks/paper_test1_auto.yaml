@@ -8,7 +8,13 @@ description: Paper test 1, sweeping a rectangle
 path: {kind: raster, x: [-0.2675, 1.3325], y: [1.4, 0.2], rows: 40, points_per_row: 40}
 initial: {d1: auto, d4: auto}
 initial_search: {bounds: {d1: [-8.0, 8.0], d4: [-8.0, 8.0]}, grid: 17, refinements: 3}
-solver: {method: adaptive, tolerance: 1.0e-10, max_iterations: 100}
+solver:
+  method: adaptive
+  tolerance: 1.0e-10
+  max_iterations: 100
+  # The robot reports the CI of S and has no joint limits: see "Steering the paper's robot"
+  # in README.md.
+  adaptive: {steer_measure: eliminated, steer_speed: 10}
 reference:
   source: paper
   methods:

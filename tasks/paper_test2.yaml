@@ -4,7 +4,13 @@ robot: planar_4p
 description: Paper test 2, twelve laps of a circle
 path: {kind: circle, center: [0.5325, 0.8], radius: 0.5, laps: 12, points: 4000}
 initial: {d1: 1.065, d4: 0.0}
-solver: {method: adaptive, tolerance: 1.0e-10, max_iterations: 100}
+solver:
+  method: adaptive
+  tolerance: 1.0e-10
+  max_iterations: 100
+  # The robot reports the CI of S and has no joint limits: see "Steering the paper's robot"
+  # in README.md.
+  adaptive: {steer_measure: eliminated, steer_speed: 10}
 reference:
   source: paper
   methods:
