@@ -11,8 +11,8 @@ Prints markdown tables, every figure measured in this one process:
    the largest joint step and joint value, time per point (median of --repeats
    runs) beside the paper's, and GCI as a fraction of the optimum's (optimal also
    with grid_warm_start, a second program from adaptive-grid's solution);
-2. adaptive (steered, with steer: false, and steered by the eliminated measure at
-   ten times the speed) from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05
+2. adaptive (as the tasks steer it, eliminated at speed 10; with the package
+   defaults, extended at speed 1; and with steer: false) from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05
    (--starts of them): min, median and max of GCI and of the last period's
    drift, how many settle within two laps, the largest joint step against the
    first lap's, the largest joint value;
@@ -72,8 +72,11 @@ def steered_by(measure, speed, limits=False):
     return change
 
 
-MODES = (("adaptive", lambda t: t), ("adaptive, steer: false", searching),
-         ("adaptive, steer_measure: eliminated, steer_speed: 10", steered_by("eliminated", 10.0)))
+# The paper's task files steer adaptive by eliminated at speed 10; the package defaults are
+# extended at speed 1.
+MODES = (("adaptive (the tasks' steering: eliminated, speed 10)", lambda t: t),
+         ("adaptive, the package defaults (extended, speed 1)", steered_by("extended", 1.0)),
+         ("adaptive, steer: false", searching))
 
 
 def second_warm_start(t):
@@ -108,7 +111,9 @@ def paper_tables(repeats, quick):
                 ("fixed", "fixed", base, repeats, None),
                 ("adaptive-grid, step 0.5 (the paper's algorithm)", "adaptive-grid", base,
                  max(1, repeats // 3), "adaptive"),
-                ("adaptive", "adaptive", base, repeats, None),
+                ("adaptive (eliminated, speed 10)", "adaptive", base, repeats, None),
+                ("adaptive, the package defaults (extended, speed 1)", "adaptive",
+                 steered_by("extended", 1.0)(base), repeats, None),
                 ("adaptive, steer: false (search and lookahead)", "adaptive", searching(base),
                  repeats, None),
                 ("optimal", "optimal", base, 1, None)]
@@ -392,7 +397,8 @@ STEERING_TASKS = ("paper_test1", "paper_test2", "panda_position_circle", "panda_
 
 def steering_table(repeats):
     """adaptive's steering measure and speed on every shipped task whose robot eliminates
-    joints (the defaults are the first row of each task)."""
+    joints (the package defaults are the first row of each task; the paper's tasks steer
+    by the last)."""
     print("\n### adaptive's steering: measure (steer_measure) and speed (steer_speed)\n")
     print("| task | steer_measure | steer_speed | solved | GCI | CI min | drift, last period | "
           "settled from point | max joint step | max abs joint | limit violations | "
