@@ -232,7 +232,7 @@ def on_robot(model, t):
                     name=t.name, initial_search=search)
 
 
-BOUNDED_MODES = (("adaptive", lambda t: t),
+BOUNDED_MODES = (("adaptive, the package defaults", steered_by("extended", 1.0)),
                  ("adaptive, steer_limits: true", steered_by("extended", 1.0, True)),
                  ("adaptive, steer_measure: eliminated, steer_limits: true",
                   steered_by("eliminated", 1.0, True)),

@@ -292,8 +292,8 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
                 measure="extended", speed=1.0, limits=False):
     """A point of a steered run's blend onto the period it recorded (``aej.methods.lock``).
 
-    (q, f, f_record, q_record, w, x_guess, target) -> the outputs of ``steered_point``
-    and ``level``. The coefficients are chosen at q as ``steered_point`` chooses them, with
+    (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point``
+    and ``level`` (q, f and x_guess chain under ``mapaccum(.., 3)``). The coefficients are chosen at q as ``steered_point`` chooses them, with
     the record's coefficients at this target (``f_record``) as a second warm start; the
     lower rows aim at (1 - w) h_f(q) + w h_f(q_record), q_record the posture one period
     earlier at this target. At w = 1 q_record is a root of F(target, q) = 0,
@@ -325,9 +325,9 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     values, names = _reached(model, q, f, J_q, constraint_rows(model, q), target, iterations,
                              active, psi_min)
     return ca.Function(f"{model.name}_blend_point",
-                       [q0, f0, f_record, q_record, w, x_guess, target],
+                       [q0, f0, x_guess, f_record, q_record, w, target],
                        [q, f, x] + values + [level],
-                       ["q", "f", "f_record", "q_record", "w", "x_guess", "target"],
+                       ["q", "f", "x_guess", "f_record", "q_record", "w", "target"],
                        ["q_next", "f_next", "x_next"] + names + ["level"])
 
 

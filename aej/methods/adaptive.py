@@ -167,13 +167,14 @@ class Adaptive(BatchedMethod):
                                          settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
-        self.levels = None
-        self.closer = None
+        self.levels = self.closer = None
         if o.lock and self.closure == "position":
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
             levels = levels_point(model, settings.tolerance, o.unroll)
             self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)
             self.compiled = self.compiled and self.levels.compiled
+            if self.steered:
+                self.closer = self._closing_kernel()
         self._reset()
 
     def _reset(self):
@@ -201,8 +202,6 @@ class Adaptive(BatchedMethod):
             lock = PeriodLock(path, self.model, len(self.targets), join=self.steered)
             if lock.usable:
                 self.lock = lock
-                if self.steered and self.closer is None:
-                    self.closer = self._closing_kernel()
 
     def _candidate_ci(self, q, x):
         """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
@@ -281,23 +280,31 @@ class Adaptive(BatchedMethod):
         return points
 
     def _closing_kernel(self):
-        """The closing's point (``blend_point``), built before the first run on a closed
-        path (not when a run first closes: no point of a run waits for a compilation)."""
+        """The closing's point (``blend_point``) and its chains, built with the other
+        kernels (not when a run first closes: no point of a run waits for its compilation)."""
         o = self.options
         point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
                             o.coefficient_steps, o.newton_limit, o.steer_measure, o.steer_speed,
                             o.steer_limits)
-        function, compiled = compile_function(point, self.settings.compile)
-        self.compiled = self.compiled and compiled
-        return Kernel(function)
+        kernels = PointKernels(point, o.chunk, self.settings.compile)
+        self.compiled = self.compiled and kernels.compiled
+        return kernels
 
     def _closing(self, q, x, k, f_previous):
-        """Point ``k`` of a steered run's closing onto its record (``aej.methods.lock``)."""
-        f_record, q_record, w = self.lock.aim(k)
-        out = self.closer.named(q, f_previous, f_record, q_record, w, x, self.targets[k])
-        if accepted(out, max_iterations=self.settings.max_iterations):
-            return self._chunk_results(out, 1)
-        # Go on to the same levels with the same coefficients (levels_point at w = 1).
+        """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
+        span = self.chunk_span(self.closer)
+        count = span.count(min(len(self.targets) - k, self.lock.closing_left(k)))
+        size = self.closer.chain_size(count)
+        f, q_record, w = self.lock.aim(range(k, k + count))
+        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
+        out = self.closer.spans[size].named(q, f_previous, x, f[pad].T, q_record[pad].T,
+                                            w[pad][None, :], self.targets[k + pad].T)
+        good = accepted_prefix(out, count, self.settings.max_iterations)
+        span.done(good, count)
+        if good:
+            return self._chunk_results(out, good)
+        # The first point stopped short: go on to the same levels with the same coefficients
+        # (levels_point at w = 1).
         return self._go_on(out, out.f_next[:, 0], out.level[:, 0], 1.0, k)
 
     def _scheduled(self, q, x, k):

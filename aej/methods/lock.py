@@ -135,10 +135,17 @@ class PeriodLock:
         """Point ``k`` is on a steered run's closing (``aim`` says where it goes)."""
         return self.join and self.blending and self.weight(k) < 1.0
 
-    def aim(self, k):
-        """A closing point's record: the coefficients and posture one period earlier at
-        its target, and its weight w."""
-        return self.f[k - self.period], self.q[k - self.period], self.weight(k)
+    def closing_left(self, k):
+        """How many points of the closing are left from point ``k`` on (w < 1)."""
+        return self.blend_start + self.blend - 1 - k
+
+    def aim(self, indices):
+        """The closing's points ``indices``: the coefficients and postures one period
+        earlier at their targets (the record), and their weights w."""
+        P = self.period
+        return (np.array([self.f[k - P] for k in indices]),
+                np.array([self.q[k - P] for k in indices]),
+                np.array([self.weight(k) for k in indices]))
 
     def schedule(self, indices):
         """Coefficients, target levels h_f(q_(k-P)), weights w and the postures q_(k-P)
