@@ -51,6 +51,7 @@ at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -66,7 +67,7 @@ from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditionin
                                 smooth_kci_sx)
 from ..options import option
 from ..rmc import step_within_limits
-from .adaptive import Adaptive
+from .adaptive import Adaptive, AdaptiveOptions
 from .base import Method, PointResult
 from .grid import AdaptiveGrid
 from .registry import register
@@ -182,6 +183,19 @@ class OptimalOptions:
                                           "local one; up to about three times the time")
 
 
+def warm_start_options(settings):
+    """adaptive's options for the warm start: the task's, steered by the package defaults'
+    measure and speed. A warm start far out leaves IPOPT's local optimum far out: on the
+    paper's rectangle, from adaptive steered by eliminated at speed 10 (joints out to 8.1),
+    the program stalled (its cold initialization out of iterations, 52 s) at a GCI of
+    0.9989 with a point of CI 0.000; from the package defaults (joints within 2.1), 0.9943
+    in 7-9 s, CI at least 0.249."""
+    defaults = AdaptiveOptions()
+    return dataclasses.replace(settings.options_for(Adaptive),
+                               steer_measure=defaults.steer_measure,
+                               steer_speed=defaults.steer_speed)
+
+
 @register("optimal")
 class Optimal(Method):
     """Every point of the task at once: the best-conditioned joint path IPOPT finds."""
@@ -201,7 +215,7 @@ class Optimal(Method):
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
-        self.warm = Adaptive(model, settings)
+        self.warm = Adaptive(model, settings, warm_start_options(settings))
         self.point = _point_function(model)
         self.solution = None
         self.failure_reason = None
