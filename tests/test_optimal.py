@@ -365,3 +365,40 @@ def test_the_second_warm_start_keeps_adaptives_optimum_where_it_is_no_better(mod
     if grid_completes:
         assert info["grid_warm_start"]["mean_measure"] < info["mean_measure"]
     np.testing.assert_array_equal(both.joints, alone.joints)
+
+
+def test_a_task_steering_that_ipopt_does_not_solve_from_is_solved_again_from_the_defaults(
+        model, monkeypatch):
+    """Where the task steers adaptive otherwise than the package defaults and IPOPT does not
+    solve the program from that warm start (stalled, as on the paper's rectangle from
+    eliminated at speed 10), the program is solved again from adaptive at the defaults'
+    steering and that solution kept: the same joints as optimal on the task steered by the
+    defaults."""
+    from aej.methods.adaptive import AdaptiveOptions
+    from aej.methods.optimal import Optimal
+    base = aej.Task(model, path=ARC, initial=FIG4)
+    steered = base.with_settings(method_options={
+        "adaptive": AdaptiveOptions(steer_measure="eliminated", steer_speed=10.0)})
+    original = Optimal._optimize_from
+    seen = []
+
+    def stalled_first(self, run):
+        original(self, run)
+        seen.append(self.stats.get("status"))
+        if len(seen) == 1:
+            self.stats["status"] = "Stalled_Feasible"
+
+    monkeypatch.setattr(Optimal, "_optimize_from", stalled_first)
+    result = aej.solve(steered, "optimal")
+    info = result.summary["optimal"]
+    assert len(seen) == 2
+    assert info["task_steering_warm_start"]["status"] == "Stalled_Feasible"
+    assert info["warm_start"] == "adaptive, the package defaults' steering"
+    monkeypatch.setattr(Optimal, "_optimize_from", original)
+    expected = aej.solve(base, "optimal")
+    np.testing.assert_array_equal(result.joints, expected.joints)
+    assert "task_steering_warm_start" not in expected.summary["optimal"]
+    # solved from the task's steering, it is kept
+    kept = aej.solve(steered, "optimal")
+    assert "task_steering_warm_start" not in kept.summary["optimal"]
+    assert not np.array_equal(kept.joints, expected.joints)

@@ -73,6 +73,7 @@ from .grid import AdaptiveGrid
 from .registry import register
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
+CONVERGED = SOLVED[:2]     # solved, not stalled
 STEP_FACTOR = 4.0          # the default step bound: room for self-motion over the least motion
 STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
@@ -183,16 +184,14 @@ class OptimalOptions:
                                           "local one; up to about three times the time")
 
 
-def warm_start_options(settings):
-    """adaptive's options for the warm start: the task's, steered by the package defaults'
-    measure and speed. A warm start far out leaves IPOPT's local optimum far out: on the
-    paper's rectangle, from adaptive steered by eliminated at speed 10 (joints out to 8.1),
-    the program stalled (its cold initialization out of iterations, 52 s) at a GCI of
-    0.9989 with a point of CI 0.000; from the package defaults (joints within 2.1), 0.9943
-    in 7-9 s, CI at least 0.249."""
-    defaults = AdaptiveOptions()
-    return dataclasses.replace(settings.options_for(Adaptive),
-                               steer_measure=defaults.steer_measure,
+def default_steering(settings):
+    """adaptive's options of the task, steered by the package defaults' measure and speed,
+    or None where the task steers by them already (the second warm start, see ``begin``)."""
+    options, defaults = settings.options_for(Adaptive), AdaptiveOptions()
+    if (options.steer_measure, options.steer_speed) == (defaults.steer_measure,
+                                                         defaults.steer_speed):
+        return None
+    return dataclasses.replace(options, steer_measure=defaults.steer_measure,
                                steer_speed=defaults.steer_speed)
 
 
@@ -215,7 +214,9 @@ class Optimal(Method):
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
-        self.warm = Adaptive(model, settings, warm_start_options(settings))
+        self.warm = Adaptive(model, settings)
+        steering = default_steering(settings)
+        self.default_warm = Adaptive(model, settings, steering) if steering else None
         self.point = _point_function(model)
         self.solution = None
         self.failure_reason = None
@@ -232,6 +233,24 @@ class Optimal(Method):
                                f"{warm.solved}: {reason}", self.q0, 0)
         free = self.start_is_free
         self._optimize_from(warm)
+        if self.default_warm is not None and not self._succeeded():
+            # A warm start far out can leave IPOPT stalled there: on the paper's rectangle,
+            # from adaptive steered by eliminated at speed 10 (joints out to 8.1), at a GCI
+            # of 0.9989 with a point of CI 0.000, after 48 s. The program is then solved from
+            # adaptive at the package defaults' steering too (0.9943 there, in 7 s), and the
+            # one IPOPT solved is kept.
+            first = self._outcome()
+            again = follow(self.model, self.default_warm, self.targets, self.q0, path=path)
+            record = {"status": first["stats"].get("status"),
+                      "gci_reached": first["stats"].get("gci"), "failure": first["failure_reason"]}
+            if again.complete:
+                self.start_is_free = free
+                self._optimize_from(again)
+                if not self._succeeded() and not self._better_than(first):
+                    self._restore(first)
+            self.stats["task_steering_warm_start"] = record
+            self.stats["warm_start"] = ("adaptive, the package defaults' steering"
+                                        if self.warm_run is again else "adaptive")
         if self.options.grid_warm_start:
             first = self._outcome()
             grid = follow(self.model, AdaptiveGrid(self.model, self.settings), self.targets,
@@ -259,6 +278,10 @@ class Optimal(Method):
     def _restore(self, outcome):
         for name, value in outcome.items():
             setattr(self, name, value)
+
+    def _succeeded(self):
+        """IPOPT solved the program just solved (not stalled, not failed)."""
+        return not self.failure_reason and self.stats.get("status") in CONVERGED
 
     def _better_than(self, other):
         """Whether the program just solved beat ``other`` (an ``_outcome``): solved where it
