@@ -19,7 +19,8 @@ the posture one period earlier. How the run is joined to its record:
   more such step. A run that has not come back to itself by point L + P (L the
   lap, rounded down) is closed instead: over the next L points it comes onto
   the period it has just run, [L, L + P), the lower rows of each RMC step
-  aiming at (1 - w) h_f(q_(k-1)) + w h_f(q_(k-P)) with w rising along a raised
+  aiming at (1 - w) (h_f(q_(k-1)) + s w_sm) + w h_f(q_(k-P)) (the steered
+  self-motion's levels, moving to the record's) with w rising along a raised
   cosine, and the coefficients chosen at each posture of the way as the steered
   point chooses them, with those of the record as one more warm start
   (``aej.kernels.point.blend_point``). At w = 1 the posture is the record's, so
@@ -74,12 +75,12 @@ class PeriodLock:
             self._blend_from(self.record_start + (self.period or 0))
 
     def _seek(self, deadline):
-        """Look for the run's return to itself until ``deadline``, then blend."""
+        """Look for the run's return to itself until ``deadline``, then close it."""
         self.blend_start, self.blend, self.blending = None, 1, False
         self.deadline = deadline
 
     def _blend_from(self, k):
-        """Blend over a lap from point ``k`` onto the period before it."""
+        """Blend (steered: close) over a lap from point ``k`` onto the period before it."""
         self.blend_start, self.blending = k, True
         self.blend = self.closing if self.join else self.lap
         self.deadline = None
