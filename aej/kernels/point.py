@@ -290,32 +290,34 @@ def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradien
 
 def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
                 measure="extended", speed=1.0, limits=False):
-    """A point of a steered run's blend onto the period it recorded (``aej.methods.lock``).
+    """A point of a steered run's closing onto the period it recorded (``aej.methods.lock``).
 
-    (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point``
-    and ``level`` (q, f and x_guess chain under ``mapaccum(.., 3)``). The coefficients are chosen at q as ``steered_point`` chooses them, with
-    the record's coefficients at this target (``f_record``) as a second warm start; the
-    lower rows aim at (1 - w) h_f(q) + w h_f(q_record), q_record the posture one period
-    earlier at this target. At w = 1 q_record is a root of F(target, q) = 0,
-    h_f(q) = h_f(q_record) whatever f is, so the run comes onto its record with the
-    coefficients its postures on the way condition best, instead of the coefficients moved
-    from the last free ones to the record's, or the record's at a posture that is not yet
-    the record's (which took the paper's circle down to a CI of 0.1). ``f_next`` is the f
-    RMC held and ``level`` the level aimed at, to go on from an iterate with
-    ``levels_point`` (w = 1)."""
+    (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point`` and
+    ``level``; q, f and x_guess chain under ``mapaccum(.., 3)``. The coefficients are chosen
+    at q as ``steered_point`` chooses them, with the record's coefficients at this target
+    (``f_record``) as a second warm start. The lower rows aim at
+    (1 - w) (h_f(q) + s w_sm) + w h_f(q_record): the steered self-motion's levels
+    (``_steered_level``) moving to those of q_record, the posture one period earlier at this
+    target. At w = 1 q_record is a root of F(target, q) = 0, h_f(q) = h_f(q_record) whatever
+    f is, so the run comes onto its record with the coefficients its postures on the way
+    condition best, instead of the coefficients moved from the last free ones to the
+    record's, or the record's at a posture that is not yet the record's (which took the
+    paper's circle down to a CI of 0.1). ``f_next`` is the f RMC held and ``level`` the
+    level aimed at, to go on from an iterate with ``levels_point`` (w = 1)."""
     n, m, p = model.n, model.m, model.p
     fn = model.functions
     q0, f0, f_record = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("f_record", p)
     q_record, w = ca.SX.sym("q_record", n), ca.SX.sym("w")
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
-    objective = objective_function(model, p <= newton_limit)
+    newton = p <= newton_limit
+    objective = objective_function(model, newton)
     gradient, curvature = steering_measure(model, measure, limits)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0, f_record],
-                             coefficient_steps, p <= newton_limit)
+                             coefficient_steps, newton)
     steered = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
                              curvature, speed)
     level = (1 - w) * steered + w * fn["constraints"](q_record, f)

@@ -215,8 +215,6 @@ class Optimal(Method):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        steering = default_steering(settings)
-        self.default_warm = Adaptive(model, settings, steering) if steering else None
         self.point = _point_function(model)
         self.solution = None
         self.failure_reason = None
@@ -233,33 +231,28 @@ class Optimal(Method):
                                f"{warm.solved}: {reason}", self.q0, 0)
         free = self.start_is_free
         self._optimize_from(warm)
-        if self.default_warm is not None and not self._succeeded():
+        steering = default_steering(self.settings)
+        if steering is not None and not self._succeeded():
             # A warm start far out can leave IPOPT stalled there: on the paper's rectangle,
             # from adaptive steered by eliminated at speed 10 (joints out to 8.1), at a GCI
             # of 0.9989 with a point of CI 0.000, after 48 s. The program is then solved from
             # adaptive at the package defaults' steering too (0.9943 there, in 7 s), and the
-            # one IPOPT solved is kept.
-            first = self._outcome()
-            again = follow(self.model, self.default_warm, self.targets, self.q0, path=path)
-            record = {"status": first["stats"].get("status"),
-                      "gci_reached": first["stats"].get("gci"), "failure": first["failure_reason"]}
-            if again.complete:
-                self.start_is_free = free
-                self._optimize_from(again)
-                if not self._succeeded() and not self._better_than(first):
-                    self._restore(first)
-            self.stats["task_steering_warm_start"] = record
+            # one IPOPT solved is kept. Built here: most programs never need it.
+            first, again = self._solved_again_from(
+                Adaptive(self.model, self.settings, steering), path, free)
+            if again.complete and not self._succeeded() and not self._better_than(first):
+                self._restore(first)
+            self.stats["task_steering_warm_start"] = {
+                "status": first["stats"].get("status"), "gci_reached": first["stats"].get("gci"),
+                "failure": first["failure_reason"]}
             self.stats["warm_start"] = ("adaptive, the package defaults' steering"
                                         if self.warm_run is again else "adaptive")
         if self.options.grid_warm_start:
-            first = self._outcome()
-            grid = follow(self.model, AdaptiveGrid(self.model, self.settings), self.targets,
-                          self.q0, path=path)
+            first, grid = self._solved_again_from(AdaptiveGrid(self.model, self.settings), path,
+                                                  free)
             record = {"gci": float(np.mean(grid.ci)) if grid.solved else None,
                       "complete": bool(grid.complete)}
             if grid.complete:
-                self.start_is_free = free
-                self._optimize_from(grid)
                 record.update(status=self.stats.get("status"), gci_reached=self.stats.get("gci"),
                               mean_measure=self.stats.get("mean_measure"),
                               failure=self.failure_reason)
@@ -267,7 +260,17 @@ class Optimal(Method):
                     self._restore(first)
             self.stats["grid_warm_start"] = record
             self.stats["warm_start"] = ("adaptive-grid" if self.warm_run is grid
-                                        else "adaptive")
+                                        else self.stats.get("warm_start", "adaptive"))
+
+    def _solved_again_from(self, method, path, free):
+        """The program solved once more, from ``method``'s run where that run completes:
+        (the outcome before it, to compare and restore; the run)."""
+        first = self._outcome()
+        run = follow(self.model, method, self.targets, self.q0, path=path)
+        if run.complete:
+            self.start_is_free = free
+            self._optimize_from(run)
+        return first, run
 
     _OUTCOME = ("warm_run", "solution", "stats", "failure_reason", "start_is_free")
 
