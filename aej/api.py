@@ -23,7 +23,7 @@ import numpy as np
 from .driver import MAX_MEMORY_BYTES, PathResult, follow, memory_estimate
 from .errors import SpecError
 from .methods import make_method, method_class
-from .metrics import summarize
+from .metrics import summarize, task_ci_of_run
 from .model import Model, load_model
 from .start import search_start
 from .tasks import Task, check_eliminate, initial_posture
@@ -78,7 +78,8 @@ class Result:
     targets: np.ndarray           # (points, m): every target of the path
     joints: np.ndarray            # (solved, n)
     coefficients: np.ndarray | None   # (solved, p); None for methods without coefficients
-    ci: np.ndarray                # (solved,)
+    ci: np.ndarray                # (solved,): the CI of the method's own matrix (ci_matrix)
+    task_ci: np.ndarray           # (solved,): the CI of the robot's task Jacobian (task_ci_of)
     iterations: np.ndarray        # (solved,)
     residuals: np.ndarray         # (solved,): |F(target, q)|
     failure: dict | None
@@ -139,7 +140,8 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     solver = make_method(name, model, task.settings)
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
-    summary = summarize(model, task.name, run, task.settings, path, solver.closure)
+    task_ci = task_ci_of_run(model, run)
+    summary = summarize(model, task.name, run, task.settings, path, solver.closure, task_ci)
     summary["ci_matrix"] = solver.ci_matrix
     summary["settings"] = settings_record(task.settings, solver)
     summary.update(solver.report())
@@ -148,6 +150,6 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     uses_f = getattr(solver, "uses_coefficients", True)
     return Result(
         robot=model, task=task, method=name, targets=path.targets,
-        joints=run.q, coefficients=run.f if uses_f else None, ci=run.ci,
+        joints=run.q, coefficients=run.f if uses_f else None, ci=run.ci, task_ci=task_ci,
         iterations=run.iterations, residuals=run.residual, failure=run.failure, summary=summary,
         start=start.q, elapsed_s=run.elapsed_s, path_result=run)

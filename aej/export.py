@@ -22,12 +22,14 @@ the kernel ``adaptive`` runs between them.
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import casadi as ca
 
 from .atomic import write_text
-from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND
+from .errors import SpecError
+from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
 from .kernels.symbolic import conditioning_size
 from .methods.adaptive import AdaptiveOptions, adaptive_point
 from .methods.base import SolverSettings
@@ -39,6 +41,16 @@ def point_solvers(model, tolerance=1e-10, closure="position"):
     ``fixed`` and ``adaptive`` methods run, at their default options."""
     return (fixed_point(model, tolerance, closure),
             adaptive_point(model, tolerance, AdaptiveOptions(), closure))
+
+
+def held_solvers(model, tolerance=1e-10, closure="position"):
+    """The functions that go on with a fixed and an adaptive point from its iterate, with the
+    coefficients and the level its start fixed held (``aej.kernels.point.held_point``)."""
+    o = AdaptiveOptions()
+    return (held_point(model, tolerance, o.unroll, closure,
+                       name=f"{model.name}_fixed_held_point"),
+            held_point(model, tolerance, o.unroll, closure, o.final_steps, o.newton_limit,
+                       name=f"{model.name}_steered_held_point"))
 
 
 def _describe(function):
@@ -66,8 +78,9 @@ EXAMPLE = r"""/* Follow the targets of a CSV file with aej's exported point solv
  *
  * targets.csv holds {m} numbers a line (a header line that is not numbers is skipped).
  * Each target is solved from the posture reached at the one before; a point the solver
- * does not finish within its {unroll} iterations is called again from where it stopped,
- * up to MAX_ITERATIONS iterations in all; a point is accepted, as in aej, when it converged
+ * does not finish within its {unroll} iterations goes on from where it stopped with the
+ * held solver (the coefficients and the constraint level its start fixed, held), up to
+ * MAX_ITERATIONS iterations in all; a point is accepted, as in aej, when it converged
  * with |F(target, q)| <= {residual_bound} and psi above {psi_floor} on the way, else the
  * program stops there (exit 1). Output: index, then the {n} joints, the {p} coefficients,
  * the iterations. All buffers are static: no allocation while solving.
@@ -82,8 +95,11 @@ EXAMPLE = r"""/* Follow the targets of a CSV file with aej's exported point solv
 
 typedef int (*point_function)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 
-static casadi_real w_fixed[{fixed_upper}_SZ_W], w_adaptive[{adaptive_upper}_SZ_W];
-static casadi_int iw_fixed[{fixed_upper}_SZ_IW + 1], iw_adaptive[{adaptive_upper}_SZ_IW + 1];
+#define MAX2(a, b) ((a) > (b) ? (a) : (b))
+static casadi_real w_fixed[MAX2({fixed_upper}_SZ_W, {fixed_held_upper}_SZ_W)],
+    w_adaptive[MAX2({adaptive_upper}_SZ_W, {adaptive_held_upper}_SZ_W)];
+static casadi_int iw_fixed[MAX2({fixed_upper}_SZ_IW, {fixed_held_upper}_SZ_IW) + 1],
+    iw_adaptive[MAX2({adaptive_upper}_SZ_IW, {adaptive_held_upper}_SZ_IW) + 1];
 
 int main(int argc, char** argv) {{
   if (argc < 3 + AEJ_N) {{
@@ -93,11 +109,13 @@ int main(int argc, char** argv) {{
   }}
   int adaptive = strcmp(argv[1], "adaptive") == 0;
   point_function point = adaptive ? {adaptive_name} : {fixed_name};
+  point_function held = adaptive ? {adaptive_held_name} : {fixed_held_name};
   casadi_real* w = adaptive ? w_adaptive : w_fixed;
   casadi_int* iw = adaptive ? iw_adaptive : iw_fixed;
-  casadi_real q[AEJ_N], f[AEJ_P], x[AEJ_M], target[AEJ_M];
+  casadi_real q[AEJ_N], f[AEJ_P], x[AEJ_M], target[AEJ_M], f_start[AEJ_P];
   casadi_real q_next[AEJ_N], f_next[AEJ_P], x_next[AEJ_M], ci[1], iterations[1], converged[1],
-      psi_min[1], residual[1], S[AEJ_K * AEJ_K];
+      psi_min[1], residual[1], S[AEJ_K * AEJ_K], f_held[AEJ_P], level[AEJ_R],
+      f_held_next[AEJ_P], level_next[AEJ_R];
   static const casadi_real f_fixed[AEJ_P] = AEJ_FIXED_COEFFICIENTS;
   for (int j = 0; j < AEJ_N; ++j) q[j] = atof(argv[3 + j]);
   for (int j = 0; j < AEJ_P; ++j) f[j] = argc > 3 + AEJ_N + j ? atof(argv[3 + AEJ_N + j]) : f_fixed[j];
@@ -119,13 +137,19 @@ int main(int argc, char** argv) {{
     first = 0;
     if (!started) {{ for (int j = 0; j < AEJ_M; ++j) x[j] = target[j]; started = 1; }}
     int total = 0;
-    for (;;) {{
+    memcpy(f_start, f, sizeof f);
+    for (int call = 0;; ++call) {{
+      /* The first call solves the point from its start; a point not finished goes on from
+       * the iterate with the coefficients and the level its start fixed held. */
       const casadi_real* arg[{arg_size}] = {{q, f, x, target}};
+      const casadi_real* held_arg[{arg_size}] = {{q, f_held, x, level, f_start, target}};
       casadi_real* res[{res_size}] = {{q_next, f_next, x_next, ci, iterations, converged,
-                                       psi_min, residual, S}};
-      if (point(arg, res, iw, w, 0)) {{ fprintf(stderr, "point %d: evaluation failed\n", index); return 1; }}
+                                       psi_min, residual, S, f_held_next, level_next}};
+      int failed = call == 0 ? point(arg, res, iw, w, 0) : held(held_arg, res, iw, w, 0);
+      if (failed) {{ fprintf(stderr, "point %d: evaluation failed\n", index); return 1; }}
       total += (int)iterations[0];
       memcpy(q, q_next, sizeof q); memcpy(f, f_next, sizeof f); memcpy(x, x_next, sizeof x);
+      memcpy(f_held, f_held_next, sizeof f_held); memcpy(level, level_next, sizeof level);
       if (converged[0] > 0.5) {{
         if (!(residual[0] <= {residual_bound}) || !(psi_min[0] > {psi_floor})) {{
           fprintf(stderr, "point %d: not reached (|F| = %g, psi_min = %g)\n", index, residual[0],
@@ -151,19 +175,33 @@ int main(int argc, char** argv) {{
 """
 
 
-def export_c(model, directory, tolerance=1e-10):
-    """Write the C library, its documented header, an example program and a Makefile."""
+def export_c(model, directory, tolerance=1e-10, force=False):
+    """Write the C library, its documented header, an example program and a Makefile into
+    ``directory``; a file already there is refused (``SpecError``) unless ``force``. Every
+    file is written whole under its name (``aej.atomic``): a link of that name is replaced,
+    never followed."""
     directory = Path(directory)
+    name = f"aej_{model.name}"
+    names = [f"{name}.c", f"{name}.h", f"{name}_solver.h", "example.c", "Makefile"]
+    existing = [n for n in names if os.path.lexists(directory / n)]
+    if existing and not force:
+        raise SpecError(f"--out {directory}: {', '.join(existing)} already there; aej-gen "
+                        f"does not overwrite files (--force to replace them)")
     directory.mkdir(parents=True, exist_ok=True)
     fixed, adaptive = point_solvers(model, tolerance)
+    fixed_held, adaptive_held = held_solvers(model, tolerance)
     functions = [model.functions[key] for key in ("closure", "jacobians", "constraints",
                                                    "forward") if key in model.functions]
-    functions += [fixed, adaptive]
-    name = f"aej_{model.name}"
+    functions += [fixed, adaptive, fixed_held, adaptive_held]
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": "double"})
     for function in functions:
         generator.add(function)
-    generator.generate(str(directory) + os.sep)
+    # CasADi writes its files with a plain open: into a private folder of our own, then
+    # each copied through the safe writer.
+    with tempfile.TemporaryDirectory(prefix="aej-c-") as private:
+        generator.generate(private + os.sep)
+        for generated in (f"{name}.c", f"{name}.h"):
+            write_text(directory / generated, (Path(private) / generated).read_text())
     k = conditioning_size(model)
     fixed_coefficients = ", ".join(repr(float(c.fixed)) for c in model.coefficients)
     header = [f"/* aej: sizes and work buffers of the exported solvers of the robot {model.name}.",
@@ -172,6 +210,7 @@ def export_c(model, directory, tolerance=1e-10):
               f"#define AEJ_{model.name.upper()}_SOLVER_H",
               f"#define AEJ_N {model.n}   /* joints: {', '.join(model.joints)} */",
               f"#define AEJ_M {model.m}   /* task coordinates: {', '.join(model.task)} */",
+              f"#define AEJ_R {model.r}   /* constraints */",
               f"#define AEJ_P {model.p}   /* coefficients: "
               f"{', '.join(c.name for c in model.coefficients)} */",
               f"#define AEJ_K {k}   /* the conditioning matrix is K x K */",
@@ -179,15 +218,19 @@ def export_c(model, directory, tolerance=1e-10):
     header += [_describe(function) + "\n" for function in functions]
     header.append("#endif")
     write_text(directory / f"{name}_solver.h", "\n".join(header) + "\n")
+    solvers = (fixed, adaptive, fixed_held, adaptive_held)
     write_text(directory / "example.c", EXAMPLE.format(
         robot=model.name, n=model.n, m=model.m, p=model.p, unroll=AdaptiveOptions().unroll,
         residual_bound=f"{RESIDUAL_BOUND:g}", psi_floor=f"{PSI_FLOOR:g}",
         max_iterations=SolverSettings().max_iterations,
         fixed_name=fixed.name(), adaptive_name=adaptive.name(),
+        fixed_held_name=fixed_held.name(), adaptive_held_name=adaptive_held.name(),
         fixed_upper=fixed.name().upper(), adaptive_upper=adaptive.name().upper(),
-        arg_size=max(fixed.sz_arg(), adaptive.sz_arg()),
-        res_size=max(fixed.sz_res(), adaptive.sz_res())))
+        fixed_held_upper=fixed_held.name().upper(),
+        adaptive_held_upper=adaptive_held.name().upper(),
+        arg_size=max(s.sz_arg() for s in solvers),
+        res_size=max(s.sz_res() for s in solvers)))
     write_text(directory / "Makefile",
                f"example: example.c {name}.c {name}.h {name}_solver.h\n"
                f"\tcc -O2 -std=c99 -o example example.c {name}.c -lm\n")
-    return [f"{name}.c", f"{name}.h", f"{name}_solver.h", "example.c", "Makefile"]
+    return names

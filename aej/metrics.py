@@ -15,8 +15,22 @@ def _per_name(names, values):
     return {n: float(v) for n, v in zip(names, values)}
 
 
-def summarize(model, task_name, result, settings, path=None, closure=None):
-    """The summary dictionary of one run (see README, "Outputs")."""
+TASK_CI_OF = ("the task Jacobian J_x^-1 J_q (dx/dq), its translational rows divided by the "
+              "base-to-tip distance at home for a pose task")
+
+
+def task_ci_of_run(model, result):
+    """The CI of the robot's own task Jacobian at each solved posture (``Model.task_ci``),
+    its target being the task position there."""
+    if not result.solved:
+        return np.zeros(0)
+    return model.task_ci(result.targets[:result.solved], result.q)
+
+
+def summarize(model, task_name, result, settings, path=None, closure=None, task_ci=None):
+    """The summary dictionary of one run (see README, "Outputs"); ``task_ci``, the task
+    measure at its points, is computed where not given."""
+    task_ci = task_ci_of_run(model, result) if task_ci is None else task_ci
     cyclic, cyclic_reason = cyclicity(result.q, path.period if path else None,
                                       path.period_reason if path else "no path given")
     ci_warning = settings.ci_warning
@@ -38,6 +52,12 @@ def summarize(model, task_name, result, settings, path=None, closure=None):
         "points": int(len(result.targets)),
         "solved_points": int(solved),
         "complete": bool(result.complete),
+        # One measure for every method: the robot's own task Jacobian at the postures reached.
+        "task_gci": global_conditioning_index(task_ci) if solved else None,
+        "task_ci_min": float(task_ci.min()) if solved else None,
+        "task_ci_of": TASK_CI_OF,
+        "task_length": model.task_length,
+        # The method's own matrix (``ci_matrix``): what it inverts, or maximizes.
         "gci": global_conditioning_index(ci) if solved else None,
         "ci_min": float(ci.min()) if solved else None,
         "ci_max": float(ci.max()) if solved else None,

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from . import resources
+from .conditioning import conditioning_index
 from .errors import PointFailure, SpecError, StaleModelError
 from .files import read_regular
 from .kernels.buffer import Kernel
@@ -24,6 +25,8 @@ from .provenance import read_header, robot_digest
 from .robot import Coefficient
 from .schema import Field
 from .yamlio import load_yaml
+
+TASK_BLOCK = 256        # points per call of the task Jacobian
 
 
 class Model:
@@ -63,6 +66,11 @@ class Model:
         self.drawing = meta.get("drawing")   # {"points": names, "links": [[i, j], ...]} or None
         self._drawing = Kernel(self.functions["drawing"]) if "drawing" in self.functions else None
         self._linearization = Kernel(self._linearization_function())
+        # The task measure (``task_ci``): the orientation coordinates of a pose task, and the
+        # length its translational rows are divided by.
+        self.orientation = tuple(self.task.index(t) for t in meta.get("orientation", ()))
+        self.task_length = self._task_length()
+        self._task_jacobians = None
 
     # -- composed CasADi functions ------------------------------------------
     def _linearization_function(self):
@@ -75,7 +83,58 @@ class Model:
         return ca.Function(f"{self.name}_linearization", [x, q], [J_x, J_q] + rows,
                            ["x", "q"], names)
 
+    def _task_length(self):
+        """The base-to-tip distance at ``home`` for a pose task (1 otherwise, or where it is
+        not known or is 0): the translational rows of the task Jacobian are divided by it."""
+        if not self.orientation or not self.has_forward or "home" not in self.configurations:
+            return 1.0
+        x = self._forward(self.configurations["home"])[0]
+        position = [i for i in range(self.m) if i not in self.orientation]
+        length = float(np.linalg.norm(x[position]))
+        return length if np.isfinite(length) and length > 1e-9 else 1.0
+
+    def _task_jacobian_function(self, count):
+        """(x, q), ``count`` points as columns -> the task Jacobian J_x^-1 J_q of each, its
+        translational rows divided by ``task_length`` for a pose task (m x n count)."""
+        x, q = ca.SX.sym("x", self.m), ca.SX.sym("q", self.n)
+        J_x, J_q = self.functions["jacobians"](x, q)
+        J = ca.solve(J_x, J_q)
+        if self.orientation:
+            scale = ca.DM([1.0 if i in self.orientation else 1.0 / self.task_length
+                           for i in range(self.m)])
+            J = ca.diag(scale) @ J
+        single = ca.Function(f"{self.name}_task_jacobian", [x, q], [J], ["x", "q"], ["J"])
+        return single.map(count)
+
     # -- numeric evaluation ----------------------------------------------------
+    def task_jacobian(self, x, q):
+        """The robot's own task Jacobian at each posture: dx/dq = J_x^-1 J_q (m x n), for a pose
+        task with its translational rows divided by ``task_length``. ``x`` (N, m) and ``q``
+        (N, n), or one point each; returns (N, m, n) or (m, n)."""
+        x, q = np.asarray(x, dtype=float), np.asarray(q, dtype=float)
+        single = q.ndim == 1
+        x, q = np.atleast_2d(x), np.atleast_2d(q)
+        count = TASK_BLOCK if len(q) > TASK_BLOCK else max(len(q), 1)
+        if self._task_jacobians is None or self._task_jacobians[0] != count:
+            self._task_jacobians = (count, Kernel(self._task_jacobian_function(count)))
+        kernel = self._task_jacobians[1]
+        out = np.empty((len(q), self.m, self.n))
+        for start in range(0, len(q), count):
+            block = slice(start, min(start + count, len(q)))
+            size = block.stop - block.start
+            xs = np.empty((self.m, count))
+            qs = np.empty((self.n, count))
+            xs[:, :size], qs[:, :size] = x[block].T, q[block].T
+            xs[:, size:], qs[:, size:] = xs[:, :1], qs[:, :1]
+            J = kernel(xs, qs)[0]                       # m x (n count), column-major blocks
+            out[block] = J.reshape(self.m, count, self.n)[:, :size].transpose(1, 0, 2)
+        return out[0] if single else out
+
+    def task_ci(self, x, q):
+        """The CI of the robot's own task Jacobian (``task_jacobian``) at each posture: the
+        measure every method is compared on, whatever matrix it inverts itself."""
+        return conditioning_index(self.task_jacobian(x, q))
+
     def fixed_coefficients(self):
         return np.array([c.fixed for c in self.coefficients])
 

@@ -13,29 +13,32 @@ import math
 import numpy as np
 
 from .atomic import write_chunks, write_text
+from .metrics import TASK_CI_OF
 
 
 CSV_ROWS = 50_000
 
 
 def trajectory_rows(result):
-    """CSV text in pieces: a header, then index, target, joints, coefficients, CI,
-    iterations, residual per point (floats written in full, as Python's repr)."""
+    """CSV text in pieces: a header, then index, target, joints, coefficients, CI (of the
+    method's own matrix), task CI (of the robot's task Jacobian), iterations, residual per
+    point (floats written in full, as Python's repr)."""
     model = result.robot
     uses_f = result.coefficients is not None
     yield ",".join(["index"] + [f"target_{t}" for t in model.task] + list(model.joints)
-                   + [c.name for c in model.coefficients] + ["ci", "iterations", "residual"]) + "\n"
-    width = model.m + model.n + (model.p if uses_f else 0) + 1
-    line = ("%d," + ",".join(["%r"] * width) + ("," * model.p if not uses_f else "")
-            + ",%d,%r\n")
+                   + [c.name for c in model.coefficients]
+                   + ["ci", "task_ci", "iterations", "residual"]) + "\n"
+    width = model.m + model.n + (model.p if uses_f else 0) + 2
+    line = ("%d," + ",".join(["%r"] * (width - 2)) + ("," * model.p if not uses_f else "")
+            + ",%r,%r,%d,%r\n")
     for start in range(0, result.solved, CSV_ROWS):
         stop = min(start + CSV_ROWS, result.solved)
         columns = [np.arange(start, stop, dtype=float), result.targets[start:stop],
                    result.joints[start:stop]]
         if uses_f:
             columns.append(result.coefficients[start:stop])
-        columns += [result.ci[start:stop], result.iterations[start:stop],
-                    result.residuals[start:stop]]
+        columns += [result.ci[start:stop], result.task_ci[start:stop],
+                    result.iterations[start:stop], result.residuals[start:stop]]
         block = np.column_stack(columns)
         values = block.tolist()
         for row in values:           # index and iterations as whole numbers
@@ -90,16 +93,19 @@ def comparison_table(task, summaries):
         if s["method"] in reference:
             columns.append((f"{s['method']} [{source}]", {**reference[s["method"]], "_ref": True}))
     first = summaries[0]
-    optimal = next((s for s in summaries if s["method"] == "optimal" and s.get("gci")), None)
+    optimal = next((s for s in summaries if s["method"] == "optimal" and s.get("task_gci")),
+                   None)
 
     def fraction_of_optimal(s):
-        # Only a GCI of the same matrix's CI is a fraction of the optimum's.
-        if s.get("_ref") or s.get("gci") is None or s.get("ci_matrix") != optimal["ci_matrix"]:
+        # The common measure: every method's task GCI against the optimum's.
+        if s.get("_ref") or s.get("task_gci") is None:
             return "-"
-        return f"{s['gci'] / optimal['gci']:.4f}"
+        return f"{s['task_gci'] / optimal['task_gci']:.4f}"
 
     rows = [
         ("solved points", lambda s: "-" if s.get("_ref") else f"{s['solved_points']}/{s['points']}"),
+        ("task GCI", lambda s: _fmt(s.get("task_gci"))),
+        ("task CI min", lambda s: _fmt(s.get("task_ci_min"))),
         ("GCI", lambda s: _fmt(s.get("gci"))),
         ("CI min", lambda s: _fmt(s.get("ci_min"))),
         ("CI max", lambda s: _fmt(s.get("ci_max"))),
@@ -119,7 +125,7 @@ def comparison_table(task, summaries):
         ("CI of", lambda s: s.get("ci_matrix") or "-"),
     ]
     if optimal:
-        rows.insert(2, ("GCI / optimal", fraction_of_optimal))
+        rows.insert(3, ("task GCI / optimal", fraction_of_optimal))
     for joint in first["initial_posture"]:
         rows.append((f"step {joint} min", _getter("joint_step_min", joint)))
         rows.append((f"step {joint} max", _getter("joint_step_max", joint)))
@@ -132,7 +138,9 @@ def comparison_table(task, summaries):
     width0 = max(len(r[0]) for r in rows)
     cells = [[fn(s) for _, s in columns] for _, fn in rows]
     widths = [max(len(name), *(len(row[i]) for row in cells)) for i, (name, _) in enumerate(columns)]
-    lines = [f"{task.name} ({first['robot']}, {first['points']} points)"]
+    lines = [f"{task.name} ({first['robot']}, {first['points']} points); task CI: the CI of "
+             f"{first.get('task_ci_of', TASK_CI_OF)}; GCI and CI: of each method's own matrix "
+             f"(CI of)"]
     lines.append("  ".join([" " * width0] + [n.rjust(w) for (n, _), w in zip(columns, widths)]))
     for (label, _), row in zip(rows, cells):
         lines.append("  ".join([label.ljust(width0)] + [c.rjust(w) for c, w in zip(row, widths)]))

@@ -96,14 +96,20 @@ def parser():
     p.add_argument("--emit", choices=("python", "c"), default="python",
                    help="python: the model module (default); c: a self-contained C99 library "
                         "of the model and its point solvers, with an example program, in --out")
+    p.add_argument("--force", action="store_true",
+                   help="--emit c: replace the files of an earlier export in --out (refused "
+                        "otherwise)")
     p.add_argument("--from-urdf", type=Path, default=None, metavar="FILE",
                    help="write a starter robot file for the chain of FILE from --base to --tip")
     p.add_argument("--base", default=None, help="--from-urdf: the base link")
     p.add_argument("--tip", default=None, help="--from-urdf: the tip link")
+    p.add_argument("--task", choices=("position", "pose"), default="position",
+                   help="--from-urdf: the tip's position (default) or its pose (position and "
+                        "orientation relative to home)")
     return p
 
 
-def emit_c(files, out):
+def emit_c(files, out, force=False):
     """The C library of each robot file, in ``out`` (the runtime's kernels, from the model as
     generated now: this mode alone loads CasADi's runtime side)."""
     from aej.export import export_c
@@ -114,7 +120,8 @@ def emit_c(files, out):
     for path in files:
         name, text = generate(path, evaluate=True)      # codegen's own output, just rendered
         directory = Path(out) / name if len(files) > 1 else Path(out)
-        written = export_c(Model(module_of(text, name, os.fspath(path))), directory)
+        written = export_c(Model(module_of(text, name, os.fspath(path))), directory,
+                           force=force)
         print(f"wrote {', '.join(written)} in {directory}")
     return 0
 
@@ -126,14 +133,18 @@ def from_urdf(args):
     if args.out is not None:
         shown = os.path.relpath(os.path.abspath(args.from_urdf),
                                 os.path.dirname(os.path.abspath(args.out)))
-    text = starter_yaml(args.from_urdf, args.base, args.tip, shown)
+    if args.out is not None and os.path.lexists(args.out):
+        raise SpecError(f"--out {args.out}: exists; aej-gen does not overwrite a robot file")
+    text, design, tip = starter_yaml(args.from_urdf, args.base, args.tip, shown, args.task)
+    where = (f"home: task CI {design.home_ci:.4f}, CI of S {design.best_ci:.4f}; tip at "
+             f"({', '.join(f'{v:.4f}' for v in tip)}) in {args.base}")
     if args.out is None:
         print(text, end="")
+        print(where, file=sys.stderr)
         return 0
-    if args.out.exists():
-        raise SpecError(f"--out {args.out}: exists; aej-gen does not overwrite a robot file")
     write_text(args.out, text)
     print(f"wrote {args.out}")
+    print(where)
     return 0
 
 
@@ -155,7 +166,7 @@ def main(argv=None):
         if Path(out_dir).exists() and not Path(out_dir).is_dir():
             raise SpecError(f"--out {out_dir}: not a directory")
         if args.emit == "c":
-            return emit_c(files, args.out)
+            return emit_c(files, args.out, args.force)
         if args.check:
             stale = check(files, out_dir)
             for line in stale:

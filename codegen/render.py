@@ -89,6 +89,7 @@ def render(derived: Derived, source: str) -> str:
         "limits": {k: list(v) for k, v in spec.limits.items()},
         "workspace": {k: list(v) for k, v in spec.workspace.items()},
         "parameters": spec.parameters,
+        **({"orientation": list(spec.orientation)} if spec.orientation else {}),
     }
     template = f"codegen/templates/{TEMPLATE}"
     body = environment().get_template(TEMPLATE).render(

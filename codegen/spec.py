@@ -53,6 +53,8 @@ class RobotSpec:
     # (symbol, expression) in order: intermediate quantities the other expressions refer to
     # (a chain's frames, forward entries used by later ones), each in earlier ones only.
     definitions: list = field(default_factory=list)
+    # A chain's orientation task coordinates (the others are lengths); () for other robots.
+    orientation: tuple = ()
 
     @property
     def n(self):
@@ -130,10 +132,10 @@ def load_robot(path, text=None) -> RobotSpec:
             item.mapping(joints)
             configurations[key] = {j: item[j].number() for j in joints}
 
-    drawing, chain_limits, definitions = None, {}, []
+    drawing, chain_limits, definitions, orientation = None, {}, [], ()
     if root["chain"].present:
-        closure, forward, drawing, chain_limits = _chain(root, joints, task, numbers, x_syms,
-                                                         configurations, path, definitions)
+        closure, forward, drawing, chain_limits, orientation = _chain(
+            root, joints, task, numbers, x_syms, configurations, path, definitions)
     elif not root["closure"].present:
         raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
     closure_scope = {**numbers, **q_syms, **x_syms}
@@ -211,7 +213,7 @@ def load_robot(path, text=None) -> RobotSpec:
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
         configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
-        definitions=definitions,
+        definitions=definitions, orientation=orientation,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )
@@ -242,7 +244,7 @@ def _chain(root, joints, task, numbers, x_syms, configurations, robot_file, defi
     names = ["base"] + [f"frame{k}" for k in range(1, len(origins))]
     drawing = (tuple(names), [list(o) for o in origins],
                [(k - 1, k) for k in range(1, len(origins))])
-    return closure, forward, drawing, limits
+    return closure, forward, drawing, limits, tuple(n for n in orientation if n is not None)
 
 
 def _drawing(field, scope, formula):

@@ -14,8 +14,10 @@ element and what is allowed.
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import re
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 
@@ -208,50 +210,92 @@ def transforms(joints, q_syms):
     return out
 
 
-def starter_yaml(path, base, tip, shown_path):
-    """A robot file to start from: the chain's moving joints (their limits come from the
-    URDF), a position task, a default constraint basis and the configuration ``home``
-    (mid-range)."""
+TASKS = {"position": 3, "pose": 6}
+
+
+def starter_yaml(path, base, tip, shown_path, task="position"):
+    """(text, design) of a robot file for the chain of ``path`` from ``base`` to ``tip``: its
+    moving joints (limits from the URDF), a ``position`` or ``pose`` task, and the constraint
+    basis, coefficient box, eliminated joints and ``home`` of ``codegen.design``."""
+    from .design import UrdfArm, design
+
+    if task not in TASKS:
+        raise SpecError(f"--task {task}: one of {', '.join(TASKS)}")
+    m = TASKS[task]
     chain, robot = chain_joints(path, base, tip)
     moving = [j for j in chain if j.kind in MOVING]
     n = len(moving)
-    if n <= 3:
+    if n <= m:
         raise SpecError(f"{path}: {n} moving joints from '{base}' to '{tip}'; a redundant "
-                        f"robot for a position task needs more than 3")
+                        f"robot for a {task} task needs more than {m}")
     for joint in moving:
-        if not joint.name.isidentifier() or joint.name.startswith("_"):
+        if not SAFE_NAME.fullmatch(joint.name):
             raise SpecError(f"{path}:{joint.line}: joint name {joint.name[:40]!r} is not usable "
-                            f"as a variable name; rename it in the URDF")
-    r = n - 3
-    mid = {j.name: (0.5 * (j.limits[0] + j.limits[1]) if j.limits else 0.0) for j in moving}
-    span = {j.name: (j.limits[1] - j.limits[0] if j.limits else 2 * math.pi) for j in moving}
-    name = "".join(c if c.isalnum() or c == "_" else "_" for c in robot) or "robot"
+                            f"as a variable name (ASCII letters, digits and _, not first a "
+                            f"digit or _); rename it in the URDF")
+    arm = UrdfArm(chain)
+    d = design(arm, [j.limits for j in moving], m)
+    names = [j.name for j in moving]
+    name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in robot)
+    name = name or "robot"
     if not name[0].isalpha():
         name = "robot_" + name
-    lines = [f"# Written by aej-gen --from-urdf from {os.path.basename(shown_path)}: edit the",
-             "# constraints and configurations to suit the task.",
+    if task == "pose":
+        name += "_pose"
+    tip_at_home = arm.tip(d.home)
+    position = "[px, py, pz]"
+    lines = [f"# Written by aej-gen --from-urdf from {os.path.basename(shown_path)} ({task} task,",
+             f"# r = n - m = {n} - {m} = {n - m}). The constraints, coefficients, eliminated joints",
+             "# and home follow one principle (docs: \"Adding your arm\"):",
+             "# - home: within the middle half of every joint's range, the posture where the",
+             "#   robot's own task Jacobian is best conditioned (seeded search); its task CI is",
+             f"#   {d.home_ci:.4f} and the tip is at ({', '.join(f'{v:.4f}' for v in tip_at_home)}).",
+             "# - eliminate: the joints that parameterize the null space of the task Jacobian at",
+             "#   home best (a pivoted factorization of the null space).",
+             "# - constraints: h_i = u_a_i + sum_j f_i_j u_b_j, u = q - home (a prismatic joint",
+             f"#   divided by the base-to-tip distance {d.length:.4f}), linear in every kept joint.",
+             "# - coefficients: fixed at the values whose rows span the null space at home (the",
+             f"#   CI of S there is {d.best_ci:.4f}); ranges [-2, 2] widened to hold them with a",
+             "#   margin of 1.",
              f"name: {name}",
-             f"joints: [{', '.join(j.name for j in moving)}]",
-             "task: [px, py, pz]",
+             f"joints: [{', '.join(names)}]",
+             f"task: [px, py, pz{', ox, oy, oz' if m == 6 else ''}]",
              "chain:",
-             f"  urdf: {shown_path}",
-             f"  base: {base}",
-             f"  tip: {tip}",
-             "  position: [px, py, pz]",
-             "constraints:    # r = n - 3: a normalized joint of the last r, weighed against the",
-             "                # joint-limit distance of one of the first (f times ((q - mid)/range)^2)"]
-    held, weighed = moving[n - r:], moving[:r]
+             f"  urdf: {_yaml_string(shown_path)}",
+             f"  base: {_yaml_string(base)}",
+             f"  tip: {_yaml_string(tip)}",
+             f"  position: {position}"]
+    if m == 6:
+        lines += ["  orientation: [ox, oy, oz]", "  reference: home"]
+    lines.append("constraints:")
 
-    def normalized(joint):
-        centre = mid[joint.name]
-        offset = "" if centre == 0 else f" {'-' if centre > 0 else '+'} {abs(centre):.10g}"
-        return f"(({joint.name}{offset})/{span[joint.name]:.10g})"
+    def term(k):
+        joint = names[k]
+        offset = d.home[k]
+        shifted = joint if offset == 0 else f"({joint} {'-' if offset > 0 else '+'} {abs(offset):.10g})"
+        return shifted if d.scale[k] == 1 else f"{shifted}/{d.scale[k]:.10g}"
 
-    for i, (a, b) in enumerate(zip(held, weighed), 1):
-        lines.append(f"  - {normalized(a)} + f{i}*{normalized(b)}**2")
+    coefficient_lines = []
+    for i, a in enumerate(d.eliminate, 1):
+        parts = [term(a)]
+        for j, b in enumerate(d.keep, 1):
+            coefficient = f"f{i}_{j}"
+            parts.append(f"{coefficient}*{term(b)}")
+            coefficient_lines.append(
+                f"  {coefficient}: {{range: [{d.low[i - 1, j - 1]:g}, {d.high[i - 1, j - 1]:g}], "
+                f"step: 0.5, fixed: {d.fixed[i - 1, j - 1] + 0.0:.4g}}}   # on {names[b]}")
+        lines.append(f"  - {' + '.join(parts)}")
     lines.append("coefficients:")
-    lines += [f"  f{i}: {{range: [-4, 4], step: 1, fixed: 1}}" for i in range(1, r + 1)]
-    lines += ["conditioning:", f"  eliminate: [{', '.join(j.name for j in held)}]",
+    lines += coefficient_lines
+    lines += ["conditioning:", f"  eliminate: [{', '.join(names[a] for a in d.eliminate)}]",
               "configurations:",
-              "  home: {" + ", ".join(f"{j.name}: {mid[j.name]:.10g}" for j in moving) + "}"]
-    return "\n".join(lines) + "\n"
+              "  home: {" + ", ".join(f"{j}: {v:.10g}" for j, v in zip(names, d.home)) + "}"]
+    return "\n".join(lines) + "\n", d, tip_at_home
+
+
+SAFE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def _yaml_string(text):
+    """``text`` as a YAML scalar that reads back as the same string."""
+    return json.dumps(text)

@@ -48,8 +48,9 @@ def test_run_writes_summary_trajectory_plots_and_table(tmp_path, capsys):
     adaptive = json.loads((out / "adaptive-grid" / "summary.json").read_text())
     assert adaptive["solved_points"] == 80 and adaptive["failure"] is None
     fixed = json.loads((out / "fixed" / "summary.json").read_text())
-    # From Fig. 4's posture the fixed coefficients (1, -1) lose the path at point 5.
-    assert fixed["failure"]["point"] == 5 and fixed["solved_points"] == 5
+    # From Fig. 4's posture the fixed coefficients (1, -1) lose the path at point 1: d4 = 0 is
+    # a fold of h1, where position-level RMC does not converge (tests/test_held_level.py).
+    assert fixed["failure"]["point"] == 1 and fixed["solved_points"] == 1
     assert code == 1
     assert "fixed" in printed and "adaptive-grid" in printed and "GCI" in printed
     assert json.loads((out / "compare.json").read_text())["task"] == "short"

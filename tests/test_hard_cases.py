@@ -94,9 +94,10 @@ def test_a_start_singular_for_every_coefficient_is_named_so():
 
 
 def test_a_near_singular_start_is_warned_of_and_no_jump_is_claimed(tmp_path, capsys):
-    """The planar 4R chain at q3 = 1e-7, q4 = 0 (best CI 2.4e-8 over the box): Newton's
-    first step from there lands 6e4 rad away, outside the joint limits (+-pi). adaptive
-    refuses a step larger than a joint's whole range and stops cleanly instead."""
+    """The planar 4R chain at q3 = 1e-7, q4 = 0 (best CI 2.4e-8 over the box): Newton from
+    there does not reach the next target at the level the point starts from (a step larger
+    than a joint's whole range would be refused), and adaptive stops cleanly, naming the
+    near-singular posture, instead of claiming a point."""
     model = aej.load_robot("planar_4r")
     q0 = np.array([0.3, 0.3, 1e-7, 0.0])
     x0 = model.task_position(q0)
@@ -111,7 +112,8 @@ solver: {{method: adaptive}}
     assert code == 1
     summary = json.loads((out / "adaptive" / "summary.json").read_text())
     assert summary["solved_points"] == 1 and summary["failure"]["point"] == 1
-    assert "more than its whole range" in summary["failure"]["reason"]
+    assert ("singular or nearly so at the posture the point starts from, for every candidate "
+            "of the coefficient box (best CI 2.4e-08") in summary["failure"]["reason"]
     assert capsys.readouterr().err == ""                    # --quiet
     cli.main([str(tmp_path / "task.yaml"), "--out", str(tmp_path / "again"), "--no-plots"])
     assert ("near a singularity of the extended Jacobian for every coefficient of the box "

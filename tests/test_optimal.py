@@ -118,17 +118,27 @@ solver: {method: "fixed,optimal", optimal: {cyclic: true}}
         aej.solve(api_task, "optimal")
 
 
-def test_the_table_gives_each_gci_as_a_fraction_of_the_optimum(model):
+def test_the_table_gives_each_task_gci_as_a_fraction_of_the_optimum(model):
     from aej.report import comparison_table
 
     task = aej.Task(model, path=ARC, initial=FIG4)
-    summaries = [aej.solve(task, m).summary for m in ("fixed", "pinv", "optimal")]
+    results = [aej.solve(task, m) for m in ("fixed", "pinv", "optimal")]
+    summaries = [r.summary for r in results]
     assert [s["ci_matrix"] for s in summaries] == ["S", "J_q", "S"]
+    # One measure for every method: the CI of dx/dq = J_x^-1 J_q at each posture reached,
+    # computed here with numpy from the model's own Jacobians.
+    for result in results:
+        expected = []
+        for target, q in zip(result.targets, result.joints):
+            J_x, J_q, _ = model.linearize(target, q)
+            sigma = np.linalg.svd(np.linalg.solve(J_x, J_q), compute_uv=False)
+            expected.append(sigma[-1] / sigma[0])
+        assert result.summary["task_gci"] == pytest.approx(np.mean(expected), abs=1e-12)
+        assert result.summary["task_ci_min"] == pytest.approx(np.min(expected), abs=1e-12)
     table = comparison_table(task, summaries)
-    row = next(line for line in table.splitlines() if line.startswith("GCI / optimal"))
-    fraction = summaries[0]["gci"] / summaries[2]["gci"]
-    # pinv's CI is of J_q, not of the reduced matrix: no ratio.
-    assert row.split()[3:] == [f"{fraction:.4f}", "-", "1.0000"]
+    row = next(line for line in table.splitlines() if line.startswith("task GCI / optimal"))
+    fractions = [s["task_gci"] / summaries[2]["task_gci"] for s in summaries]
+    assert row.split()[4:] == [f"{f:.4f}" for f in fractions]
     row = next(line for line in table.splitlines() if line.startswith("CI of"))
     assert row.split()[2:] == ["S", "J_q", "S"]
 

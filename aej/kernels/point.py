@@ -8,7 +8,10 @@ inputs, so that ``mapaccum`` chains it over a run of points:
   flattened), for the extended-Jacobian functions;
 - ``iterations`` (RMC steps taken), ``converged`` (max|dq| <= tolerance at the
   last step taken), ``psi_min`` (smallest psi of the matrices inverted on the
-  way), ``residual`` (|F(target, q)|), for all.
+  way), ``residual`` (|F(target, q)|), for all;
+- ``f_held`` and ``level`` (the coefficients RMC held and the constraint level
+  its lower rows aim at), for the extended-Jacobian functions: what
+  ``held_point`` goes on with where a point needs more than one call.
 
 A point is accepted (``accepted``) when it converged, psi never fell to
 ``PSI_FLOOR`` and the residual is at most ``RESIDUAL_BOUND``.
@@ -20,13 +23,15 @@ import casadi as ca
 import numpy as np
 
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
-                       constraint_rows, improve, log_psi_of_f, log_psi_sx,
+                       constraint_rows, improve, log_det_sq_sx, log_psi_of_f, log_psi_sx,
                        objective_function, psi_context, rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
 PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
 RESIDUAL_BOUND = 1e-10
 MAX_SECONDARY_STEP = 0.05
+# What an extended-Jacobian point's start fixes, for ``held_point`` to go on with.
+HELD_OUTPUTS = ["f_held", "level"]
 # Instructions of unrolled candidate code (_PsiOfCandidates) above which the candidates run
 # in a loop instead: up to about this size the C compiler's time grows in step with the
 # code (3.5 s for 22,000 instructions here), beyond it faster (113 s for 356,000).
@@ -88,8 +93,8 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
         if coefficient_steps and iteration < improve_iterations:
             f = ca.if_else(active, improve(objective, f, psi_context(model, J_q, rows), low,
                                            high, coefficient_steps, newton, f0), f)
-        lower = (fn["constraints"](q0, f) - fn["constraints"](q, f) if closure == "position"
-                 else zeros)
+        level = fn["constraints"](q0, f)
+        lower = level - fn["constraints"](q, f) if closure == "position" else zeros
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(rows, f), target - x, lower)
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         q = q + active * dq
@@ -98,6 +103,7 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
     x = task_position_sx(model, q, x)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
+    held = f
     if coefficient_steps and final_steps:
         # Polish f at the posture reached: the coefficients the point reports and the
         # next point starts from.
@@ -105,20 +111,62 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
                     newton, f0)
     name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{closure}_point"
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
-    return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values,
-                       ["q", "f", "x_guess", "target"], ["q_next", "f_next", "x_next"] + names)
+    return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values + [held, level],
+                       ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
+
+
+def held_point(model, tolerance, unroll, closure="position", final_steps=0, newton_limit=6,
+               proximal=0.0, name=None):
+    """A point gone on from an iterate, with what its start fixed held.
+
+    (q, f, x_guess, c, anchor, target) -> the outputs of ``extended_jacobian_point``:
+    up to ``unroll`` RMC iterations from the iterate q with the coefficients f held, the
+    lower rows ``c - h_f(q)`` (``closure`` position; 0 for velocity), then
+    ``final_steps`` projected Newton steps on f at the posture reached (with the proximal
+    term about ``anchor``, the f the point started from), as the point's own kernel
+    polishes. A point function's ``f_held`` and ``level`` outputs (the coefficients of its
+    last RMC step and the level its lower rows aim at, h_f(q_start) or the steered level)
+    are this function's ``f`` and ``c``: a point that needs more iterations than one
+    call holds goes on to the same answer, whichever way its iterations are cut.
+    """
+    n, m, r, p = model.n, model.m, model.r, model.p
+    fn = model.functions
+    q0, f = ca.SX.sym("q", n), ca.SX.sym("f", p)
+    level, anchor = ca.SX.sym("level", r), ca.SX.sym("anchor", p)
+    target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
+    q, x, iterations, active, psi_min = _rmc_to_level(
+        model, q0, x_guess, f, level if closure == "position" else None, target, tolerance,
+        unroll)
+    _, J_q = fn["jacobians"](x, q)
+    rows = constraint_rows(model, q)
+    f_out = f
+    if final_steps:
+        low, high = coefficient_box(model)
+        newton = p <= newton_limit
+        objective = objective_function(model, newton, proximal)
+        f_out = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
+                        newton, anchor)
+    values, names = _reached(model, q, f_out, J_q, rows, target, iterations, active, psi_min)
+    return ca.Function(name or f"{model.name}_held_{closure}_point",
+                       [q0, f, x_guess, level, anchor, target], [q, f_out, x] + values + [f, level],
+                       ["q", "f", "x_guess", "c", "anchor", "target"],
+                       ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
 def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
     """Up to ``unroll`` guarded RMC steps from q towards F(target, q) = 0, h_f(q) = level
-    (f held): (q, x at q, iterations, still active, smallest psi on the way)."""
+    (f held; ``level`` None: the lower rows 0, the velocity closure): (q, x at q,
+    iterations, still active, smallest psi on the way)."""
     fn = model.functions
     active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
     for _ in range(unroll):
         x = task_position_sx(model, q, x)
         J_x, J_q = fn["jacobians"](x, q)
+        lower = (ca.DM.zeros(model.r) if level is None
+                 else level - fn["constraints"](q, f))
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
-                                target - x, level - fn["constraints"](q, f))
+                                target - x, lower)
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         q = q + active * dq
         iterations = iterations + active
@@ -129,7 +177,7 @@ def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
 STEER_MEASURES = ("extended", "eliminated")
 
 
-def steering_measure(model, kind="extended", limits=False):
+def steering_measure(model, kind="extended", limits=False, task=False):
     """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
     the self-motion climbs: log psi of the conditioning matrix S and, where joints are
     eliminated (S alone does not see the eliminated block H_a degenerate), of a second
@@ -140,7 +188,9 @@ def steering_measure(model, kind="extended", limits=False):
     With ``limits``, each joint with limits [low, high] adds log of its distance measure
     (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
     where the joint must not go, so the measure is the log of a product of such factors
-    (``limit_measure_sx``)."""
+    (``limit_measure_sx``). With ``task``, it also climbs log psi of the robot's own task
+    Jacobian (``task_measure_sx``): the distance from the robot's singularities, beside the
+    extended Jacobian's."""
     if kind not in STEER_MEASURES:
         raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
     q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
@@ -155,11 +205,27 @@ def steering_measure(model, kind="extended", limits=False):
         measure = measure + log_psi_sx(second)[0]
     if limits:
         measure = measure + limit_measure_sx(model, q)
+    if task:
+        measure = measure + task_measure_sx(model, x, q)
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),
             ca.Function(f"{model.name}_steer_curvature", [q, f, x_guess, v],
                         [ca.jtimes(slope, q, v)]))
+
+
+def task_measure_sx(model, x, q):
+    """log psi of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
+    translational rows divided by ``model.task_length``): log m + log det(J_t J_t^T) / m -
+    log tr(J_t J_t^T), 0 where J_t's singular values are equal, -inf where it loses rank."""
+    J_x, J_q = model.functions["jacobians"](x, q)
+    J = ca.solve(J_x, J_q)
+    if model.orientation:
+        J = ca.diag(ca.DM([1.0 if i in model.orientation else 1.0 / model.task_length
+                           for i in range(model.m)])) @ J
+    G = ca.mtimes(J, J.T)
+    return (np.log(model.m) + log_det_sq_sx(G) / (2 * model.m)
+            - ca.log(ca.trace(G) + 1e-300))
 
 
 def limit_measure_sx(model, q):
@@ -226,7 +292,7 @@ def _chosen_coefficients(model, objective, J_q0, rows0, candidates, warm, coeffi
 
 
 def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                  final_steps=0, measure="extended", speed=1.0, limits=False):
+                  final_steps=0, measure="extended", speed=1.0, limits=False, task=False):
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
@@ -250,7 +316,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     low, high = coefficient_box(model)
     newton = p <= newton_limit
     objective = objective_function(model, newton)
-    gradient, curvature = steering_measure(model, measure, limits)
+    gradient, curvature = steering_measure(model, measure, limits, task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
@@ -263,12 +329,13 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
                                                       tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
+    held = f
     if final_steps:
         f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps, newton)
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
-                       [q, f, x] + values, ["q", "f", "x_guess", "target"],
-                       ["q_next", "f_next", "x_next"] + names)
+                       [q, f, x] + values + [held, level], ["q", "f", "x_guess", "target"],
+                       ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
 def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, curvature,
@@ -289,7 +356,7 @@ def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradien
 
 
 def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                measure="extended", speed=1.0, limits=False):
+                measure="extended", speed=1.0, limits=False, task=False):
     """A point of a steered run's closing onto the period it recorded (``aej.methods.lock``).
 
     (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point`` and
@@ -311,7 +378,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     newton = p <= newton_limit
     objective = objective_function(model, newton)
-    gradient, curvature = steering_measure(model, measure, limits)
+    gradient, curvature = steering_measure(model, measure, limits, task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)

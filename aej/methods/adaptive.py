@@ -45,8 +45,8 @@ from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
-from ..kernels.point import (blend_point, exact_ci_from_psi, extended_jacobian_point, levels_point,
-                             psi_function, steered_point, STEER_MEASURES)
+from ..kernels.point import (blend_point, exact_ci_from_psi, extended_jacobian_point, held_point,
+                             levels_point, psi_function, steered_point, STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
 from ..options import option
 from .batched import BatchedMethod, BatchOptions
@@ -112,6 +112,10 @@ class AdaptiveOptions(BatchOptions):
                                        "limited joint's distance to its limits, "
                                        "(q - low)(high - q) / (half range)^2, and so keeps "
                                        "off them (false: limits only cap its length)")
+    steer_task: bool = option(True, "steered: the self-motion also climbs log psi of the "
+                                    "robot's own task Jacobian J_x^-1 J_q (the distance from "
+                                    "the robot's singularities, beside the extended "
+                                    "Jacobian's)")
 
 
 def global_candidates(model, options):
@@ -140,7 +144,7 @@ def adaptive_point(model, tolerance, options, closure):
     if steers(o, closure):
         return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                              o.coefficient_steps, o.newton_limit, o.final_steps,
-                             o.steer_measure, o.steer_speed, o.steer_limits)
+                             o.steer_measure, o.steer_speed, o.steer_limits, o.steer_task)
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
                                    o.proximal, closure)
@@ -163,6 +167,12 @@ class Adaptive(BatchedMethod):
         lookahead = o.lookahead if o.coefficient_steps and not self.steered else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
                                     o.lookahead_candidates + 1)
+        # A point that needs more than one call goes on with its coefficients and level held
+        # (interpreted: it runs only for such points).
+        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.closure,
+                                        o.final_steps if self.steered or o.coefficient_steps
+                                        else 0, o.newton_limit,
+                                        0.0 if self.steered else o.proximal))
         psi, compiled = compile_function(psi_function(model, self.candidates.T),
                                          settings.compile)
         self.psi = Kernel(psi)
@@ -257,7 +267,7 @@ class Adaptive(BatchedMethod):
         if accepted(out, max_iterations=budget):
             return out
         if healthy(out):
-            return self._continue(out, 0, target, budget)
+            return self._continue(out, 0, target, f_start, budget)
         return None
 
     def solve_points(self, q, x, k, f_previous):
@@ -285,7 +295,7 @@ class Adaptive(BatchedMethod):
         o = self.options
         point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
                             o.coefficient_steps, o.newton_limit, o.steer_measure, o.steer_speed,
-                            o.steer_limits)
+                            o.steer_limits, o.steer_task)
         kernels = PointKernels(point, o.chunk, self.settings.compile)
         self.compiled = self.compiled and kernels.compiled
         return kernels
@@ -305,7 +315,7 @@ class Adaptive(BatchedMethod):
             return self._chunk_results(out, good)
         # The first point stopped short: go on to the same levels with the same coefficients
         # (levels_point at w = 1).
-        return self._go_on(out, out.f_next[:, 0], out.level[:, 0], 1.0, k)
+        return self._go_on(out, out.f_next[:, 0], out.level[:, 0], k)
 
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
@@ -322,19 +332,21 @@ class Adaptive(BatchedMethod):
         span.done(good, count)
         if good:
             return self._chunk_results(out, good)
-        # The first point stopped short: go on iterating it with the single-point kernel.
-        return self._go_on(out, f[0], c[0], w[0], k)
+        # The first point stopped short: go on iterating it to the level it aimed at from
+        # where it started, (1 - w) h_f(q) + w c, held.
+        level = (1 - w[0]) * self.model.constraints(q, f[0]) + w[0] * c[0]
+        return self._go_on(out, f[0], level, k)
 
-    def _go_on(self, out, f, c, w, k):
+    def _go_on(self, out, f, level, k):
         """Point ``k``, stopped short in ``out``, iterated on from there with the levels
-        kernel (coefficients f, levels c, weight w) within ``max_iterations``; [] where it is
-        not reached."""
+        kernel (coefficients f and the constraint ``level`` the point aimed at, held) within
+        ``max_iterations``; [] where it is not reached."""
         total = 0
         while healthy(out) and total < self.settings.max_iterations:
             total += int(out.iterations[0, 0])
             qk, xk = out.q_next[:, 0], out.x_next[:, 0]
             # Go on from the iterate reached (it is also the root to start from once locked).
-            out = self.levels.single.named(qk, xk, f, c, min(w, 1.0), qk, self.targets[k])
+            out = self.levels.single.named(qk, xk, f, level, 1.0, qk, self.targets[k])
             if accepted(out, max_iterations=self.settings.max_iterations - total):
                 out.iterations[0, 0] += total
                 return self._chunk_results(out, 1)
@@ -360,7 +372,7 @@ class Adaptive(BatchedMethod):
             span.done(good, count)
             if not self.steered:    # steered, the kernel ranks the box at every point
                 good = self._up_to_low(out, good, k)
-            kept = self._kept(out, good, k)
+            kept = self._kept(out, good, k, f_previous)
             if kept is not None:
                 jump = self._first_jump(q, kept)
                 if jump is None:

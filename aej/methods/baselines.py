@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PointFailure
+from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import PSI_FLOOR, baseline_point
 from .base import PointResult
@@ -43,6 +44,13 @@ class Baseline(BatchedMethod):
                                settings.damping, settings.adaptive_damping,
                                settings.nullspace_gain or 0.0, settings.nullspace_objective)
         self.kernels = PointKernels(point, options.chunk, settings.compile)
+        if self.rule == "nullspace":
+            # The secondary step belongs to a point's first iteration: a point that needs
+            # more than one call goes on with the pseudoinverse steps alone (interpreted:
+            # it runs only for such points).
+            self.resume = Kernel(baseline_point(model, "pinv", settings.tolerance,
+                                                options.unroll, settings.damping, False, 0.0,
+                                                settings.nullspace_objective))
 
     @property
     def ci_matrix(self):
@@ -66,7 +74,7 @@ class Baseline(BatchedMethod):
 
     def solve_points(self, q, x, k, f_previous):
         out, good = self.solve_chunk(q, f_previous, x, k)
-        kept = self._kept(out, good, k)
+        kept = self._kept(out, good, k, f_previous)
         if kept is not None:
             return kept
         psi = out.psi_min[0, 0]

@@ -2,8 +2,9 @@
 
 A chunk kernel follows up to ``chunk`` points from the current posture; the
 cleanly solved prefix is kept. A point the kernel stopped short of (its
-``unroll`` iterations used up, nothing wrong on the way) is iterated on with
-the single-point kernel until it converges or ``max_iterations`` is spent.
+``unroll`` iterations used up, nothing wrong on the way) is iterated on from
+its iterate, with what its start fixed held (``_resume``), until it converges or
+``max_iterations`` is spent.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class BatchedMethod(Method):
     """A method whose ``kernels`` (a ``PointKernels``) solve runs of points."""
 
     kernels = None
+    resume = None       # a Kernel going on with a point from its iterate (``_resume``)
     _spans = None
 
     def begin(self, targets, q0=None, path=None):
@@ -57,25 +59,38 @@ class BatchedMethod(Method):
         span.done(good, count)
         return out, good
 
-    def _kept(self, out, good, k):
-        """The chunk's ``good`` leading points, or point ``k`` iterated on to convergence
-        where the kernel stopped short of it; None when neither."""
+    def _kept(self, out, good, k, anchor):
+        """The chunk's ``good`` leading points, or point ``k`` (which started from the
+        coefficients ``anchor``) iterated on to convergence where the kernel stopped short
+        of it; None when neither."""
         if good:
             return self._chunk_results(out, good)
         if healthy(out, 0):
-            more = self._continue(out, 0, self.targets[k])
+            more = self._continue(out, 0, self.targets[k], anchor)
             if more is not None:
                 return self._chunk_results(more, 1)
         return None
 
-    def _continue(self, out, j, target, budget=None):
+    def _resume(self, out, j, anchor):
+        """The kernel that goes on with point ``j`` of ``out`` from its iterate, and the
+        inputs its start fixed: (kernel, f, the inputs between x_guess and target). An
+        extended-Jacobian point holds the coefficients and the level it aimed at
+        (``held_point``), so that its answer does not depend on how its iterations are cut
+        into calls; another point goes on with its own kernel, or ``self.resume``."""
+        if "level" in out:
+            return self.resume, out.f_held[:, j], (out.level[:, j], anchor)
+        return self.resume or self.kernels.single, out.f_next[:, j], ()
+
+    def _continue(self, out, j, target, anchor, budget=None):
         """Go on iterating point ``j`` of a chained result from where the kernel stopped,
-        within ``budget`` iterations in all (default ``max_iterations``)."""
+        within ``budget`` iterations in all (default ``max_iterations``), with what the
+        point's start fixed held (``_resume``)."""
         budget = self.settings.max_iterations if budget is None else budget
-        q, f, x = out.q_next[:, j], out.f_next[:, j], out.x_next[:, j]
+        kernel, f, held = self._resume(out, j, anchor)
+        q, x = out.q_next[:, j], out.x_next[:, j]
         total = int(out.iterations[0, j])
         while total < budget:
-            step = self.kernels.one(q, f, x, target)
+            step = kernel.named(q, f, x, *held, target)
             total += int(step.iterations[0, 0])
             if step.psi_min[0, 0] <= PSI_FLOOR or not np.isfinite(step.q_next).all():
                 return None
@@ -84,7 +99,7 @@ class BatchedMethod(Method):
                 return step
             if step.iterations[0, 0] == 0:
                 return None
-            q, f, x = step.q_next[:, 0], step.f_next[:, 0], step.x_next[:, 0]
+            q, x = step.q_next[:, 0], step.x_next[:, 0]
         return None
 
     def _chunk_results(self, out, count):

@@ -19,32 +19,39 @@ import numpy as np
 from .. import parallel
 from ..driver import follow
 from ..grid import coefficient_grid, first_maximum
+from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
-from ..kernels.point import extended_jacobian_point
+from ..kernels.point import extended_jacobian_point, held_point
 from .base import Method
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
 
-def fixed_point(model, tolerance, closure):
+def fixed_point(model, tolerance, closure, unroll=BatchOptions().unroll):
     """The per-point kernel function ``fixed`` runs (``aej.export`` writes it as C)."""
-    return extended_jacobian_point(model, tolerance, BatchOptions().unroll, 0, closure=closure)
+    return extended_jacobian_point(model, tolerance, unroll, 0, closure=closure)
 
 
 @register("fixed")
 class Fixed(BatchedMethod):
     """Fixed coefficients, compiled; points the kernel does not finish go to plain RMC."""
 
+    Options = BatchOptions
+    options_key = "fixed"
+
     def __init__(self, model, settings, coefficients=None):
         super().__init__(model, settings)
-        point = fixed_point(model, settings.tolerance, self.closure)
-        self.kernels = PointKernels(point, BatchOptions().chunk, settings.compile)
+        o = self.options = settings.options_for(Fixed)
+        point = fixed_point(model, settings.tolerance, self.closure, o.unroll)
+        self.kernels = PointKernels(point, o.chunk, settings.compile)
+        # Interpreted: it runs only for points that need more than one call.
+        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.closure))
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
 
     def solve_points(self, q, x, k, f_previous):
         out, good = self.solve_chunk(q, self.f, x, k)
-        kept = self._kept(out, good, k)
+        kept = self._kept(out, good, k, self.f)
         if kept is not None:
             return kept
         return [self.solve_point(q, x, self.targets[k], self.f)]

@@ -1,0 +1,147 @@
+"""Real arms from URDF, out of the box: every method on each arm's own robot file.
+
+For each arm of a public robot-description package (``example-robot-data``, an optional
+development dependency: ``pip install example-robot-data``) the robot file is written by
+``aej-gen --from-urdf`` exactly as a user gets it, generated, and followed on a 5 cm
+horizontal circle about the tip at ``home``, three laps of 400 points, with the position
+task for every arm and the pose task for the arms of 7 joints or more. The start is solved
+from ``home`` (no joint given). Each method runs with ``solver: {method: NAME}`` and nothing
+else. Printed per arm, task and method: solved points, task GCI and CI min (the robot's own
+task Jacobian), the method's own matrix's CI min, drift at equal targets over the last lap,
+joint-limit violations, us/point; then the spread over arms of adaptive against the others.
+
+    python bench/arms.py [--arms panda,xarm7] [--methods pinv,nullspace,adaptive] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import aej  # noqa: E402
+from codegen import cli as gen_cli  # noqa: E402
+
+# (name, URDF under the package's robots/ folder, base link, tip link)
+ARMS = [
+    ("panda", "panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
+    ("xarm7", "xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
+    ("baxter_left", "baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
+    ("talos_left", "talos_data/robots/talos_left_arm.urdf", "arm_left_1_link",
+     "arm_left_7_link"),
+    ("tiago", "tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
+    ("pr2_left", "pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
+    ("ur5", "ur_description/urdf/ur5_robot.urdf", "base_link", "ee_link"),
+    ("kinova", "kinova_description/robots/kinova.urdf", "j2s6s200_link_base",
+     "j2s6s200_end_effector"),
+]
+METHODS = ("pinv", "nullspace", "adaptive")
+RADIUS, LAPS, PER_LAP = 0.05, 3, 400
+
+
+def robots_folder():
+    """The robots/ folder of the installed example-robot-data, or None."""
+    try:
+        import example_robot_data   # noqa: F401
+    except ImportError:
+        pass
+    for base in map(Path, sys.path):
+        candidate = base / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if candidate.is_dir():
+            return candidate
+    prefix = Path(sys.prefix) / "lib"
+    for candidate in prefix.glob("python*/site-packages/cmeel.prefix/share/example-robot-data/"
+                                 "robots"):
+        return candidate
+    return None
+
+
+def arm_robot(folder, work, name, urdf, base, tip, task):
+    """The generated model of the robot file ``aej-gen --from-urdf`` writes for an arm."""
+    robot = work / f"{name}_{task}.yaml"
+    if not robot.exists():
+        code = gen_cli.main(["--from-urdf", str(folder / urdf), "--base", base, "--tip", tip,
+                             "--task", task, "--out", str(robot)])
+        if code != 0:
+            return None
+        assert gen_cli.main([str(robot), "--out", str(work / "gen")]) == 0
+    return aej.load_robot(str(robot), work / "gen")
+
+
+def circle_task(model, method):
+    home = model.configurations["home"]
+    tip = model.task_position(home)
+    centre = list(map(float, tip))
+    return aej.Task(model, path={"kind": "circle", "center": centre, "radius": RADIUS,
+                                 "laps": LAPS, "points": LAPS * PER_LAP + 1},
+                    solver={"method": method})
+
+
+def drift(result, period):
+    q = result.joints
+    if len(q) <= period:
+        return None
+    return float(np.max(np.abs(q[-period:] - q[-2 * period:-period]))) if len(q) >= 2 * period \
+        else None
+
+
+def own_ci_min(result):
+    return float(np.min(result.ci)) if result.solved else None
+
+
+def run(arms, methods, work):
+    folder = robots_folder()
+    if folder is None:
+        print("example-robot-data is not installed: pip install example-robot-data")
+        return 1
+    rows = []
+    header = (f"{'arm':12} {'task':8} {'method':10} {'solved':>11} {'task GCI':>9} "
+              f"{'task min':>9} {'own min':>9} {'drift':>8} {'limits':>6} {'us/pt':>8}")
+    print(header)
+    for name, urdf, base, tip in ARMS:
+        if arms and name not in arms:
+            continue
+        for task_kind in ("position", "pose"):
+            model = arm_robot(folder, work, name, urdf, base, tip, task_kind)
+            if model is None:
+                continue
+            if task_kind == "pose" and model.n < 7:
+                continue
+            for method in methods:
+                task = circle_task(model, method)
+                result = aej.solve(task)
+                s = result.summary
+                limits = (s["limit_violations"] or {}).get("points", 0)
+                value = drift(result, PER_LAP)
+                rows.append((name, task_kind, method, s))
+                print(f"{name:12} {task_kind:8} {method:10} "
+                      f"{result.solved:>5}/{s['points']:<5} "
+                      f"{s['task_gci'] or 0:9.4f} {s['task_ci_min'] or 0:9.4f} "
+                      f"{own_ci_min(result) or 0:9.2e} "
+                      f"{value if value is not None else float('nan'):8.1e} {limits:>6} "
+                      f"{(s['time_per_point_s'] or 0) * 1e6:8.1f}", flush=True)
+    return rows
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--arms", default="", help="comma-separated arm names (default: all)")
+    p.add_argument("--methods", default=",".join(METHODS))
+    p.add_argument("--out", type=Path, default=None, help="folder for the robot files")
+    args = p.parse_args(argv)
+    work = args.out or Path(tempfile.mkdtemp(prefix="aej-arms-"))
+    work.mkdir(parents=True, exist_ok=True)
+    arms = [a for a in args.arms.split(",") if a]
+    rows = run(arms, args.methods.split(","), work)
+    return 0 if isinstance(rows, list) else rows
+
+
+if __name__ == "__main__":
+    sys.exit(main())
