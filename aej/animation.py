@@ -81,7 +81,7 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
         f = ("" if result.coefficients is None else "  " + ", ".join(
             f"{n}={v:.3g}" for n, v in zip(names, result.coefficients[k])))
         ax.set_title(f"{title}\npoint {k}/{len(targets) - 1}  CI {result.ci[k]:.3f}{f}",
-                     fontsize=9)
+                     fontsize=9, parse_math=False)
         return []
 
     movie = animation.FuncAnimation(fig, draw, frames=len(indices), blit=False)

@@ -77,7 +77,19 @@ _WORKS = {}
 
 @contextmanager
 def atomic_file(path):
-    """Yield a binary file object; on success it becomes ``path``, whole."""
+    """Yield a binary file object; on success it becomes ``path``, whole. An OSError on the
+    way (a full disk, a size limit, a folder in the way) names ``path``."""
+    try:
+        with _atomic_file(path) as handle:
+            yield handle
+    except OSError as exc:
+        if exc.filename == os.fspath(path):
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), os.fspath(path)) from None
+
+
+@contextmanager
+def _atomic_file(path):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     _sweep(path.parent)

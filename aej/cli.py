@@ -11,13 +11,17 @@ Writes DIR/<method>/summary.json, trajectory.csv and PNG plots per method (DIR i
 --out, or results/<task>; with several tasks DIR/<task>/<method>), and prints
 the methods side by side. Exit codes: 0 every point solved, 1 a path stopped
 at a point it could not solve (what was solved is written; --allow-incomplete
-makes this 0), 2 invalid input, 130 interrupted (what was solved is written).
+makes this 0), 2 invalid input, 3 an output file could not be written (a full disk,
+a folder in the way; what was written before it is complete), 130 interrupted (what
+was solved is written).
 """
 
 from __future__ import annotations
 
 import argparse
+import fcntl
 import os
+import secrets
 import re
 import sys
 import warnings
@@ -29,7 +33,8 @@ from . import parallel, plots, signals
 from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
-from .errors import AejError, SpecError
+from .errors import AejError, OutputError, SpecError
+from .files import read_regular
 from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
@@ -127,7 +132,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             print(f"warning: {task.name}: the start posture is near a singularity of the "
                   f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
                   f"its first steps may jump far", file=sys.stderr)
-    summaries, results, interrupted = [], [], False
+    summaries, results, interrupted, written = [], [], False, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
         try:
@@ -153,13 +158,18 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if result.failure and result.failure.get("reason") == "interrupted":
             interrupted = True
             break
+        written[name] = []
         if figures and result.solved:
             try:
-                _plots(task, result, run_dir)
-                if animate and not write_animation(result, run_dir / "animation.gif",
-                                                   f"{task.name} ({name})"):
-                    print(f"warning: {task.name} {name}: no animation.gif: {model.name} has no "
-                          f"drawing (give the robot file a 'drawing:' section)", file=sys.stderr)
+                written[name] = _plots(task, result, run_dir)
+                if animate:
+                    if write_animation(result, run_dir / "animation.gif",
+                                       f"{task.name} ({name})"):
+                        written[name].append("animation.gif")
+                    else:
+                        print(f"warning: {task.name} {name}: no animation.gif: {model.name} has "
+                              f"no drawing (give the robot file a 'drawing:' section)",
+                              file=sys.stderr)
             except KeyboardInterrupt:
                 interrupted = True
                 break
@@ -172,12 +182,14 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     if figures and len(results) > 1 and not interrupted:
         fig, axes = plots.figure(1, 1, (9, 3.8))
         plots.plot_compare_ci(results, axes[0, 0])
-        axes[0, 0].set_title(f"{task.name}: CI by method")
+        axes[0, 0].set_title(f"{task.name}: CI by method", parse_math=False)
         with signals.deferred():
             plots.save(fig, out_dir / "compare_ci.png")
     if figures:
-        runs = [(r.method, {p.name: p.read_bytes() for p in sorted((out_dir / r.method).iterdir())
-                            if p.suffix in (".png", ".gif")}) for r in results]
+        # Only the figures this run wrote, each read as the regular file it wrote (a link or
+        # a FIFO put in its place is left out, never followed or waited on).
+        runs = [(r.method, _figures_written(out_dir / r.method, written.get(r.method, [])))
+                for r in results]
         with signals.deferred():
             write_text(out_dir / "report.html", html_report(task.name, model.name, table, runs))
     if not quiet:
@@ -192,10 +204,29 @@ def _run_task_quietly(task_path, methods, out_dir, figures, generated):
 
 
 def _plots(task, result, run_dir):
+    """Write the run's figures; their file names."""
     title = f"{task.name} ({result.method})"
     held = {j: v for j, v in task.initial.items() if v != "auto"}
+    names = []
     for name, fig in plots.run_figures(result, title, held).items():
         plots.save(fig, run_dir / name)
+        names.append(name)
+    return names
+
+
+MAX_FIGURE_BYTES = 64 << 20
+
+
+def _figures_written(directory, names):
+    """{name: bytes} of the figures ``names`` in ``directory``, read without following links."""
+    out = {}
+    for name in names:
+        try:
+            out[name] = read_regular(directory / name, MAX_FIGURE_BYTES, "figure",
+                                     follow=False)
+        except SpecError as exc:
+            print(f"warning: report.html: {exc}; left out", file=sys.stderr)
+    return out
 
 
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
@@ -210,24 +241,38 @@ def output_dirs(tasks, out):
     base = out if out is not None else Path("results")
     taken, dirs = {}, []
     for path in tasks:
-        stem = path.stem if _SAFE_NAME.match(path.stem) and path.stem not in (".", "..") else "task"
+        stem = path.stem if _SAFE_NAME.fullmatch(path.stem) and path.stem not in (".", "..") else "task"
         count = taken.get(stem, 0) + 1
         taken[stem] = count
         dirs.append(base / (stem if count == 1 else f"{stem}-{count}"))
     return dirs
 
 
+_LOCKS = []     # the output folders, open and locked until the process ends
+
+
 def check_output_dir(directory):
-    """Refuse, before any work, a folder that is not one or cannot be written."""
+    """Refuse, before any work, a folder that is not one, cannot be written, or is being
+    written by another aej-run (each run holds an advisory lock on the folder itself, so
+    that nothing is left in it)."""
     if directory.exists() and not directory.is_dir():
         raise SpecError(f"--out {directory}: exists and is not a directory")
+    check = directory / f".aej-write-check-{os.getpid()}-{secrets.token_hex(4)}"
     try:
         directory.mkdir(parents=True, exist_ok=True)
-        with atomic_file(directory / ".aej-write-check"):
+        with atomic_file(check):
             pass
-        (directory / ".aej-write-check").unlink()
+        check.unlink()
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     except OSError as exc:
         raise SpecError(f"--out {directory}: cannot write there ({exc.strerror})") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise SpecError(f"--out {directory}: another aej-run is writing there; wait for it "
+                        f"or choose another folder") from None
+    _LOCKS.append(fd)
 
 
 def run_main(argv):
@@ -347,7 +392,7 @@ def ci_map_main(argv):
     posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q))
     fig, ax = plots.figure(1, 1, (6.5, 5.2))
     plots.plot_ci_map(chosen, axes, ci, best_values, ax[0, 0])
-    ax[0, 0].set_title(f"{model.name}: CI at {posture}")
+    ax[0, 0].set_title(f"{model.name}: CI at {posture}", parse_math=False)
     plots.save(fig, args.out / "ci_map.png")
     where = ", ".join(f"{c}={v:g}" for c, v in zip(chosen, best_values))
     print(f"{model.name} at {posture}: max CI {best_values[-1]:.6g} at {where} "
@@ -390,6 +435,12 @@ def main(argv=None):
     except AejError as exc:
         print(f"aej-run: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:
+        # Writing the outputs failed (the inputs are read and checked before any work).
+        where = exc.filename or "an output file"
+        print(f"aej-run: cannot write {where}: {exc.strerror or exc}; the files written "
+              f"before it are complete", file=sys.stderr)
+        return OutputError.exit_code
     except KeyboardInterrupt:
         print("aej-run: interrupted before anything was solved", file=sys.stderr)
         return signals.exit_code()

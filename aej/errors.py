@@ -20,6 +20,13 @@ class SpecError(AejError):
     exit_code = 2
 
 
+class OutputError(AejError):
+    """An output file could not be written (a full disk, a file size limit, a folder in the
+    way, no permission): what was written before it is complete."""
+
+    exit_code = 3
+
+
 class StaleModelError(SpecError):
     """A generated model no longer matches the robot file it came from."""
 

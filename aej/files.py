@@ -15,11 +15,15 @@ import stat
 from .errors import SpecError
 
 
-def read_regular(path, limit, what="file"):
-    """The bytes of the regular file at ``path``, at most ``limit`` of them, or SpecError."""
+def read_regular(path, limit, what="file", follow=True):
+    """The bytes of the regular file at ``path``, at most ``limit`` of them, or SpecError;
+    with ``follow`` false a symbolic link at ``path`` is refused, not followed."""
     path = os.fspath(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    if not follow:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        fd = os.open(path, flags)
     except OSError as exc:
         raise SpecError(f"{path}: cannot read {what}: {exc.strerror}") from None
     try:

@@ -58,18 +58,21 @@ class Model:
         self.functions = module.build()
         self.n, self.m = len(self.joints), len(self.task)
         self.r, self.p = self.n - self.m, len(self.coefficients)
+        self._forward = Kernel(self.functions["forward"]) if self.has_forward else None
+        # A pose task: the orientation coordinates, and the length its translational rows
+        # are divided by (``_task_length``), in the closure itself, so that every matrix
+        # built from it (J_q, S, J_eq) compares like with like.
+        self.orientation = tuple(self.task.index(t) for t in meta.get("orientation", ()))
+        self.task_length = self._task_length()
+        if self.orientation:
+            self._scale_closure()
         self._closure = Kernel(self.functions["closure"])
         self._rows = Kernel(self.functions["constraint_rows"])
         self._constraints = Kernel(self.functions["constraints"])
         self._jacobians = Kernel(self.functions["jacobians"])
-        self._forward = Kernel(self.functions["forward"]) if self.has_forward else None
         self.drawing = meta.get("drawing")   # {"points": names, "links": [[i, j], ...]} or None
         self._drawing = Kernel(self.functions["drawing"]) if "drawing" in self.functions else None
         self._linearization = Kernel(self._linearization_function())
-        # The task measure (``task_ci``): the orientation coordinates of a pose task, and the
-        # length its translational rows are divided by.
-        self.orientation = tuple(self.task.index(t) for t in meta.get("orientation", ()))
-        self.task_length = self._task_length()
         self._task_jacobians = None
 
     # -- composed CasADi functions ------------------------------------------
@@ -93,6 +96,30 @@ class Model:
         length = float(np.linalg.norm(x[position]))
         return length if np.isfinite(length) and length > 1e-9 else 1.0
 
+    @property
+    def row_scale(self):
+        """The closure's row factors: 1 / task_length for the translational rows of a pose
+        task, 1 for the others (the generated closure's rows times these are the model's)."""
+        return np.array([1.0 if i in self.orientation else 1.0 / self.task_length
+                         for i in range(self.m)])
+
+    def _row_scale(self):
+        return ca.DM(self.row_scale)
+
+    def _scale_closure(self):
+        """F(x, q) -> D F(x, q), D = diag(``_row_scale``), and its Jacobians with it: the same
+        roots and RMC steps (D multiplies both sides of J_eq dq = [J_x e; lower]), and
+        dimensionless rows."""
+        x, q = ca.SX.sym("x", self.m), ca.SX.sym("q", self.n)
+        D = ca.diag(self._row_scale())
+        closure, jacobians = self.functions["closure"], self.functions["jacobians"]
+        J_x, J_q = jacobians(x, q)
+        self.functions["closure"] = ca.Function(
+            closure.name(), [x, q], [D @ closure(x, q)], closure.name_in(), closure.name_out())
+        self.functions["jacobians"] = ca.Function(
+            jacobians.name(), [x, q], [D @ J_x, D @ J_q], jacobians.name_in(),
+            jacobians.name_out())
+
     def _task_jacobian_function(self, count):
         """(x, q), ``count`` points as columns -> the task Jacobian J_x^-1 J_q of each, its
         translational rows divided by ``task_length`` for a pose task (m x n count)."""
@@ -100,9 +127,7 @@ class Model:
         J_x, J_q = self.functions["jacobians"](x, q)
         J = ca.solve(J_x, J_q)
         if self.orientation:
-            scale = ca.DM([1.0 if i in self.orientation else 1.0 / self.task_length
-                           for i in range(self.m)])
-            J = ca.diag(scale) @ J
+            J = ca.diag(self._row_scale()) @ J
         single = ca.Function(f"{self.name}_task_jacobian", [x, q], [J], ["x", "q"], ["J"])
         return single.map(count)
 

@@ -65,9 +65,11 @@ def read_options(cls, field, extra=(), **given):
     if not field.present:
         return cls(**values)
     field.mapping((), tuple(names) + tuple(extra))
-    for name, spec, _ in options_of(cls):
+    for name, spec, default in options_of(cls):
         if field[name].present:
-            values[name] = read_value(field[name], spec)
+            # null is the default of an option whose default is "decided by aej" (None)
+            values[name] = (None if default is None and field[name].value is None
+                            else read_value(field[name], spec))
     return cls(**values)
 
 

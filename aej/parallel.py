@@ -37,7 +37,7 @@ def client():
 
         if _config["scheduler"]:
             address = _config["scheduler"]
-            if not _ADDRESS.match(address):
+            if not _ADDRESS.fullmatch(address):
                 raise SpecError(f"--scheduler {address!r}: expected HOST:PORT or "
                                 f"tcp://HOST:PORT")
             try:

@@ -206,23 +206,23 @@ def run_figures(result, title, held=None):
     rows, cols = _grid(model.n)
     fig, axes = figure(rows, cols, (5 * cols, 2.6 * rows), sharex=True)
     plot_joints(result, axes)
-    fig.suptitle(f"{title}: joint variables")
+    fig.suptitle(f"{title}: joint variables", parse_math=False)
     figures["joints.png"] = fig
     two_d = model.m >= 2
     fig, axes = figure(1, 2 if two_d else 1, (12 if two_d else 7, 4))
     plot_ci(result, axes[0, 0])
     if two_d and result.solved:
         plot_ci_over_targets(result, axes[0, 1])
-    fig.suptitle(f"{title}: conditioning index")
+    fig.suptitle(f"{title}: conditioning index", parse_math=False)
     figures["ci.png"] = fig
     if result.coefficients is not None:
         fig, axes = figure(model.p, 1, (8, 2.4 * model.p), sharex=True)
         plot_coefficients(result, axes)
-        fig.suptitle(f"{title}: coefficients")
+        fig.suptitle(f"{title}: coefficients", parse_math=False)
         figures["coefficients.png"] = fig
     if model.m >= 2:
         fig, axes = figure(1, 1, (6.5, 6))
         plot_path(result, axes[0, 0], held)
-        axes[0, 0].set_title(f"{title}: path")
+        axes[0, 0].set_title(f"{title}: path", parse_math=False)
         figures["path.png"] = fig
     return figures

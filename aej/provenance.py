@@ -46,7 +46,7 @@ class Header:
 
 def plain_path(text):
     """Whether ``text`` can stand in a header line (printable, no backquote, bounded)."""
-    return bool(_PLAIN_PATH.match(text)) and text.isprintable()
+    return bool(_PLAIN_PATH.fullmatch(text)) and text.isprintable()
 
 
 def digest(data):

@@ -67,8 +67,9 @@ def to_json(value):
 def write_run(directory, result):
     """``summary.json`` and ``trajectory.csv`` of one run, in ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
-    write_text(directory / "summary.json", to_json(result.summary))
+    # The trajectory first: a summary is there only beside the trajectory it describes.
     write_chunks(directory / "trajectory.csv", trajectory_rows(result))
+    write_text(directory / "summary.json", to_json(result.summary))
 
 
 def _fmt(value, kind="g"):

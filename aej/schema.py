@@ -129,7 +129,7 @@ class Field:
     def name(self):
         """An identifier usable as a symbol: letters, digits, '_', not reserved."""
         value = self.value
-        if not isinstance(value, str) or not _IDENTIFIER.match(value) or len(value) > MAX_NAME_LENGTH:
+        if not isinstance(value, str) or not _IDENTIFIER.fullmatch(value) or len(value) > MAX_NAME_LENGTH:
             raise self.error(f"{_show(value)} is not a valid name; names start with a letter and "
                              f"hold letters, digits and '_' (at most {MAX_NAME_LENGTH} characters)")
         check_name(value, self.error)

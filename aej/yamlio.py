@@ -67,7 +67,7 @@ def dotted(keys):
             out += f"[{key}]"
         else:
             text = str(key)
-            if not _PLAIN_KEY.match(text):
+            if not _PLAIN_KEY.fullmatch(text):
                 text = repr(text[:40])
             out += ("." if out else "") + text
     return out

@@ -34,8 +34,7 @@ ARMS = [
     ("panda", "panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
     ("xarm7", "xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
     ("baxter_left", "baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
-    ("talos_left", "talos_data/robots/talos_left_arm.urdf", "arm_left_1_link",
-     "arm_left_7_link"),
+    ("talos_left", "talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link"),
     ("tiago", "tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
     ("pr2_left", "pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
     ("ur5", "ur_description/urdf/ur5_robot.urdf", "base_link", "ee_link"),
@@ -84,16 +83,12 @@ def circle_task(model, method):
                     solver={"method": method})
 
 
-def drift(result, period):
+def lap_drift(result, period):
+    """The largest joint difference at equal targets between the last lap and the one before."""
     q = result.joints
-    if len(q) <= period:
+    if len(q) < 2 * period + 1:
         return None
-    return float(np.max(np.abs(q[-period:] - q[-2 * period:-period]))) if len(q) >= 2 * period \
-        else None
-
-
-def own_ci_min(result):
-    return float(np.min(result.ci)) if result.solved else None
+    return float(np.max(np.abs(q[-period:] - q[-2 * period - 1:-period - 1][-period:])))
 
 
 def run(arms, methods, work):
@@ -102,32 +97,65 @@ def run(arms, methods, work):
         print("example-robot-data is not installed: pip install example-robot-data")
         return 1
     rows = []
+    print("drift: the summary's last period (as aej-run's table); lap drift: the last lap "
+          "against the one before it, at equal targets")
     header = (f"{'arm':12} {'task':8} {'method':10} {'solved':>11} {'task GCI':>9} "
-              f"{'task min':>9} {'own min':>9} {'drift':>8} {'limits':>6} {'us/pt':>8}")
+              f"{'task min':>9} {'own min':>9} {'drift':>8} {'lap drift':>9} {'limits':>6} "
+              f"{'us/pt':>8}")
     print(header)
     for name, urdf, base, tip in ARMS:
         if arms and name not in arms:
             continue
         for task_kind in ("position", "pose"):
+            if task_kind == "pose" and rows and rows[-1][0] == name and rows[-1][4] < 7:
+                continue
             model = arm_robot(folder, work, name, urdf, base, tip, task_kind)
             if model is None:
                 continue
-            if task_kind == "pose" and model.n < 7:
-                continue
             for method in methods:
-                task = circle_task(model, method)
-                result = aej.solve(task)
+                result = aej.solve(circle_task(model, method))
                 s = result.summary
                 limits = (s["limit_violations"] or {}).get("points", 0)
-                value = drift(result, PER_LAP)
-                rows.append((name, task_kind, method, s))
+                cyclic = s["cyclicity"] or {}
+                last = cyclic.get("last_period", float("nan"))
+                lap = lap_drift(result, PER_LAP)
+                rows.append((name, task_kind, method, s, model.n))
                 print(f"{name:12} {task_kind:8} {method:10} "
                       f"{result.solved:>5}/{s['points']:<5} "
                       f"{s['task_gci'] or 0:9.4f} {s['task_ci_min'] or 0:9.4f} "
-                      f"{own_ci_min(result) or 0:9.2e} "
-                      f"{value if value is not None else float('nan'):8.1e} {limits:>6} "
-                      f"{(s['time_per_point_s'] or 0) * 1e6:8.1f}", flush=True)
+                      f"{float(np.min(result.ci)) if result.solved else 0:9.2e} "
+                      f"{last:8.1e} {lap if lap is not None else float('nan'):9.1e} "
+                      f"{limits:>6} {(s['time_per_point_s'] or 0) * 1e6:8.1f}", flush=True)
+    spread(rows)
     return rows
+
+
+def spread(rows):
+    """adaptive against the best classic solver on the task GCI, and its time against pinv's,
+    over the arms: min / median / max per task kind."""
+    by = {(r[0], r[1], r[2]): r[3] for r in rows}
+    for kind in ("position", "pose"):
+        margins, ratios, ahead, count = [], [], 0, 0
+        for (name, task_kind, method), s in by.items():
+            if task_kind != kind or method != "adaptive":
+                continue
+            others = [by[(name, kind, m)] for m in ("pinv", "nullspace") if (name, kind, m) in by]
+            if not others or s["task_gci"] is None:
+                continue
+            best = max(o["task_gci"] or 0 for o in others)
+            margins.append(s["task_gci"] - best)
+            ahead += s["task_gci"] >= best
+            count += 1
+            pinv = by.get((name, kind, "pinv"))
+            if pinv and pinv["time_per_point_s"]:
+                ratios.append(s["time_per_point_s"] / pinv["time_per_point_s"])
+        if margins:
+            print(f"{kind}: adaptive's task GCI minus the best of pinv and nullspace over "
+                  f"{count} arms: {min(margins):+.4f} / {np.median(margins):+.4f} / "
+                  f"{max(margins):+.4f} (min / median / max); ahead or equal on {ahead}")
+        if ratios:
+            print(f"{kind}: adaptive's time per point over pinv's: {min(ratios):.2f} / "
+                  f"{np.median(ratios):.2f} / {max(ratios):.2f}")
 
 
 def main(argv=None):

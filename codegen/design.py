@@ -186,6 +186,7 @@ class Design:
     scale: np.ndarray         # per joint: 1, or the base-to-tip distance for a prismatic one
     best_ci: float            # the CI of S at home with F0
     length: float             # the base-to-tip distance at home
+    row_scale: float          # the constraints' factor: the RMS singular value of J at home
 
 
 def design(arm, limits, m):
@@ -205,4 +206,6 @@ def design(arm, limits, m):
     low = np.minimum(-BOX, np.floor(F0 - MARGIN))
     high = np.maximum(BOX, np.ceil(F0 + MARGIN))
     S = J[:, b] - J[:, a] @ F0
-    return Design(home, home_ci, a, b, F0, low, high, scale, conditioning_index(S), length)
+    row_scale = float(np.round(np.sqrt(np.trace(J @ J.T) / m), 4))
+    return Design(home, home_ci, a, b, F0, low, high, scale, conditioning_index(S), length,
+                  row_scale)

@@ -29,6 +29,8 @@ from aej.errors import SpecError
 from aej.files import read_regular
 
 MAX_URDF_BYTES = 4 << 20
+# Lengths, angles and limits beyond this are no robot's, and would overflow the printer.
+MAX_MAGNITUDE = 1e6
 MOVING = ("revolute", "continuous", "prismatic")
 TAKEN = MOVING + ("fixed",)
 
@@ -60,6 +62,9 @@ class _Lines(ElementTree.TreeBuilder):
 
 def parse(path):
     """(root element, line of each element) of the URDF at ``path``."""
+    if os.fspath(path).endswith(".xacro"):
+        raise SpecError(f"{path}: a xacro file, not a URDF: run xacro first "
+                        f"(xacro {os.path.basename(os.fspath(path))} > robot.urdf)")
     raw = read_regular(path, MAX_URDF_BYTES, "URDF file")
     builder = _Lines()
     parser = DefusedXMLParser(target=builder, forbid_dtd=True, forbid_entities=True,
@@ -79,7 +84,7 @@ def parse(path):
     return root, builder.lines
 
 
-def _numbers(path, lines, element, attribute, count, default=None):
+def _numbers(path, lines, element, attribute, count, default=None, bounded=True):
     text = element.get(attribute)
     where = f"{path}:{lines.get(id(element), '?')}: <{element.tag}> {attribute}"
     if text is None:
@@ -97,6 +102,9 @@ def _numbers(path, lines, element, attribute, count, default=None):
             raise SpecError(f"{where}: {part[:20]!r} is not a number") from None
         if not math.isfinite(value):
             raise SpecError(f"{where}: {part[:20]!r} is not a finite number")
+        if bounded and abs(value) > MAX_MAGNITUDE:
+            raise SpecError(f"{where}: {part[:20]!r} is larger than {MAX_MAGNITUDE:g} in "
+                            f"magnitude (metres, radians): not a robot's")
         values.append(value)
     return tuple(values)
 
@@ -117,15 +125,34 @@ def chain_joints(path, base, tip):
         if name in names:
             raise SpecError(f"{where}: joint '{name[:40]}' is defined twice")
         names.add(name)
-        by_child[child.get("link")] = (joint, parent.get("link"))
-    chain, link = [], tip
+        child_link = child.get("link")
+        if child_link in by_child:
+            raise SpecError(f"{where}: link '{str(child_link)[:40]}' is already the child of "
+                            f"joint '{by_child[child_link][0].get('name')[:40]}'; a link has "
+                            f"one parent joint")
+        by_child[child_link] = (joint, parent.get("link"))
+    links = [link.get("name") for link in root.findall("link") if link.get("name")]
+    for joint, parent in by_child.values():
+        for name in (parent, joint.find("child").get("link")):
+            if name and name not in links:
+                links.append(name)
+    for role, name in (("base", base), ("tip", tip)):
+        if name not in links:
+            shown = ", ".join(links[:40]) + (", ..." if len(links) > 40 else "")
+            raise SpecError(f"{path}: no link '{name[:60]}' (--{role}); links: {shown}")
+    chain, link, seen = [], tip, {tip}
     while link != base:
         if link not in by_child:
-            raise SpecError(f"{path}: no chain of joints from link '{base}' to link '{tip}' "
-                            f"('{link}' has no parent joint)")
+            raise SpecError(f"{path}: no chain of joints from link '{base}' to link '{tip}': "
+                            f"'{link}' is a root of the tree, and '{base}' is not on the way "
+                            f"to it")
         joint, parent = by_child[link]
         chain.append(joint)
         link = parent
+        if link in seen:
+            raise SpecError(f"{path}: the joints above link '{tip}' form a cycle through link "
+                            f"'{str(link)[:40]}': a URDF is a tree")
+        seen.add(link)
         if len(chain) > 64:
             raise SpecError(f"{path}: the chain from '{base}' to '{tip}' has more than 64 joints")
     chain.reverse()
@@ -146,11 +173,16 @@ def chain_joints(path, base, tip):
             rpy = _numbers(path, lines, origin, "rpy", 3, (0.0, 0.0, 0.0))
         axis = (1.0, 0.0, 0.0)
         if joint.find("axis") is not None:
-            axis = _numbers(path, lines, joint.find("axis"), "xyz", 3, (1.0, 0.0, 0.0))
-        norm = math.sqrt(sum(a * a for a in axis))
-        if kind in MOVING and norm == 0:
+            axis = _numbers(path, lines, joint.find("axis"), "xyz", 3, (1.0, 0.0, 0.0),
+                            bounded=False)
+        # Scaled by its largest entry first: the norm of (1e200, 0, 0) does not overflow.
+        largest = max(abs(a) for a in axis)
+        if kind in MOVING and largest == 0:
             raise SpecError(f"{where}: the axis is zero")
-        axis = tuple(a / norm for a in axis) if norm else axis
+        if largest:
+            axis = tuple(a / largest for a in axis)
+            norm = math.sqrt(sum(a * a for a in axis))
+            axis = tuple(a / norm for a in axis)
         limits = None
         limit = joint.find("limit")
         if kind in ("revolute", "prismatic") and limit is not None:
@@ -284,7 +316,7 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
             coefficient_lines.append(
                 f"  {coefficient}: {{range: [{d.low[i - 1, j - 1]:g}, {d.high[i - 1, j - 1]:g}], "
                 f"step: 0.5, fixed: {d.fixed[i - 1, j - 1] + 0.0:.4g}}}   # on {names[b]}")
-        lines.append(f"  - {' + '.join(parts)}")
+        lines.append(f"  - {d.row_scale:g}*({' + '.join(parts)})")
     lines.append("coefficients:")
     lines += coefficient_lines
     lines += ["conditioning:", f"  eliminate: [{', '.join(names[a] for a in d.eliminate)}]",

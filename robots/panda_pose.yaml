@@ -1,6 +1,12 @@
 # Franka Emika Panda, 7 revolute joints, from its published (modified, Craig) DH
 # parameters, flange included; full pose task (m = 6, r = 1): position and the
 # orientation relative to the home orientation (see README, "Serial chains").
+# The constraints, coefficients, eliminated joints and home follow aej-gen --from-urdf's
+# principle (README, "Adding your arm"; codegen/design.py), as it writes them for
+# robots/panda.urdf from panda_link0 to panda_link8: home is the posture of best-conditioned
+# task Jacobian within the middle half of every joint's range; the eliminated joints
+# parameterize the null space there best; each constraint is linear in every kept joint,
+# its coefficients fixed where its rows span that null space.
 name: panda_pose
 description: Franka Emika Panda, flange pose task (position and orientation)
 joints: [q1, q2, q3, q4, q5, q6, q7]
@@ -19,14 +25,17 @@ chain:
   position: [px, py, pz]
   orientation: [ox, oy, oz]
   reference: home
-constraints:    # a normalized q4, weighed against joint-limit basis functions ((q - q_mid)/range)^2
-  - (q4 + 1.5708)/3.002 + f1*((q1 - 0.0)/5.7946)**2 + f2*((q2 - 0.0)/3.5256)**2 + f3*((q6 - 1.8675)/3.77)**2
+constraints:
+  - (q1 + 0.579476083) + f1_1*(q2 - 0.7959266904) + f1_2*(q3 - 0.06890440045) + f1_3*(q4 + 2.3213) + f1_4*(q5 - 0.09567244208) + f1_5*(q6 - 0.925) + f1_6*(q7 + 0.4834782218)
 coefficients:
-  f1: {range: [-4, 4], step: 0.5, fixed: 1}
-  f2: {range: [-4, 4], step: 0.5, fixed: 1}
-  f3: {range: [-4, 4], step: 0.5, fixed: 1}
+  f1_1: {range: [-2, 2], step: 0.5, fixed: -0.0456}   # on q2
+  f1_2: {range: [-2, 2], step: 0.5, fixed: -0.7572}   # on q3
+  f1_3: {range: [-2, 2], step: 0.5, fixed: 0.0167}   # on q4
+  f1_4: {range: [-2, 2], step: 0.5, fixed: 0.0874}   # on q5
+  f1_5: {range: [-2, 2], step: 0.5, fixed: -0.0635}   # on q6
+  f1_6: {range: [-2, 2], step: 0.5, fixed: -0.6596}   # on q7
 conditioning:
-  eliminate: [q4]
+  eliminate: [q1]
 limits:
   q1: [-2.8973, 2.8973]
   q2: [-1.7628, 1.7628]
@@ -36,5 +45,5 @@ limits:
   q6: [-0.0175, 3.7525]
   q7: [-2.8973, 2.8973]
 configurations:
-  home: {q1: 0.0, q2: -0.785398, q3: 0.0, q4: -2.356194, q5: 0.0, q6: 1.570796, q7: 0.785398}
+  home: {q1: -0.579476083, q2: 0.7959266904, q3: 0.06890440045, q4: -2.3213, q5: 0.09567244208, q6: 0.925, q7: -0.4834782218}
   singular: {q1: 0.0, q2: 0.0, q3: 0.0, q4: 0.0, q5: 0.0, q6: 2.4533237880605, q7: 0.0}   # position Jacobian of rank 2 (found numerically)

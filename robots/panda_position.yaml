@@ -1,5 +1,11 @@
 # Franka Emika Panda, 7 revolute joints, from its published (modified, Craig) DH
 # parameters, flange included; position task (m = 3, r = 4).
+# The constraints, coefficients, eliminated joints and home follow aej-gen --from-urdf's
+# principle (README, "Adding your arm"; codegen/design.py), as it writes them for
+# robots/panda.urdf from panda_link0 to panda_link8: home is the posture of best-conditioned
+# task Jacobian within the middle half of every joint's range; the eliminated joints
+# parameterize the null space there best; each constraint is linear in every kept joint,
+# its coefficients fixed where its rows span that null space.
 name: panda_position
 description: Franka Emika Panda, flange position task
 joints: [q1, q2, q3, q4, q5, q6, q7]
@@ -16,18 +22,26 @@ chain:
     - {a: 0.088, alpha: pi/2, d: 0, joint: q7}
   tool: {d: 0.107}
   position: [px, py, pz]
-constraints:    # a normalized joint, weighed against joint-limit basis functions ((q - q_mid)/range)^2
-  - (q3 - 0.0)/5.7946 + f1*((q1 - 0.0)/5.7946)**2
-  - (q5 - 0.0)/5.7946 + f2*((q2 - 0.0)/3.5256)**2
-  - (q6 - 1.8675)/3.77 + f3*((q4 + 1.5708)/3.002)**2
-  - (q7 - 0.0)/5.7946 + f4*((q2 - 0.0)/3.5256)**2
+constraints:
+  - (q1 + 0.4318831158) + f1_1*(q2 + 0.7764480756) + f1_2*(q3 + 0.007123950931) + f1_3*(q4 + 2.3213)
+  - (q5 - 0.01922326864) + f2_1*(q2 + 0.7764480756) + f2_2*(q3 + 0.007123950931) + f2_3*(q4 + 2.3213)
+  - (q6 - 0.925) + f3_1*(q2 + 0.7764480756) + f3_2*(q3 + 0.007123950931) + f3_3*(q4 + 2.3213)
+  - (q7 - 0.4838203389) + f4_1*(q2 + 0.7764480756) + f4_2*(q3 + 0.007123950931) + f4_3*(q4 + 2.3213)
 coefficients:
-  f1: {range: [-4, 4], step: 1, fixed: 1}
-  f2: {range: [-4, 4], step: 1, fixed: 1}
-  f3: {range: [-4, 4], step: 1, fixed: 1}
-  f4: {range: [-4, 4], step: 1, fixed: 1}
-conditioning:   # q7 does not move the flange and the arm is planar at home: keep q1, q2, q4
-  eliminate: [q3, q5, q6, q7]
+  f1_1: {range: [-2, 2], step: 0.5, fixed: 0.0007}   # on q2
+  f1_2: {range: [-2, 2], step: 0.5, fixed: -0.6938}   # on q3
+  f1_3: {range: [-2, 2], step: 0.5, fixed: 0}   # on q4
+  f2_1: {range: [-2, 2], step: 0.5, fixed: -0.0012}   # on q2
+  f2_2: {range: [-2, 2], step: 0.5, fixed: -0.42}   # on q3
+  f2_3: {range: [-2, 2], step: 0.5, fixed: -0.0095}   # on q4
+  f3_1: {range: [-2, 2], step: 0.5, fixed: -0.5189}   # on q2
+  f3_2: {range: [-2, 2], step: 0.5, fixed: 0.0004}   # on q3
+  f3_3: {range: [-2, 2], step: 0.5, fixed: -0.3274}   # on q4
+  f4_1: {range: [-2, 2], step: 0.5, fixed: 0}   # on q2
+  f4_2: {range: [-2, 2], step: 0.5, fixed: 0}   # on q3
+  f4_3: {range: [-2, 2], step: 0.5, fixed: 0}   # on q4
+conditioning:
+  eliminate: [q1, q5, q6, q7]
 limits:
   q1: [-2.8973, 2.8973]
   q2: [-1.7628, 1.7628]
@@ -37,5 +51,5 @@ limits:
   q6: [-0.0175, 3.7525]
   q7: [-2.8973, 2.8973]
 configurations:
-  home: {q1: 0.0, q2: -0.785398, q3: 0.0, q4: -2.356194, q5: 0.0, q6: 1.570796, q7: 0.785398}
+  home: {q1: -0.4318831158, q2: -0.7764480756, q3: -0.007123950931, q4: -2.3213, q5: 0.01922326864, q6: 0.925, q7: 0.4838203389}
   singular: {q1: 0.0, q2: 0.0, q3: 0.0, q4: 0.0, q5: 0.0, q6: 2.4533237880605, q7: 0.0}   # position Jacobian of rank 2 (found numerically)

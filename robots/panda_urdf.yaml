@@ -1,6 +1,12 @@
 # Franka Emika Panda from its URDF (robots/panda.urdf, Franka's published joint
 # origins, axes and limits), flange position task (m = 3, r = 4): the same robot,
 # constraints and configurations as panda_position, which is built from the DH table.
+# The constraints, coefficients, eliminated joints and home follow aej-gen --from-urdf's
+# principle (README, "Adding your arm"; codegen/design.py), as it writes them for
+# robots/panda.urdf from panda_link0 to panda_link8: home is the posture of best-conditioned
+# task Jacobian within the middle half of every joint's range; the eliminated joints
+# parameterize the null space there best; each constraint is linear in every kept joint,
+# its coefficients fixed where its rows span that null space.
 name: panda_urdf
 description: Franka Emika Panda from its URDF, flange position task
 joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
@@ -10,18 +16,26 @@ chain:          # the joints from the base link to the flange, from the URDF
   base: panda_link0
   tip: panda_link8
   position: [px, py, pz]
-constraints:    # a normalized joint, weighed against joint-limit basis functions ((q - q_mid)/range)^2
-  - (panda_joint3 - 0.0)/5.7946 + f1*((panda_joint1 - 0.0)/5.7946)**2
-  - (panda_joint5 - 0.0)/5.7946 + f2*((panda_joint2 - 0.0)/3.5256)**2
-  - (panda_joint6 - 1.8675)/3.77 + f3*((panda_joint4 + 1.5708)/3.002)**2
-  - (panda_joint7 - 0.0)/5.7946 + f4*((panda_joint2 - 0.0)/3.5256)**2
+constraints:
+  - (panda_joint1 + 0.4318831158) + f1_1*(panda_joint2 + 0.7764480756) + f1_2*(panda_joint3 + 0.007123950931) + f1_3*(panda_joint4 + 2.3213)
+  - (panda_joint5 - 0.01922326864) + f2_1*(panda_joint2 + 0.7764480756) + f2_2*(panda_joint3 + 0.007123950931) + f2_3*(panda_joint4 + 2.3213)
+  - (panda_joint6 - 0.925) + f3_1*(panda_joint2 + 0.7764480756) + f3_2*(panda_joint3 + 0.007123950931) + f3_3*(panda_joint4 + 2.3213)
+  - (panda_joint7 - 0.4838203389) + f4_1*(panda_joint2 + 0.7764480756) + f4_2*(panda_joint3 + 0.007123950931) + f4_3*(panda_joint4 + 2.3213)
 coefficients:
-  f1: {range: [-4, 4], step: 1, fixed: 1}
-  f2: {range: [-4, 4], step: 1, fixed: 1}
-  f3: {range: [-4, 4], step: 1, fixed: 1}
-  f4: {range: [-4, 4], step: 1, fixed: 1}
-conditioning:   # panda_joint7 does not move the flange and the arm is planar at home: keep panda_joint1, panda_joint2, panda_joint4
-  eliminate: [panda_joint3, panda_joint5, panda_joint6, panda_joint7]
+  f1_1: {range: [-2, 2], step: 0.5, fixed: 0.0007}   # on panda_joint2
+  f1_2: {range: [-2, 2], step: 0.5, fixed: -0.6938}   # on panda_joint3
+  f1_3: {range: [-2, 2], step: 0.5, fixed: 0}   # on panda_joint4
+  f2_1: {range: [-2, 2], step: 0.5, fixed: -0.0012}   # on panda_joint2
+  f2_2: {range: [-2, 2], step: 0.5, fixed: -0.42}   # on panda_joint3
+  f2_3: {range: [-2, 2], step: 0.5, fixed: -0.0095}   # on panda_joint4
+  f3_1: {range: [-2, 2], step: 0.5, fixed: -0.5189}   # on panda_joint2
+  f3_2: {range: [-2, 2], step: 0.5, fixed: 0.0004}   # on panda_joint3
+  f3_3: {range: [-2, 2], step: 0.5, fixed: -0.3274}   # on panda_joint4
+  f4_1: {range: [-2, 2], step: 0.5, fixed: 0}   # on panda_joint2
+  f4_2: {range: [-2, 2], step: 0.5, fixed: 0}   # on panda_joint3
+  f4_3: {range: [-2, 2], step: 0.5, fixed: 0}   # on panda_joint4
+conditioning:
+  eliminate: [panda_joint1, panda_joint5, panda_joint6, panda_joint7]
 configurations:
-  home: {panda_joint1: 0.0, panda_joint2: -0.785398, panda_joint3: 0.0, panda_joint4: -2.356194, panda_joint5: 0.0, panda_joint6: 1.570796, panda_joint7: 0.785398}
+  home: {panda_joint1: -0.4318831158, panda_joint2: -0.7764480756, panda_joint3: -0.007123950931, panda_joint4: -2.3213, panda_joint5: 0.01922326864, panda_joint6: 0.925, panda_joint7: 0.4838203389}
   singular: {panda_joint1: 0.0, panda_joint2: 0.0, panda_joint3: 0.0, panda_joint4: 0.0, panda_joint5: 0.0, panda_joint6: 2.4533237880605, panda_joint7: 0.0}   # position Jacobian of rank 2 (found numerically)

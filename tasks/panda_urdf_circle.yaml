@@ -1,5 +1,5 @@
+# The circle is centred at the flange's position at home; the start is solved from home.
 # The Panda circle of panda_position_circle.yaml, with the Panda built from its URDF.
 robot: panda_urdf
-path: {kind: circle, center: [0.35, 0.0, 0.55], radius: 0.1, laps: 3, points: 1201}
-initial: {panda_joint1: 0.0, panda_joint3: 0.0, panda_joint5: 0.0, panda_joint7: 0.785398}
+path: {kind: circle, center: [0.2078, -0.0954, 0.5705], radius: 0.1, laps: 3, points: 1201}
 solver: {method: adaptive}

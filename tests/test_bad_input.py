@@ -230,7 +230,7 @@ TASK_CASES = {
                            "unknown key"),
     "unknown steering measure": (
         _task_sub("max_iterations: 100", "max_iterations: 100, adaptive: {steer_measure: s}"),
-        "solver.adaptive.steer_measure: got 's'; allowed: extended, eliminated"),
+        "solver.adaptive.steer_measure: got 's'; allowed: auto, extended, eliminated"),
     "steering speed zero": (
         _task_sub("max_iterations: 100", "max_iterations: 100, adaptive: {steer_speed: 0}"),
         "solver.adaptive.steer_speed: must be greater than 0.0, got 0"),

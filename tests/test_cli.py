@@ -143,5 +143,8 @@ def test_the_summary_records_the_settings_used(tmp_path):
     settings = json.loads((out / "adaptive" / "summary.json").read_text())["settings"]
     assert settings["max_iterations"] == 50 and settings["tolerance"] == 1e-10
     assert settings["adaptive"]["steer_speed"] == 2.5 and settings["adaptive"]["steer_limits"]
-    assert settings["adaptive"]["steer_measure"] == "extended"
+    assert settings["adaptive"]["steer_measure"] == "auto"
+    # the paper robot's constraint rows depend on the posture: J_eq, no task term
+    steering = json.loads((out / "adaptive" / "summary.json").read_text())["steering"]
+    assert steering == {"measure": "extended", "task": False}
     assert "optimal" not in settings

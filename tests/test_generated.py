@@ -46,9 +46,16 @@ def test_generated_functions_equal_sympy(pair):
         q, x = _random_posture(model, rng)
         f = rng.uniform(-4, 4, model.p)
         J_x, J_q, rows = model.linearize(x, q)
-        np.testing.assert_allclose(model.closure(x, q), np.ravel(lam["F"](x, q)), rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(J_x, lam["J_x"](x, q), rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(J_q, lam["J_q"](x, q), rtol=1e-12, atol=1e-12)
+        # A pose task's closure rows are divided by the base-to-tip distance at home.
+        D = model.row_scale
+        if model.orientation:
+            home = model.configurations["home"]
+            position = np.ravel(fwd(home))[[i for i in range(model.m)
+                                            if i not in model.orientation]]
+            assert model.task_length == pytest.approx(np.linalg.norm(position), rel=1e-12)
+        np.testing.assert_allclose(model.closure(x, q), D * np.ravel(lam["F"](x, q)), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(J_x, D[:, None] * lam["J_x"](x, q), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(J_q, D[:, None] * lam["J_q"](x, q), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(model.constraint_jacobian(rows, f), lam["H"](q, f),
                                    rtol=1e-12, atol=1e-12)
         H_direct = np.array(model.functions["constraint_jacobian"](q, f))

@@ -53,10 +53,12 @@ def test_panda_dh_expansion_matches_an_independent_forward_kinematics():
         np.testing.assert_allclose(pose.task_position(q), expected, atol=1e-12)
 
 
-def test_panda_home_flange_position():
-    model = load_model("panda_position")
-    np.testing.assert_allclose(model.task_position(model.configurations["home"]),
-                               [0.30689, 0.0, 0.59026], atol=1e-4)
+def test_panda_ready_flange_position():
+    # Franka's "ready" posture, whose flange position is published.
+    ready = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+    for name in ("panda_position", "panda_urdf"):
+        np.testing.assert_allclose(load_model(name).task_position(ready),
+                                   [0.30689, 0.0, 0.59026], atol=1e-4)
 
 
 def test_planar_chains_match_the_standard_dh_formula():

@@ -64,7 +64,8 @@ def _joint(name, parent, child, kind="revolute", extra=""):
      "type 'floating' is not supported"),
     ('<robot name="x">\n' + _joint("j1", "a", "tip").replace('xyz="0 0 0.1"', 'xyz="0 0 zero"')
      + "</robot>", "arm.urdf:3: <origin> xyz: 'zero' is not a number"),
-    ('<robot name="x">\n' + _joint("j1", "a", "b") + "</robot>", "no chain of joints"),
+    ('<robot name="x">\n' + _joint("j1", "a", "b") + "</robot>",
+     r"no link 'tip' \(--tip\); links: a, b"),
     ('<robot name="x">\n<joint name="j1"', "not well-formed XML"),
     ('<robt name="x"/>', "root element is <robot>"),
 ])

@@ -38,6 +38,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..errors import PointFailure
@@ -100,11 +101,14 @@ class AdaptiveOptions(BatchOptions):
     steer: bool = option(True, "coefficients and self-motion as functions of the posture "
                                "(aej.kernels.point.steered_point); false: the warm-started "
                                "search with global passes and lookahead")
-    steer_measure: str = option("extended", "steered, where joints are eliminated: the "
-                                            "self-motion climbs log psi(S) + log psi(J_eq) "
-                                            "(extended) or log psi(S) + log psi(H_a), the "
-                                            "eliminated block (eliminated)",
-                                choices=STEER_MEASURES)
+    steer_measure: str = option("auto", "steered, where joints are eliminated: the "
+                                        "self-motion climbs log psi(S) + log psi(J_eq) "
+                                        "(extended) or log psi(S) + log psi(H_a), the "
+                                        "eliminated block (eliminated); auto: eliminated where "
+                                        "the constraint rows are constant (linear "
+                                        "constraints: H_a cannot degenerate, J_eq changes "
+                                        "only through J_q), extended otherwise",
+                                choices=("auto",) + STEER_MEASURES)
     steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
                                      "many times as far as the target step does",
                                 exclusive_minimum=0.0, maximum=1000.0)
@@ -112,10 +116,12 @@ class AdaptiveOptions(BatchOptions):
                                        "limited joint's distance to its limits, "
                                        "(q - low)(high - q) / (half range)^2, and so keeps "
                                        "off them (false: limits only cap its length)")
-    steer_task: bool = option(True, "steered: the self-motion also climbs log psi of the "
-                                    "robot's own task Jacobian J_x^-1 J_q (the distance from "
-                                    "the robot's singularities, beside the extended "
-                                    "Jacobian's)")
+    steer_task: bool | None = option(None, "steered: the self-motion also climbs log psi of "
+                                           "the robot's own task Jacobian J_x^-1 J_q (the "
+                                           "distance from the robot's singularities); "
+                                           "default (null): where the constraint rows are "
+                                           "constant, as aej-gen --from-urdf writes them",
+                                     kind="boolean")
 
 
 def global_candidates(model, options):
@@ -133,6 +139,28 @@ def global_candidates(model, options):
                       model.fixed_coefficients()])
 
 
+def steering(model, options):
+    """(measure, task) the steered self-motion climbs, the options' "auto" and null resolved
+    from the constraint rows: constant rows (linear constraints, as ``codegen.design``
+    writes them) cannot make H_a degenerate and change J_eq only through J_q, so the
+    self-motion climbs S, H_a and the robot's task Jacobian; rows that depend on the posture
+    climb S and J_eq, which sees H_a degenerate."""
+    linear = constant_rows(model)
+    measure = options.steer_measure
+    if measure == "auto":
+        measure = "eliminated" if linear else "extended"
+    task = linear if options.steer_task is None else options.steer_task
+    return measure, task
+
+
+def constant_rows(model):
+    """Whether the constraint rows A_0..A_p do not depend on the posture."""
+    q = ca.SX.sym("q", model.n)
+    rows = model.functions["constraint_rows"](q)
+    rows = list(rows) if isinstance(rows, (list, tuple)) else [rows]
+    return all(ca.SX(row).is_constant() for row in rows)
+
+
 def steers(options, closure):
     """Whether ``adaptive`` steers: the steered step holds its levels at position level."""
     return options.steer and closure == "position"
@@ -142,9 +170,10 @@ def adaptive_point(model, tolerance, options, closure):
     """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
     o = options
     if steers(o, closure):
+        measure, task = steering(model, o)
         return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                              o.coefficient_steps, o.newton_limit, o.final_steps,
-                             o.steer_measure, o.steer_speed, o.steer_limits, o.steer_task)
+                             measure, o.steer_speed, o.steer_limits, task)
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
                                    o.proximal, closure)
@@ -163,6 +192,7 @@ class Adaptive(BatchedMethod):
         self.candidates = global_candidates(model, o)
         self.exact_psi = conditioning_size(model) == 2
         self.steered = steers(o, self.closure)
+        self.steering = steering(model, o) if self.steered else None
         point = adaptive_point(model, settings.tolerance, o, self.closure)
         lookahead = o.lookahead if o.coefficient_steps and not self.steered else 0
         self.kernels = PointKernels(point, o.chunk, settings.compile, lookahead,
@@ -293,9 +323,10 @@ class Adaptive(BatchedMethod):
         """The closing's point (``blend_point``) and its chains, built with the other
         kernels (not when a run first closes: no point of a run waits for its compilation)."""
         o = self.options
+        measure, task = steering(self.model, o)
         point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                            o.coefficient_steps, o.newton_limit, o.steer_measure, o.steer_speed,
-                            o.steer_limits, o.steer_task)
+                            o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
+                            o.steer_limits, task)
         kernels = PointKernels(point, o.chunk, self.settings.compile)
         self.compiled = self.compiled and kernels.compiled
         return kernels
@@ -516,5 +547,7 @@ class Adaptive(BatchedMethod):
 
     def report(self):
         return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
+                "steering": (None if self.steering is None else
+                             {"measure": self.steering[0], "task": self.steering[1]}),
                 "worst_event_s": self.worst_event_s,
                 "lock": self.lock.report() if self.lock is not None else None}
