@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from .atomic import atomic_file
 
 MAX_FRAMES = 120
+MAX_PATH_POINTS = 2000
 
 
 def frames_of(result, count=MAX_FRAMES):
@@ -48,20 +49,27 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
               for k in indices]
     dims = shapes[0].shape[0]
     fig, ax = _figure(dims)
-    every = np.concatenate([s.T for s in shapes] + [targets[:, :dims]])
+    every = np.concatenate([s.T for s in shapes] + [targets[:, :dims].min(axis=0, keepdims=True),
+                                                    targets[:, :dims].max(axis=0, keepdims=True)])
     low, high = every.min(axis=0), every.max(axis=0)
     pad = 0.05 * float(np.max(high - low) or 1.0)
     norm = colors.Normalize(0.0, 1.0)
-    colour = cm.viridis(norm(result.ci))
     links = model.drawing["links"]
+    # Every frame draws the path through at most MAX_PATH_POINTS of its points: drawing
+    # costs the frames, not the points.
+    path_step = max(1, math.ceil(len(targets) / MAX_PATH_POINTS))
+    path = targets[::path_step]
+    reached = np.arange(0, result.solved, path_step)
+    colour = cm.viridis(norm(result.ci[reached]))
 
     def draw(frame):
         ax.clear()
         k = indices[frame]
         P = shapes[frame]
+        upto = int(np.searchsorted(reached, k, side="right"))
         if dims == 3:
-            ax.plot(*targets[:, :3].T, lw=0.5, color="0.6")
-            ax.scatter(*targets[:k + 1, :3].T, c=colour[:k + 1], s=3)
+            ax.plot(*path[:, :3].T, lw=0.5, color="0.6")
+            ax.scatter(*targets[reached[:upto], :3].T, c=colour[:upto], s=3)
             for a, b in links:
                 ax.plot(*np.c_[P[:, a], P[:, b]], color="C3", lw=2)
             ax.scatter(*P, color="k", s=12)
@@ -69,8 +77,9 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
             ax.set_ylim(low[1] - pad, high[1] + pad)
             ax.set_zlim(low[2] - pad, high[2] + pad)
         else:
-            ax.plot(targets[:, 0], targets[:, 1], lw=0.5, color="0.6")
-            ax.scatter(targets[:k + 1, 0], targets[:k + 1, 1], c=colour[:k + 1], s=4)
+            ax.plot(path[:, 0], path[:, 1], lw=0.5, color="0.6")
+            ax.scatter(targets[reached[:upto], 0], targets[reached[:upto], 1],
+                       c=colour[:upto], s=4)
             for a, b in links:
                 ax.plot([P[0, a], P[0, b]], [P[1, a], P[1, b]], color="C3", lw=2)
             ax.plot(P[0], P[1], "ko", ms=4)

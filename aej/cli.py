@@ -145,6 +145,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         run_dir = out_dir / name
         with signals.deferred():
             write_run(run_dir, result)
+        _WRITTEN.append(run_dir)
         if summary["points_below_ci_warning"] and not quiet:
             print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
                   f"with CI below {task.ci_warning:g}", file=sys.stderr)
@@ -249,6 +250,7 @@ def output_dirs(tasks, out):
 
 
 _LOCKS = []     # the output folders, open and locked until the process ends
+_WRITTEN = []    # the method folders this process has written
 
 
 def check_output_dir(directory):
@@ -421,6 +423,7 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
 
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
+    _WRITTEN.clear()
     signals.reset()
     signals.install()
     # Numerical trouble is detected and reported where it matters; no raw warning lines.
@@ -442,7 +445,8 @@ def main(argv=None):
               f"before it are complete", file=sys.stderr)
         return OutputError.exit_code
     except KeyboardInterrupt:
-        print("aej-run: interrupted before anything was solved", file=sys.stderr)
+        print("aej-run: interrupted; the runs solved so far are written" if _WRITTEN else
+              "aej-run: interrupted before anything was solved", file=sys.stderr)
         return signals.exit_code()
 
 

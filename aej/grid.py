@@ -86,16 +86,26 @@ NEAR_SINGULAR_CI = 1e-6     # an RMC step there amplifies a residual a million-f
 MAX_CHECKED = 100_000       # candidates ranked for the check at most
 
 
+def sampled_box(coefficients, seed=0):
+    """A seeded sample of the coefficient box, 64 + 16 p uniform draws and the fixed
+    coefficients last: the box's candidates where its grid is too large to rank whole."""
+    rng = np.random.default_rng(seed)
+    low = np.array([c.low for c in coefficients])
+    high = np.array([c.high for c in coefficients])
+    count = 64 + 16 * len(coefficients)
+    return np.vstack([low + (high - low) * rng.random((count, len(coefficients))),
+                      [c.fixed for c in coefficients]])
+
+
 def best_ci_at(model, q, x, candidates=None):
     """The highest CI at one posture over ``candidates`` (rows of coefficients; default the
-    coefficient grid), or None where the grid has more than MAX_CHECKED candidates (the
-    check is then skipped). Below NEAR_SINGULAR_CI no coefficient of the box helps there:
+    coefficient grid, or ``sampled_box`` where it has more than MAX_CHECKED candidates). Below NEAR_SINGULAR_CI no coefficient of the box helps there:
     the start warning and ``adaptive``'s account of a failed point both ask this."""
     if candidates is None:
         counts = [grid_count(c.low, c.high, c.step) for c in model.coefficients]
-        if float(np.prod(counts, dtype=float)) > MAX_CHECKED:
-            return None
-        candidates = coefficient_grid(model.coefficients)
+        candidates = (sampled_box(model.coefficients)
+                      if float(np.prod(counts, dtype=float)) > MAX_CHECKED
+                      else coefficient_grid(model.coefficients))
     with np.errstate(all="ignore"):
         _, J_q, rows = model.linearize(x, q)
         ci = ci_of(model, J_q, rows, candidates)

@@ -24,7 +24,9 @@ number of points) and the phase of each point within its lap.
 
 from __future__ import annotations
 
+import array
 import csv
+import io
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -230,37 +232,47 @@ def _read_csv(item, task, base_dir):
         raise item.error(str(exc)) from None
     try:
         text = raw.decode("utf-8-sig")     # a spreadsheet's byte-order mark is no content
-        rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
-    except (UnicodeDecodeError, csv.Error):
+    except UnicodeDecodeError:
         raise item.error(f"{path}: not a readable CSV file of UTF-8 text") from None
-    if not rows:
+    del raw
+    # Read row by row, counted as read: a file of too many points is refused at the limit,
+    # not after all of it is parsed.
+    reader = csv.reader(io.StringIO(text))
+    values, count, columns, header_done = array.array("d"), 0, None, False
+    try:
+        for row in reader:
+            if not row or not any(c.strip() for c in row):
+                continue
+            line = reader.line_num
+            if not header_done:
+                header_done = True
+                header = [c.strip() for c in row]
+                if set(header) == set(task) and len(header) == len(task):
+                    columns = [header.index(t) for t in task]
+                    continue
+                if any(_not_number(c) for c in header):
+                    raise item.error(f"{path}:1: the first line is neither a header naming "
+                                     f"the task coordinates {', '.join(task)} nor "
+                                     f"{len(task)} numbers")
+                columns = list(range(len(task)))
+            count += 1
+            if count > MAX_POINTS:
+                raise item.error(f"{path}: more than {MAX_POINTS} points")
+            if len(row) != len(task):
+                raise item.error(f"{path}:{line}: expected {len(task)} columns, got {len(row)}")
+            for c in columns:
+                try:
+                    value = float(row[c])
+                except ValueError:
+                    raise item.error(f"{path}:{line}: column {c + 1} is not a number") from None
+                if not math.isfinite(value):
+                    raise item.error(f"{path}:{line}: column {c + 1} is not a finite number")
+                values.append(value)
+    except csv.Error:
+        raise item.error(f"{path}: not a readable CSV file of UTF-8 text") from None
+    if count == 0:
         raise item.error(f"{path}: no points")
-    header = [c.strip() for c in rows[0]]
-    columns, first_line = list(range(len(task))), 1
-    if set(header) == set(task) and len(header) == len(task):
-        columns, first_line = [header.index(t) for t in task], 2
-        rows = rows[1:]
-    elif any(_not_number(c) for c in header):
-        raise item.error(f"{path}:1: the first line is neither a header naming the task "
-                         f"coordinates {', '.join(task)} nor {len(task)} numbers")
-    if len(rows) > MAX_POINTS:
-        raise item.error(f"{path}: {len(rows)} points; at most {MAX_POINTS}")
-    out = np.empty((len(rows), len(task)))
-    for i, row in enumerate(rows):
-        line = i + first_line
-        if len(row) != len(task):
-            raise item.error(f"{path}:{line}: expected {len(task)} columns, got {len(row)}")
-        for j, c in enumerate(columns):
-            try:
-                value = float(row[c])
-            except ValueError:
-                raise item.error(f"{path}:{line}: column {c + 1} is not a number") from None
-            if not math.isfinite(value):
-                raise item.error(f"{path}:{line}: column {c + 1} is not a finite number")
-            out[i, j] = value
-    if len(out) == 0:
-        raise item.error(f"{path}: no points")
-    return out
+    return np.frombuffer(values, dtype=float).reshape(count, len(task)).copy()
 
 
 def _not_number(text):

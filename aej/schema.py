@@ -12,6 +12,8 @@ import keyword
 import math
 import re
 
+import numpy as np
+
 from .robot import RESERVED_NAMES
 from .yamlio import Document
 
@@ -85,7 +87,8 @@ class Field:
 
     def number(self, minimum=None, maximum=None, exclusive_minimum=None):
         value = self.value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(
+                value, (int, float, np.integer, np.floating)):
             raise self.error(f"expected a number, got {_show(value)}")
         try:
             value = float(value)
@@ -103,8 +106,9 @@ class Field:
 
     def integer(self, minimum=None, maximum=None):
         value = self.value
-        if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise self.error(f"expected a whole number, got {_show(value)}")
+        value = int(value)
         if minimum is not None and value < minimum:
             raise self.error(f"must be at least {minimum}, got {value}")
         if maximum is not None and value > maximum:

@@ -25,7 +25,7 @@ from .errors import SpecError
 from .methods import SolverSettings, method_names, option_sections
 from .model import Model, load_model
 from .options import options_of, read_options
-from .paths import TaskPath, read_path
+from .paths import MAX_POINTS, TaskPath, read_path
 from .rmc import step_within_limits
 from .schema import Field
 from .yamlio import Document, load_yaml, read_text
@@ -41,6 +41,38 @@ def solver_keys():
     """Every key a task file's ``solver`` section may hold."""
     return (("method",) + tuple(name for name, _, _ in options_of(SolverSettings))
             + tuple(option_sections()))
+
+
+def targets_array(targets, name):
+    """``targets`` as a float array (points, m), by the rule task files follow: real numbers
+    only (booleans, strings, complex values and ragged rows are refused, numpy's integers
+    and floats taken), finite, at most ``MAX_POINTS`` rows; SpecError otherwise."""
+    what = f"{name}: targets must be a finite real array of shape (points, m)"
+    array = np.asarray(targets) if isinstance(targets, np.ndarray) else None
+    if array is None:
+        try:
+            array = np.array(targets, dtype=object)
+        except (ValueError, TypeError):
+            raise SpecError(f"{what}; its rows are not all of one length") from None
+    if array.ndim != 2 or not array.shape[0] or not array.shape[1]:
+        raise SpecError(f"{what}; got shape {array.shape} (ragged rows, or not 2-D)")
+    if array.shape[0] > MAX_POINTS:
+        raise SpecError(f"{name}: {array.shape[0]} targets; at most {MAX_POINTS}")
+    if array.dtype.kind in "iuf":
+        out = np.array(array, dtype=float)
+    else:
+        flat = array.ravel()
+        if array.dtype.kind != "O" or not all(
+                isinstance(v, (int, float, np.integer, np.floating))
+                and not isinstance(v, (bool, np.bool_)) for v in flat):
+            bad = next((v for v in flat if not isinstance(v, (int, float, np.integer,
+                                                              np.floating))
+                        or isinstance(v, (bool, np.bool_))), None)
+            raise SpecError(f"{what}; got {type(bad).__name__} {str(bad)[:20]!r}")
+        out = np.array(flat, dtype=float).reshape(array.shape)
+    if not np.all(np.isfinite(out)):
+        raise SpecError(f"{what}; it holds a value that is not finite")
+    return out
 
 
 class Task:
@@ -77,10 +109,7 @@ class Task:
             raise SpecError(f"{name}: give either a path description or an array of targets")
         self._targets = None
         if targets is not None:
-            self._targets = np.array(targets, dtype=float)
-            if self._targets.ndim != 2 or not len(self._targets) or \
-                    not np.all(np.isfinite(self._targets)):
-                raise SpecError(f"{name}: targets must be a finite array of shape (points, m)")
+            self._targets = targets_array(targets, name)
         self._read(Document(path=name, data=data), name, Path.cwd())
         if given_settings is not None:
             self.settings = given_settings

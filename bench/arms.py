@@ -86,9 +86,9 @@ def circle_task(model, method):
 def lap_drift(result, period):
     """The largest joint difference at equal targets between the last lap and the one before."""
     q = result.joints
-    if len(q) < 2 * period + 1:
+    if len(q) < 2 * period:
         return None
-    return float(np.max(np.abs(q[-period:] - q[-2 * period - 1:-period - 1][-period:])))
+    return float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
 
 
 def run(arms, methods, work):

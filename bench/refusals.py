@@ -4,10 +4,11 @@
 
 Runs each invalid robot file, invalid task file and malicious formula of
 tests/test_bad_input.py through aej-gen or aej-run, then the hostile cases of
-tests/test_red_team.py made here (a FIFO and a link to /dev/zero as points
-files, a file name carrying code, an edited and a foreign generated module,
-output folders that cannot be folders, sizes beyond their limits, bad cluster
-addresses), checks each is refused with exit code 2 and one line, and prints
+tests/test_red_team.py and tests/test_hardening.py made here (a FIFO and a
+link to /dev/zero as points files, a file name carrying code, an edited and a
+foreign generated module, output folders that cannot be folders, sizes beyond
+their limits, bad cluster addresses, URDFs that are no tree or carry huge
+numbers, a xacro file, an unknown link, a joint name the loader refuses), checks each is refused with exit code 2 and one line, and prints
 the counts and the slowest refusals. Then the largest accepted run: a circle
 of --points points with fixed coefficients, in a child process, with its time,
 its peak memory and the size of what it wrote.
@@ -108,6 +109,38 @@ def hostile_cases(tmp):
     overflow.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5, 0.8], radius: "
                         "1.0e308, laps: 1, points: 10}\ninitial: {d1: 1.065, d4: 0.0}\n")
     cases.append(("targets overflowing", run_cli.main, [str(overflow), "--out", str(tmp / "out")]))
+    cases += urdf_cases(tmp)
+    return cases
+
+
+def _joint(name, parent, child, xyz="0 0 0.1"):
+    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+            f'<limit lower="-1" upper="1"/></joint>')
+
+
+def urdf_cases(tmp):
+    """URDFs that are no tree, with huge origins, a xacro file, an unknown link, a joint name
+    the loader would refuse."""
+    cases = []
+    bodies = {
+        "URDF cycle": '<link name="base"/>' + _joint("j1", "tip", "a") + _joint("j2", "a", "tip"),
+        "URDF link with two parents": _joint("j1", "base", "tip") + _joint("j2", "base", "tip"),
+        "URDF origin 1e308": _joint("j1", "base", "tip", xyz="1e308 0 0"),
+        "URDF unknown tip link": _joint("j1", "base", "a"),
+        "URDF joint name not ASCII": "".join(_joint(f"j\u00e9{k}", f"l{k}", f"l{k + 1}")
+                                             for k in range(4)).replace("l0", "base")
+                                     .replace("l4", "tip"),
+    }
+    for k, (name, body) in enumerate(bodies.items()):
+        urdf = tmp / f"arm{k}.urdf"
+        urdf.write_text(f'<?xml version="1.0"?>\n<robot name="x">{body}</robot>\n')
+        cases.append((name, gen_cli.main, ["--from-urdf", str(urdf), "--base", "base",
+                                           "--tip", "tip"]))
+    xacro = tmp / "arm.urdf.xacro"
+    xacro.write_text('<robot name="x"/>')
+    cases.append(("URDF is a xacro file", gen_cli.main, ["--from-urdf", str(xacro), "--base",
+                                                         "a", "--tip", "b"]))
     return cases
 
 

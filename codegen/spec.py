@@ -263,10 +263,10 @@ def _drawing(field, scope, formula):
         names.append(key)
         if len(names) > MAX_DRAWING_POINTS:
             raise field["points"].error(f"at most {MAX_DRAWING_POINTS} points")
-    if not names:
-        raise field["points"].error("name at least one point")
+    if len(names) < 2:
+        raise field["points"].error("name at least two points, joined by at least one link")
     links = []
-    for item in field["links"].elements(0, 4 * MAX_DRAWING_POINTS):
+    for item in field["links"].elements(1, 4 * MAX_DRAWING_POINTS):
         a, b = (end.string(tuple(names)) for end in item.elements(2, 2))
         links.append((names.index(a), names.index(b)))
     return tuple(names), points, links

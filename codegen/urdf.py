@@ -186,9 +186,10 @@ def chain_joints(path, base, tip):
         limits = None
         limit = joint.find("limit")
         if kind in ("revolute", "prismatic") and limit is not None:
-            low = _numbers(path, lines, limit, "lower", 1, (0.0,))[0]
-            high = _numbers(path, lines, limit, "upper", 1, (0.0,))[0]
-            if low < high:
+            low = _numbers(path, lines, limit, "lower", 1, (0.0,), bounded=False)[0]
+            high = _numbers(path, lines, limit, "upper", 1, (0.0,), bounded=False)[0]
+            # Limits beyond MAX_MAGNITUDE (1e308 for "none", say) are no limits.
+            if low < high and max(abs(low), abs(high)) <= MAX_MAGNITUDE:
                 limits = (low, high)
         out.append(UrdfJoint(joint.get("name"), kind, xyz, rpy, axis, limits,
                              lines.get(id(joint), 0)))

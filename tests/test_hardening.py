@@ -160,3 +160,69 @@ def test_a_second_writer_of_one_output_folder_is_refused(tmp_path):
     finally:
         os.close(cli._LOCKS.pop())
     assert os.listdir(tmp_path / "out") == []
+
+
+@pytest.mark.parametrize("targets, message", [
+    ([[1.0, 2.0], [1.0]], "ragged"),
+    ([["1", "2"]], "got str"),
+    (np.array([[1 + 1j, 2.0]]), "got complex"),
+    ([[True, 1.0]], "got bool"),
+    (np.broadcast_to(np.zeros(2), (400_000_000, 2)), "400000000 targets; at most"),
+    ([[np.nan, 1.0]], "not finite"),
+])
+def test_targets_from_python_follow_the_task_files_rule(targets, message):
+    with pytest.raises(SpecError, match=message):
+        aej.Task("planar_4p", targets=targets)
+
+
+def test_numpy_numbers_are_numbers():
+    task = aej.Task("planar_4p", path={"kind": "circle", "center": [np.float64(0.5325), 0.8],
+                                       "radius": 0.5, "laps": 1, "points": np.int64(20)},
+                    initial={"d1": 1.065, "d4": 0.0})
+    assert len(task.path(task.model()).targets) == 20
+    assert aej.Task("planar_4p", targets=np.array([[1, 2]], dtype=np.int64)).path(
+        task.model()).targets.dtype == float
+
+
+def test_a_points_file_is_counted_as_it_is_read(tmp_path, monkeypatch, capsys):
+    from aej import paths
+    monkeypatch.setattr(paths, "MAX_POINTS", 100)
+    (tmp_path / "points.csv").write_text("x,y\n" + "0.5,0.8\n" * 150 + "not,numbers\n")
+    text = SHORT.replace("path: {kind: circle, center: [0.5325, 0.8], radius: 0.5, laps: 1, "
+                         "points: 40}", "path: {kind: points, file: points.csv}")
+    code, _ = _run(tmp_path, "task.yaml", "--no-plots", text=text)
+    assert code == 2
+    assert "more than 100 points" in capsys.readouterr().err
+
+
+def test_a_drawing_of_one_point_is_refused_at_generation(tmp_path, root, capsys):
+    text = (root / "robots" / "planar_4p.yaml").read_text()
+    start = text.index("drawing:")
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(text[:start] + "drawing:\n  points: {O: [0, 0]}\n  links: []\n")
+    assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 2
+    assert "at least two points" in capsys.readouterr().err
+
+
+def test_a_fifo_in_the_kernel_cache_is_rebuilt_not_waited_on(tmp_path, monkeypatch):
+    from aej.kernels import compile as kernels
+    monkeypatch.setenv("AEJ_COMPILE", "1")
+    monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
+    if kernels.compiler() is None:
+        pytest.skip("no C compiler")
+    import casadi as ca
+    x = ca.SX.sym("x")
+    function = ca.Function("aej_test_square", [x], [x * x])
+    _, built = kernels.compile_function(function)
+    assert built
+    library = next((tmp_path / "cache").glob("aej_test_square-*.so"))
+    library.unlink()
+    os.mkfifo(library)
+    done = {}
+    worker = threading.Thread(target=lambda: done.update(
+        result=kernels.compile_function(function)), daemon=True)
+    worker.start()
+    worker.join(120)
+    assert not worker.is_alive(), "a FIFO in the cache was waited on"
+    compiled, built = done["result"]
+    assert built and float(compiled(3.0)) == 9.0

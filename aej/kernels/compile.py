@@ -35,6 +35,8 @@ from pathlib import Path
 import casadi as ca
 
 from ..atomic import write_text
+from ..errors import SpecError
+from ..files import read_regular
 
 CFLAGS = ("-O2", "-fPIC", "-shared")
 COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
@@ -85,10 +87,11 @@ def _checked_bytes(library):
     """The library's bytes where they match the digest recorded beside it, else None."""
     record = library.with_name(library.name + ".sha256")
     try:
-        expected = record.read_text(encoding="ascii").strip()
-        with open(library, "rb") as handle:
-            data = handle.read(MAX_LIBRARY_BYTES + 1)
-    except (OSError, UnicodeDecodeError):
+        # Read as regular files only, without blocking: a FIFO or a device in the cache is
+        # a bad entry (rebuilt), never a wait.
+        expected = read_regular(record, 256, "kernel digest").decode("ascii").strip()
+        data = read_regular(library, MAX_LIBRARY_BYTES, "kernel")
+    except (SpecError, UnicodeDecodeError):
         return None
     if len(data) > MAX_LIBRARY_BYTES or _digest(data) != expected:
         return None

@@ -42,7 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import PointFailure
-from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid
+from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid, sampled_box
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
 from ..kernels.compile import compile_function
@@ -131,12 +131,7 @@ def global_candidates(model, options):
                     for c in model.coefficients], dtype=float)
     if size <= options.max_global_candidates:
         return coefficient_grid(model.coefficients)
-    rng = np.random.default_rng(0)
-    count = 64 + 16 * model.p
-    low = np.array([c.low for c in model.coefficients])
-    high = np.array([c.high for c in model.coefficients])
-    return np.vstack([low + (high - low) * rng.random((count, model.p)),
-                      model.fixed_coefficients()])
+    return sampled_box(model.coefficients)
 
 
 def steering(model, options):

@@ -16,18 +16,20 @@ the posture one period earlier. How the run is joined to its record:
   point k >= P at which the run has come back to itself: the posture at k - 1
   is within ``join_within`` (the largest joint step of the path's first lap) of
   the posture one period earlier. The join then moves the joints by at most one
-  more such step. A run that has not come back to itself by point L + P (L the
-  lap, rounded down) is closed instead: over the next L points it comes onto
-  the period it has just run, [L, L + P), the lower rows of each RMC step
+  more such step. A run that has not come back to itself by point D is closed
+  instead: D = L + P (L the lap, rounded down), or N - 2 L (N the points, but not
+  before P) where the path is too short for its last lap to repeat the one before
+  it otherwise. Over the next L points it comes onto the period it has just run,
+  [D - P, D), the lower rows of each RMC step
   aiming at (1 - w) (h_f(q_(k-1)) + s w_sm) + w h_f(q_(k-P)) (the steered
   self-motion's levels, moving to the record's) with w rising along a raised
   cosine, and the coefficients chosen at each posture of the way as the steered
   point chooses them, with those of the record as one more warm start
   (``aej.kernels.point.blend_point``). At w = 1 the posture is the record's, so
-  every posture from point 2 L - 1 on is repeated a period later: the run
-  settles within two laps. (Moving the coefficients instead, as below, or
-  taking the record's at postures not yet the record's, took the paper's circle
-  down to a CI of 0.1 in the closing lap.)
+  every posture from point D + L - 1 - P on is repeated a period later (2 L - 1
+  at D = L + P). (Moving the coefficients instead, as below, or taking the
+  record's at postures not yet the record's, took the paper's circle down to a
+  CI of 0.1 in the closing lap.)
 - blend (a run that does not settle by itself, ``adaptive`` with its global
   passes): the first ``after`` periods are the run's transient and the next,
   points [T, T + P), its record. Over the next B points (one lap, or P where
@@ -70,7 +72,10 @@ class PeriodLock:
         self.restarts = 0
         self.abandoned_at = None
         if join:
-            self._seek(self.closing + (self.period or 0))
+            # A lap after a period to come back by itself, but closed early enough that the
+            # path's last lap repeats the one before it where the path is long enough.
+            period = self.period or 0
+            self._seek(max(period, min(self.closing + period, points - 2 * self.closing)))
         else:
             self._blend_from(self.record_start + (self.period or 0))
 

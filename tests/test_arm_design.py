@@ -1,0 +1,139 @@
+"""A robot file from a URDF that works out of the box (codegen/design.py), checked on a small
+7-joint arm written here (the real arms of example-robot-data run in the slow test below).
+
+The principle, checked against what it promises: home within the limits and the robot well
+conditioned there; the constraint rows at their fixed coefficients span the null space of the
+task Jacobian at home (J H^T = 0), so that the extended Jacobian is well conditioned there;
+and adaptive, with the package defaults, follows a circle about the tip at home with every
+point solved, no joint outside its limits, its own matrix far from singular, and a mean task
+CI no lower than that of the classic solvers."""
+
+import numpy as np
+import pytest
+
+import aej
+from aej.grid import best_ci_at
+from codegen import cli as gen_cli
+
+HEADER = '<?xml version="1.0"?>\n'
+# (axis, origin of the joint in its parent, limits): a 7-joint arm of the KUKA iiwa's layout
+ARM = [("0 0 1", "0 0 0.15", 2.96), ("0 1 0", "0 0 0.19", 2.09), ("0 0 1", "0 0 0.21", 2.96),
+       ("0 -1 0", "0 0 0.19", 2.09), ("0 0 1", "0 0 0.21", 2.96), ("0 1 0", "0 0 0.19", 2.09),
+       ("0 0 1", "0 0 0.08", 3.05)]
+
+
+def arm_urdf(path):
+    joints = "".join(
+        f'<joint name="j{k + 1}" type="revolute"><parent link="l{k}"/><child link="l{k + 1}"/>'
+        f'<origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="{axis}"/>'
+        f'<limit lower="{-limit}" upper="{limit}"/></joint>\n'
+        for k, (axis, xyz, limit) in enumerate(ARM))
+    tool = ('<joint name="tool" type="fixed"><parent link="l7"/><child link="tool0"/>'
+            '<origin xyz="0 0 0.05" rpy="0 0 0"/></joint>\n')
+    links = "".join(f'<link name="l{k}"/>' for k in range(8)) + '<link name="tool0"/>'
+    path.write_text(HEADER + f'<robot name="arm7">{links}\n{joints}{tool}</robot>\n')
+    return path
+
+
+@pytest.fixture(scope="module", params=["position", "pose"])
+def designed(request, tmp_path_factory):
+    folder = tmp_path_factory.mktemp(f"arm_{request.param}")
+    urdf = arm_urdf(folder / "arm7.urdf")
+    robot = folder / "arm7.yaml"
+    assert gen_cli.main(["--from-urdf", str(urdf), "--base", "l0", "--tip", "tool0",
+                         "--task", request.param, "--out", str(robot)]) == 0
+    assert gen_cli.main([str(robot), "--out", str(folder / "gen")]) == 0
+    return request.param, aej.load_robot(str(robot), folder / "gen")
+
+
+def test_home_is_within_the_limits_and_well_conditioned(designed):
+    kind, model = designed
+    home = model.configurations["home"]
+    assert not model.outside_limits(home)
+    x = model.task_position(home)
+    assert model.task_ci(x, home) >= 0.05
+    # The extended Jacobian at home, at some coefficients of the box.
+    assert best_ci_at(model, home, x) >= 0.05
+
+
+def test_the_fixed_rows_span_the_null_space_at_home(designed):
+    kind, model = designed
+    home = model.configurations["home"]
+    x = model.task_position(home)
+    _, J_q, rows = model.linearize(x, home)
+    H = model.constraint_jacobian(rows, model.fixed_coefficients())
+    assert np.abs(J_q @ H.T).max() <= 1e-3 * np.abs(J_q).max() * np.abs(H).max()
+    assert np.linalg.matrix_rank(np.vstack([J_q, H]), tol=1e-6) == model.n
+
+
+def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
+    kind, model = designed
+    home = model.configurations["home"]
+    centre = list(map(float, model.task_position(home)))
+    path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3, "points": 361}
+    runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
+            for m in ("pinv", "nullspace", "adaptive")}
+    adaptive = runs["adaptive"]
+    assert adaptive.complete, adaptive.failure
+    assert adaptive.residuals.max() <= 1e-9
+    assert adaptive.summary["limit_violations"]["points"] == 0
+    assert adaptive.ci.min() >= 0.01
+    assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True}
+    # The joints repeat at equal targets over the last lap.
+    q = adaptive.joints
+    assert np.abs(q[-120:] - q[-240:-120]).max() <= 1e-9
+    if kind == "position":
+        for other in ("pinv", "nullspace"):
+            assert adaptive.summary["task_gci"] >= runs[other].summary["task_gci"]
+    else:
+        # The pose task's home is the robot's best posture, where the pseudoinverse stays:
+        # adaptive is held within 0.02 of it (README, "Adding your arm").
+        assert adaptive.summary["task_gci"] >= runs["pinv"].summary["task_gci"] - 0.02
+
+
+ERD_ARMS = [
+    ("panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
+    ("xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
+    ("baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
+    ("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link"),
+    ("tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
+    ("pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("urdf, base, tip", ERD_ARMS)
+@pytest.mark.parametrize("kind", ["position", "pose"])
+def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
+    pytest.importorskip("example_robot_data",
+                        reason="example-robot-data is an optional development dependency")
+    import sys
+    from pathlib import Path
+    folder = next((Path(p) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+                   for p in sys.path
+                   if (Path(p) / "cmeel.prefix" / "share" / "example-robot-data").is_dir()),
+                  None)
+    if folder is None:
+        pytest.skip("example-robot-data's robots folder was not found")
+    robot = tmp_path / "arm.yaml"
+    assert gen_cli.main(["--from-urdf", str(folder / urdf), "--base", base, "--tip", tip,
+                         "--task", kind, "--out", str(robot)]) == 0
+    assert gen_cli.main([str(robot), "--out", str(tmp_path / "gen")]) == 0
+    model = aej.load_robot(str(robot), tmp_path / "gen")
+    home = model.configurations["home"]
+    assert best_ci_at(model, home, model.task_position(home)) >= 0.05
+    path = {"kind": "circle", "center": list(map(float, model.task_position(home))),
+            "radius": 0.05, "laps": 3, "points": 1201}
+    runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
+            for m in ("pinv", "nullspace", "adaptive")}
+    adaptive = runs["adaptive"]
+    assert adaptive.complete, adaptive.failure
+    assert adaptive.residuals.max() <= 1e-9
+    assert adaptive.summary["limit_violations"]["points"] == 0
+    assert adaptive.ci.min() >= 0.01
+    assert np.abs(adaptive.joints[-400:] - adaptive.joints[-800:-400]).max() <= 1e-9
+    best = max(runs[m].summary["task_gci"] for m in ("pinv", "nullspace"))
+    if kind == "position":
+        assert adaptive.summary["task_gci"] >= best
+    else:
+        assert adaptive.summary["task_gci"] >= best - 0.02
