@@ -58,7 +58,7 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
     # Every frame draws the path through at most MAX_PATH_POINTS of its points: drawing
     # costs the frames, not the points.
     path_step = max(1, math.ceil(len(targets) / MAX_PATH_POINTS))
-    path = targets[::path_step]
+    trace = targets[::path_step]
     reached = np.arange(0, result.solved, path_step)
     colour = cm.viridis(norm(result.ci[reached]))
 
@@ -68,7 +68,7 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
         P = shapes[frame]
         upto = int(np.searchsorted(reached, k, side="right"))
         if dims == 3:
-            ax.plot(*path[:, :3].T, lw=0.5, color="0.6")
+            ax.plot(*trace[:, :3].T, lw=0.5, color="0.6")
             ax.scatter(*targets[reached[:upto], :3].T, c=colour[:upto], s=3)
             for a, b in links:
                 ax.plot(*np.c_[P[:, a], P[:, b]], color="C3", lw=2)
@@ -77,7 +77,7 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
             ax.set_ylim(low[1] - pad, high[1] + pad)
             ax.set_zlim(low[2] - pad, high[2] + pad)
         else:
-            ax.plot(path[:, 0], path[:, 1], lw=0.5, color="0.6")
+            ax.plot(trace[:, 0], trace[:, 1], lw=0.5, color="0.6")
             ax.scatter(targets[reached[:upto], 0], targets[reached[:upto], 1],
                        c=colour[:upto], s=4)
             for a, b in links:
