@@ -16,6 +16,7 @@ points solved before it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from .driver import MAX_MEMORY_BYTES, PathResult, follow, memory_estimate
 from .errors import SpecError
 from .methods import make_method, method_class
+from .kernels.compile import STATS as compile_stats
 from .metrics import summarize, task_ci_of_run
 from .model import Model, load_model
 from .start import search_start
@@ -137,12 +139,21 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     among its methods."""
     model = task.model()
     start = start or start_posture(task)
+    before, started = dict(compile_stats), time.perf_counter()
     solver = make_method(name, model, task.settings)
+    setup = {"setup_s": time.perf_counter() - started,
+             "kernels_built": compile_stats["built"] - before["built"],
+             "kernels_cached": compile_stats["cached"] - before["cached"],
+             "compile_s": compile_stats["build_s"] - before["build_s"]}
+    if progress is not None and hasattr(progress, "setup"):
+        progress.setup(setup)
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
     task_ci = task_ci_of_run(model, run)
     summary = summarize(model, task.name, run, task.settings, path, solver.closure, task_ci)
     summary["ci_matrix"] = solver.ci_matrix
+    # The method's one-off setup (its kernels built or loaded), apart from the points' time.
+    summary.update(setup)
     summary["settings"] = settings_record(task.settings, solver)
     summary.update(solver.report())
     if start.search is not None:

@@ -35,6 +35,7 @@ from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, OutputError, SpecError
 from .files import read_regular
+from .kernels import compile as kernel_compile
 from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
@@ -85,6 +86,18 @@ class _Progress:
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
 
+    def building(self, name):
+        """A kernel is about to be compiled (seconds, once: it is cached)."""
+        if not self.quiet:
+            print(f"{self.label}: compiling kernel {name} ...", file=sys.stderr, flush=True)
+
+    def setup(self, figures):
+        """The method's setup is done: say what its kernels cost where they were built."""
+        self.built = figures
+        if not self.quiet and figures["kernels_built"]:
+            print(f"{self.label}: compiled {figures['kernels_built']} kernel(s) in "
+                  f"{figures['compile_s']:.1f} s (cached for later runs)", file=sys.stderr)
+
     def __call__(self, count):
         if self.bar is not None:
             self.bar.update(count)
@@ -94,8 +107,10 @@ class _Progress:
             self.bar.close()
         if not self.quiet:
             state = "done" if result.complete else "STOPPED"
+            setup = getattr(self, "built", None)
+            extra = f", setup {setup['setup_s']:.2f} s" if setup else ""
             print(f"{self.label}: {result.solved}/{len(result.targets)} points in "
-                  f"{result.elapsed_s:.2f} s ({state})", file=sys.stderr)
+                  f"{result.elapsed_s:.2f} s{extra} ({state})", file=sys.stderr)
 
 
 def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None,
@@ -135,11 +150,14 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     summaries, results, interrupted, written = [], [], False, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
+        kernel_compile.ON_BUILD = progress.building
         try:
             result = solve_checked(task, name, path, start, progress)
         except KeyboardInterrupt:   # before the first point (building kernels, say)
             interrupted = True
             break
+        finally:
+            kernel_compile.ON_BUILD = None
         progress.close(result)
         summary = result.summary
         run_dir = out_dir / name

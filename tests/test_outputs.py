@@ -96,3 +96,12 @@ def test_a_path_is_drawn_over_the_plane_it_moves_in():
     plt.close(fig)
     assert path_plane(np.zeros((5, 2))) == (0, 1)
     assert path_plane(np.c_[np.zeros(5), np.arange(5.0), np.arange(5.0)]) == (1, 2)
+
+
+def test_the_summary_counts_the_setup_apart_from_the_points(compiled):
+    task = aej.Task("planar_3r", path={"kind": "circle", "center": [-0.9, -1.2], "radius": 0.2,
+                                       "laps": 1, "points": 30}, initial={"q1": 3.3})
+    summary = aej.solve(task, "pinv").summary
+    assert summary["kernels_built"] + summary["kernels_cached"] >= 1
+    assert summary["setup_s"] >= summary["compile_s"] >= 0.0
+    assert summary["time_per_point_s"] * summary["solved_points"] <= summary["elapsed_s"] + 1e-12

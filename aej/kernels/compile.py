@@ -29,6 +29,7 @@ import signal
 import stat
 import subprocess
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
@@ -39,6 +40,10 @@ from ..errors import SpecError
 from ..files import read_regular
 
 CFLAGS = ("-O2", "-fPIC", "-shared")
+# Kernels built with the C compiler and loaded from the cache in this process, and the
+# compiler's time (``aej.api`` reports a run's share of them as its setup).
+STATS = {"built": 0, "cached": 0, "build_s": 0.0}
+ON_BUILD = None     # told the kernel's name before each build (the command line's progress)
 COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
 MAX_LIBRARY_BYTES = 256 << 20
 _private = {}
@@ -169,7 +174,14 @@ def compile_function(function, enabled=True):
     for attempt in range(2):
         try:
             if data is None:
+                if ON_BUILD is not None:
+                    ON_BUILD(name)
+                started = time.perf_counter()
                 data = _build(cc, name, source, directory, library)
+                STATS["built"] += 1
+                STATS["build_s"] += time.perf_counter() - started
+            else:
+                STATS["cached"] += 1
             return _load(name, data), True
         except (OSError, subprocess.SubprocessError) as exc:
             detail = (getattr(exc, "stderr", b"") or b"").decode("utf-8", "replace")
