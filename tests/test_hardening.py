@@ -226,3 +226,16 @@ def test_a_fifo_in_the_kernel_cache_is_rebuilt_not_waited_on(tmp_path, monkeypat
     assert not worker.is_alive(), "a FIFO in the cache was waited on"
     compiled, built = done["result"]
     assert built and float(compiled(3.0)) == 9.0
+
+
+def test_limits_beyond_a_robots_are_no_limits_and_odd_names_are_refused_up_front(tmp_path,
+                                                                               capsys):
+    limitless = ('<robot name="x">' + _joint("j1", "base", "tip").replace(
+        '<limit lower="-1" upper="1"/>', '<limit lower="-1e308" upper="1e308"/>') + "</robot>")
+    chain, _ = chain_joints(_urdf(tmp_path, limitless), "base", "tip")
+    assert chain[0].limits is None
+    body = "".join(_joint(f"j\u00e9{k}", f"l{k}", f"l{k + 1}") for k in range(4))
+    urdf = _urdf(tmp_path, '<robot name="x">' + body + "</robot>", name="odd.urdf")
+    assert gen_cli.main(["--from-urdf", str(urdf), "--base", "l0", "--tip", "l4"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not usable as a variable name" in err
