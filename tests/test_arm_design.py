@@ -66,11 +66,16 @@ def test_the_fixed_rows_span_the_null_space_at_home(designed):
     assert np.linalg.matrix_rank(np.vstack([J_q, H]), tol=1e-6) == model.n
 
 
-def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
-    kind, model = designed
+def check_out_of_the_box(model, kind, per_lap):
+    """Three laps of a 5 cm circle about the tip at home, with pinv, nullspace and adaptive at
+    the package defaults: adaptive solves every point, within the limits, its own matrix far
+    from singular, its last lap repeating the one before, and (position) a task GCI no lower
+    than the classic solvers' or (pose: home is the robot's best posture, where the
+    pseudoinverse stays; README, "Adding your arm") within 0.02 of it."""
     home = model.configurations["home"]
     centre = list(map(float, model.task_position(home)))
-    path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3, "points": 361}
+    path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3,
+            "points": 3 * per_lap + 1}
     runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
             for m in ("pinv", "nullspace", "adaptive")}
     adaptive = runs["adaptive"]
@@ -79,16 +84,18 @@ def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
     assert adaptive.summary["limit_violations"]["points"] == 0
     assert adaptive.ci.min() >= 0.01
     assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True}
-    # The joints repeat at equal targets over the last lap.
     q = adaptive.joints
-    assert np.abs(q[-120:] - q[-240:-120]).max() <= 1e-9
+    assert np.abs(q[-per_lap:] - q[-2 * per_lap:-per_lap]).max() <= 1e-9
+    best = max(runs[m].summary["task_gci"] for m in ("pinv", "nullspace"))
     if kind == "position":
-        for other in ("pinv", "nullspace"):
-            assert adaptive.summary["task_gci"] >= runs[other].summary["task_gci"]
+        assert adaptive.summary["task_gci"] >= best
     else:
-        # The pose task's home is the robot's best posture, where the pseudoinverse stays:
-        # adaptive is held within 0.02 of it (README, "Adding your arm").
         assert adaptive.summary["task_gci"] >= runs["pinv"].summary["task_gci"] - 0.02
+
+
+def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
+    kind, model = designed
+    check_out_of_the_box(model, kind, 120)
 
 
 ERD_ARMS = [
@@ -122,18 +129,4 @@ def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
     model = aej.load_robot(str(robot), tmp_path / "gen")
     home = model.configurations["home"]
     assert best_ci_at(model, home, model.task_position(home)) >= 0.05
-    path = {"kind": "circle", "center": list(map(float, model.task_position(home))),
-            "radius": 0.05, "laps": 3, "points": 1201}
-    runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
-            for m in ("pinv", "nullspace", "adaptive")}
-    adaptive = runs["adaptive"]
-    assert adaptive.complete, adaptive.failure
-    assert adaptive.residuals.max() <= 1e-9
-    assert adaptive.summary["limit_violations"]["points"] == 0
-    assert adaptive.ci.min() >= 0.01
-    assert np.abs(adaptive.joints[-400:] - adaptive.joints[-800:-400]).max() <= 1e-9
-    best = max(runs[m].summary["task_gci"] for m in ("pinv", "nullspace"))
-    if kind == "position":
-        assert adaptive.summary["task_gci"] >= best
-    else:
-        assert adaptive.summary["task_gci"] >= best - 0.02
+    check_out_of_the_box(model, kind, 400)
