@@ -318,7 +318,7 @@ class Adaptive(BatchedMethod):
         """The closing's point (``blend_point``) and its chains, built with the other
         kernels (not when a run first closes: no point of a run waits for its compilation)."""
         o = self.options
-        measure, task = steering(self.model, o)
+        measure, task = self.steering
         point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
                             o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
                             o.steer_limits, task)
