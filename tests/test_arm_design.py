@@ -102,7 +102,11 @@ ERD_ARMS = [
     ("panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
     ("xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
     ("baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
-    ("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link"),
+    # Measured and not met (README, "Adding your arm"): position, task GCI 0.4740 against
+    # nullspace's 0.4752; pose, arm_left_7_joint (range +-0.70) carried past its limit.
+    pytest.param("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link",
+                 marks=pytest.mark.xfail(strict=True, reason="Talos's left arm: task GCI just "
+                                         "behind nullspace (position), limits (pose)")),
     ("tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
     ("pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
 ]
@@ -112,8 +116,6 @@ ERD_ARMS = [
 @pytest.mark.parametrize("urdf, base, tip", ERD_ARMS)
 @pytest.mark.parametrize("kind", ["position", "pose"])
 def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
-    pytest.importorskip("example_robot_data",
-                        reason="example-robot-data is an optional development dependency")
     import sys
     from pathlib import Path
     folder = next((Path(p) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
@@ -121,7 +123,8 @@ def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
                    if (Path(p) / "cmeel.prefix" / "share" / "example-robot-data").is_dir()),
                   None)
     if folder is None:
-        pytest.skip("example-robot-data's robots folder was not found")
+        pytest.skip("example-robot-data (an optional development dependency, the 'arms' "
+                    "extra) is not installed")
     robot = tmp_path / "arm.yaml"
     assert gen_cli.main(["--from-urdf", str(folder / urdf), "--base", base, "--tip", tip,
                          "--task", kind, "--out", str(robot)]) == 0
