@@ -99,8 +99,9 @@ def sampled_box(coefficients, seed=0):
 
 def best_ci_at(model, q, x, candidates=None):
     """The highest CI at one posture over ``candidates`` (rows of coefficients; default the
-    coefficient grid, or ``sampled_box`` where it has more than MAX_CHECKED candidates). Below NEAR_SINGULAR_CI no coefficient of the box helps there:
-    the start warning and ``adaptive``'s account of a failed point both ask this."""
+    coefficient grid, or ``sampled_box`` where it has more than MAX_CHECKED candidates).
+    Below NEAR_SINGULAR_CI no coefficient of the box helps there: the start warning and
+    ``adaptive``'s account of a failed point both ask this."""
     if candidates is None:
         counts = [grid_count(c.low, c.high, c.step) for c in model.coefficients]
         candidates = (sampled_box(model.coefficients)

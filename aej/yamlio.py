@@ -212,6 +212,7 @@ def _construct(node, keys, document, loader):
     try:
         return loader.construct_object(node, deep=True)
     except (yaml.YAMLError, ValueError, OverflowError) as exc:
-        shown = node.value if len(node.value) <= 40 else f"{node.value[:40]}... ({len(node.value)} characters)"
+        shown = (node.value if len(node.value) <= 40
+                 else f"{node.value[:40]}... ({len(node.value)} characters)")
         reason = str(exc).split(";")[0][:120]
         raise SpecError(f"{where}: {dotted(keys)}: bad value {shown!r}: {reason}") from None

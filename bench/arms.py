@@ -16,7 +16,6 @@ joint-limit violations, us/point; then the spread over arms of adaptive against 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 from pathlib import Path

@@ -8,10 +8,11 @@ tests/test_red_team.py and tests/test_hardening.py made here (a FIFO and a
 link to /dev/zero as points files, a file name carrying code, an edited and a
 foreign generated module, output folders that cannot be folders, sizes beyond
 their limits, bad cluster addresses, URDFs that are no tree or carry huge
-numbers, a xacro file, an unknown link, a joint name the loader refuses), checks each is refused with exit code 2 and one line, and prints
-the counts and the slowest refusals. Then the largest accepted run: a circle
-of --points points with fixed coefficients, in a child process, with its time,
-its peak memory and the size of what it wrote.
+numbers, a xacro file, an unknown link, a joint name the loader refuses),
+checks each is refused with exit code 2 and one line, and prints the counts
+and the slowest refusals. Then the largest accepted run: a circle of --points
+points with fixed coefficients, in a child process, with its time, its peak
+memory and the size of what it wrote.
 """
 
 from __future__ import annotations

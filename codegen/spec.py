@@ -297,5 +297,6 @@ def _check_affine(item, expr, coefficient_symbols):
     for f in coefficient_symbols:
         slope = sympy.diff(expr, f)
         if slope.free_symbols & set(coefficient_symbols):
+            left = sorted(map(str, slope.free_symbols & set(coefficient_symbols)))
             raise item.error(f"constraint is not affine in the coefficients "
-                             f"(d/d{f} still depends on {sorted(map(str, slope.free_symbols & set(coefficient_symbols)))})")
+                             f"(d/d{f} still depends on {left})")

@@ -172,7 +172,9 @@ def test_a_method_run_twice_gives_the_same_joints_and_figures(model):
     q0 = aej.start_posture(task).q
     single = Adaptive(model, task.settings)
     fresh = follow(model, single, path.targets, q0, path=path)
-    untimed = lambda report: {k: v for k, v in report.items() if k != "worst_event_s"}
+    def untimed(report):
+        return {k: v for k, v in report.items() if k != "worst_event_s"}
+
     expected = untimed(single.report())
     method = Adaptive(model, task.settings)
     good = aej.start_posture(task.with_initial({"d1": 2.0, "d4": 0.5})).q   # CI near 1

@@ -45,7 +45,8 @@ def test_the_exported_solver_follows_a_shipped_task_as_python_does(tmp_path, roo
     model = task.model()
     targets = task.path(model).targets[:300]
     q0 = aej.start_posture(task).q
-    (tmp_path / "targets.csv").write_text("x,y\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in targets) + "\n")
+    (tmp_path / "targets.csv").write_text(
+        "x,y\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in targets) + "\n")
     done = subprocess.run([str(out / "example"), solver, str(tmp_path / "targets.csv"),
                            *(repr(float(v)) for v in q0)], capture_output=True, text=True, check=True)
     c = np.array([[float(v) for v in line.split(",")[1:-1]] for line in done.stdout.splitlines()])

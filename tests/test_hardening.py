@@ -12,7 +12,7 @@ import aej
 from aej import cli
 from aej.errors import SpecError
 from codegen import cli as gen_cli
-from codegen.urdf import chain_joints, starter_yaml
+from codegen.urdf import chain_joints
 
 HEADER = '<?xml version="1.0"?>\n'
 SHORT = """robot: planar_4p

@@ -309,7 +309,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish f at the posture
     reached (the f the point reports and the next starts from).
     """
-    n, m, r, p = model.n, model.m, model.r, model.p
+    n, m, p = model.n, model.m, model.p
     fn = model.functions
     q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
