@@ -133,3 +133,22 @@ def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
     home = model.configurations["home"]
     assert best_ci_at(model, home, model.task_position(home)) >= 0.05
     check_out_of_the_box(model, kind, 400)
+
+
+def test_optimal_is_the_ceiling_of_the_common_measure(designed):
+    """Where adaptive climbs the robot's own task Jacobian, the whole-task optimum maximizes the
+    common measure, S kept off its singularities: its task GCI is at least adaptive's."""
+    kind, model = designed
+    if kind != "position":
+        pytest.skip("the pose program takes minutes interpreted (measured: 0.1045 against "
+                    "adaptive's 0.0999 and pinv's 0.1003)")
+    home = model.configurations["home"]
+    path = {"kind": "circle", "center": list(map(float, model.task_position(home))),
+            "radius": 0.05, "laps": 3, "points": 181}
+    runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
+            for m in ("pinv", "adaptive", "optimal")}
+    optimal = runs["optimal"]
+    assert optimal.complete, optimal.failure
+    assert optimal.ci.min() >= 0.01
+    assert optimal.summary["task_gci"] >= runs["adaptive"].summary["task_gci"]
+    assert optimal.summary["task_gci"] >= runs["pinv"].summary["task_gci"]

@@ -40,6 +40,10 @@ optimum with the higher mean mu kept: IPOPT's optimum is a local one). The
 postures IPOPT returns are polished by Gauss-Newton on F(x_k, q) = 0 (least-norm
 steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
+Where ``adaptive``'s steering climbs the robot's own task Jacobian (constant
+constraint rows, as ``aej-gen --from-urdf`` writes them), mu is instead the task
+Jacobian's Frobenius-norm index, plus 0.01 log mu(S) as a barrier: the optimum is
+the ceiling of the common measure (``task_gci``), S kept off its singularities.
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
 solve, or a path worse than the warm start by both its GCI and its mean mu, is
 solved once more from IPOPT's warm-start initialization (the start taken as it
@@ -67,7 +71,7 @@ from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditionin
                                 smooth_kci_sx)
 from ..options import option
 from ..rmc import step_within_limits
-from .adaptive import Adaptive, AdaptiveOptions
+from .adaptive import Adaptive, AdaptiveOptions, steering
 from .base import Method, PointResult
 from .grid import AdaptiveGrid
 from .registry import register
@@ -144,14 +148,25 @@ class Stall(ca.Callback):
         return [0]
 
 
-def _point_function(model):
+def _point_function(model, task=False):
     """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
-    the program."""
+    the program. With ``task`` (where ``adaptive``'s steering climbs the robot's own task
+    Jacobian too: constant constraint rows, ``steering``), the measure is the task
+    Jacobian's Frobenius-norm index m / (|J_t|_F |J_t^+|_F), the common measure's proxy,
+    with 0.01 log of S's measure as a barrier that keeps S off its singularities."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
-    _, J_q = model.functions["jacobians"](x, q)
+    J_x, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q),
-                                            smooth_kci_sx(S, PSI_FLOOR)])
+    measure = smooth_kci_sx(S, PSI_FLOOR)
+    if task:
+        J = ca.solve(J_x, J_q)
+        if model.orientation:
+            J = ca.diag(ca.DM(model.row_scale)) @ J
+        G = ca.mtimes(J, J.T)
+        task_kci = model.m / ca.sqrt(ca.trace(G) * ca.trace(ca.solve(G, ca.SX.eye(model.m)))
+                                     + 1e-300)
+        measure = task_kci + 0.01 * ca.log(measure)
+    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
 @dataclass
@@ -215,7 +230,7 @@ class Optimal(Method):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        self.point = _point_function(model)
+        self.point = _point_function(model, steering(model, AdaptiveOptions())[1])
         self.solution = None
         self.failure_reason = None
         self.stats = {}
