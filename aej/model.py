@@ -26,7 +26,18 @@ from .robot import Coefficient
 from .schema import Field
 from .yamlio import load_yaml
 
-TASK_BLOCK = 256        # points per call of the task Jacobian
+TASK_BLOCK = 1024        # points per call of the task Jacobian
+
+
+def _wide_ci(J):
+    """sigma_min / sigma_max of each (m x n, m <= n) matrix of a batch, from the eigenvalues of
+    J J^T (a few times faster than the SVD on many small matrices); 0 where not finite."""
+    finite = np.all(np.isfinite(J), axis=(-2, -1))
+    J = np.where(finite[..., None, None], J, 0.0)
+    w = np.linalg.eigvalsh(J @ np.swapaxes(J, -1, -2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ci = np.sqrt(np.maximum(w[..., 0], 0.0) / w[..., -1])
+    return np.where(finite & (w[..., -1] > 0), ci, 0.0)
 
 
 class Model:
@@ -132,6 +143,21 @@ class Model:
         return single.map(count)
 
     # -- numeric evaluation ----------------------------------------------------
+    def _task_jacobian_blocks(self, x, q):
+        """(slice, the task Jacobians of those points (size, m, n)) block by block."""
+        count = TASK_BLOCK
+        if self._task_jacobians is None:
+            self._task_jacobians = Kernel(self._task_jacobian_function(count))
+        kernel = self._task_jacobians
+        xs, qs = np.empty((self.m, count)), np.empty((self.n, count))
+        for start in range(0, len(q), count):
+            block = slice(start, min(start + count, len(q)))
+            size = block.stop - block.start
+            xs[:, :size], qs[:, :size] = x[block].T, q[block].T
+            xs[:, size:], qs[:, size:] = xs[:, :1], qs[:, :1]
+            J = kernel(xs, qs)[0]                       # m x (n count), column-major blocks
+            yield block, J.reshape(self.m, count, self.n)[:, :size].transpose(1, 0, 2)
+
     def task_jacobian(self, x, q):
         """The robot's own task Jacobian at each posture: dx/dq = J_x^-1 J_q (m x n), for a pose
         task with its translational rows divided by ``task_length``. ``x`` (N, m) and ``q``
@@ -139,26 +165,22 @@ class Model:
         x, q = np.asarray(x, dtype=float), np.asarray(q, dtype=float)
         single = q.ndim == 1
         x, q = np.atleast_2d(x), np.atleast_2d(q)
-        count = TASK_BLOCK if len(q) > TASK_BLOCK else max(len(q), 1)
-        if self._task_jacobians is None or self._task_jacobians[0] != count:
-            self._task_jacobians = (count, Kernel(self._task_jacobian_function(count)))
-        kernel = self._task_jacobians[1]
         out = np.empty((len(q), self.m, self.n))
-        for start in range(0, len(q), count):
-            block = slice(start, min(start + count, len(q)))
-            size = block.stop - block.start
-            xs = np.empty((self.m, count))
-            qs = np.empty((self.n, count))
-            xs[:, :size], qs[:, :size] = x[block].T, q[block].T
-            xs[:, size:], qs[:, size:] = xs[:, :1], qs[:, :1]
-            J = kernel(xs, qs)[0]                       # m x (n count), column-major blocks
-            out[block] = J.reshape(self.m, count, self.n)[:, :size].transpose(1, 0, 2)
+        for block, J in self._task_jacobian_blocks(x, q):
+            out[block] = J
         return out[0] if single else out
 
     def task_ci(self, x, q):
         """The CI of the robot's own task Jacobian (``task_jacobian``) at each posture: the
-        measure every method is compared on, whatever matrix it inverts itself."""
-        return conditioning_index(self.task_jacobian(x, q))
+        measure every method is compared on, whatever matrix it inverts itself. Computed
+        block by block: its memory is the points', not their Jacobians'."""
+        x, q = np.asarray(x, dtype=float), np.asarray(q, dtype=float)
+        if q.ndim == 1:
+            return conditioning_index(self.task_jacobian(x, q))
+        out = np.empty(len(q))
+        for block, J in self._task_jacobian_blocks(x, q):
+            out[block] = _wide_ci(J)
+        return out
 
     def fixed_coefficients(self):
         return np.array([c.fixed for c in self.coefficients])

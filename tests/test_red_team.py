@@ -209,6 +209,15 @@ solver: {method: fixed}
 """
 
 
+def _cpu_seconds(pid):
+    """The CPU time a process has used (user and system), from /proc; 0 where unknown."""
+    try:
+        fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_keeps_what_was_solved(tmp_path, signum, code):
     task = tmp_path / "long.yaml"
@@ -217,7 +226,11 @@ def test_a_signal_keeps_what_was_solved(tmp_path, signum, code):
     child = subprocess.Popen([sys.executable, "-m", "aej.cli", str(task), "--out", str(out),
                               "--no-plots", "--quiet"], cwd=ROOT, stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL)
-    time.sleep(4)
+    # Signal it once it is well into the run (its own CPU time, not the wall clock: a loaded
+    # machine may take longer to import and start).
+    deadline = time.monotonic() + 120
+    while _cpu_seconds(child.pid) < 4.0 and time.monotonic() < deadline and child.poll() is None:
+        time.sleep(0.1)
     child.send_signal(signum)
     _, err = child.communicate(timeout=120)
     assert child.returncode == code, err.decode()[-500:]
