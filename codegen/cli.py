@@ -6,6 +6,7 @@ Examples:
   aej-gen --check                      # exit 1 and list modules not in step with robots/
   aej-gen robots/my_arm.yaml --out /tmp/models
   aej-gen --from-urdf arm.urdf --base base_link --tip tool0 --out robots/arm.yaml
+  aej-gen --from-urdf arm.urdf --base base_link --tip tool0 --task pose --out robots/arm_pose.yaml
   aej-gen --emit c --out build/planar_4p robots/planar_4p.yaml   # C library and example
 """
 
@@ -100,7 +101,9 @@ def parser():
                    help="--emit c: replace the files of an earlier export in --out (refused "
                         "otherwise)")
     p.add_argument("--from-urdf", type=Path, default=None, metavar="FILE",
-                   help="write a starter robot file for the chain of FILE from --base to --tip")
+                   help="write a robot file that works as it is for the chain of FILE from "
+                        "--base to --tip (home, constraints, coefficients and eliminated "
+                        "joints by the principle of codegen/design.py)")
     p.add_argument("--base", default=None, help="--from-urdf: the base link")
     p.add_argument("--tip", default=None, help="--from-urdf: the tip link")
     p.add_argument("--task", choices=("position", "pose"), default="position",
