@@ -17,7 +17,6 @@ import casadi as ca
 import numpy as np
 
 from . import resources
-from .conditioning import conditioning_index
 from .errors import PointFailure, SpecError, StaleModelError
 from .files import read_regular
 from .kernels.buffer import Kernel
@@ -114,15 +113,20 @@ class Model:
         return np.array([1.0 if i in self.orientation else 1.0 / self.task_length
                          for i in range(self.m)])
 
-    def _row_scale(self):
-        return ca.DM(self.row_scale)
+    def task_jacobian_sx(self, x, q):
+        """The task Jacobian J_x^-1 J_q at symbols (or expressions) x, q, a pose task's
+        translational rows divided by ``task_length``: the one expression every user of the
+        common measure takes (``task_ci``, the steering measure, ``optimal``)."""
+        J_x, J_q = self.functions["jacobians"](x, q)
+        J = ca.solve(J_x, J_q)
+        return ca.diag(ca.DM(self.row_scale)) @ J if self.orientation else J
 
     def _scale_closure(self):
         """F(x, q) -> D F(x, q), D = diag(``_row_scale``), and its Jacobians with it: the same
         roots and RMC steps (D multiplies both sides of J_eq dq = [J_x e; lower]), and
         dimensionless rows."""
         x, q = ca.SX.sym("x", self.m), ca.SX.sym("q", self.n)
-        D = ca.diag(self._row_scale())
+        D = ca.diag(ca.DM(self.row_scale))
         closure, jacobians = self.functions["closure"], self.functions["jacobians"]
         J_x, J_q = jacobians(x, q)
         self.functions["closure"] = ca.Function(
@@ -135,11 +139,8 @@ class Model:
         """(x, q), ``count`` points as columns -> the task Jacobian J_x^-1 J_q of each, its
         translational rows divided by ``task_length`` for a pose task (m x n count)."""
         x, q = ca.SX.sym("x", self.m), ca.SX.sym("q", self.n)
-        J_x, J_q = self.functions["jacobians"](x, q)
-        J = ca.solve(J_x, J_q)
-        if self.orientation:
-            J = ca.diag(self._row_scale()) @ J
-        single = ca.Function(f"{self.name}_task_jacobian", [x, q], [J], ["x", "q"], ["J"])
+        single = ca.Function(f"{self.name}_task_jacobian", [x, q], [self.task_jacobian_sx(x, q)],
+                             ["x", "q"], ["J"])
         return single.map(count)
 
     # -- numeric evaluation ----------------------------------------------------
@@ -175,12 +176,12 @@ class Model:
         measure every method is compared on, whatever matrix it inverts itself. Computed
         block by block: its memory is the points', not their Jacobians'."""
         x, q = np.asarray(x, dtype=float), np.asarray(q, dtype=float)
-        if q.ndim == 1:
-            return conditioning_index(self.task_jacobian(x, q))
+        single = q.ndim == 1
+        x, q = np.atleast_2d(x), np.atleast_2d(q)
         out = np.empty(len(q))
         for block, J in self._task_jacobian_blocks(x, q):
             out[block] = _wide_ci(J)
-        return out
+        return out[0] if single else out
 
     def fixed_coefficients(self):
         return np.array([c.fixed for c in self.coefficients])

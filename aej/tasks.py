@@ -43,13 +43,20 @@ def solver_keys():
             + tuple(option_sections()))
 
 
+def _real(value):
+    """A real number as task files take one: not a boolean, a string or a complex value."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
 def targets_array(targets, name):
     """``targets`` as a float array (points, m), by the rule task files follow: real numbers
     only (booleans, strings, complex values and ragged rows are refused, numpy's integers
     and floats taken), finite, at most ``MAX_POINTS`` rows; SpecError otherwise."""
     what = f"{name}: targets must be a finite real array of shape (points, m)"
-    array = np.asarray(targets) if isinstance(targets, np.ndarray) else None
-    if array is None:
+    if isinstance(targets, np.ndarray):
+        array = targets                # its shape is checked before any copy
+    else:
         try:
             array = np.array(targets, dtype=object)
         except (ValueError, TypeError):
@@ -62,12 +69,8 @@ def targets_array(targets, name):
         out = np.array(array, dtype=float)
     else:
         flat = array.ravel()
-        if array.dtype.kind != "O" or not all(
-                isinstance(v, (int, float, np.integer, np.floating))
-                and not isinstance(v, (bool, np.bool_)) for v in flat):
-            bad = next((v for v in flat if not isinstance(v, (int, float, np.integer,
-                                                              np.floating))
-                        or isinstance(v, (bool, np.bool_))), None)
+        bad = next((v for v in flat if not _real(v)), None)
+        if bad is not None:
             raise SpecError(f"{what}; got {type(bad).__name__} {str(bad)[:20]!r}")
         out = np.array(flat, dtype=float).reshape(array.shape)
     if not np.all(np.isfinite(out)):

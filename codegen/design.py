@@ -44,7 +44,8 @@ BOX = 2.0
 MARGIN = 1.0
 
 
-def _rpy(roll, pitch, yaw):
+def rotation_rpy(roll, pitch, yaw):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), a URDF origin's rotation (numeric)."""
     cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
                               math.cos(yaw), math.sin(yaw))
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -69,7 +70,8 @@ class UrdfArm:
         self.moving = [j for j in chain if j.kind in ("revolute", "continuous", "prismatic")]
         self.n = len(self.moving)
         self.prismatic = np.array([j.kind == "prismatic" for j in self.moving])
-        self.fixed_origins = [(_rpy(*j.rpy), np.array(j.xyz, dtype=float)) for j in chain]
+        self.fixed_origins = [(rotation_rpy(*j.rpy), np.array(j.xyz, dtype=float))
+                              for j in chain]
 
     def frames(self, q):
         """(tip rotation, tip position, [(axis, origin) of each moving joint in the base])."""
@@ -186,7 +188,6 @@ class Design:
     scale: np.ndarray         # per joint: 1, or the base-to-tip distance for a prismatic one
     best_ci: float            # the CI of S at home with F0
     length: float             # the base-to-tip distance at home
-    row_scale: float          # the constraints' factor: the RMS singular value of J at home
 
 
 def design(arm, limits, m):
@@ -206,6 +207,4 @@ def design(arm, limits, m):
     low = np.minimum(-BOX, np.floor(F0 - MARGIN))
     high = np.maximum(BOX, np.ceil(F0 + MARGIN))
     S = J[:, b] - J[:, a] @ F0
-    row_scale = float(np.round(np.sqrt(np.trace(J @ J.T) / m), 4))
-    return Design(home, home_ci, a, b, F0, low, high, scale, conditioning_index(S), length,
-                  row_scale)
+    return Design(home, home_ci, a, b, F0, low, high, scale, conditioning_index(S), length)

@@ -28,6 +28,8 @@ from defusedxml.ElementTree import DefusedXMLParser
 from aej.errors import SpecError
 from aej.files import read_regular
 
+from .design import UrdfArm, design, rotation_rpy
+
 MAX_URDF_BYTES = 4 << 20
 # Lengths, angles and limits beyond this are no robot's, and would overflow the printer.
 MAX_MAGNITUDE = 1e6
@@ -197,11 +199,8 @@ def chain_joints(path, base, tip):
 
 
 def _rotation_rpy(roll, pitch, yaw):
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return sympy.Matrix([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                         [-sp, cp * sr, cp * cr]]).applyfunc(_clean)
+    """The origin's rotation (``design.rotation_rpy``) with the round-off taken out."""
+    return sympy.Matrix(rotation_rpy(roll, pitch, yaw).tolist()).applyfunc(_clean)
 
 
 def _clean(value):
@@ -250,8 +249,6 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
     """(text, design) of a robot file for the chain of ``path`` from ``base`` to ``tip``: its
     moving joints (limits from the URDF), a ``position`` or ``pose`` task, and the constraint
     basis, coefficient box, eliminated joints and ``home`` of ``codegen.design``."""
-    from .design import UrdfArm, design
-
     if task not in TASKS:
         raise SpecError(f"--task {task}: one of {', '.join(TASKS)}")
     m = TASKS[task]
@@ -317,7 +314,7 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
             coefficient_lines.append(
                 f"  {coefficient}: {{range: [{d.low[i - 1, j - 1]:g}, {d.high[i - 1, j - 1]:g}], "
                 f"step: 0.5, fixed: {d.fixed[i - 1, j - 1] + 0.0:.4g}}}   # on {names[b]}")
-        lines.append(f"  - {d.row_scale:g}*({' + '.join(parts)})")
+        lines.append(f"  - {' + '.join(parts)}")
     lines.append("coefficients:")
     lines += coefficient_lines
     lines += ["conditioning:", f"  eliminate: [{', '.join(names[a] for a in d.eliminate)}]",

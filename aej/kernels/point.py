@@ -218,11 +218,7 @@ def task_measure_sx(model, x, q):
     """log psi of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
     translational rows divided by ``model.task_length``): log m + log det(J_t J_t^T) / m -
     log tr(J_t J_t^T), 0 where J_t's singular values are equal, -inf where it loses rank."""
-    J_x, J_q = model.functions["jacobians"](x, q)
-    J = ca.solve(J_x, J_q)
-    if model.orientation:
-        J = ca.diag(ca.DM([1.0 if i in model.orientation else 1.0 / model.task_length
-                           for i in range(model.m)])) @ J
+    J = model.task_jacobian_sx(x, q)
     G = ca.mtimes(J, J.T)
     return (np.log(model.m) + log_det_sq_sx(G) / (2 * model.m)
             - ca.log(ca.trace(G) + 1e-300))

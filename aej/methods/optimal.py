@@ -155,13 +155,11 @@ def _point_function(model, task=False):
     Jacobian's Frobenius-norm index m / (|J_t|_F |J_t^+|_F), the common measure's proxy,
     with 0.01 log of S's measure as a barrier that keeps S off its singularities."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
-    J_x, J_q = model.functions["jacobians"](x, q)
+    _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
     measure = smooth_kci_sx(S, PSI_FLOOR)
     if task:
-        J = ca.solve(J_x, J_q)
-        if model.orientation:
-            J = ca.diag(ca.DM(model.row_scale)) @ J
+        J = model.task_jacobian_sx(x, q)
         G = ca.mtimes(J, J.T)
         task_kci = model.m / ca.sqrt(ca.trace(G) * ca.trace(ca.solve(G, ca.SX.eye(model.m)))
                                      + 1e-300)
