@@ -24,6 +24,7 @@ _PUBLIC = {
     "SolveError": "errors", "PointFailure": "errors", "plot_joints": "plots",
     "plot_ci": "plots", "plot_ci_over_targets": "plots", "plot_coefficients": "plots",
     "plot_path": "plots", "plot_compare_ci": "plots", "plot_ci_map": "plots",
+    "load_result": "saved", "SavedResult": "saved",
 }
 __all__ = sorted(_PUBLIC) + ["__version__"]
 

@@ -17,6 +17,7 @@ points solved before it.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 
 import numpy as np
@@ -27,6 +28,7 @@ from .methods import make_method, method_class
 from .kernels.compile import STATS as compile_stats
 from .metrics import summarize, task_ci_of_run
 from .model import Model, load_model
+from .report import write_run
 from .start import search_start
 from .tasks import Task, check_eliminate, initial_posture
 
@@ -99,8 +101,28 @@ class Result:
         return self.path_result.complete
 
     @property
-    def gci(self):
+    def gci(self) -> float | None:
+        """The GCI of the method's own matrix (``summary["gci"]``)."""
         return self.summary["gci"]
+
+    @property
+    def task_gci(self) -> float | None:
+        """The mean CI of the robot's task Jacobian: the one measure for every method."""
+        return self.summary["task_gci"]
+
+    def save(self, directory, figures: bool = True) -> Path:
+        """Write what ``aej-run`` writes for one method into ``directory`` (made if
+        missing): ``trajectory.csv``, ``trajectory.npz``, ``summary.json`` and, with
+        ``figures``, the run's PNG figures. ``aej.load_result(directory)`` reads it back.
+        Returns the directory."""
+        from .plots import save_run_figures   # matplotlib, only where figures are drawn
+
+        directory = Path(directory)
+        write_run(directory, self)
+        if figures and self.solved:
+            save_run_figures(self, directory, f"{self.task.name} ({self.method})",
+                             self.task.held_joints)
+        return directory
 
 
 def check_methods(task: Task, methods, path) -> None:

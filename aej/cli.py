@@ -224,13 +224,8 @@ def _run_task_quietly(task_path, methods, out_dir, figures, generated):
 
 def _plots(task, result, run_dir):
     """Write the run's figures; their file names."""
-    title = f"{task.name} ({result.method})"
-    held = {j: v for j, v in task.initial.items() if v != "auto"}
-    names = []
-    for name, fig in plots.run_figures(result, title, held).items():
-        plots.save(fig, run_dir / name)
-        names.append(name)
-    return names
+    return plots.save_run_figures(result, run_dir, f"{task.name} ({result.method})",
+                                  task.held_joints)
 
 
 MAX_FIGURE_BYTES = 64 << 20

@@ -9,6 +9,8 @@ command-line tools use these, and need no display.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -226,3 +228,12 @@ def run_figures(result, title, held=None):
         axes[0, 0].set_title(f"{title}: path", parse_math=False)
         figures["path.png"] = fig
     return figures
+
+
+def save_run_figures(result, directory, title, held=None):
+    """Write ``run_figures`` into ``directory`` as PNG files; their file names."""
+    names = []
+    for name, fig in run_figures(result, title, held).items():
+        save(fig, Path(directory) / name)
+        names.append(name)
+    return names

@@ -1,6 +1,7 @@
 """Writing solved paths: trajectories, summaries and side-by-side tables.
 
-``write_run`` writes ``summary.json`` and ``trajectory.csv`` (atomically);
+``write_run`` writes ``summary.json``, ``trajectory.csv`` and its binary twin
+``trajectory.npz`` (atomically; ``aej.load_result`` reads them back);
 ``comparison_table`` prints methods side by side, with published figures
 from the task file's ``reference`` beside ours.
 """
@@ -12,7 +13,7 @@ import math
 
 import numpy as np
 
-from .atomic import write_chunks, write_text
+from .atomic import atomic_file, write_chunks, write_text
 from .metrics import TASK_CI_OF
 
 
@@ -64,11 +65,40 @@ def to_json(value):
     return json.dumps(finite_or_null(value), indent=2, allow_nan=False) + "\n"
 
 
+def trajectory_arrays(result):
+    """The arrays of ``trajectory.npz``: the columns of ``trajectory.csv`` as arrays (every
+    target of the path, the solved points' rows of the rest) and the names of their columns."""
+    model = result.robot
+    coefficients = (result.coefficients if result.coefficients is not None
+                    else np.zeros((0, model.p)))
+    return {
+        "targets": np.asarray(result.targets, dtype=float),
+        "joints": np.asarray(result.joints, dtype=float),
+        "coefficients": np.asarray(coefficients, dtype=float),
+        "ci": np.asarray(result.ci, dtype=float),
+        "task_ci": np.asarray(result.task_ci, dtype=float),
+        "iterations": np.asarray(result.iterations, dtype=np.int64),
+        "residuals": np.asarray(result.residuals, dtype=float),
+        "start": np.asarray(result.start, dtype=float),
+        "task_names": np.array(model.task, dtype=str),
+        "joint_names": np.array(model.joints, dtype=str),
+        "coefficient_names": np.array([c.name for c in model.coefficients], dtype=str),
+    }
+
+
+def write_npz(path, arrays):
+    """``arrays`` as an uncompressed ``.npz`` (no pickled objects), atomically."""
+    with atomic_file(path) as handle:
+        np.savez(handle, **arrays)
+
+
 def write_run(directory, result):
-    """``summary.json`` and ``trajectory.csv`` of one run, in ``directory``."""
+    """``trajectory.csv``, ``trajectory.npz`` and ``summary.json`` of one run, in
+    ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
     # The trajectory first: a summary is there only beside the trajectory it describes.
     write_chunks(directory / "trajectory.csv", trajectory_rows(result))
+    write_npz(directory / "trajectory.npz", trajectory_arrays(result))
     write_text(directory / "summary.json", to_json(result.summary))
 
 

@@ -198,6 +198,11 @@ class Task:
         return [j for j, v in self.initial.items() if v == "auto"]
 
     @property
+    def held_joints(self) -> dict:
+        """{joint: value} of the joints ``initial`` gives (not left to the search)."""
+        return {j: v for j, v in self.initial.items() if v != "auto"}
+
+    @property
     def ci_warning(self):
         return self.settings.ci_warning
 
