@@ -5,6 +5,7 @@
     task = aej.load_task("tasks/paper_test2.yaml")      # or aej.Task(robot, path=..., ...)
     result = aej.solve(task, method="adaptive")
     result.joints, result.ci, result.gci, result.summary, result.failure
+    result.save("results/circle")                       # what aej-run writes
 
 The runtime loads the models that ``aej-gen`` writes to ``generated/``, follows
 task paths with the extended-Jacobian methods, and reports and plots the
@@ -24,7 +25,10 @@ _PUBLIC = {
     "SolveError": "errors", "PointFailure": "errors", "plot_joints": "plots",
     "plot_ci": "plots", "plot_ci_over_targets": "plots", "plot_coefficients": "plots",
     "plot_path": "plots", "plot_compare_ci": "plots", "plot_ci_map": "plots",
-    "load_result": "saved", "SavedResult": "saved",
+    "load_result": "saved", "SavedResult": "saved", "Model": "model",
+    "Method": "methods", "ChoosingMethod": "methods", "PointResult": "methods",
+    "register": "methods", "AdaptiveOptions": "methods", "FixedOptions": "methods",
+    "OptimalOptions": "methods",
 }
 __all__ = sorted(_PUBLIC) + ["__version__"]
 

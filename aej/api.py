@@ -16,7 +16,9 @@ points solved before it.
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 
@@ -33,8 +35,17 @@ from .start import search_start
 from .tasks import Task, check_eliminate, initial_posture
 
 
-def load_robot(robot, generated=None) -> Model:
-    """The model of a robot: a shipped robot's name, or the path of a robot YAML file."""
+def load_robot(robot: str | os.PathLike, generated: str | os.PathLike | None = None) -> Model:
+    """The model of a robot.
+
+    Args:
+        robot: a shipped robot's name (``planar_4p``), or the path of a robot YAML file.
+        generated: the folder of generated models for a robot file kept elsewhere
+            (``aej-gen FILE --out DIR``); default: the project's ``generated/``.
+
+    Raises:
+        SpecError: an unknown robot, or a model out of step with its robot file.
+    """
     return load_model(robot, generated)
 
 
@@ -50,13 +61,21 @@ def check_memory(model, points, where):
 class Start:
     """A task's start posture, and the search report where it was searched."""
 
-    q: np.ndarray
-    search: dict | None = None
+    q: np.ndarray                 # (n,) the posture
+    search: dict | None = None    # the start search's report ('auto' joints), else None
 
 
-def start_posture(task: Task, progress=None) -> Start:
+def start_posture(task: Task, progress: Callable | None = None) -> Start:
     """The posture the task starts from: given joints and the closure at the first target,
-    or, where joints are 'auto', the best start found by ``aej.start.search_start``."""
+    or, where joints are 'auto', the best start found by the start search.
+
+    Args:
+        task: the task.
+        progress: optional callable given the count of candidates tried.
+
+    Returns:
+        The start posture, and the search's report where it was searched.
+    """
     model = task.model()
     targets = task.path(model).targets
     search = None
@@ -74,7 +93,11 @@ def start_posture(task: Task, progress=None) -> Start:
 
 @dataclass
 class Result:
-    """One method's run over a task: arrays over the solved points, summary and failure."""
+    """One method's run over a task: arrays over the solved points, summary and failure.
+
+    ``summary`` holds every figure ``summary.json`` holds (see the outputs reference);
+    ``failure`` is None, or the point, target and reason where the run stopped.
+    """
 
     robot: Model
     task: Task
@@ -93,11 +116,13 @@ class Result:
     path_result: PathResult = field(repr=False)
 
     @property
-    def solved(self):
+    def solved(self) -> int:
+        """How many points were solved."""
         return len(self.joints)
 
     @property
-    def complete(self):
+    def complete(self) -> bool:
+        """Whether every point was solved."""
         return self.path_result.complete
 
     @property
@@ -147,8 +172,24 @@ def settings_record(settings, solver):
     return record
 
 
-def solve(task: Task, method=None, start: Start | None = None, progress=None) -> Result:
-    """Follow ``task`` with ``method`` (default: the task's first); see ``Result``."""
+def solve(task: Task, method: str | None = None, start: Start | None = None,
+          progress: Callable | None = None) -> Result:
+    """Follow ``task`` with ``method``, point by point from its start posture.
+
+    Args:
+        task: what to follow (``aej.Task`` or ``aej.load_task``).
+        method: a method's name (``aej.method_names()``); default: the task's first.
+        start: the start posture (``aej.start_posture(task)``); default: found here.
+        progress: optional callable given the count of points solved so far.
+
+    Returns:
+        The run, whether it ends well or not: ``result.failure`` says where and why it
+        stopped, and the arrays hold the points solved before it.
+
+    Raises:
+        SpecError: settings the method cannot use on this task, or a path too long to fit
+            in memory.
+    """
     name = method or task.methods[0]
     path = task.path(task.model())
     check_methods(task, [name], path)
@@ -156,7 +197,7 @@ def solve(task: Task, method=None, start: Start | None = None, progress=None) ->
 
 
 def solve_checked(task: Task, name, path, start: Start | None = None,
-                  progress=None) -> Result:
+                  progress: Callable | None = None) -> Result:
     """``solve`` on the task's ``path``, once ``check_methods`` has passed it with ``name``
     among its methods."""
     model = task.model()

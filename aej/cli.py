@@ -6,6 +6,7 @@ Examples:
   aej-run tasks/paper_test2.yaml --method fixed --out results/circle
   aej-run ci-map planar_4p --at d1=-0.74,d3=2,d4=1,d6=2 --step 0.05
   aej-run options                                      # every solver option, documented
+  aej-run paper --out results                          # the paper's case study (below)
 
 Writes DIR/<method>/summary.json, trajectory.csv and PNG plots per method (DIR is
 --out, or results/<task>; with several tasks DIR/<task>/<method>), and prints
@@ -41,6 +42,7 @@ from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
 from .options import describe
 from .animation import write_animation
+from .resources import tasks_dir
 from .report import comparison_table, html_report, to_json, write_run
 from .start import check_search
 from .tasks import load_task, parse_methods
@@ -429,6 +431,31 @@ def options_main(argv):
     return 0
 
 
+PAPER_TASKS = ("paper_test1", "paper_test2", "paper_test1_auto", "paper_test2_auto")
+PAPER_METHODS = "fixed,adaptive-grid,adaptive,optimal"
+
+
+def paper_main(argv):
+    """The paper's case study: its two tests (the rectangle sweep, twelve laps of the
+    circle), from Fig. 4's start posture and from a searched one, each with the classic
+    fixed coefficients, the paper's adaptive grid search, adaptive and optimal. The tables
+    print with the paper's figures beside; every run's files, figures and a report.html per
+    task are written under DIR/<task>/. Exits 0 when every run is written, though fixed and
+    the paper's grid search stop early on these paths (that is the paper's comparison)."""
+    p = argparse.ArgumentParser(prog="aej-run paper", description=paper_main.__doc__)
+    p.add_argument("--out", type=Path, default=Path("results"),
+                   help="output directory (default: results)")
+    p.add_argument("--method", default=PAPER_METHODS,
+                   help=f"comma-separated methods (default: {PAPER_METHODS})")
+    p.add_argument("--no-plots", action="store_true", help="write no figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or table")
+    args = p.parse_args(argv)
+    tasks = [str(tasks_dir() / f"{name}.yaml") for name in PAPER_TASKS]
+    return run_main(tasks + ["--method", args.method, "--out", str(args.out),
+                             "--allow-incomplete"] + ["--no-plots"] * args.no_plots
+                    + ["--quiet"] * args.quiet)
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
     text = str(message).strip().splitlines()
     print(f"aej-run: warning: {text[0] if text else category.__name__}", file=sys.stderr)
@@ -447,6 +474,8 @@ def main(argv=None):
             return ci_map_main(argv[1:])
         if argv and argv[0] == "options":
             return options_main(argv[1:])
+        if argv and argv[0] == "paper":
+            return paper_main(argv[1:])
         return run_main(argv)
     except AejError as exc:
         print(f"aej-run: {exc}", file=sys.stderr)

@@ -1,7 +1,7 @@
 """The figures of a solved path: GCI, joint steps, coefficients, limits, cyclicity.
 
 ``summarize`` computes every figure of a run from its ``PathResult`` (see
-README, "Outputs").
+the docs, reference/outputs.md).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def task_ci_of_run(model, result):
 
 
 def summarize(model, task_name, result, settings, path=None, closure=None, task_ci=None):
-    """The summary dictionary of one run (see README, "Outputs"); ``task_ci``, the task
+    """The summary dictionary of one run (see the docs, reference/outputs.md); ``task_ci``, the task
     measure at its points, is computed where not given."""
     task_ci = task_ci_of_run(model, result) if task_ci is None else task_ci
     cyclic, cyclic_reason = cyclicity(result.q, path.period if path else None,

@@ -7,7 +7,7 @@
 ``read_options(cls, field)`` checks a task file's mapping against the fields of
 ``cls`` (unknown keys refused with the list of allowed ones, each value by its
 declared kind and bounds) and returns an instance; ``describe(cls)`` lists the
-options with their defaults and documentation, for the README and ``--help``.
+options with their defaults and documentation, for the docs and ``aej-run options``.
 """
 
 from __future__ import annotations

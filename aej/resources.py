@@ -1,7 +1,7 @@
-"""Where the shipped robot files and generated models are.
+"""Where the shipped robot files, generated models and task files are.
 
 In a source checkout (an editable install) they are the project's ``robots/``
-and ``generated/``; an installed wheel carries copies of both as package data
+and ``generated/``; an installed wheel carries copies of the three as package data
 under ``aej/_data/``. Generated modules name their robot file relative to this
 root (``robots/<name>.yaml``), so the same module verifies in either place.
 """
@@ -27,4 +27,9 @@ def robots_dir() -> Path:
 
 def generated_dir() -> Path:
     return data_root() / "generated"
+
+
+def tasks_dir() -> Path:
+    """The shipped task files (``tasks/``)."""
+    return data_root() / "tasks"
 

@@ -16,9 +16,12 @@ allowed). A task file:
 from __future__ import annotations
 
 import dataclasses
+import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import resources
 from .errors import SpecError
@@ -90,11 +93,35 @@ class Task:
     ``robot`` is a robot name, a robot YAML path or a loaded robot; the targets
     are a ``path`` description (as in a task file) or an array ``targets`` of
     shape (N, m); ``solver`` is a mapping as in a task file or a ``SolverSettings``.
+    In the mapping a method's section may be its options class, checked as the
+    file's mapping would be::
+
+        aej.Task("planar_4p", path=..., solver={"method": "adaptive",
+                 "adaptive": aej.AdaptiveOptions(steer_measure="eliminated", steer_speed=10)})
+
+    Args:
+        robot: a shipped robot's name, a robot YAML path, or an ``aej.Model``.
+        path: a path description, as a task file's ``path:`` mapping.
+        targets: an array (points, m) of task positions, instead of ``path``.
+        initial: {joint: value or "auto"}: the given joints of the start posture; the
+            others are solved at the first target, or searched where "auto".
+        guess: {joint: value}: where the solve of the other joints starts.
+        initial_search: the search of the "auto" joints (``bounds``, ``grid``,
+            ``refinements``), as in a task file.
+        solver: the solver settings (see above).
+        name: the task's name, in messages and outputs.
+        description: free text.
+        reference: published figures to print beside the results, as in a task file.
+
+    Raises:
+        SpecError: with the one-line message a task file with the same mistake gets.
     """
 
-    def __init__(self, robot, path=None, targets=None, initial=None, guess=None,
-                 initial_search=None, solver=None, name="task", description="",
-                 reference=None):
+    def __init__(self, robot: str | os.PathLike | Model, path: Mapping | None = None,
+                 targets: ArrayLike | None = None, initial: Mapping | None = None,
+                 guess: Mapping | None = None, initial_search: Mapping | None = None,
+                 solver: Mapping | SolverSettings | None = None, name: str = "task",
+                 description: str = "", reference: Mapping | None = None) -> None:
         self._model = robot if isinstance(robot, Model) else None
         data = {"robot": robot.name if isinstance(robot, Model) else str(robot)}
         for key, value in (("path", path), ("initial", initial), ("guess", guess),
@@ -107,7 +134,7 @@ class Task:
         if isinstance(solver, SolverSettings):
             given_settings = solver
         elif solver is not None:
-            data["solver"] = solver
+            data["solver"] = _plain_solver(solver, name)
         if (path is None) == (targets is None):
             raise SpecError(f"{name}: give either a path description or an array of targets")
         self._targets = None
@@ -237,8 +264,30 @@ class Task:
         return copy
 
 
-def load_task(path) -> Task:
-    """Read and validate a task file (its path is read once the robot is known)."""
+def _plain_solver(solver, name):
+    """A solver mapping with its method sections' options objects (``AdaptiveOptions``, ...)
+    turned into the mappings a task file would hold, so that both are checked alike."""
+    if not isinstance(solver, dict):
+        return solver
+    sections = option_sections()
+    plain = {}
+    for key, value in solver.items():
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            if key not in sections or not isinstance(value, sections[key]):
+                expected = sections[key].__name__ if key in sections else "a mapping"
+                raise SpecError(f"{name}: solver.{key}: a {type(value).__name__}; give {expected} or a "
+                                f"mapping")
+            value = dataclasses.asdict(value)
+        plain[key] = value
+    return plain
+
+
+def load_task(path: str | os.PathLike) -> Task:
+    """Read and validate a task file (its path is read once the robot is known).
+
+    Raises:
+        SpecError: one line naming the file, line, key and what is allowed.
+    """
     return Task.from_file(path)
 
 

@@ -1,6 +1,6 @@
 """Robot files: read, validate, and turn into typed objects with sympy formulas.
 
-A robot file describes a mechanism as data (see README, "Robot files"). Sizes
+A robot file describes a mechanism as data (see the docs, reference/robot-file.md). Sizes
 are derived from the formulas, never trusted from the file: m is the number of
 task coordinates and closure equations, n the number of joints, r = n - m the
 number of constraint functions. Every mistake raises a ``SpecError`` naming

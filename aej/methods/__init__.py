@@ -5,8 +5,12 @@ order in which they are listed in messages and on the command line.
 """
 
 from . import fixed, grid, adaptive, baselines, optimal  # noqa: F401  (registration)
-from .base import Method, PointResult, SolverSettings
-from .registry import make_method, method_class, method_names, option_sections
+from .adaptive import AdaptiveOptions
+from .base import ChoosingMethod, Method, PointResult, SolverSettings
+from .fixed import FixedOptions
+from .optimal import OptimalOptions
+from .registry import make_method, method_class, method_names, option_sections, register
 
-__all__ = ["Method", "PointResult", "SolverSettings", "make_method", "method_class",
-           "method_names", "option_sections"]
+__all__ = ["AdaptiveOptions", "ChoosingMethod", "FixedOptions", "Method", "OptimalOptions",
+           "PointResult", "SolverSettings", "make_method", "method_class", "method_names",
+           "option_sections", "register"]

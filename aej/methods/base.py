@@ -3,11 +3,14 @@
 A method is driven point by point by ``aej.driver.follow``: ``begin`` once with
 all targets, then ``solve_points(q, x, k, f_previous)`` for the point ``k``
 (returning one or more ``PointResult``; a point that cannot be solved raises
-``PointFailure``), and ``report`` for its own figures in the summary.
+``PointFailure``), and ``report`` for its own figures in the summary. ``Method``
+declares which hooks are required; ``ChoosingMethod`` is the base of the methods
+that choose coefficients at a posture and then run plain RMC.
 """
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,61 +59,70 @@ class SolverSettings:
 
 @dataclass
 class PointResult:
-    q: np.ndarray
-    x: np.ndarray
-    f: np.ndarray
-    ci: float
-    iterations: int
+    """One solved point, as a method returns it to the driver."""
+
+    q: np.ndarray             # (n,) the posture reached
+    x: np.ndarray             # (m,) the task position there
+    f: np.ndarray             # (p,) the coefficients used (any array for methods without)
+    ci: float                 # the CI of the method's own matrix (``Method.ci_matrix``)
+    iterations: int           # RMC iterations, sub-steps counted
     residual: float | None = None   # |F(target, q)| where the method computed it
 
 
-class Method:
-    """A method that chooses coefficients at the current posture, then resolves to the target."""
+class Method(ABC):
+    """The base of every method, driven point by point by ``aej.driver.follow``.
+
+    Required: ``solve_points``. Optional hooks, with what the base does: ``check_task``
+    (accepts every task), ``begin`` (keeps the targets and the path), ``ci_matrix`` (``S``
+    or ``J_eq``), ``report`` (nothing), ``finish`` (no failure). Class attributes:
+    ``uses_coefficients`` (False for methods without constraint rows, whose
+    ``coefficients`` are then not reported), ``default_closure`` (``position``, ``velocity``,
+    or None for methods without constraint rows), and, for a method with options of its
+    own, ``options_key`` and ``Options`` (a dataclass of ``aej.options.option`` fields read
+    from the task file's ``solver.<options_key>``). Register the class with
+    ``@aej.register("name")``.
+    """
 
     name = ""
     uses_coefficients = True
     default_closure = "position"   # None for methods without constraint rows
     start_is_free = False          # set where the task searched its start ('auto' joints)
 
-    def __init__(self, model, settings):
+    def __init__(self, model, settings: SolverSettings):
         self.model = model
         self.settings = settings
         self.closure = (settings.closure or self.default_closure) if self.default_closure else None
 
     @classmethod
-    def check_task(cls, task, path):
+    def check_task(cls, task, path) -> None:
         """Refuse (``SpecError``) settings this method cannot run on this path, before any
         method of the run starts."""
 
     @property
-    def ci_matrix(self):
-        """The matrix whose CI this method reports (README, "Methods")."""
+    def ci_matrix(self) -> str:
+        """The matrix whose CI this method reports (see "Methods" in the docs)."""
         return "S" if self.model.eliminate else "J_eq"
 
-    def choose(self, q, x, J_q, rows, f_previous):
-        raise NotImplementedError
-
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets, q0=None, path=None) -> None:
         """Called once before the first point with every target, the start and the path."""
         self.targets = np.asarray(targets, dtype=float)
         self.path = path
 
-    def solve_points(self, q, x, k, f_previous):
-        """Solve point ``k`` (and possibly more after it); a list of results."""
-        return [self.solve_point(q, x, self.targets[k], f_previous)]
+    @abstractmethod
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
+        """Solve point ``k`` from the posture ``q`` (task position ``x``, the previous
+        point's coefficients ``f_previous``), and possibly points after it: a list of
+        results, one per point solved, in order. A point that cannot be solved raises
+        ``aej.PointFailure``; what was solved before it is kept."""
 
-    def report(self):
+    def report(self) -> dict:
         """Method-specific figures for the summary."""
         return {}
 
-    def finish(self):
+    def finish(self) -> str | None:
         """After the last point: why the run, all points solved, still failed (or None)."""
         return None
-
-    def solve_point(self, q, x, target, f_previous):
-        """Plain RMC (``aej.rmc.resolve``) with the coefficients ``choose`` gives at ``q``."""
-        _, J_q, rows = self.model.linearize(x, q)
-        return self.resolve_point(q, x, target, self.choose(q, x, J_q, rows, f_previous))
 
     def resolve_point(self, q, x, target, f, choose=None):
         """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration)."""
@@ -121,3 +133,20 @@ class Method:
         _, J_q, rows = model.linearize(x_new, reached.q)
         return PointResult(reached.q, x_new, reached.f,
                            float(ci_of(model, J_q, rows, reached.f)), reached.iterations)
+
+
+class ChoosingMethod(Method):
+    """A method that chooses coefficients at the current posture (``choose``, required),
+    then resolves to the target by plain RMC (``aej.rmc.resolve``)."""
+
+    @abstractmethod
+    def choose(self, q, x, J_q, rows, f_previous) -> np.ndarray:
+        """The coefficients for a step from ``q`` (``rows``: the constraint rows' pieces)."""
+
+    def solve_points(self, q, x, k, f_previous):
+        return [self.solve_point(q, x, self.targets[k], f_previous)]
+
+    def solve_point(self, q, x, target, f_previous):
+        """Plain RMC with the coefficients ``choose`` gives at ``q``."""
+        _, J_q, rows = self.model.linearize(x, q)
+        return self.resolve_point(q, x, target, self.choose(q, x, J_q, rows, f_previous))

@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .. import parallel
@@ -22,7 +24,7 @@ from ..grid import coefficient_grid, first_maximum
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import extended_jacobian_point, held_point
-from .base import Method
+from .base import ChoosingMethod
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
@@ -32,11 +34,16 @@ def fixed_point(model, tolerance, closure, unroll=BatchOptions().unroll):
     return extended_jacobian_point(model, tolerance, unroll, 0, closure=closure)
 
 
+@dataclass
+class FixedOptions(BatchOptions):
+    """``solver.fixed``: how the compiled kernels of ``fixed`` are cut."""
+
+
 @register("fixed")
-class Fixed(BatchedMethod):
+class Fixed(BatchedMethod, ChoosingMethod):
     """Fixed coefficients, compiled; points the kernel does not finish go to plain RMC."""
 
-    Options = BatchOptions
+    Options = FixedOptions
     options_key = "fixed"
 
     def __init__(self, model, settings, coefficients=None):
@@ -61,7 +68,7 @@ class Fixed(BatchedMethod):
 
 
 @register("fixed-plain", listed=False)
-class FixedPlain(Method):
+class FixedPlain(ChoosingMethod):
     """Fixed coefficients through the plain numpy RMC (the reference for ``fixed``)."""
 
     def choose(self, q, x, J_q, rows, f_previous):

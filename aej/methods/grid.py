@@ -9,12 +9,12 @@
 from __future__ import annotations
 
 from ..grid import GridSearch
-from .base import Method
+from .base import ChoosingMethod
 from .registry import register
 
 
 @register("adaptive-grid")
-class AdaptiveGrid(Method):
+class AdaptiveGrid(ChoosingMethod):
     default_closure = "velocity"   # the paper's Eq. (4), exactly
 
     def __init__(self, model, settings):

@@ -1,0 +1,89 @@
+site_name: aej
+site_description: Inverse kinematics of redundant robots with the adaptive extended Jacobian
+repo_name: aej
+strict: true
+docs_dir: docs
+exclude_docs: |
+  hooks.py
+  make_figures.py
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+hooks:
+  - docs/hooks.py
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            show_source: false
+            show_root_heading: true
+            show_signature_annotations: true
+            separate_signature: true
+            docstring_style: google
+            heading_level: 2
+            show_root_full_path: false
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Tutorials:
+      - The paper's case study: tutorials/paper-case-study.md
+      - Adding a robot: tutorials/adding-a-robot.md
+      - Adding your arm from URDF: tutorials/adding-an-arm.md
+      - The Python API: tutorials/python.md
+      - Writing a method: tutorials/writing-a-method.md
+      - C export: tutorials/c-export.md
+      - Examples: tutorials/examples.md
+  - Concepts:
+      - The method: concepts/method.md
+      - Choosing the constraints: concepts/constraints.md
+      - Methods: concepts/methods.md
+      - fixed and fixed-search: concepts/fixed.md
+      - adaptive-grid: concepts/adaptive-grid.md
+      - adaptive: concepts/adaptive.md
+      - Steering the self-motion: concepts/steering.md
+      - "adaptive, steer: false": concepts/adaptive-search.md
+      - optimal: concepts/optimal.md
+      - pinv, dls, nullspace: concepts/baselines.md
+      - Cyclicity and the lock: concepts/cyclicity.md
+      - The start search: concepts/start-search.md
+      - Glossary: concepts/glossary.md
+  - Reference:
+      - Robot file: reference/robot-file.md
+      - Task file: reference/task-file.md
+      - Options: reference/options.md
+      - Paths: reference/paths.md
+      - Outputs: reference/outputs.md
+      - Command line: reference/cli.md
+      - Safety and limits: reference/safety.md
+      - Python API: reference/api.md
+  - Results:
+      - The paper's tests: results/paper.md
+      - Real arms: results/arms.md
+      - Beside other solvers: results/peers.md
+      - The C library: results/c-export.md
+  - Development:
+      - Architecture: development/architecture.md
+      - Testing: development/testing.md
+      - Benchmarks: development/benchmarks.md
+      - Design notes: development/design-notes.md
+  - Changelog: changelog.md
