@@ -43,7 +43,7 @@ from .model import load_model
 from .options import describe
 from .animation import write_animation
 from .resources import tasks_dir
-from .report import comparison_table, html_report, to_json, write_run
+from .report import comparison_cells, html_report, to_json, write_run
 from .start import check_search
 from .tasks import load_task, parse_methods
 
@@ -194,7 +194,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             except KeyboardInterrupt:
                 interrupted = True
                 break
-    table = comparison_table(task, summaries) if summaries else f"{task.name}: nothing solved"
+    comparison = comparison_cells(task, summaries) if summaries else None
+    table = comparison.text() if comparison else f"{task.name}: nothing solved"
     with signals.deferred():
         write_text(out_dir / "table.txt", table + "\n")
         write_text(out_dir / "compare.json", to_json(
@@ -211,8 +212,11 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         # a FIFO put in its place is left out, never followed or waited on).
         runs = [(r.method, _figures_written(out_dir / r.method, written.get(r.method, [])))
                 for r in results]
+        compare = (_figures_written(out_dir, ["compare_ci.png"]).get("compare_ci.png")
+                   if len(results) > 1 and not interrupted else None)
         with signals.deferred():
-            write_text(out_dir / "report.html", html_report(task.name, model.name, table, runs))
+            write_text(out_dir / "report.html",
+                       html_report(task.name, model.name, comparison, runs, compare))
     if not quiet:
         print(table)
         print()

@@ -2,7 +2,8 @@
 
 ``write_run`` writes ``summary.json``, ``trajectory.csv`` and its binary twin
 ``trajectory.npz`` (atomically; ``aej.load_result`` reads them back);
-``comparison_table`` prints methods side by side, with published figures
+``comparison_cells`` puts the methods side by side (``comparison_table`` as text,
+``html_report`` as a page), with published figures
 from the task file's ``reference`` beside ours.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -102,6 +104,28 @@ def write_run(directory, result):
     write_text(directory / "summary.json", to_json(result.summary))
 
 
+@dataclass
+class Comparison:
+    """The side-by-side table: a title, its columns (methods and published references), its
+    rows (label, one cell per column) and the runs' failure lines."""
+
+    title: str
+    columns: list
+    rows: list
+    notes: list
+
+    def text(self):
+        width0 = max(len(label) for label, _ in self.rows)
+        widths = [max(len(name), *(len(row[i]) for _, row in self.rows))
+                  for i, name in enumerate(self.columns)]
+        lines = [self.title,
+                 "  ".join([" " * width0] + [n.rjust(w) for n, w in zip(self.columns, widths)])]
+        for label, row in self.rows:
+            lines.append("  ".join([label.ljust(width0)]
+                                   + [c.rjust(w) for c, w in zip(row, widths)]))
+        return "\n".join(lines + self.notes)
+
+
 def _fmt(value, kind="g"):
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
@@ -114,8 +138,9 @@ def _fmt(value, kind="g"):
     return f"{value:.5g}"
 
 
-def comparison_table(task, summaries):
-    """A plain-text table: one column per method, and the reference's figures beside."""
+def comparison_cells(task, summaries) -> "Comparison":
+    """The side-by-side table's cells: one column per method, and the task file's published
+    figures beside."""
     reference = task.reference.get("methods", {}) if task.reference else {}
     source = task.reference.get("source", "reference") if task.reference else ""
     columns = []
@@ -166,15 +191,17 @@ def comparison_table(task, summaries):
     rows.append(("failure", lambda s: "-" if s.get("_ref") or not s.get("failure")
                  else f"point {s['failure']['point']}" if s["failure"].get("target") is not None
                  else "as a whole"))
-    width0 = max(len(r[0]) for r in rows)
     cells = [[fn(s) for _, s in columns] for _, fn in rows]
-    widths = [max(len(name), *(len(row[i]) for row in cells)) for i, (name, _) in enumerate(columns)]
-    lines = [f"{task.name} ({first['robot']}, {first['points']} points); task CI: the CI of "
+    title = (f"{task.name} ({first['robot']}, {first['points']} points); task CI: the CI of "
              f"{first.get('task_ci_of', TASK_CI_OF)}; GCI and CI: of each method's own matrix "
-             f"(CI of)"]
-    lines.append("  ".join([" " * width0] + [n.rjust(w) for (n, _), w in zip(columns, widths)]))
-    for (label, _), row in zip(rows, cells):
-        lines.append("  ".join([label.ljust(width0)] + [c.rjust(w) for c, w in zip(row, widths)]))
+             f"(CI of)")
+    return Comparison(title, [name for name, _ in columns],
+                      [(label, row) for (label, _), row in zip(rows, cells)],
+                      _failure_lines(summaries))
+
+
+def _failure_lines(summaries):
+    lines = []
     for s in summaries:
         if s.get("failure"):
             fl = s["failure"]
@@ -188,28 +215,83 @@ def comparison_table(task, summaries):
             else:
                 lines.append(f"{s['method']}: stopped at point {fl['point']} "
                              f"(target {_vector(fl.get('target'))}): {fl['reason']}{extra}")
-    return "\n".join(lines)
+    return lines
 
 
-def html_report(task_name, robot, table, runs):
-    """One self-contained page: the side-by-side table and every run's figures, embedded.
+def comparison_table(task, summaries):
+    """The methods side by side as text: one column per method (and per published
+    reference), one row per figure; then why each run that stopped did."""
+    return comparison_cells(task, summaries).text()
+
+
+_SORT_SCRIPT = """
+document.querySelectorAll("table.sortable th").forEach(function (th, column) {
+  th.addEventListener("click", function () {
+    var body = th.closest("table").tBodies[0];
+    var rows = Array.prototype.slice.call(body.rows);
+    var up = th.getAttribute("data-order") !== "up";
+    th.parentNode.querySelectorAll("th").forEach(function (h) { h.removeAttribute("data-order"); });
+    th.setAttribute("data-order", up ? "up" : "down");
+    function key(row) {
+      var text = row.cells[column].textContent.trim();
+      var number = parseFloat(text);
+      return isNaN(number) ? text : number;
+    }
+    rows.sort(function (a, b) {
+      var x = key(a), y = key(b);
+      if (typeof x !== typeof y) { return typeof x === "number" ? -1 : 1; }
+      return (x < y ? -1 : x > y ? 1 : 0) * (up ? 1 : -1);
+    });
+    rows.forEach(function (row) { body.appendChild(row); });
+  });
+});
+"""
+
+_STYLE = ("body{font-family:sans-serif;margin:2em;color:#222}"
+          "table{border-collapse:collapse;font-size:0.85em;margin:1em 0}"
+          "th,td{border:1px solid #ccc;padding:0.3em 0.6em;text-align:right;white-space:nowrap}"
+          "th{background:#eee;cursor:pointer}th[data-order=up]::after{content:' \\25b2'}"
+          "th[data-order=down]::after{content:' \\25bc'}td:first-child,th:first-child"
+          "{text-align:left}.wide{overflow-x:auto}p.note{color:#555}"
+          "figure{display:inline-block;margin:0.5%;width:48%}figure img{width:100%}"
+          "figcaption{font-size:0.8em;color:#555}")
+
+
+def html_report(task_name, robot, comparison: Comparison | None, runs, compare_figure=None):
+    """One self-contained page: the side-by-side table as an HTML table (one row per method,
+    sorted by a click on a column's header), the methods' CI side by side, and every run's
+    figures and animation, embedded.
 
     ``runs``: (method, {figure name: PNG or GIF bytes}) in order."""
     import base64
     import html
 
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(task_name)}"
-             f"</title><style>body{{font-family:sans-serif;margin:2em}}pre{{background:#f4f4f4;"
-             f"padding:1em;overflow-x:auto}}img{{max-width:48%;margin:0.5%}}</style></head><body>",
+    def image(name, data):
+        kind = "gif" if name.endswith(".gif") else "png"
+        return (f"<figure><img alt='{html.escape(name)}' src='data:image/{kind};base64,"
+                f"{base64.b64encode(data).decode('ascii')}'><figcaption>{html.escape(name)}"
+                f"</figcaption></figure>")
+
+    comparison = comparison or Comparison(f"{task_name}: nothing solved", [], [], [])
+    head = "".join(f"<th scope='col'>{html.escape(label)}</th>" for label, _ in comparison.rows)
+    body = []
+    for i, column in enumerate(comparison.columns):
+        cells = "".join(f"<td>{html.escape(row[i])}</td>" for _, row in comparison.rows)
+        body.append(f"<tr><th scope='row'>{html.escape(column)}</th>{cells}</tr>")
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             f"<title>{html.escape(task_name)}</title><style>{_STYLE}</style></head><body>",
              f"<h1>{html.escape(task_name)} ({html.escape(robot)})</h1>",
-             f"<pre>{html.escape(table)}</pre>"]
+             f"<p class='note'>{html.escape(comparison.title)}</p>"]
+    if comparison.rows:
+        parts.append(f"<div class='wide'><table class='sortable'><thead><tr><th scope='col'>"
+                     f"method</th>{head}</tr></thead><tbody>{''.join(body)}</tbody></table></div>")
+    parts += [f"<p class='note'>{html.escape(line)}</p>" for line in comparison.notes]
+    if compare_figure:
+        parts.append("<h2>CI by method</h2>" + image("compare_ci.png", compare_figure))
     for method, figures in runs:
         parts.append(f"<h2>{html.escape(method)}</h2>")
-        for name, data in figures.items():
-            kind = "gif" if name.endswith(".gif") else "png"
-            parts.append(f"<img alt='{html.escape(name)}' src='data:image/{kind};base64,"
-                         f"{base64.b64encode(data).decode('ascii')}'>")
-    parts.append("</body></html>\n")
+        parts += [image(name, data) for name, data in figures.items()]
+    parts.append(f"<script>{_SORT_SCRIPT}</script></body></html>\n")
     return "".join(parts)
 
 

@@ -1,6 +1,5 @@
-"""The public Python interface, the registries, and the README's own examples."""
+"""The public Python interface and the registries (the docs' examples: tests/test_docs.py)."""
 
-import re
 import subprocess
 import sys
 
@@ -13,11 +12,7 @@ from aej.errors import SpecError
 from aej.methods import registry
 from aej.methods.base import Method, PointResult
 
-README = (__import__("pathlib").Path(__file__).resolve().parents[1] / "README.md").read_text()
-
-
-def _blocks(language):
-    return re.findall(rf"```{language}\n(.*?)```", README, flags=re.S)
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 def test_every_public_name_resolves():
@@ -25,36 +20,6 @@ def test_every_public_name_resolves():
         assert getattr(aej, name) is not None, name
     with pytest.raises(AttributeError):
         aej.no_such_thing  # noqa: B018
-
-
-def test_the_readme_python_example_runs(tmp_path, monkeypatch, root):
-    monkeypatch.chdir(root)
-    examples = _blocks("python")
-    assert examples, "the README has a Python example"
-    namespace = {}
-    exec(compile(examples[0], "README.md", "exec"), namespace)  # the project's own text
-    result = namespace["result"]
-    assert isinstance(result, aej.Result) and result.complete
-    assert result.joints.shape == (len(result.targets), result.robot.n)
-    assert result.gci == pytest.approx(float(np.mean(result.ci)))
-
-
-def test_the_readme_yaml_examples_are_accepted(tmp_path):
-    from codegen.spec import load_robot
-
-    robots = tasks = 0
-    for text in _blocks("yaml"):
-        if text.startswith("name:"):
-            spec = load_robot("README.md", text)
-            assert spec.r == spec.n - spec.m
-            robots += 1
-        elif text.startswith("robot:"):
-            path = tmp_path / "task.yaml"
-            path.write_text(text)
-            task = aej.load_task(path)
-            assert task.path(task.model()).targets.shape[1] == task.model().m
-            tasks += 1
-    assert robots >= 1 and tasks >= 1
 
 
 def test_a_task_built_in_code_with_an_array_of_targets(model):
@@ -126,7 +91,7 @@ def test_plotting_never_touches_the_backend(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
 
 
-def test_every_option_is_documented_in_the_readme(capsys):
+def test_every_option_is_in_the_task_file_reference(capsys):
     from aej import cli
     from aej.methods import SolverSettings, option_sections
     from aej.options import options_of
@@ -134,7 +99,8 @@ def test_every_option_is_documented_in_the_readme(capsys):
     names = [n for n, _, _ in options_of(SolverSettings)]
     for cls in option_sections().values():
         names += [n for n, _, _ in options_of(cls)]
-    missing = [n for n in names if f"{n}:" not in README]
+    page = (ROOT / "docs" / "reference" / "task-file.md").read_text()
+    missing = [n for n in names if f"{n}:" not in page]
     assert not missing
     assert cli.main(["options"]) == 0
     printed = capsys.readouterr().out

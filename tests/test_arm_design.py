@@ -71,7 +71,7 @@ def check_out_of_the_box(model, kind, per_lap):
     the package defaults: adaptive solves every point, within the limits, its own matrix far
     from singular, its last lap repeating the one before, and (position) a task GCI no lower
     than the classic solvers' or (pose: home is the robot's best posture, where the
-    pseudoinverse stays; README, "Adding your arm") within 0.02 of it."""
+    pseudoinverse stays; docs/results/arms.md) within 0.02 of it."""
     home = model.configurations["home"]
     centre = list(map(float, model.task_position(home)))
     path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3,
@@ -102,7 +102,7 @@ ERD_ARMS = [
     ("panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
     ("xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
     ("baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
-    # Measured and not met (README, "Adding your arm"): position, task GCI 0.4740 against
+    # Measured and not met (docs/results/arms.md): position, task GCI 0.4740 against
     # nullspace's 0.4752; pose, arm_left_7_joint (range +-0.70) carried past its limit.
     pytest.param("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link",
                  marks=pytest.mark.xfail(strict=True, reason="Talos's left arm: task GCI just "

@@ -20,7 +20,7 @@ def _start(model, target, d1=1.065, d4=0.0):
     return np.array([d1, np.hypot(y, d1 - x), d4, np.hypot(y, x - d4)])
 
 
-# The paper's method does not reach every point of every path (see README); these
+# The paper's method does not reach every point of every path (see docs/results/paper.md); these
 # stretches of the paper's own paths are ones it does follow from Fig. 4's posture.
 STRETCHES = {
     "fixed": circle([0.5325, 0.8], 0.5, 0.25, 60, (0, 1)),
