@@ -1,6 +1,6 @@
 """Benchmark: the paper's two tests, repeatability, latency, cost, and the optimum.
 
-    python bench/paper.py              # the tables of the README (about fifteen minutes)
+    python bench/paper.py              # the tables of docs/results/paper.md (about fifteen minutes)
     python bench/paper.py --quick      # fewer repeats and starts, no 0.05-step grid
     python bench/paper.py --scaling    # also time against the number of coefficients
     python bench/paper.py --optimal-starts   # also optimal from the seeded starts

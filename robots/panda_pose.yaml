@@ -1,8 +1,8 @@
 # Franka Emika Panda, 7 revolute joints, from its published (modified, Craig) DH
 # parameters, flange included; full pose task (m = 6, r = 1): position and the
-# orientation relative to the home orientation (see README, "Serial chains").
+# orientation relative to the home orientation (see docs/reference/robot-file.md, "Serial chains").
 # The constraints, coefficients, eliminated joints and home follow aej-gen --from-urdf's
-# principle (README, "Adding your arm"; codegen/design.py), as it writes them for
+# principle (docs/tutorials/adding-an-arm.md; codegen/design.py), as it writes them for
 # robots/panda.urdf from panda_link0 to panda_link8: home is the posture of best-conditioned
 # task Jacobian within the middle half of every joint's range; the eliminated joints
 # parameterize the null space there best; each constraint is linear in every kept joint,

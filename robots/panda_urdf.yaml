@@ -2,7 +2,7 @@
 # origins, axes and limits), flange position task (m = 3, r = 4): the same robot,
 # constraints and configurations as panda_position, which is built from the DH table.
 # The constraints, coefficients, eliminated joints and home follow aej-gen --from-urdf's
-# principle (README, "Adding your arm"; codegen/design.py), as it writes them for
+# principle (docs/tutorials/adding-an-arm.md; codegen/design.py), as it writes them for
 # robots/panda.urdf from panda_link0 to panda_link8: home is the posture of best-conditioned
 # task Jacobian within the middle half of every joint's range; the eliminated joints
 # parameterize the null space there best; each constraint is linear in every kept joint,

@@ -11,7 +11,7 @@ solver:
   tolerance: 1.0e-10
   max_iterations: 100
   # The robot reports the CI of S and has no joint limits: see "Steering the paper's robot"
-  # in README.md.
+  # in the docs (concepts/steering.md).
   adaptive: {steer_measure: eliminated, steer_speed: 10}
 reference:
   source: paper
