@@ -284,11 +284,13 @@ configurations:
 
 
 def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_ipopts_warm_start(
-        tmp_path):
-    """A spatial 5-joint chain on a raster: from IPOPT's cold initialization (the start
-    re-centred in its bounds) the program ends at a path worse than its warm start (GCI
-    0.1967 against 0.2003, a failure); from IPOPT's warm-start initialization it ends above
-    it. Then the second is the result, the first kept in the summary."""
+        tmp_path, monkeypatch):
+    """A spatial 5-joint chain on a raster. With the objective unscaled, IPOPT's cold
+    initialization ended this program at a path worse than its warm start (GCI 0.1967 against
+    0.2003), and the retry from IPOPT's warm-start initialization reached 0.2175. Scaled by
+    the number of points, the first solve reaches 0.2175 itself; the retry is checked by
+    making the first verdict a failure: it is then solved from IPOPT's warm-start
+    initialization, the first attempt kept in the summary."""
     chain = generated_robot(tmp_path, """
 name: spatial5
 joints: [j0, j1, j2, j3, j4]
@@ -312,13 +314,30 @@ configurations:
     raster = {"kind": "raster", "x": [0.4515448121052632, 0.096027383109483],
               "y": [2.6914326683089085, 2.3359152393131284], "rows": 5, "points_per_row": 8,
               "z": 1.3174997949205536}
-    result = aej.solve(aej.Task(chain, path=raster, initial={"j0": 0.649, "j1": 0.716}),
-                       "optimal")
+    task = aej.Task(chain, path=raster, initial={"j0": 0.649, "j1": 0.716})
+    result = aej.solve(task, "optimal")
     assert result.complete, result.failure
     info = result.summary["optimal"]
-    assert "worse than its warm start" in info["cold_initialization"]["reason"]
-    assert result.gci > info["warm_start_gci"]
+    assert "cold_initialization" not in info
+    assert result.gci > info["warm_start_gci"] + 0.01
     _check_feasible(chain, result)
+
+    from aej.methods.optimal import WARM_INITIALIZATION, Optimal
+    original, initializations = Optimal._compare_with_warm_start, []
+
+    def first_is_worse(self):
+        original(self)
+        initializations.append(dict(self.initialization))
+        if len(initializations) == 1:
+            self.failure_reason = "IPOPT ended at a path worse than its warm start (made so)"
+            self.solution = self._warm_points()
+
+    monkeypatch.setattr(Optimal, "_compare_with_warm_start", first_is_worse)
+    again = aej.solve(task, "optimal")
+    assert initializations == [{}, WARM_INITIALIZATION]
+    assert again.complete and "made so" in again.summary["optimal"]["cold_initialization"]["reason"]
+    assert again.gci > info["warm_start_gci"]
+    _check_feasible(chain, again)
 
 
 def test_a_second_warm_start_from_the_papers_grid_finds_a_better_optimum(tmp_path):
@@ -379,11 +398,11 @@ def test_the_second_warm_start_keeps_adaptives_optimum_where_it_is_no_better(mod
 
 def test_a_task_steering_that_ipopt_does_not_solve_from_is_solved_again_from_the_defaults(
         model, monkeypatch):
-    """Where the task steers adaptive otherwise than the package defaults and IPOPT does not
-    solve the program from that warm start (stalled, as on the paper's rectangle from
-    eliminated at speed 10), the program is solved again from adaptive at the defaults'
-    steering and that solution kept: the same joints as optimal on the task steered by the
-    defaults."""
+    """Where the task steers adaptive otherwise than the package defaults and IPOPT fails
+    from that warm start, the program is solved again from adaptive at the defaults'
+    steering and the better kept (here the second, the first having failed): the same joints
+    as optimal on the task steered by the defaults. A stall at a feasible point better than
+    the warm start is a result, not a failure: it is kept."""
     from aej.methods.adaptive import AdaptiveOptions
     from aej.methods.optimal import Optimal
     base = aej.Task(model, path=ARC, initial=FIG4)
@@ -392,23 +411,32 @@ def test_a_task_steering_that_ipopt_does_not_solve_from_is_solved_again_from_the
     original = Optimal._optimize_from
     seen = []
 
-    def stalled_first(self, run):
+    def failed_first(self, run):
         original(self, run)
         seen.append(self.stats.get("status"))
         if len(seen) == 1:
-            self.stats["status"] = "Stalled_Feasible"
+            self.stats["status"] = "Error_In_Step_Computation"
+            self.failure_reason = "IPOPT: Error_In_Step_Computation"
 
-    monkeypatch.setattr(Optimal, "_optimize_from", stalled_first)
+    monkeypatch.setattr(Optimal, "_optimize_from", failed_first)
     result = aej.solve(steered, "optimal")
     info = result.summary["optimal"]
     assert len(seen) == 2
-    assert info["task_steering_warm_start"]["status"] == "Stalled_Feasible"
+    assert info["task_steering_warm_start"]["status"] == "Error_In_Step_Computation"
     assert info["warm_start"] == "adaptive, the package defaults' steering"
     monkeypatch.setattr(Optimal, "_optimize_from", original)
     expected = aej.solve(base, "optimal")
     np.testing.assert_array_equal(result.joints, expected.joints)
     assert "task_steering_warm_start" not in expected.summary["optimal"]
-    # solved from the task's steering, it is kept
+    # solved from the task's steering (or stalled there), it is kept
+    def stalled_first(self, run):
+        original(self, run)
+        self.stats["status"] = "Stalled_Feasible"
+
+    monkeypatch.setattr(Optimal, "_optimize_from", stalled_first)
+    stalled = aej.solve(steered, "optimal")
+    assert "task_steering_warm_start" not in stalled.summary["optimal"]
+    monkeypatch.setattr(Optimal, "_optimize_from", original)
     kept = aej.solve(steered, "optimal")
     assert "task_steering_warm_start" not in kept.summary["optimal"]
     assert not np.array_equal(kept.joints, expected.joints)

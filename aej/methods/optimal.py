@@ -245,15 +245,13 @@ class Optimal(Method):
         free = self.start_is_free
         self._optimize_from(warm)
         steering = default_steering(self.settings)
-        if steering is not None and not self._succeeded():
-            # A warm start far out can leave IPOPT stalled there: on the paper's rectangle,
-            # from adaptive steered by eliminated at speed 10 (joints out to 8.1), at a GCI
-            # of 0.9989 with a point of CI 0.000, after 48 s. The program is then solved from
-            # adaptive at the package defaults' steering too (0.9943 there, in 7 s), and the
-            # one IPOPT solved is kept. Built here: most programs never need it.
+        if steering is not None and self.failure_reason:
+            # Where IPOPT fails from the task's steering, the program is solved from adaptive
+            # at the package defaults' steering too, and the better of the two is kept. Built
+            # here: most programs never need it.
             first, again = self._solved_again_from(
                 Adaptive(self.model, self.settings, steering), path, free)
-            if again.complete and not self._succeeded() and not self._better_than(first):
+            if not (again.complete and self._better_than(first)):
                 self._restore(first)
             self.stats["task_steering_warm_start"] = {
                 "status": first["stats"].get("status"), "gci_reached": first["stats"].get("gci"),
@@ -294,10 +292,6 @@ class Optimal(Method):
     def _restore(self, outcome):
         for name, value in outcome.items():
             setattr(self, name, value)
-
-    def _succeeded(self):
-        """IPOPT solved the program just solved (not stalled, not failed)."""
-        return not self.failure_reason and self.stats.get("status") in CONVERGED
 
     def _better_than(self, other):
         """Whether the program just solved beat ``other`` (an ``_outcome``): solved where it
@@ -503,6 +497,13 @@ class Optimal(Method):
                            {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
                             "print_time": False, "ipopt.sb": "yes", "expand": True,
                             "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
+                            # The objective is a mean over the V variable columns, so its
+                            # gradient in one variable is O(1/V) where each bound's barrier
+                            # term is O(mu): unscaled, the barrier centres every coefficient in
+                            # its box before the objective is seen (on the paper's rectangle
+                            # the first steps left a warm start of GCI 0.995 for 0.17, and
+                            # 1000 iterations did not come back). Scaled by V, both count alike.
+                            "ipopt.obj_scaling_factor": float(V),
                             "ipopt.acceptable_iter": 0, **self.initialization,
                             "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance})
         start = time.perf_counter()
