@@ -1,0 +1,478 @@
+"""What the two algorithms of ``adaptive`` share: their options, the compiled chunks, the
+period lock's schedule, the fallbacks and the report.
+
+The steered method (``aej.methods.adaptive_steered``) and the search of ``steer: false``
+(``aej.methods.adaptive_search``) differ in their per-point kernel, in how a point solved
+alone chooses its coefficient starts, in the order of the fallbacks and in how the lock
+takes hold; each gives those as the hooks below. ``aej.methods.adaptive`` registers the
+method and makes one or the other from the options.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import PointFailure
+from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid, sampled_box
+from ..kernels.buffer import Kernel
+from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
+from ..kernels.compile import compile_function
+from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_function,
+                             STEER_MEASURES)
+from ..kernels.symbolic import conditioning_size
+from ..options import option
+from .batched import BatchedMethod, BatchOptions
+from .lock import PeriodLock
+
+
+@dataclass
+class AdaptiveOptions(BatchOptions):
+    """``solver.adaptive`` in a task file."""
+
+    coefficient_steps: int = option(2, "Newton steps on f (steered: on the previous f and "
+                                       "again on the better start; search: before each of "
+                                       "the first RMC iterations)", minimum=0, maximum=16)
+    improve_iterations: int = option(3, "search: how many of a point's first RMC iterations "
+                                        "improve f",
+                                     minimum=0, maximum=64)
+    final_steps: int = option(2, "Newton steps on f at the posture reached", minimum=0,
+                              maximum=16)
+    newton_limit: int = option(6, "above this many coefficients, gradient steps (O(p)) instead "
+                                  "of Newton steps", minimum=0, maximum=64)
+    global_below: float = option(0.5, "search: global pass and lookahead when the CI falls "
+                                      "below this fraction of the best CI reached so far",
+                                 minimum=0.0, maximum=1.0)
+    cooldown: int = option(16, "search: points between two such passes", minimum=0, maximum=10**6)
+    lookahead: int = option(64, "search: points followed from each candidate of a pass "
+                                 "(0: none)",
+                            minimum=0, maximum=4096)
+    lookahead_candidates: int = option(4, "search: global candidates the lookahead compares",
+                                       minimum=1, maximum=64)
+    lookahead_every: int = option(0, "search: also run a pass every this many points (0: never)",
+                                  minimum=0, maximum=10**6)
+    near_best: float = option(0.02, "search: global candidates within this CI of the best "
+                                     "compete",
+                              minimum=0.0, maximum=1.0)
+    switch_margin: float = option(0.02, "search: a pass leaves the current f only for this "
+                                        "much more mean CI", minimum=0.0, maximum=1.0)
+    proximal: float = option(1e-3, "search: weight of -|(f - f_previous)/span|^2 in the "
+                                   "objective",
+                             minimum=0.0, maximum=1.0)
+    max_global_candidates: int = option(4096, "the box's candidates: a grid larger than this is "
+                                              "replaced by a seeded sample of the box",
+                                        minimum=1, maximum=1_000_000)
+    max_substeps: int = option(16, "the last fallback splits a step into up to this many",
+                               minimum=1, maximum=1024)
+    lock: bool = option(True, "on a path with a period, lock the coefficients and constraint "
+                              "levels to it (steered: once the run repeats itself, or closed "
+                              "onto the period it has run where it is not back a lap after a "
+                              "period; search: the second period, blended onto) "
+                              "(aej.methods.lock)")
+    steer: bool = option(True, "coefficients and self-motion as functions of the posture "
+                               "(aej.kernels.point.steered_point); false: the warm-started "
+                               "search with global passes and lookahead")
+    steer_measure: str = option("auto", "steered, where joints are eliminated: the "
+                                        "self-motion climbs log psi(S) + log psi(J_eq) "
+                                        "(extended) or log psi(S) + log psi(H_a), the "
+                                        "eliminated block (eliminated); auto: eliminated where "
+                                        "the constraint rows are constant (linear "
+                                        "constraints: H_a cannot degenerate, J_eq changes "
+                                        "only through J_q), extended otherwise",
+                                choices=("auto",) + STEER_MEASURES)
+    steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
+                                     "many times as far as the target step does",
+                                exclusive_minimum=0.0, maximum=1000.0)
+    steer_limits: bool = option(False, "steered: the self-motion also climbs the log of each "
+                                       "limited joint's distance to its limits, "
+                                       "(q - low)(high - q) / (half range)^2, and so keeps "
+                                       "off them (false: limits only cap its length)")
+    steer_task: bool | None = option(None, "steered: the self-motion also climbs log psi of "
+                                           "the robot's own task Jacobian J_x^-1 J_q (the "
+                                           "distance from the robot's singularities); "
+                                           "default (null): where the constraint rows are "
+                                           "constant, as aej-gen --from-urdf writes them",
+                                     kind="boolean")
+
+
+def global_candidates(model, options):
+    """The coefficient candidates of the box: its grid, or a seeded sample where the grid
+    would have more than ``max_global_candidates`` points (with the fixed coefficients)."""
+    size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
+                    for c in model.coefficients], dtype=float)
+    if size <= options.max_global_candidates:
+        return coefficient_grid(model.coefficients)
+    return sampled_box(model.coefficients)
+
+
+def steering(model, options):
+    """(measure, task) the steered self-motion climbs, the options' "auto" and null resolved
+    from the constraint rows: constant rows (linear constraints, as ``codegen.design``
+    writes them) cannot make H_a degenerate and change J_eq only through J_q, so the
+    self-motion climbs S, H_a and the robot's task Jacobian; rows that depend on the posture
+    climb S and J_eq, which sees H_a degenerate."""
+    linear = constant_rows(model)
+    measure = options.steer_measure
+    if measure == "auto":
+        measure = "eliminated" if linear else "extended"
+    task = linear if options.steer_task is None else options.steer_task
+    return measure, task
+
+
+def constant_rows(model):
+    """Whether the constraint rows A_0..A_p do not depend on the posture."""
+    q = ca.SX.sym("q", model.n)
+    rows = model.functions["constraint_rows"](q)
+    rows = list(rows) if isinstance(rows, (list, tuple)) else [rows]
+    return all(ca.SX(row).is_constant() for row in rows)
+
+
+def steers(options, closure):
+    """Whether ``adaptive`` steers: the steered step holds its levels at position level."""
+    return options.steer and closure == "position"
+
+
+class AdaptiveCommon(BatchedMethod):
+    """The coefficients maximized at every point, compiled; what both algorithms share."""
+
+    name = "adaptive"
+    Options = AdaptiveOptions
+    options_key = "adaptive"
+
+    def __init__(self, model, settings, options=None):
+        super().__init__(model, settings)
+        o = self.options = options or settings.options_for(type(self))
+        self.candidates = global_candidates(model, o)
+        self.exact_psi = conditioning_size(model) == 2
+        self.kernels = PointKernels(self._point_function(), o.chunk, settings.compile,
+                                    self._lookahead_length(), o.lookahead_candidates + 1)
+        # A point that needs more than one call goes on with its coefficients and level held
+        # (interpreted: it runs only for such points).
+        final_steps, proximal = self._held_steps()
+        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.closure,
+                                        final_steps, o.newton_limit, proximal))
+        psi, compiled = compile_function(psi_function(model, self.candidates.T),
+                                         settings.compile)
+        self.psi = Kernel(psi)
+        self.compiled = self.kernels.compiled and compiled
+        self.levels = self.closer = None
+        if o.lock and self.closure == "position":
+            # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
+            levels = levels_point(model, settings.tolerance, o.unroll)
+            self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)
+            self.compiled = self.compiled and self.levels.compiled
+            self.closer = self._closing_kernel()
+        self._reset()
+
+    def _reset(self):
+        """The state of one run: a run never depends on the runs before it."""
+        self.lock = None
+        self.first_f = None
+        self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
+        self.worst_event_s = 0.0
+        self.quiet_until = 0
+        self.pass_due = False
+        self.next_periodic = 0
+        self.best_ci = 0.0
+        self.jumped = None          # why the last refused solution was refused
+
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
+        self._reset()
+        if self.levels is not None and path is not None and path.period:
+            lock = PeriodLock(path, self.model, len(self.targets), join=self.joins)
+            if lock.usable:
+                self.lock = lock
+
+    # -- what the steered method and the search each give (adaptive_steered, adaptive_search)
+    joins = False           # the lock joins a run onto its record (steered) or blends it
+
+    def _point_function(self):
+        """The per-point kernel function of the chunks."""
+        raise NotImplementedError
+
+    def _lookahead_length(self):
+        """Points the lookahead kernel follows from each candidate (0: none)."""
+        return 0
+
+    def _held_steps(self):
+        """(final Newton steps on f, proximal weight) of the held continuation."""
+        raise NotImplementedError
+
+    def _closing_kernel(self):
+        """The closing's kernels, or None where the method has no closing."""
+        return None
+
+    def _closing(self, q, x, k, f_previous):
+        return []
+
+    def _kept_count(self, out, good, k):
+        """How many of a chunk's ``good`` points to keep."""
+        return good
+
+    def _starts(self, q, x, k, f_previous):
+        """The coefficient starts of a point solved alone (the first is tried first)."""
+        return [np.array(f_previous, dtype=float)]
+
+    def _fallback_order(self):
+        raise NotImplementedError
+
+    def _substep_starts(self, q, x, f):
+        """Coefficient starts of a sub-step beyond the previous sub-step's."""
+        return []
+
+    def _candidate_ci(self, q, x):
+        """CI of every global candidate (k = 2: exact from psi), else psi as a ranking proxy."""
+        _, J_q, rows = self.model.linearize(x, q)
+        psi = np.ravel(self.psi(J_q, *rows)[0])
+        return exact_ci_from_psi(psi) if self.exact_psi else psi
+
+    def global_pass(self, q, x, f_previous, count=1):
+        """Start coefficients: the near-best candidates, nearest the previous f first."""
+        model = self.model
+        ci = self._candidate_ci(q, x)
+        best = float(np.max(ci))
+        near = np.flatnonzero(ci >= best - self.options.near_best)
+        span = np.array([c.high - c.low for c in model.coefficients])
+        distance = np.linalg.norm((self.candidates[near] - f_previous) / span, axis=1)
+        ranked = list(near[np.argsort(distance, kind="stable")][:count])
+        if len(ranked) < count:
+            chosen = set(ranked)
+            ranked += [k for k in np.argsort(-ci, kind="stable")[: 2 * count]
+                       if k not in chosen][: count - len(ranked)]
+        return [self.candidates[k].copy() for k in ranked]
+
+    def _lookahead(self, q, x, k, starts):
+        """The start whose chained run over the next points has the highest mean CI."""
+        if self.kernels.look_all is None or len(starts) == 1:
+            return starts[0]
+        horizon = min(self.options.lookahead, len(self.targets) - k)
+        kernels = self.kernels
+        length = self.options.lookahead
+        block = np.empty((self.model.m, length))
+        block[:, :horizon] = self.targets[k:k + horizon].T
+        block[:, horizon:] = self.targets[k + horizon - 1][:, None]
+        count = kernels.look_count
+        padded = (list(starts) + [starts[-1]] * count)[:count]
+        out = kernels.look_all.named(np.tile(q, (count, 1)).T, np.array(padded).T,
+                                     np.tile(x, (count, 1)).T, np.tile(block, (1, count)))
+        quality = out.ci if "ci" in out else out.psi
+        scores = []
+        for c in range(len(starts)):
+            columns = slice(c * length, c * length + horizon)
+            bad = np.flatnonzero(~accepted_mask(out, columns, self.settings.max_iterations))
+            good = int(bad[0]) if bad.size else horizon
+            scores.append(float(np.sum(quality[0, columns][:good])) / horizon)
+        # The last start is the current f: keep it unless another is clearly better.
+        scores[-1] += self.options.switch_margin
+        return starts[int(np.argmax(scores))]
+
+    def _single(self, q, x, target, f_start, budget=None):
+        """The point solved by the single-point kernel within ``budget`` iterations (default
+        ``max_iterations``), or None."""
+        budget = self.settings.max_iterations if budget is None else budget
+        out = self.kernels.one(q, f_start, x, target)
+        if accepted(out, max_iterations=budget):
+            return out
+        if healthy(out):
+            return self._continue(out, 0, target, f_start, budget)
+        return None
+
+    def solve_points(self, q, x, k, f_previous):
+        points = None
+        if self.lock is not None and self.lock.scheduled(k):
+            if self.lock.closing_at(k):
+                points = self._closing(q, x, k, f_previous)
+            else:
+                points = self._scheduled(q, x, k)
+            if not points:
+                self.lock.restart(k)         # point k is solved free; the blend starts again
+                points = self._free(q, x, k, f_previous)[:1]
+        if not points:
+            points = self._free(q, x, k, f_previous)
+        if self.lock is not None:
+            for j, point in enumerate(points):
+                self.lock.observe(k + j, point.f, point.q)
+                if self.lock.scheduled(k + j + 1) and not self.lock.scheduled(k):
+                    return points[:j + 1]    # the lock takes hold at the next point
+        return points
+
+    def _scheduled(self, q, x, k):
+        """Points from ``k`` on the locked schedule of coefficients and levels."""
+        span = self.chunk_span(self.levels)
+        # At most what one period earlier holds.
+        count = span.count(min(len(self.targets) - k, self.lock.period))
+        size = self.levels.chain_size(count)
+        # Once locked, Newton starts at each target's root: the posture one period earlier.
+        f, c, w, roots = self.lock.schedule(range(k, k + count))
+        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
+        out = self.levels.spans[size].named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
+                                            roots[pad].T, self.targets[k + pad].T)
+        good = accepted_prefix(out, count, self.settings.max_iterations)
+        span.done(good, count)
+        if good:
+            return self._chunk_results(out, good)
+        # The first point stopped short: go on iterating it to the level it aimed at from
+        # where it started, (1 - w) h_f(q) + w c, held.
+        level = (1 - w[0]) * self.model.constraints(q, f[0]) + w[0] * c[0]
+        return self._go_on(out, f[0], level, k)
+
+    def _go_on(self, out, f, level, k):
+        """Point ``k``, stopped short in ``out``, iterated on from there with the levels
+        kernel (coefficients f and the constraint ``level`` the point aimed at, held) within
+        ``max_iterations``; [] where it is not reached."""
+        total = 0
+        while healthy(out) and total < self.settings.max_iterations:
+            total += int(out.iterations[0, 0])
+            qk, xk = out.q_next[:, 0], out.x_next[:, 0]
+            # Go on from the iterate reached (it is also the root to start from once locked).
+            out = self.levels.single.named(qk, xk, f, level, 1.0, qk, self.targets[k])
+            if accepted(out, max_iterations=self.settings.max_iterations - total):
+                out.iterations[0, 0] += total
+                return self._chunk_results(out, 1)
+        return []
+
+    def _free(self, q, x, k, f_previous):
+        o = self.options
+        if o.lookahead_every and k >= self.next_periodic:
+            self.pass_due = True
+            self.next_periodic = k + o.lookahead_every
+        if k > 0 and not self.pass_due:
+            count = len(self.targets) - k
+            if o.lookahead_every:
+                count = min(count, self.next_periodic - k)
+            due = self.lock.free_until(k) if self.lock is not None else None
+            if due is not None:
+                count = min(count, due - k)
+            span = self.chunk_span()
+            count = span.count(count)
+            out = self.kernels.run(span.kernel(count), q, f_previous, x,
+                                   self.targets[k:k + count])
+            good = accepted_prefix(out, count, self.settings.max_iterations)
+            span.done(good, count)
+            good = self._kept_count(out, good, k)
+            kept = self._kept(out, good, k, f_previous)
+            if kept is not None:
+                jump = self._first_jump(q, kept)
+                if jump is None:
+                    return kept
+                if jump:
+                    return kept[:jump]
+                return [self._event(q, x, k, f_previous)]   # the first point jumped
+        self.pass_due = False
+        return [self._event(q, x, k, f_previous)]
+
+    def _event(self, q, x, k, f_previous):
+        """Global pass + lookahead, then the fallbacks, for the point ``k``."""
+        start = time.perf_counter()
+        target = self.targets[k]
+        self.jumped = None
+        starts = self._starts(q, x, k, f_previous)
+        first = self._lookahead(q, x, k, starts)
+        out = self._single(q, x, target, first)
+        result = self._chunk_results(out, 1)[0] if out is not None else None
+        if result is not None and self._first_jump(q, [result]) is not None:
+            result = None
+        if result is None:
+            result = self._fallbacks(q, x, target, f_previous, starts)
+        if result is None:
+            raise PointFailure(
+                f"not reached with the adaptive kernel from {len(starts)} coefficient "
+                f"start(s), plain RMC with the previous and the fixed coefficients, or up to "
+                f"{self.options.max_substeps} sub-steps{self._singular_here(q, x)}"
+                f"{'; ' + self.jumped if self.jumped else ''}", q, 0)
+        self.quiet_until = k + 1 + self.options.cooldown
+        self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
+        return result
+
+    def _singular_here(self, q, x):
+        """Why no coefficient can help at the posture a point starts from, or ''."""
+        try:
+            best = best_ci_at(self.model, q, x, self.candidates)
+        except (ArithmeticError, ValueError, RuntimeError):   # LinAlgError is a ValueError
+            return ""
+        return ("; the extended Jacobian is singular or nearly so at the posture the point "
+                f"starts from, for every candidate of the coefficient box (best CI {best:.2g}, "
+                f"below {NEAR_SINGULAR_CI:g})" if best < NEAR_SINGULAR_CI else "")
+
+    def _fallbacks(self, q, x, target, f_previous, starts):
+        for fallback in self._fallback_order():
+            result = fallback(q, x, target, f_previous, starts)
+            if result is not None and self._first_jump(q, [result]) is None:
+                return result
+        return None
+
+    def _first_jump(self, q, points):
+        """Index of the first point whose step moves a joint by more than its whole range
+        between its limits (no step between postures within the limits can: Newton has
+        landed on a root outside them, as from a near-singular posture), else None."""
+        span = self.model.upper_limits - self.model.lower_limits
+        limited = np.isfinite(span)
+        if not limited.any():
+            return None
+        previous = np.asarray(q, dtype=float)
+        for j, point in enumerate(points):
+            step = np.abs(point.q - previous)
+            if np.any(step[limited] > span[limited]):
+                worst = int(np.argmax(np.where(limited, step - span, -np.inf)))
+                self.jumped = (f"a solution moved {self.model.joints[worst]} by "
+                               f"{step[worst]:.3g} in one point, more than its whole range "
+                               f"({span[worst]:.3g}); refused")
+                return j
+            previous = point.q
+        return None
+
+    def _from_candidates(self, q, x, target, f_previous, starts):
+        for f_start in starts:
+            self.fallbacks["candidates"] += 1
+            out = self._single(q, x, target, f_start)
+            if out is not None:
+                return self._chunk_results(out, 1)[0]
+        return None
+
+    def _plain(self, q, x, target, f_previous, starts):
+        for f_fixed in (f_previous, self.model.fixed_coefficients()):
+            self.fallbacks["plain_rmc"] += 1
+            try:
+                return self.resolve_point(q, x, target, f_fixed)
+            except PointFailure:
+                continue
+        return None
+
+    def _split(self, q, x, target, f_previous, starts):
+        pieces = 2
+        while pieces <= self.options.max_substeps:
+            self.fallbacks["substeps"] += 1
+            out = self._substeps(q, x, target, f_previous, pieces)
+            if out is not None:
+                return self._chunk_results(out, 1)[0]
+            pieces *= 2
+        return None
+
+    def _substeps(self, q, x, target, f_previous, pieces):
+        """The point in ``pieces`` sub-steps, within ``max_iterations`` in all."""
+        start_x, f, total, out = np.array(x, dtype=float), f_previous, 0, None
+        for k in range(1, pieces + 1):
+            waypoint = start_x + (np.asarray(target) - start_x) * k / pieces
+            out = None
+            for f_start in [f] + self._substep_starts(q, x, f):
+                out = self._single(q, x, waypoint, f_start,
+                                   self.settings.max_iterations - total)
+                if out is not None:
+                    break
+            if out is None:
+                return None
+            q, f, x = out.q_next[:, 0], out.f_next[:, 0], out.x_next[:, 0]
+            total += int(out.iterations[0, 0])
+        out.iterations[0, 0] = total
+        return out
+
+    def report(self):
+        return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
+                "steering": (None if self.steering is None else
+                             {"measure": self.steering[0], "task": self.steering[1]}),
+                "worst_event_s": self.worst_event_s,
+                "lock": self.lock.report() if self.lock is not None else None}

@@ -1,0 +1,99 @@
+"""``adaptive``, steered (the default): every point a function of the posture it starts from.
+
+One call of a compiled CasADi kernel (``aej.kernels.point.steered_point``) takes the
+coefficients that maximize the CI there (the best candidate of the box against the previous
+ones improved, then projected Newton steps), moves the self-motion up the conditioning
+measure by at most the joint motion the target step asks for, and solves the point at
+position level. The run is then a dynamical system of the posture alone: nearby starts are
+drawn to the same joint path, and on a closed path to the same periodic orbit, where the
+period lock (``aej.methods.lock``, join) holds it exactly; a run not seen back by the end of
+its first lap after a period is closed onto the period it has just run
+(``aej.kernels.point.blend_point``). Fallbacks, in order: the step split into 2, 4, ...
+sub-steps, then plain RMC with the previous and with the fixed coefficients.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.point import blend_point, steered_point
+from .adaptive_common import AdaptiveCommon, global_candidates, steering
+
+
+class SteeredAdaptive(AdaptiveCommon):
+    """``adaptive`` with ``steer: true`` at position level."""
+
+    joins = True
+
+    def __init__(self, model, settings, options=None):
+        o = options or settings.options_for(type(self))
+        self.steering = steering(model, o)
+        super().__init__(model, settings, o)
+
+    def _point_function(self):
+        return steered_kernel_point(self.model, self.settings.tolerance, self.options)
+
+    def _held_steps(self):
+        return self.options.final_steps, 0.0
+
+    def begin(self, targets, q0=None, path=None):
+        super().begin(targets, q0, path)
+        if q0 is not None:
+            # The first point has no coefficients of its own: it starts from the box's best
+            # at the start posture, chosen here, before the run.
+            self.fallbacks["global_pass"] += 1
+            self.first_f = self.global_pass(q0, self.model.task_position(q0, self.targets[0]),
+                                            self.model.fixed_coefficients())[0]
+
+    def _starts(self, q, x, k, f_previous):
+        # The kernel ranks the box itself at every point; the first point starts from the
+        # box's best at the start posture too.
+        starts = [np.array(f_previous, dtype=float)]
+        if k == 0 and self.first_f is not None:
+            starts = [self.first_f] + starts
+        return starts
+
+    def _fallback_order(self):
+        # The fallbacks that keep the method's own kernel come first (its point is a function
+        # of the posture); plain RMC with other coefficients last.
+        return (self._split, self._plain)
+
+    def _closing_kernel(self):
+        """The closing's point (``blend_point``) and its chains, built with the other
+        kernels (not when a run first closes: no point of a run waits for its compilation)."""
+        o = self.options
+        measure, task = self.steering
+        point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
+                            o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
+                            o.steer_limits, task)
+        kernels = PointKernels(point, o.chunk, self.settings.compile)
+        self.compiled = self.compiled and kernels.compiled
+        return kernels
+
+    def _closing(self, q, x, k, f_previous):
+        """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
+        span = self.chunk_span(self.closer)
+        count = span.count(min(len(self.targets) - k, self.lock.closing_left(k)))
+        size = self.closer.chain_size(count)
+        f, q_record, w = self.lock.aim(range(k, k + count))
+        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
+        out = self.closer.spans[size].named(q, f_previous, x, f[pad].T, q_record[pad].T,
+                                            w[pad][None, :], self.targets[k + pad].T)
+        good = accepted_prefix(out, count, self.settings.max_iterations)
+        span.done(good, count)
+        if good:
+            return self._chunk_results(out, good)
+        # The first point stopped short: go on to the same levels with the same coefficients
+        # (levels_point at w = 1).
+        return self._go_on(out, out.f_next[:, 0], out.level[:, 0], k)
+
+
+
+def steered_kernel_point(model, tolerance, options):
+    """The steered per-point kernel function (``aej.export`` writes it as C)."""
+    o = options
+    measure, task = steering(model, o)
+    return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
+                         o.coefficient_steps, o.newton_limit, o.final_steps,
+                         measure, o.steer_speed, o.steer_limits, task)
