@@ -213,7 +213,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
     task_ci = task_ci_of_run(model, run)
-    summary = summarize(model, task.name, run, task.settings, path, solver.closure, task_ci)
+    summary = summarize(model, task.name, run, task.settings, path, solver.hold, task_ci)
     summary["ci_matrix"] = solver.ci_matrix
     # The method's one-off setup (its kernels built or loaded), apart from the points' time.
     summary.update(setup)

@@ -5,7 +5,7 @@
 - ``aej_<robot>.c`` / ``.h``: the model's functions (closure, Jacobians,
   constraints, forward map where there is one) and two point solvers, each a
   whole point of resolved-motion iterations in one call:
-  ``<robot>_fixed_<closure>_point`` (fixed coefficients) and
+  ``<robot>_fixed_<hold>_point`` (fixed coefficients) and
   ``<robot>_steered_point`` (``adaptive``'s per-point step: the coefficients
   maximized at the posture, the self-motion step, RMC at position level, the
   polish at the posture reached);
@@ -36,20 +36,20 @@ from .methods.base import SolverSettings
 from .methods.fixed import fixed_point
 
 
-def point_solvers(model, tolerance=1e-10, closure="position"):
+def point_solvers(model, tolerance=1e-10, hold="position"):
     """The fixed and adaptive per-point solvers that ``export_c`` writes: the kernels the
     ``fixed`` and ``adaptive`` methods run, at their default options."""
-    return (fixed_point(model, tolerance, closure),
-            adaptive_point(model, tolerance, AdaptiveOptions(), closure))
+    return (fixed_point(model, tolerance, hold),
+            adaptive_point(model, tolerance, AdaptiveOptions(), hold))
 
 
-def held_solvers(model, tolerance=1e-10, closure="position"):
+def held_solvers(model, tolerance=1e-10, hold="position"):
     """The functions that go on with a fixed and an adaptive point from its iterate, with the
     coefficients and the level its start fixed held (``aej.kernels.point.held_point``)."""
     o = AdaptiveOptions()
-    return (held_point(model, tolerance, o.unroll, closure,
+    return (held_point(model, tolerance, o.unroll, hold,
                        name=f"{model.name}_fixed_held_point"),
-            held_point(model, tolerance, o.unroll, closure, o.final_steps, o.newton_limit,
+            held_point(model, tolerance, o.unroll, hold, o.final_steps, o.newton_limit,
                        name=f"{model.name}_steered_held_point"))
 
 

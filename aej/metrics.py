@@ -27,7 +27,7 @@ def task_ci_of_run(model, result):
     return model.task_ci(result.targets[:result.solved], result.q)
 
 
-def summarize(model, task_name, result, settings, path=None, closure=None, task_ci=None):
+def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=None):
     """The summary dictionary of one run (see the docs, reference/outputs.md); ``task_ci``, the task
     measure at its points, is computed where not given."""
     task_ci = task_ci_of_run(model, result) if task_ci is None else task_ci
@@ -73,7 +73,7 @@ def summarize(model, task_name, result, settings, path=None, closure=None, task_
         "joint_path_length": float(np.linalg.norm(steps, axis=1).sum()) if solved > 1 else None,
         "max_joint_step": float(np.abs(steps).max()) if solved > 1 else None,
         "limit_violations": limit_violations(model, q),
-        "closure": closure,
+        "hold": hold,
         "cyclicity": cyclic,
         "cyclicity_reason": cyclic_reason,
         "iterations_total": int(np.sum(result.iterations)),

@@ -177,7 +177,7 @@ def comparison_cells(task, summaries) -> "Comparison":
          else _fmt(s["cyclicity"]["last_period"])),
         ("settles from point", lambda s: "-" if not s.get("cyclicity")
          else _fmt(s["cyclicity"]["settled_from_point"], "int")),
-        ("closure", lambda s: s.get("closure") or "-"),
+        ("hold", lambda s: s.get("hold") or "-"),
         ("CI of", lambda s: s.get("ci_matrix") or "-"),
     ]
     if optimal:

@@ -52,7 +52,7 @@ def step_within_limits(model, J_q, F, q, moving):
 
 
 def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None,
-            closure="velocity"):
+            hold="velocity"):
     """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.
 
     With ``choose(J_q, rows) -> f`` the coefficients are chosen again at every
@@ -76,7 +76,7 @@ def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose
         if choose is not None:
             f = choose(J_q, rows)
         J_eq = extended_jacobian(J_q, model.constraint_jacobian(rows, f))
-        lower = (model.constraints(start, f) - model.constraints(q, f) if closure == "position"
+        lower = (model.constraints(start, f) - model.constraints(q, f) if hold == "position"
                  else zeros)
         rhs = np.concatenate([J_x @ (target - x), lower])
         try:

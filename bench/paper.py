@@ -107,7 +107,7 @@ def paper_tables(repeats, quick):
     rows = {}
     for name in ("paper_test1", "paper_test2"):
         base = task(name)
-        runs = [("fixed (Eq. 4)", "fixed", base.with_settings(closure="velocity"), repeats, "fixed"),
+        runs = [("fixed (Eq. 4)", "fixed", base.with_settings(hold="velocity"), repeats, "fixed"),
                 ("fixed", "fixed", base, repeats, None),
                 ("adaptive-grid, step 0.5 (the paper's algorithm)", "adaptive-grid", base,
                  max(1, repeats // 3), "adaptive"),

@@ -25,7 +25,7 @@ from aej.provenance import plain_path
 
 from .derive import derive
 from .render import display_path, render
-from .spec import load_robot
+from .spec import load_spec
 from .urdf import starter_yaml
 from .verify import evaluate_at_home
 
@@ -43,7 +43,7 @@ def generate(path, evaluate=False):
         raise SpecError(f"{os.fspath(path)!r}: a robot file's path must be plain printable "
                         f"text (no control characters or backquotes): it is written into the "
                         f"generated module's header")
-    spec = load_robot(path)
+    spec = load_spec(path)
     text = render(derive(spec), shown)
     if evaluate:
         evaluate_at_home(text, spec, os.fspath(path))

@@ -69,7 +69,7 @@ class RobotSpec:
         return self.n - self.m
 
 
-def load_robot(path, text=None) -> RobotSpec:
+def load_spec(path, text=None) -> RobotSpec:
     """Read and validate the robot file at ``path``."""
     path = os.fspath(path)
     if text is None:

@@ -20,7 +20,7 @@ class DampedExample(Method):
     """Damped least squares in numpy, one target at a time: no constraint rows."""
 
     uses_coefficients = False
-    default_closure = None
+    default_hold = None
 
     @property
     def ci_matrix(self):

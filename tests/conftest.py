@@ -52,9 +52,9 @@ def model():
 @pytest.fixture(scope="session")
 def derived():
     from codegen.derive import derive
-    from codegen.spec import load_robot
+    from codegen.spec import load_spec
 
-    return derive(load_robot(ROOT / "robots" / "planar_4p.yaml"))
+    return derive(load_spec(ROOT / "robots" / "planar_4p.yaml"))
 
 
 def generated_robot(tmp_path, text, name="robot"):

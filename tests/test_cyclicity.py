@@ -39,9 +39,9 @@ def test_the_metric_compares_equal_targets_only():
 def test_position_closure_makes_fixed_cyclic_and_velocity_does_not(model):
     runs = {}
     for closure in ("position", "velocity"):
-        task = aej.Task(model, path=SMALL, initial=FIG4, solver={"closure": closure})
+        task = aej.Task(model, path=SMALL, initial=FIG4, solver={"hold": closure})
         runs[closure] = aej.solve(task, "fixed")
-        assert runs[closure].complete and runs[closure].summary["closure"] == closure
+        assert runs[closure].complete and runs[closure].summary["hold"] == closure
     exact = runs["position"].summary["cyclicity"]
     assert max(exact["max_joint_difference_per_period"]) < 1e-12
     assert exact["transient_points"] == 0
@@ -51,14 +51,14 @@ def test_position_closure_makes_fixed_cyclic_and_velocity_does_not(model):
 
 
 def test_position_closure_holds_the_constraint_functions(model):
-    task = aej.Task(model, path=SMALL, initial=FIG4, solver={"closure": "position"})
+    task = aej.Task(model, path=SMALL, initial=FIG4, solver={"hold": "position"})
     result = aej.solve(task, "fixed")
     f = model.fixed_coefficients()
     levels = np.array([model.constraints(q, f) for q in result.joints])
     start = model.constraints(result.start, f)
     assert np.max(np.abs(levels - start)) <= 1e-10
     velocity = aej.solve(aej.Task(model, path=SMALL, initial=FIG4,
-                                  solver={"closure": "velocity"}), "fixed")
+                                  solver={"hold": "velocity"}), "fixed")
     drift = np.array([model.constraints(q, f) for q in velocity.joints]) - start
     assert np.max(np.abs(drift)) > 1e-6     # Eq. (4) holds h only to first order
 
@@ -66,12 +66,12 @@ def test_position_closure_holds_the_constraint_functions(model):
 def test_the_paper_grid_methods_keep_eq_4_unless_told(model):
     task = aej.Task(model, targets=aej.Task(model, path=SMALL).path(model).targets[:5],
                     initial=FIG4)
-    assert aej.solve(task, "adaptive-grid").summary["closure"] == "velocity"
-    assert aej.solve(task, "fixed").summary["closure"] == "position"
+    assert aej.solve(task, "adaptive-grid").summary["hold"] == "velocity"
+    assert aej.solve(task, "fixed").summary["hold"] == "position"
     told = aej.Task(model, targets=task.path(model).targets, initial=FIG4,
-                    solver={"closure": "position"})
-    assert aej.solve(told, "adaptive-grid").summary["closure"] == "position"
-    assert aej.solve(told, "pinv").summary["closure"] is None
+                    solver={"closure": "position"})   # hold's earlier name, accepted
+    assert aej.solve(told, "adaptive-grid").summary["hold"] == "position"
+    assert aej.solve(told, "pinv").summary["hold"] is None
 
 
 def _settles(result, period, lap):
@@ -200,3 +200,14 @@ def test_adaptive_is_predictable_from_nearby_starts(model):
     within = max(run.summary["lock"]["join_within"] for run in runs)
     last = [run.joints[-100:] for run in runs]
     assert max(np.abs(a - last[0]).max() for a in last) <= 2 * within
+
+
+def test_hold_takes_its_earlier_name_closure_but_not_both(model):
+    path = {"kind": "circle", "center": [1.0325, 0.8], "radius": 0.1, "laps": 1, "points": 5}
+    old = aej.Task(model, path=path, initial=FIG4, solver={"closure": "velocity"})
+    new = aej.Task(model, path=path, initial=FIG4, solver={"hold": "velocity"})
+    assert old.settings.hold == new.settings.hold == "velocity"
+    with pytest.raises(aej.SpecError, match="not both"):
+        aej.Task(model, path=path, initial=FIG4, solver={"hold": "position", "closure": "position"})
+    with pytest.raises(aej.SpecError, match="position"):
+        aej.Task(model, path=path, initial=FIG4, solver={"closure": "exact"})

@@ -15,7 +15,7 @@ import yaml
 
 import aej
 from codegen.derive import derive
-from codegen.spec import load_robot as load_robot_spec
+from codegen.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = sorted((ROOT / "docs").rglob("*.md")) + [ROOT / "README.md"]
@@ -64,13 +64,13 @@ def test_yaml_example_is_valid(text, tmp_path):
         targets = task.path(task.model()).targets
         assert len(targets) >= 1
     elif "joints" in data:                               # a whole robot file
-        derive(load_robot_spec(_robot_file(text, tmp_path)))
+        derive(load_spec(_robot_file(text, tmp_path)))
     else:   # a section of a shipped robot file: the URDF Panda's chain, the paper's drawing
         assert set(data) in ({"drawing"}, {"chain"}), f"a fragment of unknown kind: {sorted(data)}"
         name = "panda_urdf" if "chain" in data else "planar_4p"
         base = yaml.safe_load((ROOT / "robots" / f"{name}.yaml").read_text())
         base.update(data)
-        load_robot_spec(_robot_file(yaml.safe_dump(base), tmp_path))
+        load_spec(_robot_file(yaml.safe_dump(base), tmp_path))
 
 
 def test_outputs_reference_names_every_summary_key_and_column(tmp_path):

@@ -6,7 +6,7 @@ import sympy
 
 from aej.model import load_model
 from codegen.derive import derive
-from codegen.spec import load_robot
+from codegen.spec import load_spec
 
 ROBOTS = sorted((__import__("pathlib").Path(__file__).resolve().parents[1] / "robots").glob("*.yaml"))
 
@@ -25,7 +25,7 @@ def _random_posture(model, rng):
 @pytest.fixture(scope="module", params=[p.stem for p in ROBOTS])
 def pair(request):
     name = request.param
-    return load_model(name), derive(load_robot(ROBOTS[[p.stem for p in ROBOTS].index(name)]))
+    return load_model(name), derive(load_spec(ROBOTS[[p.stem for p in ROBOTS].index(name)]))
 
 
 def test_generated_functions_equal_sympy(pair):

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from aej.errors import SpecError
 from codegen.expressions import ExpressionError, parse_expression
-from codegen.spec import load_robot
+from codegen.spec import load_spec
 
 NAMES = ["x", "y", "d1", "d3"]
 SYMBOLS = {n: sympy.Symbol(n, real=True) for n in NAMES}
@@ -96,7 +96,7 @@ documents = st.recursive(scalars, lambda c: st.one_of(
 def test_random_yaml_documents_are_refused_cleanly(data):
     text = yaml.safe_dump(data)
     try:
-        load_robot("random.yaml", text)
+        load_spec("random.yaml", text)
     except SpecError as exc:
         assert str(exc).startswith("random.yaml")
         assert "\n" not in str(exc)
@@ -113,7 +113,7 @@ def test_mutated_robot_files_load_or_are_refused_cleanly(line, replacement, whol
         head, sep, _ = lines[line].partition(":")
         lines[line] = f"{head}{sep} {replacement}" if sep else replacement
     try:
-        spec = load_robot("mutated.yaml", "\n".join(lines) + "\n")
+        spec = load_spec("mutated.yaml", "\n".join(lines) + "\n")
     except SpecError as exc:
         assert str(exc).startswith("mutated.yaml")
         return
@@ -124,7 +124,7 @@ def test_mutated_robot_files_load_or_are_refused_cleanly(line, replacement, whol
 @given(st.text(max_size=200))
 def test_random_text_as_yaml_is_refused_cleanly(text):
     try:
-        load_robot("text.yaml", text)
+        load_spec("text.yaml", text)
     except SpecError:
         return
     pytest.fail("random text accepted as a robot file")

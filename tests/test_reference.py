@@ -49,10 +49,10 @@ def ci(q, f):
     return s[-1] / s[0]
 
 
-def rmc(q, target, f, closure):
+def rmc(q, target, f, hold):
     start = q.copy()
     for _ in range(100):
-        lower = h(start, f) - h(q, f) if closure == "position" else np.zeros(2)
+        lower = h(start, f) - h(q, f) if hold == "position" else np.zeros(2)
         dq = np.linalg.solve(np.vstack([J_q(q), dh(q, f)]), np.r_[target - forward(q), lower])
         q = q + dq
         if np.max(np.abs(dq)) <= TOLERANCE:
@@ -82,9 +82,9 @@ def reference(q0, targets, method, closure):
 def test_a_method_follows_its_definition_on_the_4r_chain(method, closure):
     robot = aej.load_robot("planar_4r")
     task = aej.Task(robot, path=PATH, initial=START,
-                    solver={"closure": closure, "tolerance": TOLERANCE})
+                    solver={"hold": closure, "tolerance": TOLERANCE})
     result = aej.solve(task, method)
-    assert result.failure is None and result.summary["closure"] == closure
+    assert result.failure is None and result.summary["hold"] == closure
     assert abs(forward(result.start)[0] - result.targets[0][0]) < 1e-12
     joints, coefficients, cis = reference(result.start, result.targets, method, closure)
     np.testing.assert_allclose(result.joints, joints, atol=1e-9)

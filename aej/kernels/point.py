@@ -65,13 +65,13 @@ def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
 
 def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
                             improve_iterations=None, final_steps=0, proximal=0.0,
-                            closure="velocity"):
+                            hold="velocity"):
     """RMC on J_eq dq = [J_x (target - x); lower] with the coefficients improved on the way.
 
     Before each of the first ``improve_iterations`` iterations, ``coefficient_steps``
     projected ascent steps on log psi at the current iterate (none: fixed
     coefficients); after the last, ``final_steps`` more at the posture reached.
-    ``closure`` (see ``aej.rmc``): lower = 0 (velocity) or h_f(q_start) - h_f(q)
+    ``hold`` (see ``aej.rmc``): lower = 0 (velocity) or h_f(q_start) - h_f(q)
     (position, with the current f), q_start being the input posture.
     """
     n, m, r, p = model.n, model.m, model.r, model.p
@@ -94,7 +94,7 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
             f = ca.if_else(active, improve(objective, f, psi_context(model, J_q, rows), low,
                                            high, coefficient_steps, newton, f0), f)
         level = fn["constraints"](q0, f)
-        lower = level - fn["constraints"](q, f) if closure == "position" else zeros
+        lower = level - fn["constraints"](q, f) if hold == "position" else zeros
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(rows, f), target - x, lower)
         psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         q = q + active * dq
@@ -109,20 +109,20 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
         # next point starts from.
         f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
                     newton, f0)
-    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{closure}_point"
+    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{hold}_point"
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values + [held, level],
                        ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def held_point(model, tolerance, unroll, closure="position", final_steps=0, newton_limit=6,
+def held_point(model, tolerance, unroll, hold="position", final_steps=0, newton_limit=6,
                proximal=0.0, name=None):
     """A point gone on from an iterate, with what its start fixed held.
 
     (q, f, x_guess, c, anchor, target) -> the outputs of ``extended_jacobian_point``:
     up to ``unroll`` RMC iterations from the iterate q with the coefficients f held, the
-    lower rows ``c - h_f(q)`` (``closure`` position; 0 for velocity), then
+    lower rows ``c - h_f(q)`` (``hold`` position; 0 for velocity), then
     ``final_steps`` projected Newton steps on f at the posture reached (with the proximal
     term about ``anchor``, the f the point started from), as the point's own kernel
     polishes. A point function's ``f_held`` and ``level`` outputs (the coefficients of its
@@ -136,7 +136,7 @@ def held_point(model, tolerance, unroll, closure="position", final_steps=0, newt
     level, anchor = ca.SX.sym("level", r), ca.SX.sym("anchor", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     q, x, iterations, active, psi_min = _rmc_to_level(
-        model, q0, x_guess, f, level if closure == "position" else None, target, tolerance,
+        model, q0, x_guess, f, level if hold == "position" else None, target, tolerance,
         unroll)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
@@ -148,7 +148,7 @@ def held_point(model, tolerance, unroll, closure="position", final_steps=0, newt
         f_out = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
                         newton, anchor)
     values, names = _reached(model, q, f_out, J_q, rows, target, iterations, active, psi_min)
-    return ca.Function(name or f"{model.name}_held_{closure}_point",
+    return ca.Function(name or f"{model.name}_held_{hold}_point",
                        [q0, f, x_guess, level, anchor, target], [q, f_out, x] + values + [f, level],
                        ["q", "f", "x_guess", "c", "anchor", "target"],
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
@@ -156,7 +156,7 @@ def held_point(model, tolerance, unroll, closure="position", final_steps=0, newt
 
 def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
     """Up to ``unroll`` guarded RMC steps from q towards F(target, q) = 0, h_f(q) = level
-    (f held; ``level`` None: the lower rows 0, the velocity closure): (q, x at q,
+    (f held; ``level`` None: the lower rows 0, the velocity hold): (q, x at q,
     iterations, still active, smallest psi on the way)."""
     fn = model.functions
     active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
@@ -401,7 +401,7 @@ def levels_point(model, tolerance, unroll):
 
     (q, x_guess, f, c, w, q_root, target) -> ``q_next``, ``x_next``, ``f_next`` (= f)
     and the outputs of ``extended_jacobian_point``, with the lower rows
-    (1 - w) h_f(q) + w c - h_f(q_i) (q_i the iterate): w = 0 is the position closure
+    (1 - w) h_f(q) + w c - h_f(q_i) (q_i the iterate): w = 0 is the position hold
     at the input posture q, w = 1 the surface h_f(q) = c, on which Newton starts from
     ``q_root`` (a known root: the posture that defined c) instead of q. q and x chain
     under ``mapaccum(.., 2)``; f, c, w and q_root come per point (a schedule, see

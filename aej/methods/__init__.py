@@ -4,7 +4,7 @@ Importing this package registers every method; the registration order is the
 order in which they are listed in messages and on the command line.
 """
 
-from . import fixed, grid, adaptive, baselines, optimal  # noqa: F401  (registration)
+from . import fixed, adaptive_grid, adaptive, baselines, optimal  # noqa: F401  (registration)
 from .adaptive import AdaptiveOptions
 from .base import ChoosingMethod, Method, PointResult, SolverSettings
 from .fixed import FixedOptions

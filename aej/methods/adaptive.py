@@ -16,11 +16,11 @@ from .adaptive_steered import SteeredAdaptive, steered_kernel_point
 from .registry import register
 
 
-def adaptive_point(model, tolerance, options, closure):
+def adaptive_point(model, tolerance, options, hold):
     """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
-    if steers(options, closure):
+    if steers(options, hold):
         return steered_kernel_point(model, tolerance, options)
-    return search_kernel_point(model, tolerance, options, closure)
+    return search_kernel_point(model, tolerance, options, hold)
 
 
 @register("adaptive")
@@ -29,6 +29,6 @@ class Adaptive(AdaptiveCommon):
 
     def __new__(cls, model, settings, options=None):
         o = options or settings.options_for(cls)
-        closure = settings.closure or cls.default_closure
-        algorithm = SteeredAdaptive if steers(o, closure) else SearchAdaptive
+        hold = settings.hold or cls.default_hold
+        algorithm = SteeredAdaptive if steers(o, hold) else SearchAdaptive
         return algorithm(model, settings, o)

@@ -130,9 +130,9 @@ def constant_rows(model):
     return all(ca.SX(row).is_constant() for row in rows)
 
 
-def steers(options, closure):
+def steers(options, hold):
     """Whether ``adaptive`` steers: the steered step holds its levels at position level."""
-    return options.steer and closure == "position"
+    return options.steer and hold == "position"
 
 
 class AdaptiveCommon(BatchedMethod):
@@ -152,14 +152,14 @@ class AdaptiveCommon(BatchedMethod):
         # A point that needs more than one call goes on with its coefficients and level held
         # (interpreted: it runs only for such points).
         final_steps, proximal = self._held_steps()
-        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.closure,
+        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold,
                                         final_steps, o.newton_limit, proximal))
         psi, compiled = compile_function(psi_function(model, self.candidates.T),
                                          settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
         self.levels = self.closer = None
-        if o.lock and self.closure == "position":
+        if o.lock and self.hold == "position":
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
             levels = levels_point(model, settings.tolerance, o.unroll)
             self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)

@@ -29,7 +29,7 @@ class SearchAdaptive(AdaptiveCommon):
 
     def _point_function(self):
         return search_kernel_point(self.model, self.settings.tolerance, self.options,
-                                   self.closure)
+                                   self.hold)
 
     def _lookahead_length(self):
         return self.options.lookahead if self.options.coefficient_steps else 0
@@ -71,9 +71,9 @@ class SearchAdaptive(AdaptiveCommon):
         return self.global_pass(q, x, f, 3)
 
 
-def search_kernel_point(model, tolerance, options, closure):
+def search_kernel_point(model, tolerance, options, hold):
     """The search's per-point kernel function (``aej.export`` writes it as C)."""
     o = options
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
                                    o.newton_limit, o.improve_iterations, o.final_steps,
-                                   o.proximal, closure)
+                                   o.proximal, hold)

@@ -43,13 +43,13 @@ class SolverSettings:
                                    minimum=0.0)
     nullspace_objective: str = option("manipulability", "nullspace: the secondary objective",
                                       choices=("manipulability", "ci"))
-    closure: str | None = option(None, "extended-Jacobian methods: the lower rows of each RMC "
-                                       "step, position (c - h_f(q), c = h_f at the previous "
-                                       "point: the constraints held exactly) or velocity (0: "
-                                       "held to first order, the paper's Eq. 4); default: "
-                                       "velocity for adaptive-grid and adaptive-grid-rmc, "
-                                       "position for the others", kind="choice",
-                                 choices=("position", "velocity"))
+    hold: str | None = option(None, "extended-Jacobian methods: how the constraints are held, "
+                                    "the lower rows of each RMC step: position (c - h_f(q), c "
+                                    "= h_f at the previous point: held exactly) or velocity (0: "
+                                    "held to first order, the paper's Eq. 4); default: "
+                                    "velocity for adaptive-grid and adaptive-grid-rmc, "
+                                    "position for the others; 'closure', its earlier name, is "
+                                    "accepted", kind="choice", choices=("position", "velocity"))
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
     def options_for(self, cls):
@@ -76,7 +76,7 @@ class Method(ABC):
     (accepts every task), ``begin`` (keeps the targets and the path), ``ci_matrix`` (``S``
     or ``J_eq``), ``report`` (nothing), ``finish`` (no failure). Class attributes:
     ``uses_coefficients`` (False for methods without constraint rows, whose
-    ``coefficients`` are then not reported), ``default_closure`` (``position``, ``velocity``,
+    ``coefficients`` are then not reported), ``default_hold`` (``position``, ``velocity``,
     or None for methods without constraint rows), and, for a method with options of its
     own, ``options_key`` and ``Options`` (a dataclass of ``aej.options.option`` fields read
     from the task file's ``solver.<options_key>``). Register the class with
@@ -85,13 +85,13 @@ class Method(ABC):
 
     name = ""
     uses_coefficients = True
-    default_closure = "position"   # None for methods without constraint rows
+    default_hold = "position"   # None for methods without constraint rows
     start_is_free = False          # set where the task searched its start ('auto' joints)
 
     def __init__(self, model, settings: SolverSettings):
         self.model = model
         self.settings = settings
-        self.closure = (settings.closure or self.default_closure) if self.default_closure else None
+        self.hold = (settings.hold or self.default_hold) if self.default_hold else None
 
     @classmethod
     def check_task(cls, task, path) -> None:
@@ -128,7 +128,7 @@ class Method(ABC):
         """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration)."""
         model = self.model
         reached = resolve(model, q, target, f, self.settings.tolerance,
-                          self.settings.max_iterations, x, choose=choose, closure=self.closure)
+                          self.settings.max_iterations, x, choose=choose, hold=self.hold)
         x_new = model.task_position(reached.q, x)
         _, J_q, rows = model.linearize(x_new, reached.q)
         return PointResult(reached.q, x_new, reached.f,

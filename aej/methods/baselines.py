@@ -34,7 +34,7 @@ class Baseline(BatchedMethod):
     """A classic solver: no constraint rows, no coefficients."""
 
     uses_coefficients = False
-    default_closure = None
+    default_hold = None
     rule = ""
 
     def __init__(self, model, settings):

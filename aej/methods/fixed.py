@@ -29,9 +29,9 @@ from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
 
-def fixed_point(model, tolerance, closure, unroll=BatchOptions().unroll):
+def fixed_point(model, tolerance, hold, unroll=BatchOptions().unroll):
     """The per-point kernel function ``fixed`` runs (``aej.export`` writes it as C)."""
-    return extended_jacobian_point(model, tolerance, unroll, 0, closure=closure)
+    return extended_jacobian_point(model, tolerance, unroll, 0, hold=hold)
 
 
 @dataclass
@@ -49,10 +49,10 @@ class Fixed(BatchedMethod, ChoosingMethod):
     def __init__(self, model, settings, coefficients=None):
         super().__init__(model, settings)
         o = self.options = settings.options_for(Fixed)
-        point = fixed_point(model, settings.tolerance, self.closure, o.unroll)
+        point = fixed_point(model, settings.tolerance, self.hold, o.unroll)
         self.kernels = PointKernels(point, o.chunk, settings.compile)
         # Interpreted: it runs only for points that need more than one call.
-        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.closure))
+        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold))
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
 

@@ -73,7 +73,7 @@ from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive, AdaptiveOptions, steering
 from .base import Method, PointResult
-from .grid import AdaptiveGrid
+from .adaptive_grid import AdaptiveGrid
 from .registry import register
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")

@@ -15,7 +15,7 @@ from .registry import register
 
 @register("adaptive-grid")
 class AdaptiveGrid(ChoosingMethod):
-    default_closure = "velocity"   # the paper's Eq. (4), exactly
+    default_hold = "velocity"   # the paper's Eq. (4), exactly
 
     def __init__(self, model, settings):
         super().__init__(model, settings)
