@@ -31,6 +31,7 @@ import subprocess
 import tempfile
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
@@ -39,7 +40,10 @@ from ..atomic import write_text
 from ..errors import SpecError
 from ..files import read_regular
 
-CFLAGS = ("-O2", "-fPIC", "-shared")
+# -O1: the kernels are CasADi's straight-line arithmetic, where -O2's further passes took
+# 40-55% more compile time and gave no faster point (python bench/compile_flags.py: the
+# paper's circle, the 8R chain, the Panda pose task, pinv, nullspace and adaptive).
+CFLAGS = ("-O1", "-fPIC", "-shared")
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time (``aej.api`` reports a run's share of them as its setup).
 STATS = {"built": 0, "cached": 0, "build_s": 0.0}
@@ -119,6 +123,22 @@ def _load(name, data):
         os.rmdir(folder)
 
 
+_RUNNING = set()      # compiler processes running now (prebuild runs several)
+_PREBUILT = set()     # libraries prebuild built that compile_function has not loaded yet
+
+
+def _kill(process):
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def _stop_compilers():
+    for process in list(_RUNNING):
+        _kill(process)
+
+
 def _run_compiler(command, timeout=None):
     """Run the compiler in a process group of its own; on a timeout, an interrupt or any
     other exception the whole group is killed (the driver's own children, cc1 and as,
@@ -126,15 +146,15 @@ def _run_compiler(command, timeout=None):
     timeout = COMPILE_TIMEOUT_S if timeout is None else timeout
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                start_new_session=True)
+    _RUNNING.add(process)
     try:
         out, err = process.communicate(timeout=timeout)
     except BaseException:
-        try:
-            os.killpg(process.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        _kill(process)
         process.communicate()
         raise
+    finally:
+        _RUNNING.discard(process)
     if process.returncode:
         raise subprocess.CalledProcessError(process.returncode, command, out, err)
 
@@ -153,14 +173,12 @@ def _build(cc, name, source, directory, library):
     return data
 
 
-def compile_function(function, enabled=True):
-    """(function, compiled): a native build of ``function``, or ``function`` itself."""
-    if not enabled or os.environ.get("AEJ_COMPILE", "1") == "0":
-        return function, False
-    cc = compiler()
-    if cc is None:
-        warnings.warn("no C compiler found; using interpreted CasADi evaluation", stacklevel=2)
-        return function, False
+def _wanted(enabled):
+    return enabled and os.environ.get("AEJ_COMPILE", "1") != "0"
+
+
+def _source(function):
+    """(name, C source, cache library path) of ``function``."""
     name = function.name()
     with tempfile.TemporaryDirectory() as work:
         generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -168,8 +186,56 @@ def compile_function(function, enabled=True):
         generator.generate(work + os.sep)
         source = Path(work, f"{name}.c").read_bytes()
     digest = _digest(source + " ".join(CFLAGS).encode())[:24]
-    directory = _trusted_dir()
-    library = directory / f"{name}-{digest}.so"
+    return name, source, _trusted_dir() / f"{name}-{digest}.so"
+
+
+def prebuild(functions, enabled=True):
+    """Build the libraries of ``functions`` that the cache does not hold, side by side (one
+    compiler process per core), so that ``compile_function`` then loads each from the cache.
+    A method's kernels are independent C files: on two cores its first run waits for the
+    longest build, not for the sum. A build that fails here is left to ``compile_function``,
+    which says why; an interrupt stops every compiler at once."""
+    cc = compiler() if _wanted(enabled) else None
+    if cc is None:
+        return
+    jobs = []
+    for function in functions:
+        name, source, library = _source(function)
+        if _checked_bytes(library) is None and all(library != job[2] for job in jobs):
+            jobs.append((name, source, library))
+    if len(jobs) < 2:
+        return               # nothing to do side by side: compile_function builds it
+    started = time.perf_counter()
+    for name, _, _ in jobs:
+        if ON_BUILD is not None:
+            ON_BUILD(name)
+    with ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
+        futures = [pool.submit(_build, cc, name, source, library.parent, library)
+                   for name, source, library in jobs]
+        _PREBUILT.update(library for _, _, library in jobs)
+        try:
+            for future in futures:
+                try:
+                    future.result()
+                except (OSError, subprocess.SubprocessError):
+                    continue
+                STATS["built"] += 1
+        except BaseException:
+            _stop_compilers()
+            raise
+    STATS["build_s"] += time.perf_counter() - started
+
+
+def compile_function(function, enabled=True):
+    """(function, compiled): a native build of ``function``, or ``function`` itself."""
+    if not _wanted(enabled):
+        return function, False
+    cc = compiler()
+    if cc is None:
+        warnings.warn("no C compiler found; using interpreted CasADi evaluation", stacklevel=2)
+        return function, False
+    name, source, library = _source(function)
+    directory = library.parent
     data = _checked_bytes(library)
     for attempt in range(2):
         try:
@@ -180,6 +246,8 @@ def compile_function(function, enabled=True):
                 data = _build(cc, name, source, directory, library)
                 STATS["built"] += 1
                 STATS["build_s"] += time.perf_counter() - started
+            elif library in _PREBUILT:
+                _PREBUILT.discard(library)     # built by prebuild, counted there
             else:
                 STATS["cached"] += 1
             return _load(name, data), True

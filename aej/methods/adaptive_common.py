@@ -20,7 +20,7 @@ from ..errors import PointFailure
 from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid, sampled_box
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
-from ..kernels.compile import compile_function
+from ..kernels.compile import compile_function, prebuild
 from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_function,
                              STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
@@ -147,24 +147,34 @@ class AdaptiveCommon(BatchedMethod):
         o = self.options = options or settings.options_for(type(self))
         self.candidates = global_candidates(model, o)
         self.exact_psi = conditioning_size(model) == 2
-        self.kernels = PointKernels(self._point_function(), o.chunk, settings.compile,
-                                    self._lookahead_length(), o.lookahead_candidates + 1)
+        # Every kernel's function first, built side by side where the cache lacks them (on
+        # two cores a first run waits for the longest build, not for the sum).
+        point = self._point_function()
+        psi = psi_function(model, self.candidates.T)
+        locks = o.lock and self.hold == "position"
+        levels = levels_point(model, settings.tolerance, o.unroll) if locks else None
+        closing = self._closing_point() if locks else None
+        prebuild([fn for fn in (point, psi, levels, closing) if fn is not None], settings.compile)
+        self.kernels = PointKernels(point, o.chunk, settings.compile, self._lookahead_length(),
+                                    o.lookahead_candidates + 1)
         # A point that needs more than one call goes on with its coefficients and level held
         # (interpreted: it runs only for such points).
         final_steps, proximal = self._held_steps()
         self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold,
                                         final_steps, o.newton_limit, proximal))
-        psi, compiled = compile_function(psi_function(model, self.candidates.T),
-                                         settings.compile)
+        psi, compiled = compile_function(psi, settings.compile)
         self.psi = Kernel(psi)
         self.compiled = self.kernels.compiled and compiled
         self.levels = self.closer = None
-        if o.lock and self.hold == "position":
+        if locks:
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
-            levels = levels_point(model, settings.tolerance, o.unroll)
             self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)
             self.compiled = self.compiled and self.levels.compiled
-            self.closer = self._closing_kernel()
+            if closing is not None:
+                # The closing's kernels, built with the others (not when a run first closes:
+                # no point of a run waits for its compilation).
+                self.closer = PointKernels(closing, o.chunk, settings.compile)
+                self.compiled = self.compiled and self.closer.compiled
         self._reset()
 
     def _reset(self):
@@ -202,8 +212,8 @@ class AdaptiveCommon(BatchedMethod):
         """(final Newton steps on f, proximal weight) of the held continuation."""
         raise NotImplementedError
 
-    def _closing_kernel(self):
-        """The closing's kernels, or None where the method has no closing."""
+    def _closing_point(self):
+        """The closing's point function, or None where the method has no closing."""
         return None
 
     def _closing(self, q, x, k, f_previous):

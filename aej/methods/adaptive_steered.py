@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.bundle import PointKernels, accepted_prefix
+from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
 from .adaptive_common import AdaptiveCommon, global_candidates, steering
 
@@ -59,17 +59,13 @@ class SteeredAdaptive(AdaptiveCommon):
         # of the posture); plain RMC with other coefficients last.
         return (self._split, self._plain)
 
-    def _closing_kernel(self):
-        """The closing's point (``blend_point``) and its chains, built with the other
-        kernels (not when a run first closes: no point of a run waits for its compilation)."""
+    def _closing_point(self):
+        """The closing's point (``blend_point``)."""
         o = self.options
         measure, task = self.steering
-        point = blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                            o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
-                            o.steer_limits, task)
-        kernels = PointKernels(point, o.chunk, self.settings.compile)
-        self.compiled = self.compiled and kernels.compiled
-        return kernels
+        return blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
+                           o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
+                           o.steer_limits, task)
 
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
