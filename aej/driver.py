@@ -40,7 +40,7 @@ class PathResult:
         self._q = np.empty((count, n))
         self._f = np.empty((count, p))
         self._ci = np.empty(count)
-        self._iterations = np.empty(count, dtype=np.int64)
+        self._iterations = np.empty(count, dtype=np.int32)   # at most 100,000 a point
         self._residual = np.empty(count)
         self.solved = 0
         self.failure = None

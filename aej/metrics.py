@@ -36,7 +36,7 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
     ci_warning = settings.ci_warning
     q, f, ci = result.q, result.f, result.ci
     solved = result.solved
-    steps = np.diff(q, axis=0) if solved > 1 else np.zeros((0, model.n))
+    steps = _StepFigures(q, f)
     names = [c.name for c in model.coefficients]
     uses_f = getattr(result, "uses_coefficients", True)
 
@@ -64,14 +64,15 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
         "time_per_point_s": result.elapsed_s / solved if solved else None,
         "elapsed_s": result.elapsed_s,
         "max_closure_residual": float(np.max(result.residual)) if solved else None,
-        "joint_step_min": extreme(steps, np.min, model.joints),
-        "joint_step_max": extreme(steps, np.max, model.joints),
+        "joint_step_min": _per_name(model.joints, steps.low) if solved > 1 else None,
+        "joint_step_max": _per_name(model.joints, steps.high) if solved > 1 else None,
         "coefficient_min": extreme(f, np.min, names),
         "coefficient_max": extreme(f, np.max, names),
-        "coefficient_total_variation": (_per_name(names, np.abs(np.diff(f, axis=0)).sum(axis=0))
-                                        if solved > 1 else None),
-        "joint_path_length": float(np.linalg.norm(steps, axis=1).sum()) if solved > 1 else None,
-        "max_joint_step": float(np.abs(steps).max()) if solved > 1 else None,
+        "coefficient_total_variation": (_per_name(names, steps.f_variation)
+                                        if solved > 1 and names else None),
+        "joint_path_length": steps.length if solved > 1 else None,
+        "max_joint_step": float(max(np.abs(steps.low).max(), np.abs(steps.high).max()))
+        if solved > 1 else None,
         "limit_violations": limit_violations(model, q),
         "hold": hold,
         "cyclicity": cyclic,
@@ -85,6 +86,28 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
         "max_iterations": settings.max_iterations,
         "failure": result.failure,
     }
+
+
+BLOCK = 1 << 18     # rows at a time: a summary's working memory, whatever the run's size
+
+
+class _StepFigures:
+    """The joint steps ``q[k+1] - q[k]``, taken a block of rows at a time: per joint their
+    least and largest (``low``, ``high``), the joint path's length, and each coefficient's
+    total variation (the sum of ``|f[k+1] - f[k]|``)."""
+
+    def __init__(self, q, f):
+        n, p = q.shape[1], f.shape[1]
+        self.low, self.high = np.full(n, np.inf), np.full(n, -np.inf)
+        self.length, self.f_variation = 0.0, np.zeros(p)
+        for start in range(0, max(len(q) - 1, 0), BLOCK):
+            stop = min(start + BLOCK, len(q) - 1)
+            steps = q[start + 1:stop + 1] - q[start:stop]
+            self.low = np.minimum(self.low, steps.min(axis=0))
+            self.high = np.maximum(self.high, steps.max(axis=0))
+            self.length += float(np.linalg.norm(steps, axis=1).sum())
+            if p:
+                self.f_variation += np.abs(f[start + 1:stop + 1] - f[start:stop]).sum(axis=0)
 
 
 def limit_violations(model, q):
@@ -120,12 +143,21 @@ def cyclicity(q, period, reason=None, tolerance=CYCLIC_TOLERANCE):
     q = np.asarray(q, dtype=float)
     if len(q) <= period:
         return None, f"fewer than {period + 1} points solved: no target was reached twice"
-    difference = np.max(np.abs(q[period:] - q[:-period]), axis=1)   # point i = index + P
-    per_period = [float(np.max(difference[j * period:(j + 1) * period]))
-                  for j in range(int(np.ceil(len(difference) / period)))]
-    above = np.flatnonzero(difference > tolerance)
-    settled = period if not above.size else (int(above[-1]) + 1 + period
-                                             if above[-1] + 1 < len(difference) else None)
+    # The difference of point i = index + P with point index, a block of rows at a time:
+    # each period's largest, and the last index above the tolerance.
+    count = len(q) - period
+    per_period = np.full(int(np.ceil(count / period)), -np.inf)
+    last_above = -1
+    for a in range(0, count, BLOCK):
+        b = min(a + BLOCK, count)
+        difference = np.max(np.abs(q[period + a:period + b] - q[a:b]), axis=1)
+        np.maximum.at(per_period, np.arange(a, b) // period, difference)
+        above = np.flatnonzero(difference > tolerance)
+        if above.size:
+            last_above = a + int(above[-1])
+    per_period = [float(d) for d in per_period]
+    settled = period if last_above < 0 else (last_above + 1 + period
+                                             if last_above + 1 < count else None)
     periods_above = [j for j, d in enumerate(per_period) if d > tolerance]
     return {
         "period_points": int(period),

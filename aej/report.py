@@ -15,39 +15,50 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .atomic import atomic_file, write_chunks, write_text
+from .atomic import atomic_file, write_text
 from .metrics import TASK_CI_OF
 
 
-CSV_ROWS = 50_000
+CSV_ROWS = 1 << 18      # rows formatted at a time: the CSV's memory, whatever the run's size
 
 
-def trajectory_rows(result):
-    """CSV text in pieces: a header, then index, target, joints, coefficients, CI (of the
-    method's own matrix), task CI (of the robot's task Jacobian), iterations, residual per
-    point (floats written in full, as Python's repr)."""
+def trajectory_columns(result, start, stop):
+    """{column: array} of ``trajectory.csv``'s rows ``start:stop``: index, target, joints,
+    coefficients (empty for methods without), CI (of the method's own matrix), task CI (of
+    the robot's task Jacobian), iterations, residual."""
     model = result.robot
-    uses_f = result.coefficients is not None
-    yield ",".join(["index"] + [f"target_{t}" for t in model.task] + list(model.joints)
-                   + [c.name for c in model.coefficients]
-                   + ["ci", "task_ci", "iterations", "residual"]) + "\n"
-    width = model.m + model.n + (model.p if uses_f else 0) + 2
-    line = ("%d," + ",".join(["%r"] * (width - 2)) + ("," * model.p if not uses_f else "")
-            + ",%r,%r,%d,%r\n")
-    for start in range(0, result.solved, CSV_ROWS):
-        stop = min(start + CSV_ROWS, result.solved)
-        columns = [np.arange(start, stop, dtype=float), result.targets[start:stop],
-                   result.joints[start:stop]]
-        if uses_f:
-            columns.append(result.coefficients[start:stop])
-        columns += [result.ci[start:stop], result.task_ci[start:stop],
-                    result.iterations[start:stop], result.residuals[start:stop]]
-        block = np.column_stack(columns)
-        values = block.tolist()
-        for row in values:           # index and iterations as whole numbers
-            row[0] = int(row[0])
-            row[-2] = int(row[-2])
-        yield (line * len(values)) % tuple(v for row in values for v in row)
+    columns = {"index": np.arange(start, stop, dtype=np.int64)}
+    for i, name in enumerate(model.task):
+        columns[f"target_{name}"] = result.targets[start:stop, i]
+    for i, name in enumerate(model.joints):
+        columns[name] = result.joints[start:stop, i]
+    for i, c in enumerate(model.coefficients):
+        columns[c.name] = (result.coefficients[start:stop, i] if result.coefficients is not None
+                           else None)
+    columns.update(ci=result.ci[start:stop], task_ci=result.task_ci[start:stop],
+                   iterations=np.asarray(result.iterations[start:stop], dtype=np.int64),
+                   residual=result.residuals[start:stop])
+    return columns
+
+
+def write_trajectory_csv(path, result):
+    """``trajectory.csv``, atomically, a block of ``CSV_ROWS`` rows at a time. Floats are
+    written in their shortest form that reads back to the same double (polars' writer: about
+    40 times Python's own formatting)."""
+    import polars as pl
+
+    with atomic_file(path) as handle:
+        for start in range(0, max(result.solved, 1), CSV_ROWS):
+            stop = min(start + CSV_ROWS, result.solved)
+            columns = trajectory_columns(result, start, stop)
+            frame = pl.DataFrame({name: (pl.Series(name, values, dtype=pl.Float64)
+                                         if values is not None
+                                         else pl.Series(name, [None] * (stop - start),
+                                                        dtype=pl.Float64))
+                                  for name, values in columns.items()})
+            frame = frame.with_columns(pl.col("index").cast(pl.Int64),
+                                       pl.col("iterations").cast(pl.Int64))
+            frame.write_csv(handle, include_header=start == 0)
 
 
 def finite_or_null(value):
@@ -79,7 +90,7 @@ def trajectory_arrays(result):
         "coefficients": np.asarray(coefficients, dtype=float),
         "ci": np.asarray(result.ci, dtype=float),
         "task_ci": np.asarray(result.task_ci, dtype=float),
-        "iterations": np.asarray(result.iterations, dtype=np.int64),
+        "iterations": np.asarray(result.iterations),
         "residuals": np.asarray(result.residuals, dtype=float),
         "start": np.asarray(result.start, dtype=float),
         "task_names": np.array(model.task, dtype=str),
@@ -99,7 +110,7 @@ def write_run(directory, result):
     ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
     # The trajectory first: a summary is there only beside the trajectory it describes.
-    write_chunks(directory / "trajectory.csv", trajectory_rows(result))
+    write_trajectory_csv(directory / "trajectory.csv", result)
     write_npz(directory / "trajectory.npz", trajectory_arrays(result))
     write_text(directory / "summary.json", to_json(result.summary))
 
