@@ -73,13 +73,16 @@ def arm_robot(folder, work, name, urdf, base, tip, task):
     return aej.load_robot(str(robot), work / "gen")
 
 
+ADAPTIVE = {}    # --adaptive: solver.adaptive settings for the experiment (default: none)
+
+
 def circle_task(model, method):
     home = model.configurations["home"]
     tip = model.task_position(home)
     centre = list(map(float, tip))
     return aej.Task(model, path={"kind": "circle", "center": centre, "radius": RADIUS,
                                  "laps": LAPS, "points": LAPS * PER_LAP + 1},
-                    solver={"method": method})
+                    solver={"method": method, **({"adaptive": ADAPTIVE} if ADAPTIVE else {})})
 
 
 def lap_drift(result, period):
@@ -90,7 +93,7 @@ def lap_drift(result, period):
     return float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
 
 
-def run(arms, methods, work):
+def run(arms, methods, work, kinds=("position", "pose")):
     folder = robots_folder()
     if folder is None:
         print("example-robot-data is not installed: pip install example-robot-data")
@@ -105,7 +108,7 @@ def run(arms, methods, work):
     for name, urdf, base, tip in ARMS:
         if arms and name not in arms:
             continue
-        for task_kind in ("position", "pose"):
+        for task_kind in kinds:
             if task_kind == "pose" and rows and rows[-1][0] == name and rows[-1][4] < 7:
                 continue
             model = arm_robot(folder, work, name, urdf, base, tip, task_kind)
@@ -162,11 +165,18 @@ def main(argv=None):
     p.add_argument("--arms", default="", help="comma-separated arm names (default: all)")
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--out", type=Path, default=None, help="folder for the robot files")
+    p.add_argument("--tasks", default="position,pose", help="task kinds: position, pose")
+    p.add_argument("--adaptive", default="", help="solver.adaptive settings as KEY=VALUE,... "
+                                                  "(an experiment; default: the package's)")
     args = p.parse_args(argv)
     work = args.out or Path(tempfile.mkdtemp(prefix="aej-arms-"))
     work.mkdir(parents=True, exist_ok=True)
     arms = [a for a in args.arms.split(",") if a]
-    rows = run(arms, args.methods.split(","), work)
+    import yaml
+    for item in filter(None, args.adaptive.split(",")):
+        key, _, value = item.partition("=")
+        ADAPTIVE[key.strip()] = yaml.safe_load(value)
+    rows = run(arms, args.methods.split(","), work, args.tasks.split(","))
     return 0 if isinstance(rows, list) else rows
 
 

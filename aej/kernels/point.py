@@ -174,7 +174,7 @@ def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
     return q, task_position_sx(model, q, x), iterations, active, psi_min
 
 
-STEER_MEASURES = ("extended", "eliminated")
+STEER_MEASURES = ("extended", "eliminated", "task")
 
 
 def steering_measure(model, kind="extended", limits=False, task=False):
@@ -198,15 +198,20 @@ def steering_measure(model, kind="extended", limits=False, task=False):
     x = task_position_sx(model, q, x_guess)
     _, J_q = model.functions["jacobians"](x, q)
     H = rows_matrix(constraint_rows(model, q), f)
-    measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
-    if model.eliminate:
-        second = (ca.vertcat(J_q, H) if kind == "extended"
-                  else H[:, list(model.eliminate)])
-        measure = measure + log_psi_sx(second)[0]
+    if kind == "task":
+        # The robot's own task Jacobian alone: the coefficients, chosen at every point,
+        # keep the extended Jacobian conditioned; the self-motion climbs the robot's.
+        measure = task_measure_sx(model, x, q)
+    else:
+        measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
+        if model.eliminate:
+            second = (ca.vertcat(J_q, H) if kind == "extended"
+                      else H[:, list(model.eliminate)])
+            measure = measure + log_psi_sx(second)[0]
+        if task:
+            measure = measure + task_measure_sx(model, x, q)
     if limits:
         measure = measure + limit_measure_sx(model, q)
-    if task:
-        measure = measure + task_measure_sx(model, x, q)
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),
