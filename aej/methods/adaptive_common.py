@@ -81,7 +81,9 @@ class AdaptiveOptions(BatchOptions):
                                         "eliminated block (eliminated); auto: eliminated where "
                                         "the constraint rows are constant (linear "
                                         "constraints: H_a cannot degenerate, J_eq changes "
-                                        "only through J_q), extended otherwise",
+                                        "only through J_q), extended otherwise; task: "
+                                        "log psi of the robot's own task Jacobian alone (the "
+                                        "coefficients keep S conditioned)",
                                 choices=("auto",) + STEER_MEASURES)
     steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
                                      "many times as far as the target step does",
