@@ -64,11 +64,16 @@ class PathResult:
         return self.failure is None and self.solved == len(self.targets)
 
 
-def follow(model, method, targets, q0, progress=None, path=None):
+STOPPED = "stopped: it can no longer reach the score asked for"
+
+
+def follow(model, method, targets, q0, progress=None, path=None, stop=None):
     """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``.
 
     ``path`` (an ``aej.paths.TaskPath`` of these targets) tells the method what the
-    path's definition says about them, such as its period.
+    path's definition says about them, such as its period. ``stop``, where given, is asked
+    after each call of the method with the result so far: where it says True the run ends
+    there, its failure's reason ``STOPPED``.
     """
     targets = np.asarray(targets, dtype=float)
     result = PathResult(method.name, targets, model.n, model.p, np.array(q0, dtype=float))
@@ -121,6 +126,10 @@ def follow(model, method, targets, q0, progress=None, path=None):
                     break
                 if progress is not None:
                     progress(len(points))
+                if stop is not None and k < len(targets) and stop(result):
+                    result.failure = {"point": k, "reason": STOPPED,
+                                      "target": targets[k].tolist()}
+                    break
         except KeyboardInterrupt:
             k = result.solved
             result.failure = {"point": k, "reason": "interrupted",

@@ -6,7 +6,9 @@ a grid of ``grid`` values per joint, then ``refinements`` rounds of a 3-point
 grid at half the spacing around the best so far. Each candidate solves the
 other joints at the first target and follows the whole task; its score is the
 sum of the CI over the solved points divided by the number of points (so an
-incomplete run counts its unsolved points as CI 0).
+incomplete run counts its unsolved points as CI 0). A candidate's run ends as soon as it
+can no longer beat the best start so far (its points left counted at CI 1), which
+chooses the same start in a fraction of the time.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import itertools
 
 import numpy as np
 
-from .driver import follow
+from .driver import STOPPED, follow
 from .errors import SpecError
 from .tasks import auto_joints, initial_posture
 
@@ -55,12 +57,26 @@ def search_start(task, model, targets, method, progress=None):
         except SpecError:
             tried[key] = (-1.0 - OUTSIDE_LIMITS, None, None, None)
             return tried[key][0]
-        result = follow(model, method, targets, q0)
+        # A start outside the joint limits ranks after every start within them.
+        penalty = OUTSIDE_LIMITS if model.outside_limits(q0) else 0.0
+        best_rank = max((t[0] for t in tried.values()), default=-np.inf)
+        total = [0.0, 0]      # the sum of the CI over the points solved so far, and their count
+
+        def hopeless(run):
+            # The most this start can still score, every point left at CI 1: below the best
+            # start's score, it cannot be chosen, and its run ends (the choice is the same).
+            total[0] += float(np.sum(run.ci[total[1]:]))
+            total[1] = run.solved
+            return (total[0] + len(targets) - run.solved) / len(targets) - penalty < best_rank
+
+        result = follow(model, method, targets, q0, stop=hopeless)
         if result.failure and result.failure.get("reason") == "interrupted":
             raise KeyboardInterrupt   # an interrupt ends the search, never just one candidate
         value = float(np.sum(result.ci)) / len(targets)
-        # A start outside the joint limits ranks after every start within them.
-        rank = value - (OUTSIDE_LIMITS if model.outside_limits(q0) else 0.0)
+        if result.failure and result.failure.get("reason") == STOPPED:
+            # Ranked by the most it could have scored, still below the best: never chosen.
+            value = (float(np.sum(result.ci)) + len(targets) - result.solved) / len(targets)
+        rank = value - penalty
         tried[key] = (rank, q0, result, value)
         if progress is not None:
             progress(1)
@@ -82,5 +98,8 @@ def search_start(task, model, targets, method, progress=None):
                         f"the closure at the first target")
     report = {"auto_joints": {n: float(v) for n, v in zip(names, best)},
               "bounds": {n: list(b) for n, b in bounds.items()},
-              "candidates_tried": len(tried), "best_score": value}
+              "candidates_tried": len(tried),
+              "candidates_stopped": sum(1 for t in tried.values() if t[2] is not None and
+                                        (t[2].failure or {}).get("reason") == STOPPED),
+              "best_score": value}
     return q0, report

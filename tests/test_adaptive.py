@@ -435,3 +435,33 @@ def test_steering_by_the_limits_keeps_a_run_within_them(bounded_paper_robot):
     assert np.all((steered.joints[:, [1, 3]] > 0) & (steered.joints[:, [1, 3]] < 2))
     assert steered.summary["cyclicity"]["transient_points"] < 333
     assert steered.gci > 0.95
+
+
+def test_the_start_search_ends_hopeless_runs_and_chooses_as_the_whole_runs_do(model):
+    """A candidate's run ends once it cannot beat the best start so far; the start chosen is
+    the one the whole runs choose (every candidate of the same grid followed to the end,
+    the first best in grid order), with the same score."""
+    import itertools
+
+    from aej.driver import STOPPED
+    from aej.tasks import initial_posture
+    task = paper_task("paper_test1_auto")
+    task.initial_search.update(grid=5, refinements=0)
+    targets = task.path(model).targets[:300]
+    method = make_method("adaptive", model, task.settings)
+    q_auto, report = search_start(task, model, targets, method)
+    bounds = task.initial_search["bounds"]
+    axes = [np.linspace(*bounds[name], 5) for name in ("d1", "d4")]
+    scores = {}
+    for d1, d4 in itertools.product(*axes):
+        try:
+            q0 = initial_posture(task, model, targets[0], assigned={"d1": d1, "d4": d4})
+        except aej.SpecError:       # no posture there: the search ranks it last
+            continue
+        run = follow(model, method, targets, q0)
+        assert not (run.failure and run.failure["reason"] == STOPPED)
+        scores[(d1, d4)] = float(np.sum(run.ci)) / len(targets)
+    best = max(scores, key=scores.get)
+    assert (report["auto_joints"]["d1"], report["auto_joints"]["d4"]) == best
+    assert report["best_score"] == scores[best]
+    assert report["candidates_tried"] == 25 and report["candidates_stopped"] >= 5
