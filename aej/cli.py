@@ -97,8 +97,9 @@ class _Progress:
         """The method's setup is done: say what its kernels cost where they were built."""
         self.built = figures
         if not self.quiet and figures["kernels_built"]:
-            print(f"{self.label}: compiled {figures['kernels_built']} kernel(s) in "
-                  f"{figures['compile_s']:.1f} s (cached for later runs)", file=sys.stderr)
+            print(f"{self.label}: compiled {figures['kernels_built']} kernel(s), "
+                  f"{figures['compile_s']:.1f} s of compiler time (cached for later runs)",
+                  file=sys.stderr)
 
     def __call__(self, count):
         if self.bar is not None:
@@ -149,6 +150,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             print(f"warning: {task.name}: the start posture is near a singularity of the "
                   f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
                   f"its first steps may jump far", file=sys.stderr)
+    _prebuild(task, model, methods, quiet)
     summaries, results, interrupted, written = [], [], False, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
@@ -221,6 +223,20 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         print(table)
         print()
     return summaries, interrupted, table
+
+
+def _prebuild(task, model, methods, quiet):
+    """Every method's kernels built side by side before the first method runs (where the
+    cache lacks them): a first run on a new robot waits for the compiler once."""
+    functions = [fn for name in methods
+                 for fn in method_class(name).kernel_functions(model, task.settings)]
+    if not quiet:
+        kernel_compile.ON_BUILD = lambda name: print(f"{task.name}: compiling kernel {name} ...",
+                                                     file=sys.stderr)
+    try:
+        kernel_compile.prebuild(functions, task.settings.compile)
+    finally:
+        kernel_compile.ON_BUILD = None
 
 
 def _run_task_quietly(task_path, methods, out_dir, figures, generated):

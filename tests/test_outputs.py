@@ -105,3 +105,29 @@ def test_the_summary_counts_the_setup_apart_from_the_points(compiled):
     assert summary["kernels_built"] + summary["kernels_cached"] >= 1
     assert summary["setup_s"] >= summary["compile_s"] >= 0.0
     assert summary["time_per_point_s"] * summary["solved_points"] <= summary["elapsed_s"] + 1e-12
+
+
+def test_kernels_built_side_by_side_are_counted_for_the_run_that_loads_them(compiled, tmp_path,
+                                                                             monkeypatch):
+    """prebuild compiles what the cache lacks, one compiler per core; the method that then
+    loads them counts them as built for it (with their compiler time), none as cached, and
+    a second load finds them cached."""
+    import casadi as ca
+
+    from aej.kernels import compile as kernel_compile
+    monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
+    x = ca.SX.sym("x", 3)
+    functions = [ca.Function(f"side_by_side_{k}", [x], [ca.sin(x) * (k + 1)]) for k in range(3)]
+    before = dict(kernel_compile.STATS)
+    kernel_compile.prebuild(functions)
+    assert kernel_compile.STATS == before             # counted where they are loaded
+    loaded = [kernel_compile.compile_function(fn) for fn in functions]
+    assert all(compiled for _, compiled in loaded)
+    assert kernel_compile.STATS["built"] - before["built"] == 3
+    assert kernel_compile.STATS["cached"] == before["cached"]
+    assert kernel_compile.STATS["build_s"] > before["build_s"]
+    for (native, _), fn in zip(loaded, functions):
+        np.testing.assert_allclose(np.ravel(native([0.1, 0.2, 0.3])),
+                                   np.ravel(fn([0.1, 0.2, 0.3])), rtol=1e-15)
+    kernel_compile.compile_function(functions[0])
+    assert kernel_compile.STATS["cached"] == before["cached"] + 1

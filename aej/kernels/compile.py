@@ -45,7 +45,8 @@ from ..files import read_regular
 # paper's circle, the 8R chain, the Panda pose task, pinv, nullspace and adaptive).
 CFLAGS = ("-O1", "-fPIC", "-shared")
 # Kernels built with the C compiler and loaded from the cache in this process, and the
-# compiler's time (``aej.api`` reports a run's share of them as its setup).
+# compiler's time, each kernel's own (kernels built side by side count their sum);
+# ``aej.api`` reports a run's share of them as its setup.
 STATS = {"built": 0, "cached": 0, "build_s": 0.0}
 ON_BUILD = None     # told the kernel's name before each build (the command line's progress)
 COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
@@ -124,7 +125,7 @@ def _load(name, data):
 
 
 _RUNNING = set()      # compiler processes running now (prebuild runs several)
-_PREBUILT = set()     # libraries prebuild built that compile_function has not loaded yet
+_PREBUILT = {}        # library -> compiler seconds: built by prebuild, not loaded yet
 
 
 def _kill(process):
@@ -205,25 +206,29 @@ def prebuild(functions, enabled=True):
             jobs.append((name, source, library))
     if len(jobs) < 2:
         return               # nothing to do side by side: compile_function builds it
-    started = time.perf_counter()
     for name, _, _ in jobs:
         if ON_BUILD is not None:
             ON_BUILD(name)
+
+    def build(name, source, library):
+        started = time.perf_counter()
+        _build(cc, name, source, library.parent, library)
+        return time.perf_counter() - started
+
     with ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-        futures = [pool.submit(_build, cc, name, source, library.parent, library)
+        futures = [(library, pool.submit(build, name, source, library))
                    for name, source, library in jobs]
-        _PREBUILT.update(library for _, _, library in jobs)
         try:
-            for future in futures:
+            for library, future in futures:
                 try:
-                    future.result()
+                    # Counted where compile_function loads it: a run's setup counts the
+                    # kernels built for it, and their compiler time.
+                    _PREBUILT[library] = future.result()
                 except (OSError, subprocess.SubprocessError):
                     continue
-                STATS["built"] += 1
         except BaseException:
             _stop_compilers()
             raise
-    STATS["build_s"] += time.perf_counter() - started
 
 
 def compile_function(function, enabled=True):
@@ -247,7 +252,8 @@ def compile_function(function, enabled=True):
                 STATS["built"] += 1
                 STATS["build_s"] += time.perf_counter() - started
             elif library in _PREBUILT:
-                _PREBUILT.discard(library)     # built by prebuild, counted there
+                STATS["built"] += 1             # built by prebuild, counted here
+                STATS["build_s"] += _PREBUILT.pop(library)
             else:
                 STATS["cached"] += 1
             return _load(name, data), True

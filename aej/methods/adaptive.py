@@ -29,6 +29,15 @@ class Adaptive(AdaptiveCommon):
 
     def __new__(cls, model, settings, options=None):
         o = options or settings.options_for(cls)
+        return cls.algorithm(settings, o)(model, settings, o)
+
+    @classmethod
+    def algorithm(cls, settings, options):
+        """The class of the algorithm the options ask for."""
         hold = settings.hold or cls.default_hold
-        algorithm = SteeredAdaptive if steers(o, hold) else SearchAdaptive
-        return algorithm(model, settings, o)
+        return SteeredAdaptive if steers(options, hold) else SearchAdaptive
+
+    @classmethod
+    def kernel_functions(cls, model, settings):
+        o = settings.options_for(cls)
+        return cls.algorithm(settings, o).kernel_functions(model, settings)

@@ -25,6 +25,7 @@ from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_fu
                              STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
 from ..options import option
+from .base import Method, kept_function
 from .batched import BatchedMethod, BatchOptions
 from .lock import PeriodLock
 
@@ -147,15 +148,11 @@ class AdaptiveCommon(BatchedMethod):
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         o = self.options = options or settings.options_for(type(self))
-        self.candidates = global_candidates(model, o)
-        self.exact_psi = conditioning_size(model) == 2
+        self._setup(o)
         # Every kernel's function first, built side by side where the cache lacks them (on
         # two cores a first run waits for the longest build, not for the sum).
-        point = self._point_function()
-        psi = psi_function(model, self.candidates.T)
-        locks = o.lock and self.hold == "position"
-        levels = levels_point(model, settings.tolerance, o.unroll) if locks else None
-        closing = self._closing_point() if locks else None
+        point, psi, levels, closing = self._functions()
+        locks = levels is not None
         prebuild([fn for fn in (point, psi, levels, closing) if fn is not None], settings.compile)
         self.kernels = PointKernels(point, o.chunk, settings.compile, self._lookahead_length(),
                                     o.lookahead_candidates + 1)
@@ -178,6 +175,40 @@ class AdaptiveCommon(BatchedMethod):
                 self.closer = PointKernels(closing, o.chunk, settings.compile)
                 self.compiled = self.compiled and self.closer.compiled
         self._reset()
+
+    def _setup(self, options):
+        """What the kernels' functions depend on, set before they are built."""
+        self.candidates = global_candidates(self.model, options)
+        self.exact_psi = conditioning_size(self.model) == 2
+
+    def _functions(self):
+        """(point, psi, levels or None, closing or None): the kernels' CasADi functions, built
+        once per model and settings (``kept_function``)."""
+        model, s, o = self.model, self.settings, self.options
+        key = (type(self).__name__, repr(o), self.hold, s.tolerance)
+        locks = o.lock and self.hold == "position"
+        point = kept_function(model, key + ("point",), self._point_function)
+        psi = kept_function(model, key + ("psi",),
+                            lambda: psi_function(model, self.candidates.T))
+        levels = (kept_function(model, key + ("levels",),
+                                lambda: levels_point(model, s.tolerance, o.unroll))
+                  if locks else None)
+        closing = (kept_function(model, key + ("closing",), self._closing_point)
+                   if locks else None)
+        return point, psi, levels, closing
+
+    @classmethod
+    def kernel_functions(cls, model, settings):
+        return [fn for fn in cls.bare(model, settings)._functions() if fn is not None]
+
+    @classmethod
+    def bare(cls, model, settings, options=None):
+        """An instance with what its kernels' functions depend on, and no kernels."""
+        self = object.__new__(cls)
+        Method.__init__(self, model, settings)
+        self.options = options or settings.options_for(cls)
+        self._setup(self.options)
+        return self
 
     def _reset(self):
         """The state of one run: a run never depends on the runs before it."""

@@ -26,10 +26,9 @@ class SteeredAdaptive(AdaptiveCommon):
 
     joins = True
 
-    def __init__(self, model, settings, options=None):
-        o = options or settings.options_for(type(self))
-        self.steering = steering(model, o)
-        super().__init__(model, settings, o)
+    def _setup(self, options):
+        super()._setup(options)
+        self.steering = steering(self.model, options)
 
     def _point_function(self):
         return steered_kernel_point(self.model, self.settings.tolerance, self.options)

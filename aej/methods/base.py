@@ -10,6 +10,7 @@ that choose coefficients at a posture and then run plain RMC.
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -69,6 +70,18 @@ class PointResult:
     residual: float | None = None   # |F(target, q)| where the method computed it
 
 
+_FUNCTIONS = weakref.WeakKeyDictionary()    # model -> {key: CasADi function}
+
+
+def kept_function(model, key, build):
+    """``build()``'s function, built once per ``model`` and ``key`` (a tuple naming the
+    function and every setting it depends on)."""
+    functions = _FUNCTIONS.setdefault(model, {})
+    if key not in functions:
+        functions[key] = build()
+    return functions[key]
+
+
 class Method(ABC):
     """The base of every method, driven point by point by ``aej.driver.follow``.
 
@@ -92,6 +105,14 @@ class Method(ABC):
         self.model = model
         self.settings = settings
         self.hold = (settings.hold or self.default_hold) if self.default_hold else None
+
+    @classmethod
+    def kernel_functions(cls, model, settings: SolverSettings) -> list:
+        """The CasADi functions this method compiles for ``model`` with ``settings`` (none by
+        default), built once and kept with the model: ``aej-run`` builds those of every
+        method of a run side by side before the first (``aej.kernels.compile.prebuild``),
+        and the method's own construction then loads them."""
+        return []
 
     @classmethod
     def check_task(cls, task, path) -> None:

@@ -25,7 +25,7 @@ from ..errors import PointFailure
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import PSI_FLOOR, baseline_point
-from .base import PointResult
+from .base import PointResult, kept_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
@@ -37,12 +37,19 @@ class Baseline(BatchedMethod):
     default_hold = None
     rule = ""
 
+    @classmethod
+    def kernel_functions(cls, model, settings):
+        s, unroll = settings, BatchOptions().unroll
+        key = ("baseline", cls.rule, s.tolerance, unroll, s.damping, s.adaptive_damping,
+               s.nullspace_gain or 0.0, s.nullspace_objective)
+        return [kept_function(model, key, lambda: baseline_point(
+            model, cls.rule, s.tolerance, unroll, s.damping, s.adaptive_damping,
+            s.nullspace_gain or 0.0, s.nullspace_objective))]
+
     def __init__(self, model, settings):
         super().__init__(model, settings)
         options = BatchOptions()
-        point = baseline_point(model, self.rule, settings.tolerance, options.unroll,
-                               settings.damping, settings.adaptive_damping,
-                               settings.nullspace_gain or 0.0, settings.nullspace_objective)
+        point, = self.kernel_functions(model, settings)
         self.kernels = PointKernels(point, options.chunk, settings.compile)
         if self.rule == "nullspace":
             # The secondary step belongs to a point's first iteration: a point that needs

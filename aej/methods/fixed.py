@@ -24,7 +24,7 @@ from ..grid import coefficient_grid, first_maximum
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import extended_jacobian_point, held_point
-from .base import ChoosingMethod
+from .base import ChoosingMethod, kept_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
@@ -46,10 +46,17 @@ class Fixed(BatchedMethod, ChoosingMethod):
     Options = FixedOptions
     options_key = "fixed"
 
+    @classmethod
+    def kernel_functions(cls, model, settings):
+        o = settings.options_for(Fixed)
+        hold = settings.hold or cls.default_hold
+        return [kept_function(model, ("fixed", settings.tolerance, hold, o.unroll),
+                              lambda: fixed_point(model, settings.tolerance, hold, o.unroll))]
+
     def __init__(self, model, settings, coefficients=None):
         super().__init__(model, settings)
         o = self.options = settings.options_for(Fixed)
-        point = fixed_point(model, settings.tolerance, self.hold, o.unroll)
+        point, = self.kernel_functions(model, settings)
         self.kernels = PointKernels(point, o.chunk, settings.compile)
         # Interpreted: it runs only for points that need more than one call.
         self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold))

@@ -224,6 +224,10 @@ class Optimal(Method):
             raise SpecError(f"{where}: solver.optimal.cyclic: true needs a path whose targets "
                             f"repeat ({path.period_reason}); set it false or leave it out")
 
+    @classmethod
+    def kernel_functions(cls, model, settings):
+        return Adaptive.kernel_functions(model, settings)     # its warm start's
+
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
