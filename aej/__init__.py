@@ -19,7 +19,7 @@ from importlib import import_module
 __version__ = "0.1.0"
 
 _PUBLIC = {
-    "load_robot": "api", "solve": "api", "start_posture": "api", "Result": "api",
+    "load_robot": "api", "solve": "api", "start_posture": "api", "Result": "result",
     "Start": "api", "Task": "tasks", "load_task": "tasks", "SolverSettings": "methods",
     "method_names": "methods", "AejError": "errors", "SpecError": "errors",
     "SolveError": "errors", "PointFailure": "errors", "plot_joints": "plots",

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .atomic import atomic_file
@@ -44,8 +45,16 @@ def save(fig, path):
         fig.savefig(handle, dpi=110, bbox_inches="tight", format="png")
 
 
-def plot_joints(result, axes=None):
-    """Joint variables along the path (Figs. 6-9, 14-17): one axes per joint."""
+def plot_joints(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:
+    """Joint variables along the path (Figs. 6-9, 14-17): one axes per joint.
+
+    Args:
+        result: a run (``aej.solve``'s, or ``aej.load_result``'s with its ``robot`` model).
+        axes: at least n axes to draw into (default: a new pyplot figure).
+
+    Returns:
+        The axes drawn into.
+    """
     model, q = result.robot, result.joints
     axes = np.ravel(_axes(axes, model.n, (10, 2.6 * _grid(model.n)[0]), sharex=True))
     for i, joint in enumerate(model.joints):
@@ -59,8 +68,12 @@ def plot_joints(result, axes=None):
     return axes
 
 
-def plot_coefficients(result, axes=None):
-    """The coefficients chosen at each point (Figs. 11-12, 18-19): one axes per coefficient."""
+def plot_coefficients(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:
+    """The coefficients chosen at each point (Figs. 11-12, 18-19): one axes per coefficient.
+
+    Returns:
+        The axes drawn into.
+    """
     model, f = result.robot, result.coefficients
     axes = np.ravel(_axes(axes, model.p, (8, 2.4 * model.p), sharex=True))
     for j, c in enumerate(model.coefficients):
@@ -74,8 +87,12 @@ def plot_coefficients(result, axes=None):
     return axes
 
 
-def plot_ci(result, ax=None):
-    """CI along the path."""
+def plot_ci(result, ax: Axes | None = None) -> Axes:
+    """CI along the path, of the method's own matrix.
+
+    Returns:
+        The axes drawn into.
+    """
     ax = _axes(ax)
     ci = result.ci
     ax.plot(np.arange(len(ci)), ci, lw=0.8)
@@ -99,8 +116,12 @@ def path_plane(targets):
     return tuple(sorted(int(i) for i in order[:2]))
 
 
-def plot_ci_over_targets(result, ax=None):
-    """CI at each target over the path's plane (``path_plane``; Fig. 10)."""
+def plot_ci_over_targets(result, ax: Axes | None = None) -> Axes:
+    """CI at each target over the path's plane (``path_plane``; Fig. 10).
+
+    Returns:
+        The axes drawn into.
+    """
     ax = _axes(ax)
     model, targets = result.robot, result.targets[: result.solved]
     a, b = path_plane(result.targets)
@@ -137,10 +158,16 @@ def workspace_samples(model, fixed, count=6000, seed=0, plane=(0, 1)):
     return np.array(points) if points else None
 
 
-def plot_path(result, ax=None, held=None):
+def plot_path(result, ax: Axes | None = None, held: dict | None = None) -> Axes:
     """The path over the workspace (Figs. 4-5, 13): targets and the positions reached.
 
-    ``held`` joints (name -> value) are fixed when sampling the workspace.
+    Args:
+        result: a run.
+        ax: the axes to draw into (default: a new pyplot figure).
+        held: joints (name -> value) fixed when sampling the workspace.
+
+    Returns:
+        The axes drawn into.
     """
     ax = _axes(ax, figsize=(6.5, 6))
     model, held = result.robot, held or {}
@@ -166,8 +193,19 @@ def plot_path(result, ax=None, held=None):
     return ax
 
 
-def plot_ci_map(names, axes_values, ci, best, ax=None):
-    """CI over the coefficient box at one posture (Fig. 1); 1 or 2 coefficients."""
+def plot_ci_map(names: list, axes_values: list, ci: np.ndarray, best, ax: Axes | None = None) -> Axes:
+    """CI over the coefficient box at one posture (Fig. 1); 1 or 2 coefficients.
+
+    Args:
+        names: the coefficients' names.
+        axes_values: each coefficient's grid values.
+        ci: the CI at every grid point.
+        best: the best grid point, marked.
+        ax: the axes to draw into (default: a new pyplot figure).
+
+    Returns:
+        The axes drawn into.
+    """
     ax = _axes(ax, figsize=(6.5, 5.2))
     if len(names) == 1:
         ax.plot(axes_values[0], ci)
@@ -186,8 +224,12 @@ def plot_ci_map(names, axes_values, ci, best, ax=None):
     return ax
 
 
-def plot_compare_ci(results, ax=None):
-    """CI along the path for several runs, overlaid."""
+def plot_compare_ci(results: list, ax: Axes | None = None) -> Axes:
+    """CI along the path for several runs, overlaid.
+
+    Returns:
+        The axes drawn into.
+    """
     ax = _axes(ax, figsize=(9, 3.8))
     for result in results:
         if result.solved:
