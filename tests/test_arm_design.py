@@ -102,19 +102,22 @@ ERD_ARMS = [
     ("panda_description/urdf/panda.urdf", "panda_link0", "panda_link8"),
     ("xarm_description/urdf/xarm7.urdf", "link_base", "link7"),
     ("baxter_description/urdf/baxter.urdf", "left_arm_mount", "left_wrist"),
-    # Measured and not met (docs/results/arms.md): position, task GCI 0.4740 against
-    # nullspace's 0.4752; pose, arm_left_7_joint (range +-0.70) carried past its limit.
-    pytest.param("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link",
-                 marks=pytest.mark.xfail(strict=True, reason="Talos's left arm: task GCI just "
-                                         "behind nullspace (position), limits (pose)")),
+    ("talos_data/robots/talos_reduced.urdf", "torso_2_link", "arm_left_7_link"),
     ("tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
     ("pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
 ]
+# Measured and not met (docs/results/arms.md): Talos's position task, task GCI 0.4733
+# against nullspace's 0.4752. (Its pose task's arm_left_7_joint, range +-0.70, was carried
+# past its limit before the near-limit barrier, steer_limit_margin.)
+TALOS_POSITION = pytest.mark.xfail(strict=True, reason="Talos's left arm: task GCI just "
+                                   "behind nullspace (position)")
+ERD_CASES = [pytest.param(*arm, kind, marks=[TALOS_POSITION]
+                          if arm[0].startswith("talos") and kind == "position" else [])
+             for kind in ("position", "pose") for arm in ERD_ARMS]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("urdf, base, tip", ERD_ARMS)
-@pytest.mark.parametrize("kind", ["position", "pose"])
+@pytest.mark.parametrize("urdf, base, tip, kind", ERD_CASES)
 def test_real_arms_out_of_the_box(tmp_path, urdf, base, tip, kind):
     import sys
     from pathlib import Path

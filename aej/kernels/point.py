@@ -210,8 +210,10 @@ def steering_measure(model, kind="extended", limits=False, task=False):
             measure = measure + log_psi_sx(second)[0]
         if task:
             measure = measure + task_measure_sx(model, x, q)
-    if limits:
+    if limits is True:
         measure = measure + limit_measure_sx(model, q)
+    elif limits:        # a margin: only near a limit
+        measure = measure + near_limit_measure_sx(model, q, float(limits))
     slope = ca.jtimes(measure, q, v)
     return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
                         [ca.gradient(measure, q)]),
@@ -238,6 +240,23 @@ def limit_measure_sx(model, q):
             low, high = model.limits[joint]
             half = (high - low) / 2
             total = total + ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
+    return total
+
+
+def near_limit_measure_sx(model, q, margin):
+    """A barrier only near the limits: for each joint with limits [low, high], with
+    g = (q - low)(high - q) / half^2 (1 at mid-range, 0 at a limit) and g0 its value at
+    ``margin`` of the range from a limit, -(log g0 - log g)^2 where g < g0, else 0 (once
+    differentiable): the self-motion is free where the joints are far from their limits and
+    turns away from a limit within ``margin`` of its range."""
+    total = ca.SX(0.0)
+    g0 = np.log(4 * margin * (1 - margin))
+    for j, joint in enumerate(model.joints):
+        if joint in model.limits:
+            low, high = model.limits[joint]
+            half = (high - low) / 2
+            log_g = ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
+            total = total - ca.fmax(g0 - log_g, 0) ** 2
     return total
 
 

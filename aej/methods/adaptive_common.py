@@ -89,6 +89,11 @@ class AdaptiveOptions(BatchOptions):
     steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
                                      "many times as far as the target step does",
                                 exclusive_minimum=0.0, maximum=1000.0)
+    steer_limit_margin: float = option(0.1, "steered, without steer_limits: the self-motion "
+                                            "turns away from a joint limit within this "
+                                            "fraction of the joint's range of it (a barrier "
+                                            "that is 0 farther away; 0: off)", minimum=0.0,
+                                       maximum=0.45)
     steer_limits: bool = option(False, "steered: the self-motion also climbs the log of each "
                                        "limited joint's distance to its limits, "
                                        "(q - low)(high - q) / (half range)^2, and so keeps "

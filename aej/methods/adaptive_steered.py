@@ -64,7 +64,7 @@ class SteeredAdaptive(AdaptiveCommon):
         measure, task = self.steering
         return blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
                            o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
-                           o.steer_limits, task)
+                           (o.steer_limits or o.steer_limit_margin or False), task)
 
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
@@ -91,4 +91,4 @@ def steered_kernel_point(model, tolerance, options):
     measure, task = steering(model, o)
     return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                          o.coefficient_steps, o.newton_limit, o.final_steps,
-                         measure, o.steer_speed, o.steer_limits, task)
+                         measure, o.steer_speed, (o.steer_limits or o.steer_limit_margin or False), task)
