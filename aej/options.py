@@ -73,19 +73,25 @@ def read_options(cls, field, extra=(), **given):
     return cls(**values)
 
 
+def allowed(spec, quote=str, join=" | "):
+    """What an option allows, as phrases: its bounds, and its choices (each ``quote``d)."""
+    bounds = []
+    if spec.minimum is not None:
+        bounds.append(f">= {spec.minimum:g}")
+    if spec.exclusive_minimum is not None:
+        bounds.append(f"> {spec.exclusive_minimum:g}")
+    if spec.maximum is not None:
+        bounds.append(f"<= {spec.maximum:g}")
+    if spec.choices:
+        bounds.append(join.join(quote(c) for c in spec.choices))
+    return bounds
+
+
 def describe(cls):
     """Lines ``name (kind, default): doc`` for every option of ``cls``."""
     lines = []
     for name, spec, default in options_of(cls):
-        bounds = []
-        if spec.minimum is not None:
-            bounds.append(f">= {spec.minimum:g}")
-        if spec.exclusive_minimum is not None:
-            bounds.append(f"> {spec.exclusive_minimum:g}")
-        if spec.maximum is not None:
-            bounds.append(f"<= {spec.maximum:g}")
-        if spec.choices:
-            bounds.append(" | ".join(spec.choices))
+        bounds = allowed(spec)
         shown = "unset" if default is None else repr(default)
         lines.append(f"{name} ({spec.kind}{', ' + ', '.join(bounds) if bounds else ''}; "
                      f"default {shown}): {spec.doc}")

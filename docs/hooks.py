@@ -12,24 +12,16 @@ MARKER = re.compile(r"<!-- generated: ([a-z-]+) -->")
 
 def _options():
     from aej.methods import SolverSettings, option_sections
-    from aej.options import options_of
+    from aej.options import allowed, options_of
 
     def table(key, cls):
         rows = [f"### `{key}`", "", "| option | kind | default | allowed | meaning |",
                 "|---|---|---|---|---|"]
         for name, spec, default in options_of(cls):
-            allowed = []
-            if spec.minimum is not None:
-                allowed.append(f">= {spec.minimum:g}")
-            if spec.exclusive_minimum is not None:
-                allowed.append(f"> {spec.exclusive_minimum:g}")
-            if spec.maximum is not None:
-                allowed.append(f"<= {spec.maximum:g}")
-            if spec.choices:
-                allowed.append(", ".join(f"`{c}`" for c in spec.choices))
+            bounds = allowed(spec, quote=lambda c: f"`{c}`", join=", ")
             shown = "unset" if default is None else f"`{default!r}`".replace("'", "")
             doc = spec.doc.replace("|", "\\|")
-            rows.append(f"| `{name}` | {spec.kind} | {shown} | {'; '.join(allowed) or '-'} "
+            rows.append(f"| `{name}` | {spec.kind} | {shown} | {'; '.join(bounds) or '-'} "
                         f"| {doc} |")
         return "\n".join(rows) + "\n"
 
