@@ -79,6 +79,9 @@ nav:
   - Results:
       - The paper's tests: results/paper.md
       - Real arms: results/arms.md
+      - "Real arms: the table": results/arms-table.md
+      - optimal's time: results/optimal.md
+      - The kernels' optimization level: results/compile-flags.md
       - Beside other solvers: results/peers.md
       - The C library: results/c-export.md
   - Development:

@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
 from codegen import cli as gen_cli  # noqa: E402
+from page import page  # noqa: E402
 
 # (name, URDF under the package's robots/ folder, base link, tip link)
 ARMS = [
@@ -166,6 +167,7 @@ def main(argv=None):
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--out", type=Path, default=None, help="folder for the robot files")
     p.add_argument("--tasks", default="position,pose", help="task kinds: position, pose")
+    p.add_argument("--page", default=None, help="also write the table as this docs page")
     p.add_argument("--adaptive", default="", help="solver.adaptive settings as KEY=VALUE,... "
                                                   "(an experiment; default: the package's)")
     args = p.parse_args(argv)
@@ -176,7 +178,8 @@ def main(argv=None):
     for item in filter(None, args.adaptive.split(",")):
         key, _, value = item.partition("=")
         ADAPTIVE[key.strip()] = yaml.safe_load(value)
-    rows = run(arms, args.methods.split(","), work, args.tasks.split(","))
+    with page(args.page, "Real arms: every method, package defaults", text=True):
+        rows = run(arms, args.methods.split(","), work, args.tasks.split(","))
     return 0 if isinstance(rows, list) else rows
 
 

@@ -13,6 +13,7 @@ import tempfile
 from pathlib import Path
 
 import aej
+from page import page
 from aej.kernels import compile as kernel_compile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,5 +44,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--levels", default="-O1,-O2")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--page", default=None, help="also write the table as this docs page")
     args = parser.parse_args()
-    main(args.levels.split(","), args.repeats)
+    with page(args.page, "The kernels' optimization level"):
+        main(args.levels.split(","), args.repeats)

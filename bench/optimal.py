@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import aej
+from page import page
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ("paper_test1", "paper_test2", "paper_test1_auto", "paper_test2_auto")
@@ -56,5 +57,7 @@ def main(sizes):
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="250,1000,4000")
+    parser.add_argument("--page", default=None, help="also write the tables as this docs page")
     args = parser.parse_args()
-    main([int(s) for s in args.sizes.split(",")])
+    with page(args.page, "optimal on the paper's tests"):
+        main([int(s) for s in args.sizes.split(",")])

@@ -41,8 +41,9 @@ from ..errors import SpecError
 from ..files import read_regular
 
 # -O1: the kernels are CasADi's straight-line arithmetic, where -O2's further passes took
-# 40-55% more compile time and gave no faster point (python bench/compile_flags.py: the
-# paper's circle, the 8R chain, the Panda pose task, pinv, nullspace and adaptive).
+# 35-55% more compile time; the time per point differed between the levels in both
+# directions from run to run, within the machine's noise (python bench/compile_flags.py:
+# the paper's circle, the 8R chain, the Panda pose task; docs/results/compile-flags.md).
 CFLAGS = ("-O1", "-fPIC", "-shared")
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time, each kernel's own (kernels built side by side count their sum);
