@@ -31,6 +31,7 @@ import subprocess
 import tempfile
 import time
 import warnings
+import weakref
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -179,14 +180,21 @@ def _wanted(enabled):
     return enabled and os.environ.get("AEJ_COMPILE", "1") != "0"
 
 
+_SOURCES = weakref.WeakKeyDictionary()     # function -> (name, C source)
+
+
 def _source(function):
-    """(name, C source, cache library path) of ``function``."""
-    name = function.name()
-    with tempfile.TemporaryDirectory() as work:
-        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        generator.add(function)
-        generator.generate(work + os.sep)
-        source = Path(work, f"{name}.c").read_bytes()
+    """(name, C source, cache library path) of ``function``. The C code is generated once
+    per function object: ``prebuild`` and ``compile_function`` both ask for it."""
+    if function not in _SOURCES:
+        name = function.name()
+        with tempfile.TemporaryDirectory() as work:
+            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            generator.add(function)
+            generator.generate(work + os.sep)
+            source = Path(work, f"{name}.c").read_bytes()
+        _SOURCES[function] = (name, source)
+    name, source = _SOURCES[function]
     digest = _digest(source + " ".join(CFLAGS).encode())[:24]
     return name, source, _trusted_dir() / f"{name}-{digest}.so"
 
