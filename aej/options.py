@@ -25,18 +25,20 @@ class Option:
     exclusive_minimum: float | None = None
     choices: tuple | None = None
     nullable: bool = False         # the default None means "not set"
+    aliases: tuple = ()            # earlier names, still read
 
 
 def option(default, doc, *, kind=None, minimum=None, maximum=None, exclusive_minimum=None,
-           choices=None):
-    """A dataclass field that is also a task-file option."""
+           choices=None, aliases=()):
+    """A dataclass field that is also a task-file option (``aliases``: its earlier names,
+    read as it; a mapping may give one name of the option, not two)."""
     if kind is None:
         kind = ("boolean" if isinstance(default, bool) else "integer" if isinstance(default, int)
                 else "number" if isinstance(default, float) else "choice" if choices else None)
     if kind is None:
         raise TypeError(f"option {doc!r}: give its kind")
     meta = Option(doc, kind, minimum, maximum, exclusive_minimum,
-                  tuple(choices) if choices else None, default is None)
+                  tuple(choices) if choices else None, default is None, tuple(aliases))
     return dataclasses.field(default=default, metadata={"option": meta})
 
 
@@ -44,6 +46,11 @@ def options_of(cls):
     """(name, Option, default) of every option field of ``cls``, in declaration order."""
     return [(f.name, f.metadata["option"], f.default) for f in dataclasses.fields(cls)
             if "option" in f.metadata]
+
+
+def option_keys(cls):
+    """Every key a mapping of ``cls``'s options may hold: their names and earlier names."""
+    return tuple(key for name, spec, _ in options_of(cls) for key in (name,) + spec.aliases)
 
 
 def read_value(item, spec):
@@ -60,16 +67,20 @@ def read_value(item, spec):
 def read_options(cls, field, extra=(), **given):
     """An instance of ``cls`` from the mapping at ``field``; ``extra`` keys are allowed and
     left to the caller; ``given`` values are set where the mapping has no such key."""
-    names = [name for name, _, _ in options_of(cls)]
     values = dict(given)
     if not field.present:
         return cls(**values)
-    field.mapping((), tuple(names) + tuple(extra))
+    field.mapping((), option_keys(cls) + tuple(extra))
     for name, spec, default in options_of(cls):
-        if field[name].present:
+        keys = [key for key in (name,) + spec.aliases if field[key].present]
+        if len(keys) > 1:
+            raise field[keys[-1]].error(f"give '{name}' or its earlier name "
+                                        f"'{keys[-1]}', not both")
+        if keys:
+            item = field[keys[0]]
             # null is the default of an option whose default is "decided by aej" (None)
-            values[name] = (None if default is None and field[name].value is None
-                            else read_value(field[name], spec))
+            values[name] = (None if default is None and item.value is None
+                            else read_value(item, spec))
     return cls(**values)
 
 

@@ -27,7 +27,7 @@ from . import resources
 from .errors import SpecError
 from .methods import SolverSettings, method_names, option_sections
 from .model import Model, load_model
-from .options import options_of, read_options, read_value
+from .options import option_keys, read_options
 from .paths import MAX_POINTS, TaskPath, read_path
 from .rmc import step_within_limits
 from .schema import Field
@@ -42,8 +42,7 @@ REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
 
 def solver_keys():
     """Every key a task file's ``solver`` section may hold."""
-    return (("method",) + tuple(name for name, _, _ in options_of(SolverSettings))
-            + tuple(option_sections()) + ("closure",))   # 'closure': hold's earlier name
+    return ("method",) + option_keys(SolverSettings) + tuple(option_sections())
 
 
 def _real(value):
@@ -202,16 +201,8 @@ class Task:
             self.methods = parse_methods(solver["method"].string(), solver["method"].error)
         sections = {key: read_options(cls, solver[key])
                     for key, cls in option_sections().items() if solver[key].present}
-        given = {}
-        if solver["closure"].present:           # the earlier name of ``hold``
-            if solver["hold"].present:
-                raise solver["closure"].error("give 'hold' or its earlier name 'closure', not "
-                                              "both")
-            spec = dict((name, spec) for name, spec, _ in options_of(SolverSettings))["hold"]
-            given["hold"] = (None if solver["closure"].value is None
-                             else read_value(solver["closure"], spec))
-        self.settings = read_options(SolverSettings, solver, extra=("method", "closure") + tuple(
-            option_sections()), method_options=sections, **given)
+        self.settings = read_options(SolverSettings, solver, extra=("method",) + tuple(
+            option_sections()), method_options=sections)
 
     def _read_reference(self, field):
         self.reference = {}

@@ -50,7 +50,8 @@ class SolverSettings:
                                     "held to first order, the paper's Eq. 4); default: "
                                     "velocity for adaptive-grid and adaptive-grid-rmc, "
                                     "position for the others; 'closure', its earlier name, is "
-                                    "accepted", kind="choice", choices=("position", "velocity"))
+                                    "accepted", kind="choice", choices=("position", "velocity"),
+                              aliases=("closure",))
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
     def options_for(self, cls):
