@@ -124,10 +124,3 @@ def _atomic_file(path):
 def write_text(path, text):
     with atomic_file(path) as handle:
         handle.write(text.encode("utf-8"))
-
-
-def write_chunks(path, chunks):
-    """Write the text pieces of the iterable ``chunks`` to ``path``, atomically."""
-    with atomic_file(path) as handle:
-        for chunk in chunks:
-            handle.write(chunk.encode("utf-8"))
