@@ -36,8 +36,7 @@ def trajectory_columns(result, start, stop):
         columns[c.name] = (result.coefficients[start:stop, i] if result.coefficients is not None
                            else None)
     columns.update(ci=result.ci[start:stop], task_ci=result.task_ci[start:stop],
-                   iterations=np.asarray(result.iterations[start:stop], dtype=np.int64),
-                   residual=result.residuals[start:stop])
+                   iterations=result.iterations[start:stop], residual=result.residuals[start:stop])
     return columns
 
 
@@ -51,13 +50,10 @@ def write_trajectory_csv(path, result):
         for start in range(0, max(result.solved, 1), CSV_ROWS):
             stop = min(start + CSV_ROWS, result.solved)
             columns = trajectory_columns(result, start, stop)
-            frame = pl.DataFrame({name: (pl.Series(name, values, dtype=pl.Float64)
-                                         if values is not None
-                                         else pl.Series(name, [None] * (stop - start),
-                                                        dtype=pl.Float64))
-                                  for name, values in columns.items()})
-            frame = frame.with_columns(pl.col("index").cast(pl.Int64),
-                                       pl.col("iterations").cast(pl.Int64))
+            # Each column as its array's type (whole numbers stay whole); an empty one as null.
+            frame = pl.DataFrame([pl.Series(name, values) if values is not None
+                                  else pl.Series(name, [None] * (stop - start), dtype=pl.Float64)
+                                  for name, values in columns.items()])
             frame.write_csv(handle, include_header=start == 0)
 
 
