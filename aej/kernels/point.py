@@ -235,12 +235,19 @@ def limit_measure_sx(model, q):
     """The sum over the joints with limits [low, high] of log((q - low)(high - q) / half^2),
     half = (high - low) / 2: 0 at mid-range, -inf at a limit (floored past it)."""
     total = ca.SX(0.0)
+    for log_g in _log_limit_distances(model, q):
+        total = total + log_g
+    return total
+
+
+def _log_limit_distances(model, q):
+    """log((q - low)(high - q) / half^2) of each joint with limits (half the range: 0 at
+    mid-range, -inf at a limit, floored past it)."""
     for j, joint in enumerate(model.joints):
         if joint in model.limits:
             low, high = model.limits[joint]
             half = (high - low) / 2
-            total = total + ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
-    return total
+            yield ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
 
 
 def near_limit_measure_sx(model, q, margin):
@@ -251,12 +258,8 @@ def near_limit_measure_sx(model, q, margin):
     turns away from a limit within ``margin`` of its range."""
     total = ca.SX(0.0)
     g0 = np.log(4 * margin * (1 - margin))
-    for j, joint in enumerate(model.joints):
-        if joint in model.limits:
-            low, high = model.limits[joint]
-            half = (high - low) / 2
-            log_g = ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
-            total = total - ca.fmax(g0 - log_g, 0) ** 2
+    for log_g in _log_limit_distances(model, q):
+        total = total - ca.fmax(g0 - log_g, 0) ** 2
     return total
 
 
