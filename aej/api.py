@@ -64,19 +64,22 @@ class Start:
     search: dict | None = None    # the start search's report ('auto' joints), else None
 
 
-def start_posture(task: Task, progress: Callable | None = None) -> Start:
+def start_posture(task: Task, progress: Callable | None = None,
+                  targets: np.ndarray | None = None) -> Start:
     """The posture the task starts from: given joints and the closure at the first target,
     or, where joints are 'auto', the best start found by the start search.
 
     Args:
         task: the task.
         progress: optional callable given the count of candidates tried.
+        targets: the task's targets where the caller has them already (default: read from
+            the task's path here).
 
     Returns:
         The start posture, and the search's report where it was searched.
     """
     model = task.model()
-    targets = task.path(model).targets
+    targets = task.path(model).targets if targets is None else targets
     search = None
     if task.searched_joints:
         q0, search = search_start(task, model, targets, make_method("adaptive", model,
@@ -141,7 +144,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     """``solve`` on the task's ``path``, once ``check_methods`` has passed it with ``name``
     among its methods."""
     model = task.model()
-    start = start or start_posture(task)
+    start = start or start_posture(task, targets=path.targets)
     before, started = dict(compile_stats), time.perf_counter()
     solver = make_method(name, model, task.settings)
     setup = {"setup_s": time.perf_counter() - started,

@@ -132,7 +132,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if not quiet:
             print(f"{task.name}: searching the start posture ({', '.join(task.searched_joints)})",
                   file=sys.stderr)
-    start = start_posture(task)
+    start = start_posture(task, targets=path.targets)
     if start.search is not None and not quiet:
         found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))
         print(f"{task.name}: start posture {found} (score {start.search['best_score']:.5f} "
