@@ -38,7 +38,13 @@ class PathResult:
         self.targets = targets
         count = len(targets)
         self._q = np.empty((count, n))
-        self._f = np.empty((count, p))
+        # The coefficients are kept as one row while every point has the same (fixed
+        # coefficients, or a method without them), as a row per point from the first that
+        # differs: a 10^7-point fixed run does not hold 10^7 copies of one row.
+        self._p = p
+        self._f = None
+        self._f_first = None
+        self._f_bytes = None
         self._ci = np.empty(count)
         self._iterations = np.empty(count, dtype=np.int32)   # at most 100,000 a point
         self._residual = np.empty(count)
@@ -49,12 +55,31 @@ class PathResult:
 
     def append(self, q, f, ci, iterations, residual):
         k = self.solved
-        self._q[k], self._f[k], self._ci[k] = q, f, ci
+        self._q[k], self._ci[k] = q, ci
         self._iterations[k], self._residual[k] = iterations, residual
+        if self._f is not None:
+            self._f[k] = f
+        else:
+            row = np.array(f, dtype=float).reshape(self._p)
+            if self._f_first is None:
+                self._f_first, self._f_bytes = row, row.tobytes()
+            elif row.tobytes() != self._f_bytes:
+                self._f = np.empty((len(self._q), self._p))
+                self._f[:k] = self._f_first
+                self._f[k] = row
         self.solved = k + 1
 
     q = property(lambda self: self._q[:self.solved])
-    f = property(lambda self: self._f[:self.solved])
+
+    @property
+    def f(self):
+        """(solved, p) coefficients of the points solved (read-only where all are equal)."""
+        if self._f is not None:
+            return self._f[:self.solved]
+        if self._f_first is None:
+            return np.empty((0, self._p))
+        return np.broadcast_to(self._f_first, (self.solved, self._p))
+
     ci = property(lambda self: self._ci[:self.solved])
     iterations = property(lambda self: self._iterations[:self.solved])
     residual = property(lambda self: self._residual[:self.solved])

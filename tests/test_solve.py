@@ -5,7 +5,7 @@ import pytest
 
 import aej
 from aej.conditioning import ci_of
-from aej.driver import follow
+from aej.driver import PathResult, follow
 from aej.errors import PointFailure
 from aej.grid import grid_values
 from aej.methods import SolverSettings, make_method
@@ -163,3 +163,15 @@ def test_a_start_that_stalls_at_a_singularity_says_so():
     task = aej.Task(robot, targets=[[3.0, 0.0]], initial={"q1": 0.0, "q2": 0.0, "q3": 0.0})
     with pytest.raises(aej.SpecError, match="give at most 1"):
         aej.start_posture(task)
+
+
+def test_a_run_holds_one_coefficient_row_while_every_point_has_the_same():
+    run = PathResult("fixed", np.zeros((5, 2)), n=3, p=2)
+    same, other = np.array([0.25, -1.5]), np.array([0.25, -1.25])
+    for f in (same, same.copy(), same):
+        run.append(np.ones(3), f, 0.5, 2, 1e-12)
+    assert run.f.shape == (3, 2) and run.f.strides[0] == 0     # one row, not three
+    run.append(np.ones(3), other, 0.5, 2, 1e-12)
+    run.append(np.ones(3), same, 0.5, 2, 1e-12)
+    np.testing.assert_array_equal(run.f, [same, same, same, other, same])
+    assert PathResult("pinv", np.zeros((2, 2)), n=3, p=2).f.shape == (0, 2)
