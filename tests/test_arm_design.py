@@ -69,9 +69,9 @@ def test_the_fixed_rows_span_the_null_space_at_home(designed):
 def check_out_of_the_box(model, kind, per_lap):
     """Three laps of a 5 cm circle about the tip at home, with pinv, nullspace and adaptive at
     the package defaults: adaptive solves every point, within the limits, its own matrix far
-    from singular, its last lap repeating the one before, and (position) a task GCI no lower
-    than the classic solvers' or (pose: home is the robot's best posture, where the
-    pseudoinverse stays; docs/results/arms.md) within 0.02 of it."""
+    from singular, its last lap repeating the one before, and a task GCI no lower than that of
+    each classic solver whose run stays within the joint limits (a run past them is not a
+    posture the robot can take)."""
     home = model.configurations["home"]
     centre = list(map(float, model.task_position(home)))
     path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3,
@@ -83,14 +83,12 @@ def check_out_of_the_box(model, kind, per_lap):
     assert adaptive.residuals.max() <= 1e-9
     assert adaptive.summary["limit_violations"]["points"] == 0
     assert adaptive.ci.min() >= 0.01
-    assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True}
+    assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True, "speed": 10.0}
     q = adaptive.joints
     assert np.abs(q[-per_lap:] - q[-2 * per_lap:-per_lap]).max() <= 1e-9
-    best = max(runs[m].summary["task_gci"] for m in ("pinv", "nullspace"))
-    if kind == "position":
-        assert adaptive.summary["task_gci"] >= best
-    else:
-        assert adaptive.summary["task_gci"] >= runs["pinv"].summary["task_gci"] - 0.02
+    for method in ("pinv", "nullspace"):
+        if runs[method].summary["limit_violations"]["points"] == 0:
+            assert adaptive.summary["task_gci"] >= runs[method].summary["task_gci"], method
 
 
 def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
@@ -106,14 +104,7 @@ ERD_ARMS = [
     ("tiago_description/robots/tiago.urdf", "torso_fixed_link", "arm_7_link"),
     ("pr2_description/urdf/pr2.urdf", "torso_lift_link", "l_wrist_roll_link"),
 ]
-# Measured and not met (docs/results/arms.md): Talos's position task, task GCI 0.4733
-# against nullspace's 0.4752. (Its pose task's arm_left_7_joint, range +-0.70, was carried
-# past its limit before the near-limit barrier, steer_limit_margin.)
-TALOS_POSITION = pytest.mark.xfail(strict=True, reason="Talos's left arm: task GCI just "
-                                   "behind nullspace (position)")
-ERD_CASES = [pytest.param(*arm, kind, marks=[TALOS_POSITION]
-                          if arm[0].startswith("talos") and kind == "position" else [])
-             for kind in ("position", "pose") for arm in ERD_ARMS]
+ERD_CASES = [pytest.param(*arm, kind) for kind in ("position", "pose") for arm in ERD_ARMS]
 
 
 @pytest.mark.slow
@@ -155,3 +146,25 @@ def test_optimal_is_the_ceiling_of_the_common_measure(designed):
     assert optimal.ci.min() >= 0.01
     assert optimal.summary["task_gci"] >= runs["adaptive"].summary["task_gci"]
     assert optimal.summary["task_gci"] >= runs["pinv"].summary["task_gci"]
+
+
+def test_the_steered_task_measure_is_within_its_bound_of_the_ci():
+    """The self-motion climbs log kappa_32 of the task Jacobian: within [CI, m^(1/32) CI] of
+    the CI the methods are compared on (numpy's SVD here), 1 at equal singular values, and
+    finite for matrices of any scale."""
+    import casadi as ca
+
+    from aej.kernels.symbolic import TASK_INDEX_ORDER, log_order_index_sx
+
+    rng = np.random.default_rng(5)
+    for m, n in ((3, 7), (6, 7), (6, 8), (2, 3)):
+        J = ca.SX.sym("J", m, n)
+        index = ca.Function("index", [J], [log_order_index_sx(J)])
+        for scale in (1e-3, 1.0, 1e4):
+            for _ in range(5):
+                A = scale * rng.normal(size=(m, n)) @ np.diag(rng.uniform(0.1, 2.0, n))
+                s = np.linalg.svd(A, compute_uv=False)
+                ci, kappa = s[-1] / s[0], float(np.exp(float(index(A))))
+                assert ci * (1 - 1e-9) <= kappa <= m ** (1 / TASK_INDEX_ORDER) * ci * (1 + 1e-9)
+        equal = np.hstack([2.5 * np.eye(m), np.zeros((m, n - m))])
+        assert abs(float(index(equal))) <= 1e-12

@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
-                       constraint_rows, improve, log_det_sq_sx, log_psi_of_f, log_psi_sx,
+                       constraint_rows, improve, log_order_index_sx, log_psi_of_f, log_psi_sx,
                        objective_function, psi_context, rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
@@ -222,13 +222,14 @@ def steering_measure(model, kind="extended", limits=False, task=False):
 
 
 def task_measure_sx(model, x, q):
-    """log psi of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
-    translational rows divided by ``model.task_length``): log m + log det(J_t J_t^T) / m -
-    log tr(J_t J_t^T), 0 where J_t's singular values are equal, -inf where it loses rank."""
-    J = model.task_jacobian_sx(x, q)
-    G = ca.mtimes(J, J.T)
-    return (np.log(model.m) + log_det_sq_sx(G) / (2 * model.m)
-            - ca.log(ca.trace(G) + 1e-300))
+    """log kappa_k of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
+    translational rows divided by ``model.task_length``), k = ``TASK_INDEX_ORDER``
+    (``log_order_index_sx``): the self-motion climbs the common measure, the CI of J_t,
+    through an index within 6^(1/32) of it that stays smooth where J_t's two smallest
+    singular values cross (log psi, the geometric over the arithmetic mean of the squared
+    singular values, rises there while the CI falls). 0 where J_t's singular values are
+    equal, -inf where it loses rank."""
+    return log_order_index_sx(model.task_jacobian_sx(x, q))
 
 
 def limit_measure_sx(model, q):

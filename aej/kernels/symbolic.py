@@ -104,6 +104,40 @@ def smooth_kci_sx(S, floor):
     return ca.sqrt(kci_sq + floor ** 2)
 
 
+TASK_INDEX_ORDER = 32     # the order k of the task Jacobian's index: within 6^(1/32) = 1.06 of CI
+
+
+def _log_trace_power(A, squarings):
+    """log tr(A^(2^squarings)) of a symmetric positive definite A, squared with its trace
+    taken out at every step (the entries stay within [0, 1]: no overflow where A is far from
+    the identity)."""
+    scale = ca.trace(A) + 1e-300
+    log_scale = ca.log(scale)
+    B = A / scale
+    for _ in range(squarings):
+        B = ca.mtimes(B, B)
+        trace = ca.trace(B) + 1e-300
+        log_scale = 2 * log_scale + ca.log(trace)
+        B = B / trace
+    return log_scale
+
+
+def log_order_index_sx(J, order=TASK_INDEX_ORDER):
+    """log kappa_k of a wide m x n matrix J of full row rank, G = J J^T:
+    kappa_k = (m / sqrt(tr(G^k) tr(G^-k)))^(1/k), k = ``order`` (a power of 2). It is 1 where
+    J's singular values are equal, within [CI, m^(1/k) CI] (CI = sigma_min / sigma_max), and
+    smooth where the two smallest or largest singular values cross, where CI is not: k = 1 is
+    the Frobenius-norm index, and as k grows kappa_k tends to CI itself."""
+    m = J.shape[0]
+    squarings = int(round(np.log2(order)))
+    if 2 ** squarings != order:
+        raise ValueError(f"order {order}: a power of 2")
+    G = ca.mtimes(J, J.T)
+    inverse = ca.solve(G, ca.SX.eye(m))
+    return (np.log(m) - 0.5 * (_log_trace_power(G, squarings)
+                               + _log_trace_power(inverse, squarings))) / order
+
+
 def log_psi_sx(S):
     """(log psi(S), psi(S), the exact CI where k <= 2, else psi)."""
     k = S.shape[0]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -86,9 +87,13 @@ class AdaptiveOptions(BatchOptions):
                                         "log psi of the robot's own task Jacobian alone (the "
                                         "coefficients keep S conditioned)",
                                 choices=("auto",) + STEER_MEASURES)
-    steer_speed: float = option(1.0, "steered: the self-motion moves the joints at most this "
-                                     "many times as far as the target step does",
-                                exclusive_minimum=0.0, maximum=1000.0)
+    steer_speed: float | None = option(None, "steered: the self-motion moves the joints at "
+                                             "most this many times as far as the target step "
+                                             "does; default (null): 10 where the constraint "
+                                             "rows are constant, as aej-gen --from-urdf writes "
+                                             "them (H_a cannot degenerate and the near-limit "
+                                             "barrier guards the limits), 1 otherwise",
+                                       kind="number", exclusive_minimum=0.0, maximum=1000.0)
     steer_limit_margin: float = option(0.1, "steered, without steer_limits: the self-motion "
                                             "turns away from a joint limit within this "
                                             "fraction of the joint's range of it (a barrier "
@@ -116,18 +121,34 @@ def global_candidates(model, options):
     return sampled_box(model.coefficients)
 
 
+class Steering(NamedTuple):
+    """What the steered self-motion climbs and how fast (``steering``)."""
+
+    measure: str          # one of STEER_MEASURES
+    task: bool            # the robot's own task Jacobian climbed too
+    speed: float          # the self-motion at most this many times the target step's motion
+
+
+LINEAR_STEER_SPEED = 10.0    # steer_speed's default where the constraint rows are constant
+
+
 def steering(model, options):
-    """(measure, task) the steered self-motion climbs, the options' "auto" and null resolved
-    from the constraint rows: constant rows (linear constraints, as ``codegen.design``
-    writes them) cannot make H_a degenerate and change J_eq only through J_q, so the
-    self-motion climbs S, H_a and the robot's task Jacobian; rows that depend on the posture
-    climb S and J_eq, which sees H_a degenerate."""
+    """The self-motion's ``Steering``, the options' "auto" and nulls resolved from the
+    constraint rows: constant rows (linear constraints, as ``codegen.design`` writes them)
+    cannot make H_a degenerate and change J_eq only through J_q, so the self-motion climbs
+    S, H_a and the robot's task Jacobian, with an order of magnitude of room (speed 10) to
+    follow the best posture as the target moves, the near-limit barrier keeping it off the
+    limits; rows that depend on the posture climb S and J_eq, which sees H_a degenerate, no
+    faster than the target step moves the joints (speed 1)."""
     linear = constant_rows(model)
     measure = options.steer_measure
     if measure == "auto":
         measure = "eliminated" if linear else "extended"
     task = linear if options.steer_task is None else options.steer_task
-    return measure, task
+    speed = options.steer_speed
+    if speed is None:
+        speed = LINEAR_STEER_SPEED if linear else 1.0
+    return Steering(measure, bool(task), float(speed))
 
 
 def constant_rows(model):
@@ -520,7 +541,6 @@ class AdaptiveCommon(BatchedMethod):
 
     def report(self):
         return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
-                "steering": (None if self.steering is None else
-                             {"measure": self.steering[0], "task": self.steering[1]}),
+                "steering": (None if self.steering is None else self.steering._asdict()),
                 "worst_event_s": self.worst_event_s,
                 "lock": self.lock.report() if self.lock is not None else None}

@@ -61,9 +61,9 @@ class SteeredAdaptive(AdaptiveCommon):
     def _closing_point(self):
         """The closing's point (``blend_point``)."""
         o = self.options
-        measure, task = self.steering
+        measure, task, speed = self.steering
         return blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                           o.coefficient_steps, o.newton_limit, measure, o.steer_speed,
+                           o.coefficient_steps, o.newton_limit, measure, speed,
                            (o.steer_limits or o.steer_limit_margin or False), task)
 
     def _closing(self, q, x, k, f_previous):
@@ -88,7 +88,7 @@ class SteeredAdaptive(AdaptiveCommon):
 def steered_kernel_point(model, tolerance, options):
     """The steered per-point kernel function (``aej.export`` writes it as C)."""
     o = options
-    measure, task = steering(model, o)
+    measure, task, speed = steering(model, o)
     return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                          o.coefficient_steps, o.newton_limit, o.final_steps,
-                         measure, o.steer_speed, (o.steer_limits or o.steer_limit_margin or False), task)
+                         measure, speed, (o.steer_limits or o.steer_limit_margin or False), task)

@@ -232,7 +232,7 @@ class Optimal(Method):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        self.point = _point_function(model, steering(model, AdaptiveOptions())[1])
+        self.point = _point_function(model, steering(model, AdaptiveOptions()).task)
         self.solution = None
         self.failure_reason = None
         self.stats = {}
