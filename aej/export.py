@@ -231,6 +231,7 @@ def export_c(model, directory, tolerance=1e-10, force=False):
         arg_size=max(s.sz_arg() for s in solvers),
         res_size=max(s.sz_res() for s in solvers)))
     write_text(directory / "Makefile",
+               f"CFLAGS ?= -O2\n"
                f"example: example.c {name}.c {name}.h {name}_solver.h\n"
-               f"\tcc -O2 -std=c99 -o example example.c {name}.c -lm\n")
+               f"\t$(CC) $(CFLAGS) -std=c99 -o example example.c {name}.c -lm\n")
     return names

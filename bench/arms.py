@@ -138,7 +138,7 @@ def spread(rows):
     over the arms: min / median / max per task kind."""
     by = {(r[0], r[1], r[2]): r[3] for r in rows}
     for kind in ("position", "pose"):
-        margins, ratios, ahead, count = [], [], 0, 0
+        margins, ratios, ahead, count, within = [], [], 0, 0, 0
         for (name, task_kind, method), s in by.items():
             if task_kind != kind or method != "adaptive":
                 continue
@@ -148,6 +148,10 @@ def spread(rows):
             best = max(o["task_gci"] or 0 for o in others)
             margins.append(s["task_gci"] - best)
             ahead += s["task_gci"] >= best
+            # against the runs a robot can make: those that keep every joint within its limits
+            inside = [o["task_gci"] or 0 for o in others
+                      if not (o["limit_violations"] or {}).get("points")]
+            within += s["task_gci"] >= max(inside, default=0)
             count += 1
             pinv = by.get((name, kind, "pinv"))
             if pinv and pinv["time_per_point_s"]:
@@ -155,7 +159,8 @@ def spread(rows):
         if margins:
             print(f"{kind}: adaptive's task GCI minus the best of pinv and nullspace over "
                   f"{count} arms: {min(margins):+.4f} / {np.median(margins):+.4f} / "
-                  f"{max(margins):+.4f} (min / median / max); ahead or equal on {ahead}")
+                  f"{max(margins):+.4f} (min / median / max); ahead or equal on {ahead}, "
+                  f"on {within} against those within the joint limits")
         if ratios:
             print(f"{kind}: adaptive's time per point over pinv's: {min(ratios):.2f} / "
                   f"{np.median(ratios):.2f} / {max(ratios):.2f}")

@@ -1,5 +1,6 @@
 """Every script of examples/ runs, on a short path, and prints what it promises."""
 
+import os
 import subprocess
 import sys
 
@@ -17,8 +18,11 @@ EXAMPLES = {
 
 @pytest.mark.parametrize("script", sorted(EXAMPLES))
 def test_an_example_runs(root, script, tmp_path):
+    # CFLAGS: c_export.py's Makefile builds at -O0 here (its default -O2 takes four times as
+    # long, for the same IEEE arithmetic).
     done = subprocess.run([sys.executable, str(root / "examples" / script), "--points", "40"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                          env={**os.environ, "CFLAGS": "-O0"})
     assert done.returncode == 0, done.stderr[-2000:]
     for expected in EXAMPLES[script]:
         assert expected in done.stdout, done.stdout

@@ -34,13 +34,22 @@ def _python_postures(function, held, q, f, targets, max_iterations=100):
     return np.array(out)
 
 
-@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
-@pytest.mark.parametrize("solver", ["fixed", "adaptive"])
-def test_the_exported_solver_follows_a_shipped_task_as_python_does(tmp_path, root, solver):
-    out = tmp_path / "c"
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, root):
+    """The planar_4p library and its example program, built once for the module (at -O0, the
+    Makefile's CFLAGS given: the same IEEE arithmetic as its -O2, in a quarter of the time)."""
+    out = tmp_path_factory.mktemp("export") / "c"
     assert gen_cli.main(["--emit", "c", "--out", str(out),
                          str(root / "robots" / "planar_4p.yaml")]) == 0
-    subprocess.run(["make", "-s"], cwd=out, check=True, capture_output=True)
+    subprocess.run(["make", "-s", "CFLAGS=-O0"], cwd=out, check=True, capture_output=True)
+    return out
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+@pytest.mark.parametrize("solver", ["fixed", "adaptive"])
+def test_the_exported_solver_follows_a_shipped_task_as_python_does(tmp_path, root, built,
+                                                                   solver):
+    out = built
     task = aej.load_task(root / "tasks" / "paper_test2.yaml")
     model = task.model()
     targets = task.path(model).targets[:300]
