@@ -1,6 +1,6 @@
 """Benchmark: the exported C solvers beside the same solvers called from Python.
 
-    python bench/c_export.py [--repeats 5]
+    python bench/c_export.py [--repeats 5] [--page docs/results/c-export.md]
 
 For the paper's two tests and the Panda circle, exports the robot (aej-gen --emit c),
 compiles the example program with the system compiler (-O2), and times it following
@@ -32,6 +32,7 @@ from aej.export import point_solvers  # noqa: E402
 from aej.kernels.buffer import Kernel  # noqa: E402
 from aej.kernels.compile import compile_function  # noqa: E402
 from codegen import cli as gen_cli  # noqa: E402
+from page import page  # noqa: E402
 
 TASKS = ("paper_test1", "paper_test2", "panda_position_circle")
 
@@ -56,10 +57,20 @@ def python_loop(kernel, q, f, targets):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--page", default=None, help="also write the table as this docs page")
     args = p.parse_args()
     if not shutil.which("cc"):
         print("no C compiler: nothing to measure")
         return
+    with page(args.page, "The C library"):
+        measure(args)
+
+
+def measure(args):
+    print("The exported C library beside the same CasADi point function compiled by aej and "
+          "called point by point from Python: whole program runs, start-up included, median of "
+          f"{args.repeats}, divided by the points solved. Where the C program stops, it stops "
+          "where the point solver alone cannot go on (adaptive's fallbacks stay in Python).\n")
     print("| task | solver | points | C us/point | Python us/point | Python / C | same postures |")
     print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:

@@ -374,7 +374,9 @@ def test_a_start_search_too_large_is_refused(tmp_path, capsys):
     (["--scheduler", "not an address"], "expected HOST:PORT"),
     (["--scheduler", "127.0.0.1:9"], "no Dask scheduler answered"),
 ])
-def test_cluster_options_are_checked(tmp_path, capsys, argv, message):
+def test_cluster_options_are_checked(tmp_path, capsys, monkeypatch, argv, message):
+    from aej import parallel
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT_S", 1)    # nothing listens on port 9
     code, err = _run([os.path.join(ROOT, "tasks", "paper_test1.yaml"), "--out",
                       str(tmp_path / "out"), *argv], capsys)
     assert code == 2 and message in err and len(err.splitlines()) == 1
