@@ -42,7 +42,7 @@ steps: the nearest posture that meets it), so that every reported posture
 satisfies the closure to rounding; the CI reported is the exact one there.
 Where ``adaptive``'s steering climbs the robot's own task Jacobian (constant
 constraint rows, as ``aej-gen --from-urdf`` writes them), mu is instead the task
-Jacobian's Frobenius-norm index, plus 0.01 log mu(S) as a barrier: the optimum is
+Jacobian's kappa_32, plus 0.01 log mu(S) as a barrier: the optimum is
 the ceiling of the common measure (``task_gci``), S kept off its singularities.
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
 solve, or a path worse than the warm start by both its GCI and its mean mu, is
@@ -67,8 +67,8 @@ import numpy as np
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
-from ..kernels.symbolic import (constraint_rows, rows_matrix, scaled_conditioning_matrix_sx,
-                                smooth_kci_sx)
+from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
+                                scaled_conditioning_matrix_sx, smooth_kci_sx)
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive, AdaptiveOptions, steering
@@ -152,18 +152,16 @@ def _point_function(model, task=False):
     """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
     the program. With ``task`` (where ``adaptive``'s steering climbs the robot's own task
     Jacobian too: constant constraint rows, ``steering``), the measure is the task
-    Jacobian's Frobenius-norm index m / (|J_t|_F |J_t^+|_F), the common measure's proxy,
-    with 0.01 log of S's measure as a barrier that keeps S off its singularities."""
+    Jacobian's kappa_32 (``log_order_index_sx``, within 6^(1/32) of the common measure, the
+    index adaptive's self-motion climbs), with 0.01 log of S's measure as a barrier that
+    keeps S off its singularities."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
     _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
     measure = smooth_kci_sx(S, PSI_FLOOR)
     if task:
-        J = model.task_jacobian_sx(x, q)
-        G = ca.mtimes(J, J.T)
-        task_kci = model.m / ca.sqrt(ca.trace(G) * ca.trace(ca.solve(G, ca.SX.eye(model.m)))
-                                     + 1e-300)
-        measure = task_kci + 0.01 * ca.log(measure)
+        task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
+        measure = task_index + 0.01 * ca.log(measure)
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
