@@ -4,6 +4,7 @@
     python bench/paper.py --quick      # fewer repeats and starts, no 0.05-step grid
     python bench/paper.py --scaling    # also time against the number of coefficients
     python bench/paper.py --optimal-starts   # also optimal from the seeded starts
+    python bench/paper.py --page docs/results/paper-table.md   # also write the docs page
 
 Prints markdown tables, every figure measured in this one process:
 1. per test and method: closure, points solved, GCI, CI min, the largest joint
@@ -47,6 +48,7 @@ import aej  # noqa: E402
 from aej.methods.adaptive import Adaptive, AdaptiveOptions  # noqa: E402
 from aej.methods.optimal import OptimalOptions  # noqa: E402
 from aej.paths import circle  # noqa: E402
+from page import page  # noqa: E402
 
 PAPER_US = {("paper_test1", "fixed"): 400.0, ("paper_test1", "adaptive"): 11250.0,
             ("paper_test2", "fixed"): 350.0, ("paper_test2", "adaptive"): 1000.0}
@@ -73,7 +75,7 @@ def steered_by(measure, speed, limits=False):
 
 
 # The paper's task files steer adaptive by eliminated at speed 10; the package defaults are
-# extended at speed 1.
+# extended at speed 1 on the paper's robot (its constraint rows depend on the posture).
 MODES = (("adaptive (the tasks' steering: eliminated, speed 10)", lambda t: t),
          ("adaptive, the package defaults (extended, speed 1)", steered_by("extended", 1.0)),
          ("adaptive, steer: false", searching))
@@ -390,15 +392,17 @@ def side_by_side(t, methods, rounds):
     return ([(results[m], float(np.median(times[m]))) for m in methods] + [ratio])
 
 
-STEERING = (("extended", 1.0), ("extended", 10.0), ("eliminated", 1.0), ("eliminated", 10.0))
+# (measure, speed); ("auto", None) is the package defaults, resolved from the robot's rows
+STEERING = (("auto", None), ("extended", 1.0), ("extended", 10.0), ("eliminated", 1.0),
+            ("eliminated", 10.0))
 STEERING_TASKS = ("paper_test1", "paper_test2", "panda_position_circle", "panda_pose_circle",
                   "planar_3r_circle", "planar_8r_circle")
 
 
 def steering_table(repeats):
     """adaptive's steering measure and speed on every shipped task whose robot eliminates
-    joints (the package defaults are the first row of each task; the paper's tasks steer
-    by the last)."""
+    joints (the package defaults are the first row of each task, "auto" at the default
+    speed; the paper's tasks steer by the last)."""
     print("\n### adaptive's steering: measure (steer_measure) and speed (steer_speed)\n")
     print("| task | steer_measure | steer_speed | solved | GCI | CI min | drift, last period | "
           "settled from point | max joint step | max abs joint | limit violations | "
@@ -412,7 +416,8 @@ def steering_table(repeats):
             d, settled = drift(result)
             steps = np.abs(np.diff(result.joints, axis=0)).max()
             violations = result.summary.get("limit_violations")
-            print(f"| {name} | {measure} | {speed:g} | {result.solved}/{len(result.targets)} | "
+            shown = "default" if speed is None else f"{speed:g}"
+            print(f"| {name} | {measure} | {shown} | {result.solved}/{len(result.targets)} | "
                   f"{result.gci:.4f} | {result.ci.min():.3f} | {d} | {settled} | {steps:.3f} | "
                   f"{np.abs(result.joints).max():.2f} | "
                   f"{violations['points'] if violations else '-'} | {per_point * 1e6:.1f} |",
@@ -467,7 +472,13 @@ def main():
     p.add_argument("--scaling", action="store_true")
     p.add_argument("--optimal-starts", action="store_true",
                    help="also optimal from the seeded starts (about 15 minutes more)")
+    p.add_argument("--page", default=None, help="also write the tables as this docs page")
     args = p.parse_args()
+    with page(args.page, "The paper's robot: every table of bench/paper.py"):
+        run(args)
+
+
+def run(args):
     repeats = 3 if args.quick else args.repeats
     rows = paper_tables(repeats, args.quick)
     spread(5 if args.quick else args.starts)
