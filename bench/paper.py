@@ -7,7 +7,7 @@
     python bench/paper.py --page docs/results/paper-table.md   # also write the docs page
 
 Prints markdown tables, every figure measured in this one process:
-1. per test and method: closure, points solved, GCI, CI min, the largest joint
+1. per test and method: hold (position or velocity level), points solved, GCI, CI min, the largest joint
    difference at equal targets in the last period and where the joints settle,
    the largest joint step and joint value, time per point (median of --repeats
    runs) beside the paper's, and GCI as a fraction of the optimum's (optimal also
@@ -138,7 +138,7 @@ def paper_tables(repeats, quick):
         best = next(r.gci for label, _, r, _, _ in results if label == "optimal")
         print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
               f"posture unless marked)\n")
-        print("| method | closure | solved | GCI | GCI / optimal | CI min | drift, last period "
+        print("| method | hold | solved | GCI | GCI / optimal | CI min | drift, last period "
               "| settled from point | max joint step | max abs joint | us/point | paper us/point "
               "| paper / ours |")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -150,7 +150,7 @@ def paper_tables(repeats, quick):
             gci = f"{result.gci:.4f}" if result.gci is not None else "-"
             if paper:
                 gci += f" (paper: {PAPER_GCI[(name, paper)]})"
-            print(f"| {label} | {result.summary['closure'] or '-'} | {result.solved}/"
+            print(f"| {label} | {result.summary['hold'] or '-'} | {result.solved}/"
                   f"{len(result.targets)} | {gci} | "
                   f"{(result.gci or 0) / best:.4f} | {result.ci.min():.3f} | {d} | {settled} | "
                   f"{steps:.3f} | {np.abs(result.joints).max():.2f} | {us:.1f} | {ref or '-'} | "
