@@ -78,6 +78,7 @@ nav:
       - Python API: reference/api.md
   - Results:
       - The paper's tests: results/paper.md
+      - "The paper's tests: every table": results/paper-table.md
       - Real arms: results/arms.md
       - "Real arms: the table": results/arms-table.md
       - optimal's time: results/optimal.md
