@@ -48,6 +48,11 @@ def search_start(task, model, targets, method, progress=None):
     refinements = task.initial_search.get("refinements", 2)
     tried = {}
 
+    def ceiling(ci_sum, solved):
+        # The most a start can score with ``solved`` points of CI sum ``ci_sum``: every
+        # point left at CI 1.
+        return (ci_sum + len(targets) - solved) / len(targets)
+
     def score(values):
         key = tuple(round(v, 12) for v in values)
         if key in tried:
@@ -63,11 +68,11 @@ def search_start(task, model, targets, method, progress=None):
         total = [0.0, 0]      # the sum of the CI over the points solved so far, and their count
 
         def hopeless(run):
-            # The most this start can still score, every point left at CI 1: below the best
-            # start's score, it cannot be chosen, and its run ends (the choice is the same).
+            # The most this start can still score below the best start's score: it cannot be
+            # chosen, and its run ends (the choice is the same).
             total[0] += float(np.sum(run.ci[total[1]:]))
             total[1] = run.solved
-            return (total[0] + len(targets) - run.solved) / len(targets) - penalty < best_rank
+            return ceiling(total[0], run.solved) - penalty < best_rank
 
         result = follow(model, method, targets, q0, stop=hopeless)
         if result.failure and result.failure.get("reason") == "interrupted":
@@ -75,7 +80,7 @@ def search_start(task, model, targets, method, progress=None):
         value = float(np.sum(result.ci)) / len(targets)
         if result.failure and result.failure.get("reason") == STOPPED:
             # Ranked by the most it could have scored, still below the best: never chosen.
-            value = (float(np.sum(result.ci)) + len(targets) - result.solved) / len(targets)
+            value = ceiling(float(np.sum(result.ci)), result.solved)
         rank = value - penalty
         tried[key] = (rank, q0, result, value)
         if progress is not None:

@@ -64,7 +64,7 @@ class SteeredAdaptive(AdaptiveCommon):
         measure, task, speed = self.steering
         return blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
                            o.coefficient_steps, o.newton_limit, measure, speed,
-                           (o.steer_limits or o.steer_limit_margin or False), task)
+                           limit_term(o), task)
 
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
@@ -85,10 +85,16 @@ class SteeredAdaptive(AdaptiveCommon):
 
 
 
+def limit_term(options):
+    """The limits' term of the steering measure (``steering_measure``'s ``limits``): True for
+    the full barrier (``steer_limits``), else the near-limit margin, False where it is 0."""
+    return options.steer_limits or options.steer_limit_margin or False
+
+
 def steered_kernel_point(model, tolerance, options):
     """The steered per-point kernel function (``aej.export`` writes it as C)."""
     o = options
     measure, task, speed = steering(model, o)
     return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
                          o.coefficient_steps, o.newton_limit, o.final_steps,
-                         measure, speed, (o.steer_limits or o.steer_limit_margin or False), task)
+                         measure, speed, limit_term(o), task)

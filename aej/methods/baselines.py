@@ -39,12 +39,12 @@ class Baseline(BatchedMethod):
 
     @classmethod
     def kernel_functions(cls, model, settings):
-        s, unroll = settings, BatchOptions().unroll
-        key = ("baseline", cls.rule, s.tolerance, unroll, s.damping, s.adaptive_damping,
-               s.nullspace_gain or 0.0, s.nullspace_objective)
-        return [kept_function(model, key, lambda: baseline_point(
-            model, cls.rule, s.tolerance, unroll, s.damping, s.adaptive_damping,
-            s.nullspace_gain or 0.0, s.nullspace_objective))]
+        s = settings
+        # Every argument of the point function, and so every setting it depends on.
+        arguments = (cls.rule, s.tolerance, BatchOptions().unroll, s.damping,
+                     s.adaptive_damping, s.nullspace_gain or 0.0, s.nullspace_objective)
+        return [kept_function(model, ("baseline",) + arguments,
+                              lambda: baseline_point(model, *arguments))]
 
     def __init__(self, model, settings):
         super().__init__(model, settings)
