@@ -283,15 +283,20 @@ def bounded_spread(count):
 def optimal_spread(count):
     """optimal from the seeded starts: the whole-path reference for the spread table."""
     print(f"\n### optimal from {count} seeded starts, d1 = 1.065 +- 0.05, d4 = 0 +- 0.05\n")
-    print("| test | every point solved | GCI min | GCI median | GCI max | spread | "
-          "drift (last period) max | s per run (median) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| test | every point solved | IPOPT solved (not a stall, not a retry) | GCI min | "
+          "GCI median | GCI max | spread | drift (last period) max | "
+          "s per run min / median / max |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name in ("paper_test2", "paper_test1"):
         base = task(name)
-        gci, drifts, complete, seconds = [], [], 0, []
+        gci, drifts, complete, seconds, converged = [], [], 0, [], 0
         for d1, d4 in seeded_starts(count):
             result = aej.solve(base.with_initial({"d1": d1, "d4": d4}), "optimal")
             complete += result.complete
+            o = result.summary["optimal"]
+            converged += (o.get("status") in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+                          and not any(key in o for key in ("first_initialization", "free_start",
+                                                           "task_steering_warm_start")))
             gci.append(np.sum(result.ci) / len(result.targets))
             seconds.append(result.elapsed_s)
             c = result.summary.get("cyclicity")
@@ -299,9 +304,9 @@ def optimal_spread(count):
                 drifts.append(c["last_period"])
         gci = np.array(gci)
         d = f"{max(drifts):.1e}" if drifts else "- (no period)"
-        print(f"| {name} | {complete}/{count} | {gci.min():.4f} | {np.median(gci):.4f} | "
-              f"{gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
-              f"{np.median(seconds):.1f} |", flush=True)
+        print(f"| {name} | {complete}/{count} | {converged}/{count} | {gci.min():.4f} | "
+              f"{np.median(gci):.4f} | {gci.max():.4f} | {gci.max() - gci.min():.4f} | {d} | "
+              f"{min(seconds):.1f} / {np.median(seconds):.1f} / {max(seconds):.1f} |", flush=True)
 
 
 def control_loop(t, mode_options):
@@ -471,7 +476,7 @@ def main():
     p.add_argument("--quick", action="store_true")
     p.add_argument("--scaling", action="store_true")
     p.add_argument("--optimal-starts", action="store_true",
-                   help="also optimal from the seeded starts (about 15 minutes more)")
+                   help="also optimal from the seeded starts (about 3 minutes more)")
     p.add_argument("--page", default=None, help="also write the tables as this docs page")
     args = p.parse_args()
     with page(args.page, "The paper's robot: every table of bench/paper.py"):

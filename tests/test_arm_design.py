@@ -133,9 +133,6 @@ def test_optimal_is_the_ceiling_of_the_common_measure(designed):
     """Where adaptive climbs the robot's own task Jacobian, the whole-task optimum maximizes the
     common measure, S kept off its singularities: its task GCI is at least adaptive's."""
     kind, model = designed
-    if kind != "position":
-        pytest.skip("the pose program takes minutes interpreted (measured: 0.1045 against "
-                    "adaptive's 0.0999 and pinv's 0.1003)")
     home = model.configurations["home"]
     path = {"kind": "circle", "center": list(map(float, model.task_position(home))),
             "radius": 0.05, "laps": 3, "points": 181}

@@ -204,16 +204,91 @@ def test_the_programs_measure_has_the_ci_of_s_and_stays_finite_where_h_a_is_sing
     assert np.all(np.isfinite(scaled)) and 0 <= smooth.item() <= 1
 
 
-def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(model):
-    """From (0.5, -1) on six laps of 100 points, the transient onto the periodic path has
-    no solution IPOPT finds (the run once failed there): the whole task is then one program."""
+CONSTANT_ROWS = """
+name: planar_3r_rows
+description: planar 3R arm whose constraint row is constant
+parameters: {l1: 1.0, l2: 0.8, l3: 0.6}
+joints: [q1, q2, q3]
+task: [px, py]
+chain:
+  convention: standard
+  links:
+    - {a: l1, joint: q1}
+    - {a: l2, joint: q2}
+    - {a: l3, joint: q3}
+  position: [px, py]
+constraints:
+  - q3 + f1*q1
+coefficients:
+  f1: {range: [-2, 2], step: 0.5, fixed: 0.5}
+limits: {q1: [-3.1, 3.1], q2: [-2.6, 2.6], q3: [-2.6, 2.6]}
+configurations:
+  home: {q1: 0.3, q2: 0.9, q3: 0.8}
+"""
+
+
+def test_the_hessian_given_to_ipopt_is_the_lagrangians(model, tmp_path, monkeypatch):
+    """The Lagrangian's Hessian the program hands IPOPT, assembled from each point's second
+    derivatives and the smoothness terms' constant part, equals CasADi's own Hessian of the
+    whole program at random points and multipliers: the paper's robot's periodic path, the
+    transient onto it and a non-periodic path, and a robot whose measure is its task
+    Jacobian's (constant constraint rows)."""
+    from aej.methods.adaptive import AdaptiveOptions, steering
+
+    programs, nlpsol = [], ca.nlpsol
+
+    def recording(name, plugin, nlp, options):
+        programs.append((nlp, dict(options)))
+        return nlpsol(name, plugin, nlp, options)
+
+    monkeypatch.setattr(ca, "nlpsol", recording)
+    aej.solve(aej.Task(model, path=LOOPS, initial=FIG4), "optimal")
+    aej.solve(aej.Task(model, path=ARC, initial=FIG4), "optimal")
+    arm = generated_robot(tmp_path, CONSTANT_ROWS)
+    assert steering(arm, AdaptiveOptions()).task
+    aej.solve(aej.Task(arm, path={"kind": "circle", "center": [1.4, 0.9], "radius": 0.1,
+                                  "laps": 0.5, "points": 12}), "optimal")
+    monkeypatch.undo()
+    assert len(programs) >= 3
+    rng = np.random.default_rng(7)
+    for nlp, options in programs:
+        given = options.pop("hess_lag")
+        own = ca.nlpsol("own", "ipopt", nlp, options).get_function("nlp_hess_l")
+        size, constraints = nlp["x"].numel(), nlp["g"].numel()
+        for _ in range(3):
+            x = rng.normal(0.8, 0.3, size)
+            lam_f, lam_g = rng.uniform(0.5, 2.0), rng.normal(size=constraints)
+            expected = np.array(own(x, [], lam_f, lam_g).full())
+            np.testing.assert_allclose(np.array(given(x, [], lam_f, lam_g).full()), expected,
+                                       rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(model,
+                                                                                 monkeypatch):
+    """From (0.5, -1) on six laps of 100 points, the transient onto the periodic path once had
+    no solution IPOPT found from its warm-start initialization (the cold one, the transient's
+    now, finds it). Made to fail, the whole task is solved as one program instead."""
+    from aej.methods.optimal import Optimal
+
     laps = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 6, "points": 601}
     task = aej.Task(model, path=laps, initial={"d1": 0.5, "d4": -1.0})
+    staged = aej.solve(task, "optimal")
+    assert staged.complete, staged.failure
+    assert staged.summary["optimal"]["transient_path"]["status"] == "Solve_Succeeded"
+    assert staged.gci >= staged.summary["optimal"]["warm_start_gci"] - 1e-6
+    program = Optimal._program
+
+    def no_transient(self, *args, solved_start=True, **kwargs):
+        if not solved_start:               # the transient's program, from a straight line
+            self._last_status, self._last_iterations = "Infeasible_Problem_Detected", 0
+            return None, None
+        return program(self, *args, solved_start=solved_start, **kwargs)
+
+    monkeypatch.setattr(Optimal, "_program", no_transient)
     result = aej.solve(task, "optimal")
     assert result.complete, result.failure
     info = result.summary["optimal"]
-    assert info["staged"]["transient_path"]["status"] not in ("Solve_Succeeded",
-                                                               "Stalled_Feasible")
+    assert info["staged"]["transient_path"]["status"] == "Infeasible_Problem_Detected"
     assert info["cyclic"] is True and info["points_optimized"] == 100 + info["transient"]
     assert result.gci >= info["warm_start_gci"] - 1e-6
     _check_feasible(model, result)
@@ -283,14 +358,14 @@ configurations:
     assert optimal.gci > grid.gci
 
 
-def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_ipopts_warm_start(
+def test_a_program_that_ends_below_its_warm_start_is_solved_again_from_the_other_initialization(
         tmp_path, monkeypatch):
     """A spatial 5-joint chain on a raster. With the objective unscaled, IPOPT's cold
     initialization ended this program at a path worse than its warm start (GCI 0.1967 against
-    0.2003), and the retry from IPOPT's warm-start initialization reached 0.2175. Scaled by
-    the number of points, the first solve reaches 0.2175 itself; the retry is checked by
-    making the first verdict a failure: it is then solved from IPOPT's warm-start
-    initialization, the first attempt kept in the summary."""
+    0.2003), and the retry from IPOPT's warm-start initialization reached 0.2175. Its first
+    solve, from the warm-start initialization (a program started from a solved path), reaches
+    0.2175 itself; the retry is checked by making the first verdict a failure: it is then
+    solved from IPOPT's cold initialization, the first attempt kept in the summary."""
     chain = generated_robot(tmp_path, """
 name: spatial5
 joints: [j0, j1, j2, j3, j4]
@@ -318,7 +393,7 @@ configurations:
     result = aej.solve(task, "optimal")
     assert result.complete, result.failure
     info = result.summary["optimal"]
-    assert "cold_initialization" not in info
+    assert "first_initialization" not in info
     assert result.gci > info["warm_start_gci"] + 0.01
     _check_feasible(chain, result)
 
@@ -327,15 +402,15 @@ configurations:
 
     def first_is_worse(self):
         original(self)
-        initializations.append(dict(self.initialization))
+        initializations.append(self._initialization(True))
         if len(initializations) == 1:
             self.failure_reason = "IPOPT ended at a path worse than its warm start (made so)"
             self.solution = self._warm_points()
 
     monkeypatch.setattr(Optimal, "_compare_with_warm_start", first_is_worse)
     again = aej.solve(task, "optimal")
-    assert initializations == [{}, WARM_INITIALIZATION]
-    assert again.complete and "made so" in again.summary["optimal"]["cold_initialization"]["reason"]
+    assert initializations == [WARM_INITIALIZATION, {}]
+    assert again.complete and "made so" in again.summary["optimal"]["first_initialization"]["reason"]
     assert again.gci > info["warm_start_gci"]
     _check_feasible(chain, again)
 

@@ -5,7 +5,8 @@ point. Variables: the joints q_k and coefficients f_k of the points; constraints
 the closure F(x_k, q_k) = 0 at every point, the coefficient box, the robot's
 joint limits, a bound on every joint step |q_(k+1) - q_k| <= max_step (by default
 four times the joint motion the pseudoinverse needs at the start for the path's
-largest target step: room for self-motion, never a jump), and the start posture
+largest target step: room for self-motion, never a jump; or the warm start's largest
+step where that is larger, so that IPOPT starts from a feasible path), and the start posture
 where the task gives one. Objective, minimized:
 
     - (1/N) sum_k mu(S_k)  +  a (1/S) sum |dq / max_step|^2  +  b (1/S) sum |df / span|^2
@@ -44,11 +45,18 @@ Where ``adaptive``'s steering climbs the robot's own task Jacobian (constant
 constraint rows, as ``aej-gen --from-urdf`` writes them), mu is instead the task
 Jacobian's kappa_32, plus 0.01 log mu(S) as a barrier: the optimum is
 the ceiling of the common measure (``task_gci``), S kept off its singularities.
+IPOPT is handed the Lagrangian's Hessian as the program's structure makes it: a block per
+variable column, the point function's own second derivatives mapped over the columns, plus the
+smoothness terms' constant part (``_lagrangian_hessian``); CasADi's Hessian of the whole
+expanded program was the same matrix and took 4 of the paper's rectangle's 10 s to build.
+``ipopt_tolerance`` holds for the program as written, a mean over the points
+(``_tolerances``).
 IPOPT's status, iterations and time go to the summary. A program IPOPT cannot
 solve, or a path worse than the warm start by both its GCI and its mean mu, is
-solved once more from IPOPT's warm-start initialization (the start taken as it
-is, ``WARM_INITIALIZATION``; the first attempt goes to the summary as
-``cold_initialization``); where that fails too, it is a failure that keeps the
+solved once more with IPOPT's other initialization (``_initialization``: the
+warm-start one, the start taken as it is, for a program started from a solved path; the
+cold one for the transient's straight line; the first attempt goes to the summary as
+``first_initialization``); where that fails too, it is a failure that keeps the
 warm start's points. IPOPT prints its own log
 at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 """
@@ -175,7 +183,8 @@ class OptimalOptions:
                                  kind="boolean")
     max_step: float | None = option(None, "bound on every joint step (default: 4 times the "
                                           "joint motion the pseudoinverse needs at the start "
-                                          "for the path's largest target step)",
+                                          "for the path's largest target step, or the warm "
+                                          "start's largest step where that is larger)",
                                     kind="number", exclusive_minimum=0.0)
     smoothness: float = option(1e-3, "weight of the mean squared joint step, in units of "
                                      "max_step", minimum=0.0)
@@ -234,7 +243,7 @@ class Optimal(Method):
         self.solution = None
         self.failure_reason = None
         self.stats = {}
-        self.initialization = {}
+        self.retry = False
 
     def begin(self, targets, q0=None, path=None):
         super().begin(targets, q0, path)
@@ -316,16 +325,17 @@ class Optimal(Method):
             self._solve(np.array(run.q), np.array(run.f))
             self.stats["free_start"] = first
         if self.failure_reason:
-            # Neither initialization of IPOPT is better everywhere: from its cold one a
-            # 5-joint chain's program ended below its warm start, from its warm-start one a
-            # six-lap circle's whole-task program did. A failure is solved again from the other.
+            # Neither initialization of IPOPT is better everywhere (``_initialization``): from
+            # its cold one a 5-joint chain's program ended below its warm start, from its
+            # warm-start one a six-lap circle's whole-task program did. A failure is solved
+            # again with each program's other initialization.
             first = {"status": self.stats.get("status"), "reason": self.failure_reason}
-            self.failure_reason, self.initialization = None, WARM_INITIALIZATION
+            self.failure_reason, self.retry = None, True
             try:
                 self._solve(np.array(run.q), np.array(run.f))
             finally:
-                self.initialization = {}
-            self.stats["cold_initialization"] = first
+                self.retry = False
+            self.stats["first_initialization"] = first
 
     # -- the program ----------------------------------------------------------
     def _layout(self):
@@ -380,7 +390,7 @@ class Optimal(Method):
         middle = time.perf_counter()
         q_part, f_part = self._program(q_line, f_laid[:transient + 1], False,
                                        np.arange(transient + 1), 0, record=False,
-                                       fixed_end=(transient, end))
+                                       fixed_end=(transient, end), solved_start=False)
         self.stats = {"status": self._last_status if q_part is None else orbit["status"],
                       "iterations": orbit["iterations"] + self._last_iterations,
                       "solve_s": time.perf_counter() - start, "periodic_path": orbit,
@@ -449,7 +459,7 @@ class Optimal(Method):
         return q, f
 
     def _program(self, q_warm, f_warm, cyclic, column, transient, record=True, fixed_start=None,
-                 fixed_end=None):
+                 fixed_end=None, solved_start=True):
         model, o = self.model, self.options
         n, p = model.n, model.p
         V = int(column.max()) + 1
@@ -466,7 +476,15 @@ class Optimal(Method):
         pairs = sorted(pairs)
         a = np.array([i for i, _ in pairs])
         b = np.array([j for _, j in pairs])
-        max_step = o.max_step or self._path_step()
+        max_step = o.max_step
+        if max_step is None:
+            # The default bound admits the program's start: a warm start whose steps broke
+            # it began IPOPT outside its feasible set, and from a seeded start on the
+            # rectangle (adaptive's step 0.27 rad where the bound was 0.20) IPOPT left the
+            # warm start's GCI of 0.999 for 0.25 and took 1000 iterations to climb back.
+            start = q_warm[latest]
+            max_step = max(self._path_step(),
+                           float(np.abs(start[b] - start[a]).max()) if len(pairs) else 0.0)
 
         X = ca.MX.sym("X", n + p, V)
         Q, F = X[:n, :], X[n:, :]
@@ -475,9 +493,9 @@ class Optimal(Method):
         dq = (Q[:, b] - Q[:, a]) / max_step
         df = (F[:, b] - F[:, a]) / ca.repmat(span, 1, len(pairs))
         steps = max(len(pairs), 1)          # a path of one point has no steps
-        objective = (-ca.dot(ca.DM(weight), quality.T) / weight.sum()
-                     + o.smoothness * ca.sumsqr(dq) / steps
-                     + o.coefficient_smoothness * ca.sumsqr(df) / steps)
+        smooth = (o.smoothness * ca.sumsqr(dq) / steps
+                  + o.coefficient_smoothness * ca.sumsqr(df) / steps)
+        objective = -ca.dot(ca.DM(weight), quality.T) / weight.sum() + smooth
         g = ca.vertcat(ca.vec(closure), ca.vec(Q[:, b] - Q[:, a]))
         lbg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), -max_step)]
         ubg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), max_step)]
@@ -497,7 +515,7 @@ class Optimal(Method):
         stall = Stall(X.numel(), g.numel(), lbg, ubg)
         solver = ca.nlpsol("optimal", "ipopt", {"x": ca.vec(X), "f": objective, "g": g},
                            {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
-                            "print_time": False, "ipopt.sb": "yes", "expand": True,
+                            "print_time": False, "ipopt.sb": "yes",
                             "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
                             # The objective is a mean over the V variable columns, so its
                             # gradient in one variable is O(1/V) where each bound's barrier
@@ -506,8 +524,11 @@ class Optimal(Method):
                             # the first steps left a warm start of GCI 0.995 for 0.17, and
                             # 1000 iterations did not come back). Scaled by V, both count alike.
                             "ipopt.obj_scaling_factor": float(V),
-                            "ipopt.acceptable_iter": 0, **self.initialization,
-                            "ipopt.max_iter": o.max_iterations, "ipopt.tol": o.ipopt_tolerance})
+                            "ipopt.acceptable_iter": 0,
+                            **self._initialization(solved_start),
+                            "hess_lag": self._lagrangian_hessian(X, smooth, g.numel(), weight,
+                                                                 latest),
+                            "ipopt.max_iter": o.max_iterations, **self._tolerances(V)})
         start = time.perf_counter()
         out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
                      ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
@@ -532,6 +553,59 @@ class Optimal(Method):
             return
         self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
         self._compare_with_warm_start()
+
+    def _initialization(self, solved_start):
+        """IPOPT's initialization of a program: its warm-start one (the start taken as it is,
+        ``WARM_INITIALIZATION``) where the program starts from a solved path, a feasible one
+        near the optimum; its cold one (the start re-centred in its bounds, barrier 0.1)
+        where it starts from a straight line that meets the closure only at its ends (the
+        transient's); a retry takes the other. Measured over 20 seeded starts on each of the
+        paper's tests: with the cold one everywhere, 2 of 40 first attempts failed and were
+        solved again (37 and 121 s in all) and a circle's transient from the cold
+        initialization took up to 844 iterations; so chosen, none failed."""
+        return WARM_INITIALIZATION if solved_start != self.retry else {}
+
+    def _tolerances(self, V):
+        """``ipopt_tolerance`` on the program as written. Its objective is a mean over the V
+        variable columns, which IPOPT sees scaled by V (``obj_scaling_factor``), and IPOPT's
+        ``tol`` bounds the scaled problem's optimality error: unchanged, it asked the mean's
+        gradient for V times the tolerance, and on the paper's rectangle IPOPT went on for
+        80 iterations after the optimum was met to it (GCI's sixth digit). So ``tol`` is the
+        tolerance times V, and the unscaled dual infeasibility, constraint violation and
+        complementarity are each held to the tolerance itself."""
+        t = self.options.ipopt_tolerance
+        return {"ipopt.tol": t * V, "ipopt.dual_inf_tol": t, "ipopt.constr_viol_tol": t,
+                "ipopt.compl_inf_tol": t}
+
+    def _lagrangian_hessian(self, X, smooth, constraints, weight, latest):
+        """The Hessian of the program's Lagrangian from its structure: a block per variable
+        column (the point's measure and closure, from the point's own second derivatives,
+        mapped over the columns) plus the smoothness terms' constant one (the step
+        constraints are linear). IPOPT's upper triangle."""
+        model = self.model
+        n, p, m = model.n, model.p, model.m
+        if getattr(self, "_point_hessian", None) is None:
+            q, f, x = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("x", m)
+            c, lam = ca.SX.sym("c"), ca.SX.sym("lam", m)
+            closure, measure = self.point(q, f, x)
+            z = ca.vertcat(q, f)
+            block = ca.hessian(c * measure + ca.dot(lam, closure), z)[0]
+            self._point_hessian = ca.Function("point_hessian", [q, f, x, c, lam], [block])
+        V = X.shape[1]
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", constraints)
+        symbols = ca.SX.sym("X", X.shape)
+        quadratic = ca.Function("smooth", [X], [smooth]).expand()
+        H_smooth = ca.evalf(ca.hessian(quadratic(symbols), ca.vec(symbols))[0])
+        Q, F = X[:n, :], X[n:, :]
+        targets = ca.DM(self.targets[latest].T)
+        scale = -lam_f * ca.DM(weight).T / weight.sum()
+        blocks = self._point_hessian.map(V)(Q, F, targets, scale,
+                                            ca.reshape(lam_g[:m * V], m, V))
+        sp = ca.diagcat(*[self._point_hessian.sparsity_out(0)] * V)
+        H = ca.sparsity_cast(blocks, sp) + lam_f * H_smooth
+        return ca.Function("hess_lag", [ca.vec(X), ca.MX.sym("p", 0), lam_f, lam_g],
+                           [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
+                           ["triu_hess_gamma_x_x"])
 
     def _outside_limits(self):
         """Why a program may have no solution: a held start outside the joint limits."""
