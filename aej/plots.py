@@ -41,8 +41,11 @@ def figure(rows=1, cols=1, figsize=(8, 4), **kw):
 
 
 def save(fig, path):
+    """Write ``fig`` as PNG at ``path``, atomically. At the figure's own size: a tight
+    bounding box draws every figure twice, which was half of the paper's case study's
+    time (68 figures, 0.57 s each; 0.26 s without)."""
     with atomic_file(path) as handle:
-        fig.savefig(handle, dpi=110, bbox_inches="tight", format="png")
+        fig.savefig(handle, dpi=110, format="png")
 
 
 def plot_joints(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:

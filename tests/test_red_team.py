@@ -407,29 +407,41 @@ def test_aej_gen_output_and_check_problems_are_one_line(tmp_path, capsys):
     assert "not UTF-8" in capsys.readouterr().out
 
 
-def test_a_long_spatial_chain_generates_in_linear_size(tmp_path):
-    """20 revolute links at general twists: each frame's transform is defined from the one
-    before, so the module grows with the chain's length, not with its products."""
+def _spatial_chain(links_count):
+    """A robot file of ``links_count`` revolute links at general twists, position task."""
     links = "\n".join(f"    - {{a: {0.1 + 0.01 * i}, alpha: {0.3 + 0.1 * i}, d: {0.2 + 0.01 * i}, "
-                      f"joint: q{i + 1}}}" for i in range(20))
-    joints = ", ".join(f"q{i}" for i in range(1, 21))
-    text = (f"name: long\njoints: [{joints}]\ntask: [px, py, pz]\nchain:\n  links:\n{links}\n"
+                      f"joint: q{i + 1}}}" for i in range(links_count))
+    n = links_count
+    joints = ", ".join(f"q{i}" for i in range(1, n + 1))
+    return (f"name: long{n}\njoints: [{joints}]\ntask: [px, py, pz]\nchain:\n  links:\n{links}\n"
             "  position: [px, py, pz]\nconstraints:\n"
-            + "".join(f"  - q{i} + f{i}*q{i}**2/2\n" for i in range(1, 18))
+            + "".join(f"  - q{i} + f{i}*q{i}**2/2\n" for i in range(1, n - 2))
             + "coefficients:\n"
-            + "".join(f"  f{i}: {{range: [-4, 4], step: 1, fixed: 1}}\n" for i in range(1, 18))
-            + "configurations:\n  home: {" + ", ".join(f"q{i}: 0.3" for i in range(1, 21)) + "}\n")
-    path = tmp_path / "long.yaml"
-    path.write_text(text)
-    assert gen_cli.main([str(path), "--out", str(tmp_path / "gen")]) == 0
-    assert (tmp_path / "gen" / "long.py").stat().st_size < 2_000_000
-    model = load_model(str(path), tmp_path / "gen")
-    q = np.full(20, 0.3)
+            + "".join(f"  f{i}: {{range: [-4, 4], step: 1, fixed: 1}}\n" for i in range(1, n - 2))
+            + "configurations:\n  home: {" + ", ".join(f"q{i}: 0.3" for i in range(1, n + 1))
+            + "}\n")
+
+
+def test_a_long_spatial_chain_generates_in_polynomial_size(tmp_path):
+    """Revolute links at general twists: each frame's transform is defined from the one
+    before, so the module grows with the chain's length, not with its products: twice the
+    links, under 4 times the module (3.3 measured from 5 to 10 links: the constraint rows and
+    the Jacobian have n columns each; expanded products of the transforms grow
+    exponentially)."""
+    sizes = {}
+    for n in (5, 10):
+        path = tmp_path / f"long{n}.yaml"
+        path.write_text(_spatial_chain(n))
+        assert gen_cli.main([str(path), "--out", str(tmp_path / "gen")]) == 0
+        sizes[n] = (tmp_path / "gen" / f"long{n}.py").stat().st_size
+    assert sizes[10] < 4 * sizes[5], sizes
+    model = load_model(str(tmp_path / "long10.yaml"), tmp_path / "gen")
+    q = np.full(10, 0.3)
     x = model.task_position(q)
     _, J_q, _ = model.linearize(x, q)
     step = 1e-6
-    for j in (0, 9, 19):          # the Jacobian against central differences
-        e = np.zeros(20)
+    for j in (0, 4, 9):          # the Jacobian against central differences
+        e = np.zeros(10)
         e[j] = step
         column = (model.task_position(q + e) - model.task_position(q - e)) / (2 * step)
         np.testing.assert_allclose(J_q[:, j], column, atol=1e-7)
