@@ -2,7 +2,10 @@
 posture and from the searched starts; then one lap of the circle as one program (cyclic:
 false) at 250, 1000 and 4000 points, to see how time and iterations grow with the points.
 
-    python bench/optimal.py [--sizes 250,1000,4000]
+    python bench/optimal.py [--sizes 250,1000,4000] [--starts 20]
+
+With --starts, also optimal from that many seeded starts on each test (bench/paper.py's
+seeded_starts: d1 = 1.065 +- 0.05, d4 = 0 +- 0.05), time and GCI as spreads.
 
 Kernels as configured (compiled where a C compiler is found); one run each (a program's time
 is seconds, its iterations are the repeatable figure).
@@ -29,7 +32,7 @@ def row(name, result, total):
           f"{o.get('warm_start', 'adaptive')} |", flush=True)
 
 
-def main(sizes):
+def main(sizes, starts=0):
     print("| task | solved | IPOPT status | iterations | IPOPT s (last program) | total s | GCI | "
           "CI min | task GCI | warm start |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -52,12 +55,18 @@ def main(sizes):
         result = aej.solve(task, "optimal")
         row(str(points), result, time.perf_counter() - start)
     assert np.isfinite(result.gci)
+    if starts:
+        from paper import optimal_spread
+
+        optimal_spread(starts)
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="250,1000,4000")
+    parser.add_argument("--starts", type=int, default=0,
+                        help="also optimal from this many seeded starts on each test")
     parser.add_argument("--page", default=None, help="also write the tables as this docs page")
     args = parser.parse_args()
     with page(args.page, "optimal on the paper's tests"):
-        main([int(s) for s in args.sizes.split(",")])
+        main([int(s) for s in args.sizes.split(",")], args.starts)
