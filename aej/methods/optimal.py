@@ -173,6 +173,16 @@ def _point_function(model, task=False):
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
+def _point_hessian(model, point):
+    """(q, f, x, c, lam) -> the Hessian in (q, f) of c mu + lam^T F(x, q), ``point``'s measure
+    and closure: one variable column's block of the program's Lagrangian Hessian."""
+    q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
+    c, lam = ca.SX.sym("c"), ca.SX.sym("lam", model.m)
+    closure, measure = point(q, f, x)
+    block = ca.hessian(c * measure + ca.dot(lam, closure), ca.vertcat(q, f))[0]
+    return ca.Function("point_hessian", [q, f, x, c, lam], [block])
+
+
 @dataclass
 class OptimalOptions:
     """``solver.optimal`` in a task file."""
@@ -240,6 +250,7 @@ class Optimal(Method):
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
         self.point = _point_function(model, steering(model, AdaptiveOptions()).task)
+        self.point_hessian = _point_hessian(model, self.point)
         self.solution = None
         self.failure_reason = None
         self.stats = {}
@@ -476,15 +487,15 @@ class Optimal(Method):
         pairs = sorted(pairs)
         a = np.array([i for i, _ in pairs])
         b = np.array([j for _, j in pairs])
+        q_start = q_warm[latest]
         max_step = o.max_step
         if max_step is None:
             # The default bound admits the program's start: a warm start whose steps broke
             # it began IPOPT outside its feasible set, and from a seeded start on the
             # rectangle (adaptive's step 0.27 rad where the bound was 0.20) IPOPT left the
             # warm start's GCI of 0.999 for 0.25 and took 1000 iterations to climb back.
-            start = q_warm[latest]
-            max_step = max(self._path_step(),
-                           float(np.abs(start[b] - start[a]).max()) if len(pairs) else 0.0)
+            max_step = max(self._path_step(), float(np.abs(q_start[b] - q_start[a]).max())
+                           if len(pairs) else 0.0)
 
         X = ca.MX.sym("X", n + p, V)
         Q, F = X[:n, :], X[n:, :]
@@ -509,8 +520,8 @@ class Optimal(Method):
             lbx[:n, column[0]] = ubx[:n, column[0]] = self.q0
         if fixed_end is not None:
             lbx[:n, fixed_end[0]] = ubx[:n, fixed_end[0]] = fixed_end[1]
-        guess = np.vstack([q_warm[latest].T, np.clip(f_warm[latest].T, f_low[:, None],
-                                                        f_high[:, None])])
+        guess = np.vstack([q_start.T, np.clip(f_warm[latest].T, f_low[:, None],
+                                              f_high[:, None])])
         guess = np.clip(guess, lbx, ubx)
         stall = Stall(X.numel(), g.numel(), lbg, ubg)
         solver = ca.nlpsol("optimal", "ipopt", {"x": ca.vec(X), "f": objective, "g": g},
@@ -582,15 +593,7 @@ class Optimal(Method):
         column (the point's measure and closure, from the point's own second derivatives,
         mapped over the columns) plus the smoothness terms' constant one (the step
         constraints are linear). IPOPT's upper triangle."""
-        model = self.model
-        n, p, m = model.n, model.p, model.m
-        if getattr(self, "_point_hessian", None) is None:
-            q, f, x = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("x", m)
-            c, lam = ca.SX.sym("c"), ca.SX.sym("lam", m)
-            closure, measure = self.point(q, f, x)
-            z = ca.vertcat(q, f)
-            block = ca.hessian(c * measure + ca.dot(lam, closure), z)[0]
-            self._point_hessian = ca.Function("point_hessian", [q, f, x, c, lam], [block])
+        n, m = self.model.n, self.model.m
         V = X.shape[1]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", constraints)
         symbols = ca.SX.sym("X", X.shape)
@@ -599,9 +602,9 @@ class Optimal(Method):
         Q, F = X[:n, :], X[n:, :]
         targets = ca.DM(self.targets[latest].T)
         scale = -lam_f * ca.DM(weight).T / weight.sum()
-        blocks = self._point_hessian.map(V)(Q, F, targets, scale,
-                                            ca.reshape(lam_g[:m * V], m, V))
-        sp = ca.diagcat(*[self._point_hessian.sparsity_out(0)] * V)
+        blocks = self.point_hessian.map(V)(Q, F, targets, scale,
+                                           ca.reshape(lam_g[:m * V], m, V))
+        sp = ca.diagcat(*[self.point_hessian.sparsity_out(0)] * V)
         H = ca.sparsity_cast(blocks, sp) + lam_f * H_smooth
         return ca.Function("hess_lag", [ca.vec(X), ca.MX.sym("p", 0), lam_f, lam_g],
                            [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
