@@ -26,6 +26,7 @@ import numpy as np
 from .driver import MAX_MEMORY_BYTES, follow, memory_estimate
 from .errors import SpecError
 from .methods import make_method, method_class
+from .kernels import compile as kernel_compile
 from .kernels.compile import STATS as compile_stats
 from .metrics import summarize, task_ci_of_run
 from .model import Model, load_model
@@ -146,15 +147,21 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     model = task.model()
     start = start or start_posture(task, targets=path.targets)
     before, started = dict(compile_stats), time.perf_counter()
+    claimed = len(kernel_compile.CLAIMED)
     solver = make_method(name, model, task.settings)
+    builds = kernel_compile.CLAIMED[claimed:]
     setup = {"setup_s": time.perf_counter() - started,
              "kernels_built": compile_stats["built"] - before["built"],
-             "kernels_cached": compile_stats["cached"] - before["cached"],
-             "compile_s": compile_stats["build_s"] - before["build_s"]}
+             "kernels_cached": compile_stats["cached"] - before["cached"]}
     if progress is not None and hasattr(progress, "setup"):
-        progress.setup(setup)
+        progress.setup(setup, builds)
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
+    # The kernels built for this run, apart from the points' time: the compiler's seconds
+    # of those built by the run's end (each kernel's own), and how many were still building
+    # (their points ran interpreted, same results).
+    setup["compile_s"] = sum(b.seconds for b in builds if b.done() and b.seconds is not None)
+    setup["kernels_building"] = sum(not b.done() for b in builds)
     task_ci = task_ci_of_run(model, run)
     summary = summarize(model, task.name, run, task.settings, path, solver.hold, task_ci)
     summary["ci_matrix"] = solver.ci_matrix

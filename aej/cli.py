@@ -25,6 +25,7 @@ import os
 import secrets
 import re
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -89,17 +90,24 @@ class _Progress:
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
 
     def building(self, name):
-        """A kernel is about to be compiled (seconds, once: it is cached)."""
+        """A kernel's build starts (seconds, once: it is cached)."""
         if not self.quiet:
             print(f"{self.label}: compiling kernel {name} ...", file=sys.stderr, flush=True)
 
-    def setup(self, figures):
-        """The method's setup is done: say what its kernels cost where they were built."""
+    def setup(self, figures, builds=()):
+        """The method's setup is done: say what its kernels cost where they were built, and
+        which still build while its points run interpreted."""
         self.built = figures
-        if not self.quiet and figures["kernels_built"]:
-            print(f"{self.label}: compiled {figures['kernels_built']} kernel(s), "
-                  f"{figures['compile_s']:.1f} s of compiler time (cached for later runs)",
-                  file=sys.stderr)
+        if self.quiet or not figures["kernels_built"]:
+            return
+        waiting = [b.name for b in builds if not b.done()]
+        built = sum(b.seconds for b in builds if b.done() and b.seconds is not None)
+        done = figures["kernels_built"] - len(waiting)
+        parts = [f"compiled {done} kernel(s), {built:.1f} s of compiler time"] if done else []
+        if waiting:
+            parts.append(f"{len(waiting)} kernel(s) still compiling ({', '.join(waiting)}): "
+                         f"the points run interpreted (same results) until each is built")
+        print(f"{self.label}: {'; '.join(parts)} (cached for later runs)", file=sys.stderr)
 
     def __call__(self, count):
         if self.bar is not None:
@@ -112,6 +120,11 @@ class _Progress:
             state = "done" if result.complete else "STOPPED"
             setup = getattr(self, "built", None)
             extra = f", setup {setup['setup_s']:.2f} s" if setup else ""
+            summary = result.summary
+            if summary.get("kernels_built"):
+                building = summary.get("kernels_building", 0)
+                extra += (f", {summary['compile_s']:.1f} s of compiler time" +
+                          (f", {building} kernel(s) still compiling" if building else ""))
             print(f"{self.label}: {result.solved}/{len(result.targets)} points in "
                   f"{result.elapsed_s:.2f} s{extra} ({state})", file=sys.stderr)
 
@@ -234,14 +247,38 @@ def _prebuild(task, model, methods, quiet):
         kernel_compile.ON_BUILD = lambda name: print(f"{task.name}: compiling kernel {name} ...",
                                                      file=sys.stderr)
     try:
-        kernel_compile.prebuild(functions, task.settings.compile)
+        kernel_compile.prebuild(functions, task.settings.compile, task.settings.compile_wait)
     finally:
         kernel_compile.ON_BUILD = None
 
 
+def _finish_builds(quiet):
+    """The kernel builds still running once every run is written finish before aej-run
+    exits, so that the next run starts compiled; an interrupt stops them (the runs are
+    written: a later run builds them)."""
+    left = kernel_compile.pending()
+    if not left:
+        return
+    if not quiet:
+        print(f"aej-run: every run is written; finishing {len(left)} kernel build(s) for later "
+              f"runs ({', '.join(b.name for b in left)}; Ctrl-C skips them)", file=sys.stderr)
+    started = time.perf_counter()
+    try:
+        kernel_compile.wait_all(left)
+    except KeyboardInterrupt:
+        print("aej-run: kernel builds stopped; a later run builds them", file=sys.stderr)
+        return
+    if not quiet:
+        print(f"aej-run: kernels built and cached in {time.perf_counter() - started:.1f} s more",
+              file=sys.stderr)
+
+
 def _run_task_quietly(task_path, methods, out_dir, figures, generated):
-    """A task as one Dask job: outputs written by the worker, the table returned."""
-    return run_task(Path(task_path), methods, Path(out_dir), figures, True, generated)
+    """A task as one Dask job: outputs written by the worker, the table returned (the
+    worker's kernel builds finished first)."""
+    outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated)
+    kernel_compile.wait_all(kernel_compile.pending())
+    return outcome
 
 
 def _plots(task, result, run_dir):
@@ -354,6 +391,7 @@ def run_main(argv):
             return signals.exit_code()
         if any(not s["complete"] for s in summaries) and not args.allow_incomplete:
             code = 1
+    _finish_builds(args.quiet)
     return code
 
 
@@ -510,6 +548,8 @@ def main(argv=None):
         print("aej-run: interrupted; the runs solved so far are written" if _WRITTEN else
               "aej-run: interrupted before anything was solved", file=sys.stderr)
         return signals.exit_code()
+    finally:
+        kernel_compile.stop_builds()        # after an error or an interrupt: none left running
 
 
 if __name__ == "__main__":

@@ -83,7 +83,11 @@ def circle_task(model, method):
     centre = list(map(float, tip))
     return aej.Task(model, path={"kind": "circle", "center": centre, "radius": RADIUS,
                                  "laps": LAPS, "points": LAPS * PER_LAP + 1},
-                    solver={"method": method, **({"adaptive": ADAPTIVE} if ADAPTIVE else {})})
+                    # The kernels built before the first point: the time per point is the
+                    # compiled kernels' (the first run on an empty cache counts the compiler
+                    # apart, compile_s).
+                    solver={"method": method, "compile_wait": True,
+                            **({"adaptive": ADAPTIVE} if ADAPTIVE else {})})
 
 
 def lap_drift(result, period):

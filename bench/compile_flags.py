@@ -25,7 +25,8 @@ def main(levels, repeats):
     print("| task | method | level | kernels built | compile s | us/point (median) |")
     print("|---|---|---|---|---|---|")
     for name, methods in CASES:
-        task = aej.load_task(ROOT / "tasks" / f"{name}.yaml")
+        # The kernels built before the first point (their compiler time is the setup's).
+        task = aej.load_task(ROOT / "tasks" / f"{name}.yaml").with_settings(compile_wait=True)
         for method in methods.split(","):
             for level in levels:
                 kernel_compile.CFLAGS = (level, "-fPIC", "-shared")

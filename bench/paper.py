@@ -87,6 +87,12 @@ def second_warm_start(t):
     return t.with_settings(method_options=options)
 
 
+def warm(t, method):
+    """One run with the kernels built before its first point (``compile_wait``): the runs
+    timed after it find them in the cache, and none of their points runs interpreted."""
+    aej.solve(t.with_settings(compile_wait=True), method)
+
+
 def timed(t, method, repeats, start=None):
     """(result of the last run, median seconds per solved point)."""
     start = start or aej.start_posture(t)
@@ -126,7 +132,7 @@ def paper_tables(repeats, quick):
                          None))
         results = []
         for label, method, t, count, paper in runs:
-            aej.solve(t, method) if method != "optimal" else None   # build kernels first
+            warm(t, method) if method != "optimal" else None
             result, per_point = timed(t, method, count)
             results.append((label, method, result, per_point, paper))
         for mode, change in MODES:
@@ -368,7 +374,7 @@ def cost(paper_rows, repeats):
         for label, method, variant in (("adaptive", "adaptive", t),
                                        ("search", "adaptive", searching(t)),
                                        ("pinv", "pinv", t)):
-            aej.solve(variant, method)
+            warm(variant, method)
             runs[label] = timed(variant, method, repeats)
         (a, ta), (b, tb), (p, tp) = runs["adaptive"], runs["search"], runs["pinv"]
         print(f"| {path.stem} | {t.model().p} | {ta * 1e6:.1f} ({a.gci:.3f}) | {tb * 1e6:.1f} "
@@ -384,7 +390,7 @@ def side_by_side(t, methods, rounds):
     """Each method run once a round, back to back, so that both see the same machine:
     ((result, median s/point) per method, the per-round ratios of the second to the first)."""
     for method in methods:
-        aej.solve(t, method)                      # kernels built before any timing
+        warm(t, method)
     start = aej.start_posture(t)
     times = {method: [] for method in methods}
     results = {}
@@ -416,7 +422,7 @@ def steering_table(repeats):
     for name in STEERING_TASKS:
         for measure, speed in STEERING:
             t = steered_by(measure, speed)(task(name))
-            aej.solve(t, "adaptive")
+            warm(t, "adaptive")
             result, per_point = timed(t, "adaptive", repeats)
             d, settled = drift(result)
             steps = np.abs(np.diff(result.joints, axis=0)).max()
@@ -461,7 +467,7 @@ def scaling(repeats, sizes, points):
         t = aej.Task(model, targets=circle(center, 0.3, 1, points, (0, 1)),
                      initial=dict(zip(model.joints[:-2], home[:-2])))
         for variant, method in ((t, "adaptive"), (searching(t), "adaptive"), (t, "pinv")):
-            aej.solve(variant, method)
+            warm(variant, method)
         a, ta = timed(t, "adaptive", repeats)
         b, tb = timed(searching(t), "adaptive", repeats)
         _, tp = timed(t, "pinv", repeats)

@@ -11,24 +11,24 @@ forward:
   px: l*cos(q1) + l*cos(q1 + q2) + l*cos(q1 + q2 + q3) + l*cos(q1 + q2 + q3 + q4) + l*cos(q1 + q2 + q3 + q4 + q5) + l*cos(q1 + q2 + q3 + q4 + q5 + q6) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18 + q19) + l*cos(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18 + q19 + q20)
   py: l*sin(q1) + l*sin(q1 + q2) + l*sin(q1 + q2 + q3) + l*sin(q1 + q2 + q3 + q4) + l*sin(q1 + q2 + q3 + q4 + q5) + l*sin(q1 + q2 + q3 + q4 + q5 + q6) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18 + q19) + l*sin(q1 + q2 + q3 + q4 + q5 + q6 + q7 + q8 + q9 + q10 + q11 + q12 + q13 + q14 + q15 + q16 + q17 + q18 + q19 + q20)
 constraints:
-  - q1 + f1*q3**2/2
-  - q2 + f2*q4**2/2
-  - q3 + f3*q5**2/2
-  - q4 + f4*q6**2/2
-  - q5 + f5*q7**2/2
-  - q6 + f6*q8**2/2
-  - q7 + f7*q9**2/2
-  - q8 + f8*q10**2/2
-  - q9 + f9*q11**2/2
-  - q10 + f10*q12**2/2
-  - q11 + f11*q13**2/2
-  - q12 + f12*q14**2/2
-  - q13 + f13*q15**2/2
-  - q14 + f14*q16**2/2
-  - q15 + f15*q17**2/2
-  - q16 + f16*q18**2/2
-  - q17 + f17*q19**2/2
-  - q18 + f18*q20**2/2
+  - q1 + f1*q3
+  - q2 + f2*q4
+  - q3 + f3*q5
+  - q4 + f4*q6
+  - q5 + f5*q7
+  - q6 + f6*q8
+  - q7 + f7*q9
+  - q8 + f8*q10
+  - q9 + f9*q11
+  - q10 + f10*q12
+  - q11 + f11*q13
+  - q12 + f12*q14
+  - q13 + f13*q15
+  - q14 + f14*q16
+  - q15 + f15*q17
+  - q16 + f16*q18
+  - q17 + f17*q19
+  - q18 + f18*q20
 coefficients:
   f1: {range: [-4, 4], step: 0.5, fixed: 1}
   f2: {range: [-4, 4], step: 0.5, fixed: 1}

@@ -11,10 +11,10 @@ forward:
   px: l*cos(q1) + l*cos(q1 + q2) + l*cos(q1 + q2 + q3) + l*cos(q1 + q2 + q3 + q4) + l*cos(q1 + q2 + q3 + q4 + q5) + l*cos(q1 + q2 + q3 + q4 + q5 + q6)
   py: l*sin(q1) + l*sin(q1 + q2) + l*sin(q1 + q2 + q3) + l*sin(q1 + q2 + q3 + q4) + l*sin(q1 + q2 + q3 + q4 + q5) + l*sin(q1 + q2 + q3 + q4 + q5 + q6)
 constraints:
-  - q1 + f1*q3**2/2
-  - q2 + f2*q4**2/2
-  - q3 + f3*q5**2/2
-  - q4 + f4*q6**2/2
+  - q1 + f1*q3
+  - q2 + f2*q4
+  - q3 + f3*q5
+  - q4 + f4*q6
 coefficients:
   f1: {range: [-4, 4], step: 0.5, fixed: 1}
   f2: {range: [-4, 4], step: 0.5, fixed: 1}

@@ -70,9 +70,11 @@ def test_fallback_recovers_a_point_the_first_choice_cannot_reach(model):
 
 
 def test_compiled_and_interpreted_kernels_agree(model, compiled):
+    """The compiled library and the interpreted kernel evaluate the same shared form of the
+    point function: the same numbers, to the last bit."""
     _, targets, q0 = _paper(model, "paper_test1")
     point = extended_jacobian_point(model, 1e-10, 6, 2, 6, 3, 2, 1e-3)
-    native = PointKernels(point, 64, compile=True)
+    native = PointKernels(point, 64, compile=True, wait=True)
     interpreted = PointKernels(point, 64, compile=False)
     assert native.compiled and not interpreted.compiled
     f = np.array([0.5, -1.0])
@@ -81,12 +83,53 @@ def test_compiled_and_interpreted_kernels_agree(model, compiled):
     b = interpreted.run(interpreted.chunk, q0, f, x, targets[:64])
     assert list(a) == list(b)
     for name in a:
-        np.testing.assert_allclose(a[name], b[name], rtol=1e-9, atol=1e-12)
-    fast = follow(model, make_method("adaptive", model, SETTINGS), targets[:300], q0)
+        np.testing.assert_array_equal(a[name], b[name])
+    waited = dataclasses.replace(SETTINGS, compile_wait=True)
+    fast = follow(model, make_method("adaptive", model, waited), targets[:300], q0)
     slow_settings = dataclasses.replace(SETTINGS, compile=False)
     slow = follow(model, make_method("adaptive", model, slow_settings), targets[:300], q0)
-    np.testing.assert_allclose(np.array(fast.q), np.array(slow.q), atol=1e-8)
-    assert np.mean(fast.ci) == pytest.approx(np.mean(slow.ci), abs=1e-9)
+    np.testing.assert_array_equal(np.array(fast.q), np.array(slow.q))
+    np.testing.assert_array_equal(fast.ci, slow.ci)
+
+
+def test_a_run_takes_its_compiled_kernels_as_they_are_built(model, compiled, tmp_path,
+                                                            monkeypatch):
+    """On an empty cache the points run interpreted while the kernels build, and each kernel
+    moves to its library at the first call after its build: the run's joints are those of a
+    run interpreted throughout, bit for bit, and its kernels end compiled."""
+    from aej.kernels import compile as kernel_compile
+
+    monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
+    _, targets, q0 = _paper(model, "paper_test1")
+    point = extended_jacobian_point(model, 1e-10, 6, 2, 6, 3, 2, 1e-3)
+    kernels = PointKernels(point, 16, compile=True)
+    assert not kernels.compiled and kernel_compile.pending()     # building, not waited for
+    f, x = np.array([0.5, -1.0]), model.task_position(q0)
+    before = kernels.run(kernels.chunk, q0, f, x, targets[:16])
+    kernel_compile.wait_all(kernel_compile.pending())
+    after = kernels.run(kernels.chunk, q0, f, x, targets[:16])
+    assert kernels.compiled and not kernel_compile.pending()
+    for name in before:
+        np.testing.assert_array_equal(before[name], after[name])
+    method = make_method("adaptive", model, SETTINGS)
+    building = kernel_compile.pending()
+    assert building and not method.compiled
+    solved = []
+
+    def progress(count):               # the builds finish a third of the way along
+        solved.append(count)
+        if sum(solved) >= 400:
+            kernel_compile.wait_all(building)
+
+    run = follow(model, method, targets[:1200], q0, progress)
+    assert method.compiled and run.complete
+    interpreted = follow(model, make_method("adaptive", model,
+                                            dataclasses.replace(SETTINGS, compile=False)),
+                         targets[:1200], q0)
+    np.testing.assert_array_equal(np.array(run.q), np.array(interpreted.q))
+    np.testing.assert_array_equal(run.ci, interpreted.ci)
+    rerun = make_method("adaptive", model, SETTINGS)
+    assert rerun.compiled and not kernel_compile.pending()      # the cache holds them now
 
 
 def test_compiled_fixed_matches_plain_rmc(model):
@@ -153,14 +196,17 @@ def test_chunk_span_shrinks_after_a_cut_and_doubles_back():
 
 
 def test_results_do_not_depend_on_the_chunk(model):
+    # The task's own steering (the package default, the extended measure at speed 1, loses
+    # the rectangle at points 1287-1446 from 2 to 3 of 10 starts moved by 1e-9 rad).
     task, targets, q0 = _paper(model, "paper_test1")
     runs = []
     for chunk in (64, 5):
-        options = dataclasses.replace(AdaptiveOptions(), chunk=chunk)
+        options = dataclasses.replace(task.settings.options_for(Adaptive), chunk=chunk,
+                                      unroll=3)
         runs.append(follow(model, Adaptive(model, task.settings, options), targets, q0))
     a, b = runs
     assert a.complete and b.complete
-    assert max(a.iterations) > AdaptiveOptions().unroll     # some calls were cut short
+    assert max(a.iterations) > 3                            # some calls were cut short
     assert np.array_equal(a.q, b.q) and np.array_equal(a.f, b.f)
 
 

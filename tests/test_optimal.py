@@ -267,14 +267,16 @@ def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(
                                                                                  monkeypatch):
     """From (0.5, -1) on six laps of 100 points, the transient onto the periodic path once had
     no solution IPOPT found from its warm-start initialization (the cold one, the transient's
-    now, finds it). Made to fail, the whole task is solved as one program instead."""
-    from aej.methods.optimal import Optimal
+    now, finds one: solved, or stalled at a feasible point, which is kept). Made to fail, the
+    whole task is solved as one program instead."""
+    from aej.methods.optimal import SOLVED, Optimal
 
     laps = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 6, "points": 601}
     task = aej.Task(model, path=laps, initial={"d1": 0.5, "d4": -1.0})
     staged = aej.solve(task, "optimal")
     assert staged.complete, staged.failure
-    assert staged.summary["optimal"]["transient_path"]["status"] == "Solve_Succeeded"
+    assert staged.summary["optimal"]["transient_path"]["status"] in SOLVED
+    assert "staged" not in staged.summary["optimal"]        # the staged programs were kept
     assert staged.gci >= staged.summary["optimal"]["warm_start_gci"] - 1e-6
     program = Optimal._program
 

@@ -103,7 +103,7 @@ def test_the_summary_counts_the_setup_apart_from_the_points(compiled):
                                        "laps": 1, "points": 30}, initial={"q1": 3.3})
     summary = aej.solve(task, "pinv").summary
     assert summary["kernels_built"] + summary["kernels_cached"] >= 1
-    assert summary["setup_s"] >= summary["compile_s"] >= 0.0
+    assert summary["compile_s"] >= 0.0 and summary["kernels_building"] <= summary["kernels_built"]
     assert summary["time_per_point_s"] * summary["solved_points"] <= summary["elapsed_s"] + 1e-12
 
 
@@ -121,6 +121,7 @@ def test_kernels_built_side_by_side_are_counted_for_the_run_that_loads_them(comp
     before = dict(kernel_compile.STATS)
     kernel_compile.prebuild(functions)
     assert kernel_compile.STATS == before             # counted where they are loaded
+    assert not kernel_compile.pending()               # prebuild waits by default
     loaded = [kernel_compile.compile_function(fn) for fn in functions]
     assert all(compiled for _, compiled in loaded)
     assert kernel_compile.STATS["built"] - before["built"] == 3

@@ -29,26 +29,39 @@ class Kernel:
         self.function = function
         self.name = function.name()
         self.output_names = function.name_out()
-        self._buffer, self._evaluate = function.buffer()
+        # Asked before each call where a compiled form of the function is being built
+        # (``aej.kernels.bundle``): it rebinds the kernel once the library is loaded.
+        self.upgrade = None
         self.inputs = []
         for i in range(function.n_in()):
             if function.nnz_in(i) != function.numel_in(i):
                 raise ValueError(f"{self.name}: input {i} must be dense")
-            array = np.zeros(function.numel_in(i))
-            self._buffer.set_arg(i, memoryview(array))
-            self.inputs.append(array)
-        self.outputs = []
+            self.inputs.append(np.zeros(function.numel_in(i)))
+        self.outputs, self._flat = [], []
         for i in range(function.n_out()):
             rows, cols = function.size_out(i)
             if function.nnz_out(i) != rows * cols:
                 raise ValueError(f"{self.name}: output {i} must be dense")
             flat = np.zeros(rows * cols)
-            self._buffer.set_res(i, memoryview(flat))
+            self._flat.append(flat)
             # CasADi stores column by column: view the flat buffer as (rows, cols).
             self.outputs.append(flat.reshape(cols, rows).T if cols > 1 else flat)
+        self.rebind(function)
+
+    def rebind(self, function):
+        """Evaluate ``function`` from now on: one of the same inputs and outputs (the
+        compiled library of the function the kernel was made with), into the same arrays."""
+        self.function = function
+        self._buffer, self._evaluate = function.buffer()
+        for i, array in enumerate(self.inputs):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, flat in enumerate(self._flat):
+            self._buffer.set_res(i, memoryview(flat))
 
     def __call__(self, *args):
         """Evaluate at ``args``; returns the output arrays (overwritten by the next call)."""
+        if self.upgrade is not None:
+            self.upgrade()
         for array, value in zip(self.inputs, args):
             if getattr(value, "ndim", 1) > 1:
                 value = value.ravel(order="F")  # CasADi's column-major layout

@@ -23,32 +23,98 @@ from __future__ import annotations
 import numpy as np
 
 from .buffer import Kernel
-from .compile import compile_function
+from .compile import kernel_function
 from .point import PSI_FLOOR, RESIDUAL_BOUND
 
 
 SPANS = (4, 8, 16, 32)
 
 
+class Swap:
+    """Moves the kernels made from one function to its compiled library once it is built:
+    asked before each of their calls (``Kernel.upgrade``), it rebinds every one of them, each
+    to its own form of the library (``derive``: the point itself, a chain of it, ...), and
+    is asked no more. Interpreted and compiled kernels run the same operations
+    (``shared_form``), so the results do not depend on when this happens."""
+
+    def __init__(self, build, made):
+        self.build, self.made = build, made          # made: [(kernel, derive)]
+        self.compiled = False
+        for kernel, _ in made:
+            kernel.upgrade = self
+
+    def __call__(self):
+        native = self.build.function()
+        if native is None and not self.build.failed:
+            return                                   # still building
+        for kernel, derive in self.made:
+            kernel.upgrade = None
+            if native is not None:
+                kernel.rebind(derive(native))
+        self.compiled = native is not None
+
+
+class Compiled:
+    """Whether kernels made from one function run its compiled library: from the start
+    (cached or waited for), or since their ``Swap``."""
+
+    def __init__(self, now, swap):
+        self.now, self.swap = now, swap
+
+    @property
+    def compiled(self):
+        if self.swap is not None and not self.swap.compiled:
+            self.swap()                     # built since the last call: rebound now
+        return self.now or (self.swap is not None and self.swap.compiled)
+
+
+def kernel(function, compile=True, wait=False):
+    """(Kernel of ``function``, its ``Compiled``): the compiled library where the cache
+    holds it (or, with ``wait``, once built), else interpreted while it builds, then
+    compiled (``aej.kernels.compile.kernel_function``)."""
+    current, compiled, build = kernel_function(function, compile, wait)
+    made = Kernel(current)
+    swap = Swap(build, [(made, lambda native: native)]) if build is not None else None
+    return made, Compiled(compiled, swap)
+
+
 class PointKernels:
-    def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3):
+    def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3,
+                 wait=False):
         self.chunk_size = chunk
-        self.point, compiled_point = compile_function(point, compile)
-        self.single = Kernel(self.point)
+        current, compiled, build = kernel_function(point, compile, wait)
+        name = point.name()
+        made = []
+
+        def chained(span):
+            return lambda fn: fn.mapaccum(f"{name}_chain_{span}", span, accumulate)
+
+        self.single = Kernel(current)
+        made.append((self.single, lambda fn: fn))
         self.spans = {}
         for span in sorted({s for s in SPANS if s < chunk} | {chunk}):
-            self.spans[span] = Kernel(self.point.mapaccum(f"{point.name()}_chain_{span}", span,
-                                                          accumulate))
+            self.spans[span] = Kernel(chained(span)(current))
+            made.append((self.spans[span], chained(span)))
         self.chunk = self.spans[chunk]
         self.look_all, self.look_count = None, 0
         if lookahead:
-            # The compiled point chained over the lookahead, every candidate in one call on
-            # two threads: the same results, and no second compilation of the same code.
-            look = self.point.mapaccum(f"{point.name()}_look", lookahead, accumulate)
+            # The point chained over the lookahead, every candidate in one call on two
+            # threads: the same results, and no second compilation of the same code.
+            def look(fn):
+                return fn.mapaccum(f"{name}_look", lookahead, accumulate).map(
+                    lookahead_count, "thread", 2)
             self.look_count = lookahead_count
-            self.look_all = Kernel(look.map(lookahead_count, "thread", 2))
-        self.compiled = compiled_point
+            self.look_all = Kernel(look(current))
+            made.append((self.look_all, look))
+        swap = Swap(build, made) if build is not None else None
+        self.state = Compiled(compiled, swap)
         self.output_names = self.single.output_names
+
+    @property
+    def compiled(self):
+        """Whether the kernels run the compiled library (from the start, or since it was
+        built while the first points ran interpreted)."""
+        return self.state.compiled
 
     def chain_size(self, count):
         """The length of the shortest chained kernel of at least ``count`` points."""

@@ -32,7 +32,7 @@ import tempfile
 import time
 import warnings
 import weakref
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import CancelledError, ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
@@ -126,8 +126,7 @@ def _load(name, data):
         os.rmdir(folder)
 
 
-_RUNNING = set()      # compiler processes running now (prebuild runs several)
-_PREBUILT = {}        # library -> compiler seconds: built by prebuild, not loaded yet
+_RUNNING = set()      # compiler processes running now (one per core at most)
 
 
 def _kill(process):
@@ -163,7 +162,7 @@ def _run_compiler(command, timeout=None):
 
 
 def _build(cc, name, source, directory, library):
-    """Compile ``source`` into ``library`` and record its digest; its bytes."""
+    """Compile the C ``source`` into ``library`` and record its digest; its bytes."""
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as work:
         c_file = Path(work, f"{name}.c")
@@ -181,97 +180,226 @@ def _wanted(enabled):
 
 
 _SOURCES = weakref.WeakKeyDictionary()     # function -> (name, C source)
+_SHARED = weakref.WeakKeyDictionary()      # function -> its form with shared subexpressions
+# Part of each library's cache key: how its C is written from the function's (``shared_form``).
+BUILD_FORM = "cse"
+
+
+def _generate(function):
+    """The C source of ``function`` (CasADi's code generator)."""
+    name = function.name()
+    with tempfile.TemporaryDirectory() as work:
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        generator.add(function)
+        generator.generate(work + os.sep)
+        return Path(work, f"{name}.c").read_bytes()
 
 
 def _source(function):
     """(name, C source, cache library path) of ``function``. The C code is generated once
-    per function object: ``prebuild`` and ``compile_function`` both ask for it."""
+    per function object: ``prebuild`` and ``kernel_function`` both ask for it. The library
+    is named by the digest of this source, the flags and ``BUILD_FORM``."""
     if function not in _SOURCES:
-        name = function.name()
-        with tempfile.TemporaryDirectory() as work:
-            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            generator.add(function)
-            generator.generate(work + os.sep)
-            source = Path(work, f"{name}.c").read_bytes()
-        _SOURCES[function] = (name, source)
+        _SOURCES[function] = (function.name(), _generate(function))
     name, source = _SOURCES[function]
-    digest = _digest(source + " ".join(CFLAGS).encode())[:24]
+    digest = _digest(source + " ".join(CFLAGS + (BUILD_FORM,)).encode())[:24]
     return name, source, _trusted_dir() / f"{name}-{digest}.so"
 
 
-def prebuild(functions, enabled=True):
-    """Build the libraries of ``functions`` that the cache does not hold, side by side (one
-    compiler process per core), so that ``compile_function`` then loads each from the cache.
-    A method's kernels are independent C files: on two cores its first run waits for the
-    longest build, not for the sum. A build that fails here is left to ``compile_function``,
-    which says why; an interrupt stops every compiler at once."""
+def shared_form(function):
+    """``function`` with its common subexpressions shared (CasADi's ``cse``), where it is an
+    SX function: what a kernel evaluates, compiled or interpreted. A third fewer operations
+    in a 7-joint arm's steered point, so less for the compiler and for every call; and the
+    compiled library and the interpreted function run the same operations in the same
+    order, so a run that takes the compiled kernel halfway gets the results it would have
+    got with either throughout."""
+    if not function.is_a("SXFunction"):
+        return function
+    if function not in _SHARED:
+        _SHARED[function] = ca.Function(function.name(), function.sx_in(),
+                                        function.call(function.sx_in()), function.name_in(),
+                                        function.name_out(), {"cse": True})
+    return _SHARED[function]
+
+
+_POOL = []            # the compiler threads' executor, made at the first build
+_BUILDS = {}          # library -> its Build in this process
+CLAIMED = []          # every Build a kernel took, in order (``aej.api`` counts a run's share)
+
+
+def _pool():
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(max_workers=os.cpu_count() or 1,
+                                        thread_name_prefix="aej-compiler"))
+    return _POOL[0]
+
+
+class Build:
+    """A kernel's library compiled on a compiler thread (one per core), the C written
+    beforehand in the calling thread. ``function()`` loads the library once it is built
+    (in the calling thread: CasADi is called from that thread only)."""
+
+    def __init__(self, cc, name, source, library):
+        self.name, self.library = name, library
+        self.seconds = None             # the compiler's time, once built
+        self.claimed = False            # taken by a kernel (counted as built for its run)
+        self.failed = False
+        self._loaded = None
+        if ON_BUILD is not None:
+            ON_BUILD(name)
+        self._future = _pool().submit(self._compile, cc, source)
+
+    def _compile(self, cc, source):
+        if _STOPPING:
+            raise subprocess.SubprocessError("kernel builds stopped")
+        started = time.perf_counter()
+        data = _build(cc, self.name, source, self.library.parent, self.library)
+        self.seconds = time.perf_counter() - started
+        return data
+
+    def done(self):
+        return self._future.done()
+
+    def wait(self):
+        """Until the compiler is done (an interrupt stops every compiler, and is raised)."""
+        wait_all([self])
+
+    def function(self):
+        """The library's function once built and loaded; None while it builds, or where the
+        build failed (said once, as a warning: the kernel stays interpreted). The compiler's
+        time counts in ``STATS`` when the library is first loaded."""
+        if self._loaded is not None or self.failed or not self._future.done():
+            return self._loaded
+        try:
+            self._loaded = _load(self.name, self._future.result())
+        except (CancelledError, OSError, subprocess.SubprocessError, RuntimeError) as exc:
+            self.failed = True
+            detail = (getattr(exc, "stderr", b"") or b"").decode("utf-8", "replace")
+            warnings.warn(f"compiling {self.name} failed ({type(exc).__name__}"
+                          f"{': ' + detail.splitlines()[0][:120] if detail else ''}); using "
+                          f"interpreted CasADi evaluation", stacklevel=3)
+        else:
+            STATS["build_s"] += self.seconds
+        return self._loaded
+
+
+def wait_all(builds):
+    """Until every build of ``builds`` is done; an interrupt stops every compiler at once
+    and is raised."""
+    try:
+        for build in builds:
+            try:
+                build._future.result()
+            except (CancelledError, OSError, subprocess.SubprocessError):
+                continue                    # said where the kernel takes it (Build.function)
+    except BaseException:
+        _stop_compilers()
+        raise
+
+
+_STOPPING = []
+
+
+def stop_builds():
+    """Stop every build of this process: those waiting for a compiler thread never start,
+    the compilers running are killed (their kernels stay interpreted; a later run builds
+    them). For an interrupted or failed command: nothing of it outlives it."""
+    if not pending():
+        return
+    _STOPPING.append(True)
+    try:
+        for build in _BUILDS.values():
+            build._future.cancel()
+        _stop_compilers()
+        for library, build in list(_BUILDS.items()):
+            try:
+                build._future.result()
+            except (CancelledError, OSError, subprocess.SubprocessError):
+                build.failed = True             # interpreted, nothing said: it was stopped
+                del _BUILDS[library]
+    finally:
+        _STOPPING.clear()
+
+
+def pending():
+    """The builds of this process still running."""
+    return [build for build in _BUILDS.values() if not build.done()]
+
+
+def _start(cc, function):
+    """The Build of ``function``'s library: the one in flight in this process (or built and
+    not yet taken by a kernel), else a new one where the cache lacks it; None where the
+    cache holds it (a library built and taken is read from the cache like any other)."""
+    name, _, library = _source(function)
+    build = _BUILDS.get(library)
+    if build is not None and not build.failed and not (build.claimed and build.done()):
+        return build
+    if _checked_bytes(library) is not None:
+        return None
+    build = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library)
+    return build
+
+
+def prebuild(functions, enabled=True, wait=True):
+    """Start building the libraries of ``functions`` that the cache does not hold, side by
+    side (one compiler per core), the longest (by their C) first: on two cores the steered
+    and closing points of a 7-joint arm build together, the small kernels after. With
+    ``wait``, until they are built; the kernels then load them from the cache. An interrupt
+    stops every compiler at once."""
     cc = compiler() if _wanted(enabled) else None
     if cc is None:
         return
-    jobs = []
-    for function in functions:
-        name, source, library = _source(function)
-        if _checked_bytes(library) is None and all(library != job[2] for job in jobs):
-            jobs.append((name, source, library))
-    if len(jobs) < 2:
-        return               # nothing to do side by side: compile_function builds it
-    for name, _, _ in jobs:
-        if ON_BUILD is not None:
-            ON_BUILD(name)
-
-    def build(name, source, library):
-        started = time.perf_counter()
-        _build(cc, name, source, library.parent, library)
-        return time.perf_counter() - started
-
-    with ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-        futures = [(library, pool.submit(build, name, source, library))
-                   for name, source, library in jobs]
-        try:
-            for library, future in futures:
-                try:
-                    # Counted where compile_function loads it: a run's setup counts the
-                    # kernels built for it, and their compiler time.
-                    _PREBUILT[library] = future.result()
-                except (OSError, subprocess.SubprocessError):
-                    continue
-        except BaseException:
-            _stop_compilers()
-            raise
+    functions = sorted(functions, key=lambda fn: -len(_source(fn)[1]))
+    builds = [build for build in (_start(cc, fn) for fn in functions) if build is not None]
+    if wait:
+        wait_all(builds)
 
 
-def compile_function(function, enabled=True):
-    """(function, compiled): a native build of ``function``, or ``function`` itself."""
+def kernel_function(function, enabled=True, wait=False):
+    """(function, compiled, build): what a kernel evaluates now, whether it is the compiled
+    library, and the Build whose library it takes once built (None where there is nothing
+    to wait for).
+
+    The compiled library where the cache holds it or, with ``wait``, once built; else the
+    function's ``shared_form``, interpreted, while its library builds on a compiler thread
+    (the points never wait for the compiler). Interpreted throughout where compiling is
+    off (``enabled``, ``AEJ_COMPILE=0``) or no C compiler is found."""
     if not _wanted(enabled):
-        return function, False
+        return shared_form(function), False, None
     cc = compiler()
     if cc is None:
         warnings.warn("no C compiler found; using interpreted CasADi evaluation", stacklevel=2)
-        return function, False
-    name, source, library = _source(function)
-    directory = library.parent
-    data = _checked_bytes(library)
-    for attempt in range(2):
-        try:
-            if data is None:
-                if ON_BUILD is not None:
-                    ON_BUILD(name)
-                started = time.perf_counter()
-                data = _build(cc, name, source, directory, library)
-                STATS["built"] += 1
-                STATS["build_s"] += time.perf_counter() - started
-            elif library in _PREBUILT:
-                STATS["built"] += 1             # built by prebuild, counted here
-                STATS["build_s"] += _PREBUILT.pop(library)
-            else:
+        return shared_form(function), False, None
+    for _ in range(2):
+        build = _start(cc, function)
+        if build is None:
+            name, _, library = _source(function)
+            data = _checked_bytes(library)
+            if data is not None:
+                try:
+                    loaded = _load(name, data)
+                except RuntimeError:
+                    # Bytes CasADi cannot use: built afresh, once.
+                    library.with_name(library.name + ".sha256").unlink(missing_ok=True)
+                    continue
                 STATS["cached"] += 1
-            return _load(name, data), True
-        except (OSError, subprocess.SubprocessError) as exc:
-            detail = (getattr(exc, "stderr", b"") or b"").decode("utf-8", "replace")
-            warnings.warn(f"compiling {name} failed ({type(exc).__name__}"
-                          f"{': ' + detail.splitlines()[0][:120] if detail else ''}); using "
-                          f"interpreted CasADi evaluation", stacklevel=2)
-            return function, False
-        except RuntimeError:
-            data = None          # loaded bytes CasADi cannot use: build afresh, once
-    return function, False
+                return loaded, True, None
+            continue                     # removed since: built afresh
+        if not build.claimed:
+            build.claimed = True
+            STATS["built"] += 1
+            CLAIMED.append(build)
+        if wait:
+            build.wait()
+        loaded = build.function()
+        if loaded is not None:
+            return loaded, True, None
+        return shared_form(function), False, (None if build.failed else build)
+    return shared_form(function), False, None
+
+
+def compile_function(function, enabled=True):
+    """(function, compiled): a native build of ``function`` (built now where the cache lacks
+    it), or its interpreted ``shared_form``."""
+    native, compiled, _ = kernel_function(function, enabled, wait=True)
+    return native, compiled

@@ -20,8 +20,9 @@ import numpy as np
 from ..errors import PointFailure
 from ..grid import NEAR_SINGULAR_CI, best_ci_at, coefficient_grid, sampled_box
 from ..kernels.buffer import Kernel
-from ..kernels.bundle import PointKernels, accepted, accepted_mask, accepted_prefix, healthy
-from ..kernels.compile import compile_function, prebuild
+from ..kernels.bundle import (PointKernels, accepted, accepted_mask, accepted_prefix, healthy,
+                             kernel)
+from ..kernels.compile import prebuild
 from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_function,
                              STEER_MEASURES)
 from ..kernels.symbolic import conditioning_size
@@ -176,31 +177,38 @@ class AdaptiveCommon(BatchedMethod):
         o = self.options = options or settings.options_for(type(self))
         self._setup(o)
         # Every kernel's function first, built side by side where the cache lacks them (on
-        # two cores a first run waits for the longest build, not for the sum).
+        # two cores the longest two at once), while the points run interpreted (or before the
+        # first point, with compile_wait).
         point, psi, levels, closing = self._functions()
         locks = levels is not None
-        prebuild([fn for fn in (point, psi, levels, closing) if fn is not None], settings.compile)
+        wait = settings.compile_wait
+        prebuild([fn for fn in (point, psi, levels, closing) if fn is not None], settings.compile,
+                 wait)
         self.kernels = PointKernels(point, o.chunk, settings.compile, self._lookahead_length(),
-                                    o.lookahead_candidates + 1)
+                                    o.lookahead_candidates + 1, wait=wait)
         # A point that needs more than one call goes on with its coefficients and level held
         # (interpreted: it runs only for such points).
         final_steps, proximal = self._held_steps()
         self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold,
                                         final_steps, o.newton_limit, proximal))
-        psi, compiled = compile_function(psi, settings.compile)
-        self.psi = Kernel(psi)
-        self.compiled = self.kernels.compiled and compiled
+        self.psi, psi_state = kernel(psi, settings.compile, wait)
+        self._states = [self.kernels.state, psi_state]
         self.levels = self.closer = None
         if locks:
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
-            self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2)
-            self.compiled = self.compiled and self.levels.compiled
+            self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2, wait=wait)
+            self._states.append(self.levels.state)
             if closing is not None:
-                # The closing's kernels, built with the others (not when a run first closes:
-                # no point of a run waits for its compilation).
-                self.closer = PointKernels(closing, o.chunk, settings.compile)
-                self.compiled = self.compiled and self.closer.compiled
+                # The closing's kernels, built with the others (not when a run first closes).
+                self.closer = PointKernels(closing, o.chunk, settings.compile, wait=wait)
+                self._states.append(self.closer.state)
         self._reset()
+
+    @property
+    def compiled(self):
+        """Whether every kernel runs compiled (by the end of a run whose kernels were built
+        while its first points ran)."""
+        return all(state.compiled for state in self._states)
 
     def _setup(self, options):
         """What the kernels' functions depend on, set before they are built."""

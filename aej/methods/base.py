@@ -32,6 +32,9 @@ class SolverSettings:
                                  maximum=100_000)
     compile: bool = option(True, "build native kernels with the C compiler (else interpreted "
                                  "CasADi, same results)")
+    compile_wait: bool = option(False, "build the kernels the cache lacks before the first "
+                                       "point (else the points run interpreted, same results, "
+                                       "each kernel compiled from the call after its build)")
     ci_warning: float = option(0.0, "warn about points whose CI is below this (0: off)",
                                minimum=0.0, maximum=1.0)
     grid_step: float | None = option(None, "grid methods: one grid step for every coefficient "
@@ -110,9 +113,9 @@ class Method(ABC):
     @classmethod
     def kernel_functions(cls, model, settings: SolverSettings) -> list:
         """The CasADi functions this method compiles for ``model`` with ``settings`` (none by
-        default), built once and kept with the model: ``aej-run`` builds those of every
-        method of a run side by side before the first (``aej.kernels.compile.prebuild``),
-        and the method's own construction then loads them."""
+        default), built once and kept with the model: ``aej-run`` starts building those of
+        every method of a run side by side before the first (``aej.kernels.compile.prebuild``),
+        and the method's kernels then take each library as it is built."""
         return []
 
     @classmethod

@@ -50,7 +50,8 @@ class Baseline(BatchedMethod):
         super().__init__(model, settings)
         options = BatchOptions()
         point, = self.kernel_functions(model, settings)
-        self.kernels = PointKernels(point, options.chunk, settings.compile)
+        self.kernels = PointKernels(point, options.chunk, settings.compile,
+                                    wait=settings.compile_wait)
         if self.rule == "nullspace":
             # The secondary step belongs to a point's first iteration: a point that needs
             # more than one call goes on with the pseudoinverse steps alone (interpreted:

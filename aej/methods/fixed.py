@@ -57,7 +57,7 @@ class Fixed(BatchedMethod, ChoosingMethod):
         super().__init__(model, settings)
         o = self.options = settings.options_for(Fixed)
         point, = self.kernel_functions(model, settings)
-        self.kernels = PointKernels(point, o.chunk, settings.compile)
+        self.kernels = PointKernels(point, o.chunk, settings.compile, wait=settings.compile_wait)
         # Interpreted: it runs only for points that need more than one call.
         self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold))
         self.f = (model.fixed_coefficients() if coefficients is None
