@@ -39,7 +39,7 @@ def root():
 @pytest.fixture
 def compiled(monkeypatch):
     """Let this test build native kernels (into the session's temporary cache), at -O0: the
-    same IEEE arithmetic as the package's -O1 (no fast-math either way), in less time."""
+    same IEEE arithmetic as the package's -Og (no fast-math either way), in less time."""
     from aej.kernels import compile as kernel_compile
 
     monkeypatch.setenv("AEJ_COMPILE", "1")

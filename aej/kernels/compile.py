@@ -41,11 +41,13 @@ from ..atomic import write_text
 from ..errors import SpecError
 from ..files import read_regular
 
-# -O1: the kernels are CasADi's straight-line arithmetic, where -O2's further passes took
-# 35-55% more compile time; the time per point differed between the levels in both
-# directions from run to run, within the machine's noise (python bench/compile_flags.py:
-# the paper's circle, the 8R chain, the Panda pose task; docs/results/compile-flags.md).
-CFLAGS = ("-O1", "-fPIC", "-shared")
+# -Og: the kernels are CasADi's straight-line arithmetic, where -O1's further passes took
+# up to 2.6 times the compile time (a 7-joint arm's adaptive kernels: 24.9 s of compiler
+# against 13.3 s; the paper's: 8.1 s against 3.1 s) for a time per point within the machine's noise of -Og's on every case measured
+# side by side, and -O0's was 1.5-2 times -Og's (python bench/compile_flags.py: the paper's
+# circle, the 8R chain, the Panda pose task; docs/results/compile-flags.md). No level
+# changes the arithmetic (no fast-math, no contraction on x86-64): the same results.
+CFLAGS = ("-Og", "-fPIC", "-shared")
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time, each kernel's own (kernels built side by side count their sum);
 # ``aej.api`` reports a run's share of them as its setup.
@@ -342,14 +344,14 @@ def _start(cc, function):
 
 def prebuild(functions, enabled=True, wait=True):
     """Start building the libraries of ``functions`` that the cache does not hold, side by
-    side (one compiler per core), the longest (by their C) first: on two cores the steered
+    side (one compiler per core), the largest (by their operations) first: on two cores the steered
     and closing points of a 7-joint arm build together, the small kernels after. With
     ``wait``, until they are built; the kernels then load them from the cache. An interrupt
     stops every compiler at once."""
     cc = compiler() if _wanted(enabled) else None
     if cc is None:
         return
-    functions = sorted(functions, key=lambda fn: -len(_source(fn)[1]))
+    functions = sorted(functions, key=lambda fn: -fn.n_nodes())
     builds = [build for build in (_start(cc, fn) for fn in functions) if build is not None]
     if wait:
         wait_all(builds)
