@@ -229,7 +229,7 @@ def test_a_signal_keeps_what_was_solved(tmp_path, signum, code):
     # Signal it once it is well into the run (its own CPU time, not the wall clock: a loaded
     # machine may take longer to import and start).
     deadline = time.monotonic() + 120
-    while _cpu_seconds(child.pid) < 4.0 and time.monotonic() < deadline and child.poll() is None:
+    while _cpu_seconds(child.pid) < 2.5 and time.monotonic() < deadline and child.poll() is None:
         time.sleep(0.1)
     child.send_signal(signum)
     _, err = child.communicate(timeout=120)
