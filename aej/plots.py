@@ -10,12 +10,28 @@ command-line tools use these, and need no display.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .atomic import atomic_file
+from .model import Model
+
+
+class Run(Protocol):
+    """What the plots read of a run: the fields of an ``aej.Result`` (``aej.solve``'s, or
+    ``aej.load_result``'s with its ``robot`` model)."""
+
+    robot: Model                       # the robot's model
+    method: str                        # the method's name
+    targets: np.ndarray                # (N, m) the path's targets
+    joints: np.ndarray                 # (solved, n) the postures reached
+    coefficients: np.ndarray | None    # (solved, p) the coefficients used, None without
+    ci: np.ndarray                     # (solved,) the CI of the method's own matrix
+    solved: int                        # points solved
+    failure: dict | None               # where and why the run stopped, None if complete
 
 
 def _axes(ax, count=1, figsize=(8, 4), **kw):
@@ -48,7 +64,7 @@ def save(fig, path):
         fig.savefig(handle, dpi=110, format="png")
 
 
-def plot_joints(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:
+def plot_joints(result: Run, axes: Axes | np.ndarray | None = None) -> np.ndarray:
     """Joint variables along the path (Figs. 6-9, 14-17): one axes per joint.
 
     Args:
@@ -71,7 +87,7 @@ def plot_joints(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:
     return axes
 
 
-def plot_coefficients(result, axes: Axes | np.ndarray | None = None) -> np.ndarray:
+def plot_coefficients(result: Run, axes: Axes | np.ndarray | None = None) -> np.ndarray:
     """The coefficients chosen at each point (Figs. 11-12, 18-19): one axes per coefficient.
 
     Returns:
@@ -90,7 +106,7 @@ def plot_coefficients(result, axes: Axes | np.ndarray | None = None) -> np.ndarr
     return axes
 
 
-def plot_ci(result, ax: Axes | None = None) -> Axes:
+def plot_ci(result: Run, ax: Axes | None = None) -> Axes:
     """CI along the path, of the method's own matrix.
 
     Returns:
@@ -119,7 +135,7 @@ def path_plane(targets):
     return tuple(sorted(int(i) for i in order[:2]))
 
 
-def plot_ci_over_targets(result, ax: Axes | None = None) -> Axes:
+def plot_ci_over_targets(result: Run, ax: Axes | None = None) -> Axes:
     """CI at each target over the path's plane (``path_plane``; Fig. 10).
 
     Returns:
@@ -161,7 +177,7 @@ def workspace_samples(model, fixed, count=6000, seed=0, plane=(0, 1)):
     return np.array(points) if points else None
 
 
-def plot_path(result, ax: Axes | None = None, held: dict | None = None) -> Axes:
+def plot_path(result: Run, ax: Axes | None = None, held: dict | None = None) -> Axes:
     """The path over the workspace (Figs. 4-5, 13): targets and the positions reached.
 
     Args:
@@ -227,7 +243,7 @@ def plot_ci_map(names: list, axes_values: list, ci: np.ndarray, best, ax: Axes |
     return ax
 
 
-def plot_compare_ci(results: list, ax: Axes | None = None) -> Axes:
+def plot_compare_ci(results: list[Run], ax: Axes | None = None) -> Axes:
     """CI along the path for several runs, overlaid.
 
     Returns:
@@ -246,7 +262,7 @@ def plot_compare_ci(results: list, ax: Axes | None = None) -> Axes:
     return ax
 
 
-def run_figures(result, title, held=None):
+def run_figures(result: Run, title, held=None):
     """{file name: Figure} of one run: joints, CI, coefficients and path."""
     model = result.robot
     figures = {}
@@ -275,7 +291,7 @@ def run_figures(result, title, held=None):
     return figures
 
 
-def save_run_figures(result, directory, title, held=None):
+def save_run_figures(result: Run, directory, title, held=None):
     """Write ``run_figures`` into ``directory`` as PNG files; their file names."""
     names = []
     for name, fig in run_figures(result, title, held).items():

@@ -43,10 +43,11 @@ from ..files import read_regular
 
 # -Og: the kernels are CasADi's straight-line arithmetic, where -O1's further passes took
 # up to 2.6 times the compile time (a 7-joint arm's adaptive kernels: 24.9 s of compiler
-# against 13.3 s; the paper's: 8.1 s against 3.1 s) for a time per point within the machine's noise of -Og's on every case measured
-# side by side, and -O0's was 1.5-2 times -Og's (python bench/compile_flags.py: the paper's
-# circle, the 8R chain, the Panda pose task; docs/results/compile-flags.md). No level
-# changes the arithmetic (no fast-math, no contraction on x86-64): the same results.
+# against 13.3 s; the paper's: 8.1 s against 3.1 s) for a time per point within the
+# machine's noise of -Og's on every case measured side by side, and -O0's was 1.5-2 times
+# -Og's (python bench/compile_flags.py: the paper's circle, the 8R chain, the Panda pose
+# task; docs/results/compile-flags.md). No level changes the arithmetic (no fast-math, no
+# contraction on x86-64): the same results.
 CFLAGS = ("-Og", "-fPIC", "-shared")
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time, each kernel's own (kernels built side by side count their sum);
