@@ -75,12 +75,13 @@ import numpy as np
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
+from ..kernels.compile import compile_function, prebuild
 from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
                                 scaled_conditioning_matrix_sx, smooth_kci_sx)
 from ..options import option
 from ..rmc import step_within_limits
 from .adaptive import Adaptive, AdaptiveOptions, steering
-from .base import Method, PointResult
+from .base import Method, PointResult, kept_function
 from .adaptive_grid import AdaptiveGrid
 from .registry import register
 
@@ -173,6 +174,18 @@ def _point_function(model, task=False):
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
+def _kept_point(model):
+    """``_point_function`` of ``model``, built once (``kept_function``)."""
+    return kept_function(model, ("optimal", "point"),
+                         lambda: _point_function(model, steering(model, AdaptiveOptions()).task))
+
+
+def _kept_point_hessian(model):
+    """``_point_hessian`` of ``model``'s point, built once (``kept_function``)."""
+    return kept_function(model, ("optimal", "point_hessian"),
+                         lambda: _point_hessian(model, _kept_point(model)))
+
+
 def _point_hessian(model, point):
     """(q, f, x, c, lam) -> the Hessian in (q, f) of c mu + lam^T F(x, q), ``point``'s measure
     and closure: one variable column's block of the program's Lagrangian Hessian."""
@@ -243,14 +256,21 @@ class Optimal(Method):
 
     @classmethod
     def kernel_functions(cls, model, settings):
-        return Adaptive.kernel_functions(model, settings)     # its warm start's
+        # Its warm start's, and the point Hessian's, built side by side with them.
+        return Adaptive.kernel_functions(model, settings) + [_kept_point_hessian(model)]
 
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        self.point = _point_function(model, steering(model, AdaptiveOptions()).task)
-        self.point_hessian = _point_hessian(model, self.point)
+        self.point = _kept_point(model)
+        # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
+        # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
+        # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
+        # first program waits for it (``_hessian``).
+        self._point_hessian = _kept_point_hessian(model)
+        prebuild([self._point_hessian], settings.compile, wait=False)
+        self.point_hessian = None
         self.solution = None
         self.failure_reason = None
         self.stats = {}
@@ -602,6 +622,8 @@ class Optimal(Method):
         Q, F = X[:n, :], X[n:, :]
         targets = ca.DM(self.targets[latest].T)
         scale = -lam_f * ca.DM(weight).T / weight.sum()
+        if self.point_hessian is None:
+            self.point_hessian = compile_function(self._point_hessian, self.settings.compile)[0]
         blocks = self.point_hessian.map(V)(Q, F, targets, scale,
                                            ca.reshape(lam_g[:m * V], m, V))
         sp = ca.diagcat(*[self.point_hessian.sparsity_out(0)] * V)
