@@ -27,6 +27,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from page import page  # noqa: E402
+
 from aej.driver import follow  # noqa: E402
 from aej.methods import make_method  # noqa: E402
 from aej.model import load_model  # noqa: E402
@@ -151,7 +153,13 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--points", type=int, default=None, help="first N points of each task")
     p.add_argument("--repeats", type=int, default=5, help="runs per solver; the median is shown")
+    p.add_argument("--page", default=None, help="also write the tables as this docs page")
     args = p.parse_args()
+    with page(args.page, "Beside other solvers: every table"):
+        run(args)
+
+
+def run(args):
     robot = rtb_robot()
     pmodel, data, frame = pinocchio_model()
     import pinocchio as pin
@@ -182,7 +190,8 @@ def main():
         print("|---|---|---|---|---|---|---|---|---|---|")
         for name in ("pinv", "dls", "nullspace", "fixed", "adaptive", "optimal"):
             if name != "optimal":   # build and compile outside the timing
-                follow(model, make_method(name, model, task.settings), targets[:5], q0)
+                waited = task.with_settings(compile_wait=True).settings
+                follow(model, make_method(name, model, waited), targets[:5], q0)
             path = task.path(model)
             seconds = []
             for _ in range(1 if name == "optimal" else args.repeats):
