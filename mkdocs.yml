@@ -84,6 +84,7 @@ nav:
       - optimal's time: results/optimal.md
       - The kernels' optimization level: results/compile-flags.md
       - Beside other solvers: results/peers.md
+      - "Beside other solvers: every table": results/peers-table.md
       - The C library: results/c-export.md
   - Development:
       - Architecture: development/architecture.md
