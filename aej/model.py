@@ -15,6 +15,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import resources
 from .errors import PointFailure, SpecError, StaleModelError
@@ -113,7 +114,7 @@ class Model:
         return np.array([1.0 if i in self.orientation else 1.0 / self.task_length
                          for i in range(self.m)])
 
-    def task_jacobian_sx(self, x, q):
+    def task_jacobian_sx(self, x: ca.SX, q: ca.SX) -> ca.SX:
         """The task Jacobian J_x^-1 J_q at symbols (or expressions) x, q, a pose task's
         translational rows divided by ``task_length``: the one expression every user of the
         common measure takes (``task_ci``, the steering measure, ``optimal``)."""
@@ -159,7 +160,7 @@ class Model:
             J = kernel(xs, qs)[0]                       # m x (n count), column-major blocks
             yield block, J.reshape(self.m, count, self.n)[:, :size].transpose(1, 0, 2)
 
-    def task_jacobian(self, x, q):
+    def task_jacobian(self, x: ArrayLike, q: ArrayLike) -> np.ndarray:
         """The robot's own task Jacobian at each posture: dx/dq = J_x^-1 J_q (m x n), for a pose
         task with its translational rows divided by ``task_length``. ``x`` (N, m) and ``q``
         (N, n), or one point each; returns (N, m, n) or (m, n)."""
@@ -171,7 +172,7 @@ class Model:
             out[block] = J
         return out[0] if single else out
 
-    def task_ci(self, x, q):
+    def task_ci(self, x: ArrayLike, q: ArrayLike) -> np.ndarray | float:
         """The CI of the robot's own task Jacobian (``task_jacobian``) at each posture: the
         measure every method is compared on, whatever matrix it inverts itself. Computed
         block by block: its memory is the points', not their Jacobians'."""
@@ -183,40 +184,42 @@ class Model:
             out[block] = _wide_ci(J)
         return out[0] if single else out
 
-    def fixed_coefficients(self):
+    def fixed_coefficients(self) -> np.ndarray:
+        """The coefficients' ``fixed`` values (p,), in the robot file's order."""
         return np.array([c.fixed for c in self.coefficients])
 
-    def outside_limits(self, q):
+    def outside_limits(self, q: ArrayLike) -> list[str]:
         """The joints of posture ``q`` outside their limits, in joint order."""
         return [j for j, v, low, high in zip(self.joints, q, self.lower_limits, self.upper_limits)
                 if not low <= v <= high]
 
-    def closure(self, x, q):
+    def closure(self, x: ArrayLike, q: ArrayLike) -> np.ndarray:
         """F(x, q), a fresh array."""
         return self._closure(x, q)[0].copy()
 
-    def draw(self, q, x):
+    def draw(self, q: ArrayLike, x: ArrayLike) -> np.ndarray | None:
         """The points of the mechanism to draw at posture q (columns: 2-D or 3-D points)."""
         if self._drawing is None:
             return None
         return self._drawing(x, q)[0].copy()
 
-    def constraints(self, q, f):
+    def constraints(self, q: ArrayLike, f: ArrayLike) -> np.ndarray:
         """h_f(q), a fresh array."""
         return self._constraints(q, f)[0].copy()
 
-    def linearize(self, x, q):
+    def linearize(self, x: ArrayLike, q: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """J_x, J_q and the stacked constraint rows A (p+1, r, n), fresh arrays."""
         out = self._linearization(x, q)
         # (A one-column output comes back flat: J_x of a single task coordinate, say.)
         rows = np.stack([np.atleast_2d(a) for a in out[2:]]).reshape(self.p + 1, self.r, self.n)
         return out[0].reshape(self.m, self.m).copy(), out[1].reshape(self.m, self.n).copy(), rows
 
-    def constraint_jacobian(self, rows, f):
+    def constraint_jacobian(self, rows: np.ndarray, f: ArrayLike) -> np.ndarray:
         """dh/dq = A_0 + sum_j f_j A_j for one coefficient vector (r, n)."""
         return rows[0] + np.tensordot(f, rows[1:], axes=1)
 
-    def task_position(self, q, x_guess=None, tolerance=1e-13, max_iterations=50):
+    def task_position(self, q: ArrayLike, x_guess: ArrayLike | None = None, tolerance: float = 1e-13,
+                      max_iterations: int = 50) -> np.ndarray:
         """x(q): the forward map where the robot has one, else Newton on F(x, q) = 0 for x."""
         if self._forward is not None:
             return self._forward(q)[0].copy()

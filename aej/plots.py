@@ -212,14 +212,15 @@ def plot_path(result: Run, ax: Axes | None = None, held: dict | None = None) -> 
     return ax
 
 
-def plot_ci_map(names: list, axes_values: list, ci: np.ndarray, best, ax: Axes | None = None) -> Axes:
+def plot_ci_map(names: list, axes_values: list, ci: np.ndarray, best: tuple,
+                ax: Axes | None = None) -> Axes:
     """CI over the coefficient box at one posture (Fig. 1); 1 or 2 coefficients.
 
     Args:
         names: the coefficients' names.
         axes_values: each coefficient's grid values.
         ci: the CI at every grid point.
-        best: the best grid point, marked.
+        best: the best grid point, marked: its coefficient values, then its CI.
         ax: the axes to draw into (default: a new pyplot figure).
 
     Returns:

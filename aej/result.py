@@ -5,6 +5,7 @@ Below the interface (``aej.api``) and the plots (``aej.plots``), which both use 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,7 +61,7 @@ class Result:
         """The mean CI of the robot's task Jacobian: the one measure for every method."""
         return self.summary["task_gci"]
 
-    def save(self, directory, figures: bool = True) -> Path:
+    def save(self, directory: str | os.PathLike, figures: bool = True) -> Path:
         """Write what ``aej-run`` writes for one method into ``directory`` (made if
         missing): ``trajectory.csv``, ``trajectory.npz``, ``summary.json`` and, with
         ``figures``, the run's PNG figures. ``aej.load_result(directory)`` reads it back.

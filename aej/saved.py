@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,7 +67,7 @@ class SavedResult:
         return self.summary.get("failure")
 
 
-def load_result(directory) -> SavedResult:
+def load_result(directory: str | os.PathLike) -> SavedResult:
     """The run written in ``directory`` (``summary.json`` with ``trajectory.npz``, or
     ``trajectory.csv`` where there is no ``.npz``); ``SpecError`` names what is missing."""
     directory = Path(directory)

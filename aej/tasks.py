@@ -232,13 +232,13 @@ class Task:
     def ci_warning(self):
         return self.settings.ci_warning
 
-    def model(self, generated=None):
+    def model(self, generated: str | os.PathLike | None = None) -> Model:
         """The task's robot, loaded once."""
         if self._model is None:
             self._model = load_model(self.robot, generated)
         return self._model
 
-    def path(self, model=None):
+    def path(self, model: Model | None = None) -> TaskPath:
         """The task's path (``TaskPath``) for the robot's task coordinates."""
         model = model or self.model()
         if self._targets is not None:
@@ -248,14 +248,14 @@ class Task:
             return TaskPath(self._targets.copy(), "points")
         return read_path(self.path_field, list(model.task), self.base_dir)
 
-    def with_settings(self, **changes):
+    def with_settings(self, **changes) -> Task:
         """A copy of this task with solver settings changed."""
         copy = Task.__new__(Task)
         copy.__dict__.update(self.__dict__)
         copy.settings = dataclasses.replace(self.settings, **changes)
         return copy
 
-    def with_initial(self, initial):
+    def with_initial(self, initial: Mapping[str, float]) -> Task:
         """A copy of this task starting from other given joints."""
         copy = Task.__new__(Task)
         copy.__dict__.update(self.__dict__)

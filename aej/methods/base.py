@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import weakref
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,7 +58,7 @@ class SolverSettings:
                               aliases=("closure",))
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
-    def options_for(self, cls):
+    def options_for(self, cls: type) -> object:
         """This method's options: the task's ``solver.<key>`` section, else the defaults."""
         return self.method_options.get(cls.options_key) or cls.Options()
 
@@ -128,7 +129,8 @@ class Method(ABC):
         """The matrix whose CI this method reports (see "Methods" in the docs)."""
         return "S" if self.model.eliminate else "J_eq"
 
-    def begin(self, targets, q0=None, path=None) -> None:
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: object | None = None) -> None:
         """Called once before the first point with every target, the start and the path."""
         self.targets = np.asarray(targets, dtype=float)
         self.path = path
@@ -149,8 +151,10 @@ class Method(ABC):
         """After the last point: why the run, all points solved, still failed (or None)."""
         return None
 
-    def resolve_point(self, q, x, target, f, choose=None):
-        """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration)."""
+    def resolve_point(self, q: np.ndarray, x: np.ndarray, target: np.ndarray, f: np.ndarray,
+                      choose: Callable | None = None) -> PointResult:
+        """Plain RMC to ``target`` with the coefficients ``f`` (or ``choose``'s, per iteration):
+        the point reached, its coefficients and CI."""
         model = self.model
         reached = resolve(model, q, target, f, self.settings.tolerance,
                           self.settings.max_iterations, x, choose=choose, hold=self.hold)
@@ -165,13 +169,17 @@ class ChoosingMethod(Method):
     then resolves to the target by plain RMC (``aej.rmc.resolve``)."""
 
     @abstractmethod
-    def choose(self, q, x, J_q, rows, f_previous) -> np.ndarray:
+    def choose(self, q: np.ndarray, x: np.ndarray, J_q: np.ndarray, rows: np.ndarray,
+               f_previous: np.ndarray) -> np.ndarray:
         """The coefficients for a step from ``q`` (``rows``: the constraint rows' pieces)."""
 
-    def solve_points(self, q, x, k, f_previous):
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
+        """Point ``k`` alone, by ``solve_point``."""
         return [self.solve_point(q, x, self.targets[k], f_previous)]
 
-    def solve_point(self, q, x, target, f_previous):
+    def solve_point(self, q: np.ndarray, x: np.ndarray, target: np.ndarray,
+                    f_previous: np.ndarray) -> PointResult:
         """Plain RMC with the coefficients ``choose`` gives at ``q``."""
         _, J_q, rows = self.model.linearize(x, q)
         return self.resolve_point(q, x, target, self.choose(q, x, J_q, rows, f_previous))

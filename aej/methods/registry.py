@@ -10,12 +10,14 @@ read by that declaration into ``settings.method_options[options_key]``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from ..errors import SpecError
 
 _METHODS = {}
 
 
-def register(name, listed=True):
+def register(name: str, listed: bool = True) -> Callable[[type], type]:
     """Class decorator: make the class the method called ``name``.
 
     Unlisted methods (reference implementations for tests) can be made by
@@ -30,7 +32,7 @@ def register(name, listed=True):
     return decorate
 
 
-def method_names():
+def method_names() -> tuple[str, ...]:
     """The methods a task file or the command line may name, in registration order."""
     return tuple(name for name, (_, listed) in _METHODS.items() if listed)
 
