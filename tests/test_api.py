@@ -22,6 +22,34 @@ def test_every_public_name_resolves():
         aej.no_such_thing  # noqa: B018
 
 
+def test_every_public_function_and_method_has_types_and_a_docstring():
+    """The API reference is written from these: every argument and return of the functions
+    of ``aej.__all__`` and of the public methods of its classes is annotated, and each has
+    a docstring."""
+    import inspect
+
+    missing = []
+    for name in aej.__all__:
+        obj = getattr(aej, name)
+        if inspect.isfunction(obj):
+            functions = [(name, obj)]
+        elif inspect.isclass(obj):
+            functions = [(f"{name}.{m}", f) for m, f in vars(obj).items()
+                         if inspect.isfunction(f) and not m.startswith("_")]
+        else:
+            continue
+        for label, function in functions:
+            signature = inspect.signature(function)
+            missing += [f"{label}({p.name})" for p in signature.parameters.values()
+                        if p.name not in ("self", "cls") and p.annotation is p.empty
+                        and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+            if signature.return_annotation is signature.empty:
+                missing.append(f"{label}: its return")
+            if not inspect.getdoc(function):
+                missing.append(f"{label}: a docstring")
+    assert not missing, missing
+
+
 def test_a_task_built_in_code_with_an_array_of_targets(model):
     angles = np.linspace(0, np.pi / 4, 40)
     targets = np.c_[0.5325 + 0.5 * np.cos(angles), 0.8 + 0.5 * np.sin(angles)]
