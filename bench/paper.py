@@ -327,7 +327,10 @@ def control_loop(t, mode_options):
     times, ci = [], []
     for k in range(len(path.targets)):
         start = time.perf_counter()
-        point = method.solve_points(q, x, k, f)[0]
+        try:
+            point = method.solve_points(q, x, k, f)[0]
+        except aej.PointFailure:
+            break                   # the run stops there, as aej.solve's would
         times.append(time.perf_counter() - start)
         q, x, f = point.q, point.x, point.f
         ci.append(point.ci)
@@ -344,9 +347,11 @@ def latency(runs=3):
     for name, (mode, change) in [(n, m) for n in ("paper_test1", "paper_test2") for m in MODES]:
         t = change(task(name))
         measured = [control_loop(t, t.settings.options_for(Adaptive)) for _ in range(runs)]
-        us = np.min([m[0] for m in measured], axis=0) * 1e6
+        solved = min(len(m[0]) for m in measured)
+        us = np.min([m[0][:solved] for m in measured], axis=0) * 1e6
         raw = max(m[0].max() for m in measured) * 1e6
-        print(f"| {name} | {mode} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | "
+        stopped = "" if solved == len(t.path(t.model()).targets) else f" (stops at point {solved})"
+        print(f"| {name} | {mode}{stopped} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | "
               f"{us.max():.1f} | {int(np.argmax(us))} | {raw:.1f} | {measured[0][1]:.4f} |",
               flush=True)
 
