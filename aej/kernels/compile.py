@@ -1,14 +1,20 @@
 """Compiling CasADi functions to native code, once per function, cached on disk.
 
-``compile_function`` generates C for a CasADi function, builds it with the
-system C compiler into a shared library named by the SHA-256 of the source,
-and loads it with ``casadi.external``. The library is reused on later runs
-(the cache lives in ``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else
-``~/.cache/aej``). Where no compiler works, the function is returned as it is
-(CasADi's interpreted SX evaluation, same results, a few times slower) and
-``compiled`` is False. ``AEJ_COMPILE=0`` in the environment asks for the
-interpreted evaluation everywhere (the test suite uses it: same results, no
-compiler time).
+A kernel's function is built from its ``shared_form`` (its common subexpressions shared):
+C generated for it, built by the system C compiler into a shared library named by the
+SHA-256 of the function's own C, the flags and ``BUILD_FORM``, and loaded with
+``casadi.external``. The library is reused on later runs (the cache lives in
+``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else ``~/.cache/aej``).
+
+``kernel_function`` never waits: where the cache lacks a library, the build starts on a
+compiler thread (one per core, ``prebuild`` orders several largest first) and the caller
+evaluates the shared form interpreted until the ``Build`` is done; the interpreted and the
+compiled forms run the same operations, so the results are the same to the last bit.
+``compile_function`` and ``prebuild(wait=True)`` wait for the build. Where no compiler works,
+the shared form runs interpreted (a few times slower) and ``compiled`` is False.
+``AEJ_COMPILE=0`` in the environment asks for the interpreted evaluation everywhere (the
+test suite uses it: same results, no compiler time). ``stop_builds`` stops every build of
+the process (an interrupted command leaves no compiler behind).
 
 A cache entry is trusted only as far as it can be checked, since loading a
 library runs its code: each ``<name>-<source digest>.so`` has beside it the
