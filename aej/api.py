@@ -160,7 +160,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     # The kernels built for this run, apart from the points' time: the compiler's seconds
     # of those built by the run's end (each kernel's own), and how many were still building
     # (their points ran interpreted, same results).
-    setup["compile_s"] = sum(b.seconds for b in builds if b.done() and b.seconds is not None)
+    setup["compile_s"] = kernel_compile.compile_seconds(builds)
     setup["kernels_building"] = sum(not b.done() for b in builds)
     task_ci = task_ci_of_run(model, run)
     summary = summarize(model, task.name, run, task.settings, path, solver.hold, task_ci)

@@ -101,7 +101,7 @@ class _Progress:
         if self.quiet or not figures["kernels_built"]:
             return
         waiting = [b.name for b in builds if not b.done()]
-        built = sum(b.seconds for b in builds if b.done() and b.seconds is not None)
+        built = kernel_compile.compile_seconds(builds)
         done = figures["kernels_built"] - len(waiting)
         parts = [f"compiled {done} kernel(s), {built:.1f} s of compiler time"] if done else []
         if waiting:

@@ -336,17 +336,24 @@ def pending():
 
 
 def _start(cc, function):
-    """The Build of ``function``'s library: the one in flight in this process (or built and
-    not yet taken by a kernel), else a new one where the cache lacks it; None where the
-    cache holds it (a library built and taken is read from the cache like any other)."""
+    """(build, data): the Build of ``function``'s library, the one in flight in this process
+    (or built and not yet taken by a kernel), else a new one where the cache lacks it; or,
+    where the cache holds it, no build and the library's checked bytes (a library built and
+    taken is read from the cache like any other)."""
     name, _, library = _source(function)
     build = _BUILDS.get(library)
     if build is not None and not build.failed and not (build.claimed and build.done()):
-        return build
-    if _checked_bytes(library) is not None:
-        return None
+        return build, None
+    data = _checked_bytes(library)
+    if data is not None:
+        return None, data
     build = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library)
-    return build
+    return build, None
+
+
+def compile_seconds(builds):
+    """The compiler's seconds of those of ``builds`` that are built (each kernel's own)."""
+    return sum(b.seconds for b in builds if b.done() and b.seconds is not None)
 
 
 def prebuild(functions, enabled=True, wait=True):
@@ -359,7 +366,7 @@ def prebuild(functions, enabled=True, wait=True):
     if cc is None:
         return
     functions = sorted(functions, key=lambda fn: -fn.n_nodes())
-    builds = [build for build in (_start(cc, fn) for fn in functions) if build is not None]
+    builds = [build for build, _ in (_start(cc, fn) for fn in functions) if build is not None]
     if wait:
         wait_all(builds)
 
@@ -380,20 +387,17 @@ def kernel_function(function, enabled=True, wait=False):
         warnings.warn("no C compiler found; using interpreted CasADi evaluation", stacklevel=2)
         return shared_form(function), False, None
     for _ in range(2):
-        build = _start(cc, function)
+        build, data = _start(cc, function)
         if build is None:
-            name, _, library = _source(function)
-            data = _checked_bytes(library)
-            if data is not None:
-                try:
-                    loaded = _load(name, data)
-                except RuntimeError:
-                    # Bytes CasADi cannot use: built afresh, once.
-                    library.with_name(library.name + ".sha256").unlink(missing_ok=True)
-                    continue
-                STATS["cached"] += 1
-                return loaded, True, None
-            continue                     # removed since: built afresh
+            try:
+                loaded = _load(function.name(), data)
+            except RuntimeError:
+                # Bytes CasADi cannot use: built afresh, once.
+                library = _source(function)[2]
+                library.with_name(library.name + ".sha256").unlink(missing_ok=True)
+                continue
+            STATS["cached"] += 1
+            return loaded, True, None
         if not build.claimed:
             build.claimed = True
             STATS["built"] += 1

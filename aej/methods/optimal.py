@@ -267,7 +267,7 @@ class Optimal(Method):
         # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
         # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
         # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
-        # first program waits for it (``_hessian``).
+        # first program waits for it (``_lagrangian_hessian``).
         self._point_hessian = _kept_point_hessian(model)
         prebuild([self._point_hessian], settings.compile, wait=False)
         self.point_hessian = None
