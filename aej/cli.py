@@ -79,12 +79,18 @@ def _run_parser():
 
 
 class _Progress:
-    """A tqdm bar on a terminal; a start and an end line otherwise."""
+    """A tqdm bar on a terminal. Elsewhere (a log, a pipe) plain lines: one when the points
+    start, one every ``LOG_EVERY_S`` seconds of a long run, and the end line."""
+
+    LOG_EVERY_S = 30.0
 
     def __init__(self, label, total, quiet):
         self.bar = None
         self.label = label
         self.quiet = quiet
+        self.total = total
+        self.solved = 0
+        self.logged = None      # when the last plain line was written
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
@@ -112,6 +118,19 @@ class _Progress:
     def __call__(self, count):
         if self.bar is not None:
             self.bar.update(count)
+            return
+        if self.quiet:
+            return
+        self.solved += count
+        now = time.monotonic()
+        if self.logged is None:
+            self.started = now
+            print(f"{self.label}: solving {self.total} points ...", file=sys.stderr, flush=True)
+            self.logged = now
+        elif now - self.logged >= self.LOG_EVERY_S:
+            print(f"{self.label}: {self.solved}/{self.total} points, {now - self.started:.0f} s",
+                  file=sys.stderr, flush=True)
+            self.logged = now
 
     def close(self, result):
         if self.bar is not None:

@@ -148,3 +148,17 @@ def test_the_summary_records_the_settings_used(tmp_path):
     steering = json.loads((out / "adaptive" / "summary.json").read_text())["steering"]
     assert steering == {"measure": "extended", "task": False, "speed": 2.5}
     assert "optimal" not in settings
+
+
+def test_off_a_terminal_progress_is_plain_lines(tmp_path, capsys, monkeypatch):
+    # Logs and pipes get a line when the points start, one per interval of a long run (here
+    # every call) and the end line; no bar control characters.
+    monkeypatch.setattr(cli._Progress, "LOG_EVERY_S", 0.0)
+    task = _task(tmp_path, SHORT.replace("adaptive-grid", "adaptive"))
+    assert cli.main([str(task), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    mine = [line for line in lines if line.startswith("short adaptive: ")]
+    assert any(line.startswith("short adaptive: solving 80 points") for line in mine)
+    counts = [int(line.split(": ")[1].split("/")[0]) for line in mine if " points, " in line]
+    assert counts and counts == sorted(counts) and counts[-1] == 80
+    assert mine[-1].startswith("short adaptive: 80/80 points in ") and "\r" not in "".join(lines)

@@ -224,13 +224,18 @@ def test_a_signal_keeps_what_was_solved(tmp_path, signum, code):
     task.write_text(LONG)
     out = tmp_path / "out"
     child = subprocess.Popen([sys.executable, "-m", "aej.cli", str(task), "--out", str(out),
-                              "--no-plots", "--quiet"], cwd=ROOT, stderr=subprocess.PIPE,
+                              "--no-plots"], cwd=ROOT, stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL)
-    # Signal it once it is well into the run (its own CPU time, not the wall clock: a loaded
-    # machine may take longer to import and start).
-    deadline = time.monotonic() + 120
-    while _cpu_seconds(child.pid) < 2.5 and time.monotonic() < deadline and child.poll() is None:
-        time.sleep(0.1)
+    # Signal it once its points run: the progress line its stderr gets (not a terminal) when
+    # they start, then 0.5 s of its CPU time more (a cold start spends seconds importing).
+    lines = []
+    while not lines or (lines[-1] and b"solving 3000000 points" not in lines[-1]):
+        lines.append(child.stderr.readline())    # b"" once it has exited
+    assert lines[-1], b"".join(lines).decode()
+    cpu = _cpu_seconds(child.pid)
+    deadline = time.monotonic() + 60
+    while _cpu_seconds(child.pid) < cpu + 0.5 and time.monotonic() < deadline:
+        time.sleep(0.05)
     child.send_signal(signum)
     _, err = child.communicate(timeout=120)
     assert child.returncode == code, err.decode()[-500:]
