@@ -11,6 +11,7 @@ installed can run it; this module knows no method.
 from __future__ import annotations
 
 import atexit
+import multiprocessing
 import os
 import re
 
@@ -28,6 +29,8 @@ def configure(scheduler=None, workers=None):
 
 
 CONNECT_TIMEOUT_S = 5
+_UNGUARDED = ("the Dask workers could not start ({}); a script that runs fixed-search or "
+              "several tasks in parallel must start them under `if __name__ == \"__main__\":`")
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls)://)?[A-Za-z0-9.\-]+:[0-9]{1,5}$")
 
 
@@ -47,6 +50,10 @@ def client():
                 raise SpecError(f"--scheduler {address}: no Dask scheduler answered within "
                                 f"{CONNECT_TIMEOUT_S} s ({reason})") from None
         else:
+            if getattr(multiprocessing.current_process(), "_inheriting", False):
+                # A spawned worker importing the calling script, which starts a run at
+                # import time: say so here, before the worker tries a cluster of its own.
+                raise SpecError(_UNGUARDED.format("a worker process imported the script"))
             workers = _config["workers"] or os.cpu_count() or 1
             try:
                 _state["cluster"] = LocalCluster(n_workers=workers, threads_per_worker=1,
@@ -55,9 +62,7 @@ def client():
             except RuntimeError as exc:
                 # Worker processes are spawned: they import the calling script, and one
                 # that starts the run at import time starts it again in every worker.
-                raise SpecError("the Dask workers could not start (" + str(exc)[:80] + "); a "
-                                "script that runs fixed-search or several tasks in parallel "
-                                "must start them under `if __name__ == \"__main__\":`") from None
+                raise SpecError(_UNGUARDED.format(str(exc)[:80])) from None
             _state["client"] = Client(_state["cluster"])
         atexit.register(close)
     return _state["client"]

@@ -11,7 +11,7 @@ from aej import parallel
 from aej.driver import follow
 from aej.grid import coefficient_grid
 from aej.methods import make_method
-from aej.methods.fixed import score_fixed
+from aej.methods.fixed import Fixed, score_fixed
 from aej.model import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -199,8 +199,13 @@ def test_fixed_search_through_a_two_worker_dask_cluster(task_runs):
         parallel.close()
         parallel.configure()
     candidates = coefficient_grid(model.coefficients, 2.0)
-    serial = [score_fixed(model.name, str(model.path.parent), targets, q0, f, settings)
-              for f in candidates]
+    # Each candidate afresh, as the paper's footnote defines it (a worker reuses one method).
+    serial = []
+    for f in candidates:
+        fresh = follow(model, Fixed(model, settings, coefficients=f), targets, q0)
+        serial.append((float(np.sum(fresh.ci)) / len(targets), fresh.solved))
+    assert serial == [score_fixed(model.name, str(model.path.parent), targets, q0, f, settings)
+                      for f in candidates]
     scores = np.array([score for score, _ in serial])
     best = int(np.argmax(scores >= scores.max() - 1e-12))
     np.testing.assert_array_equal(method.f, candidates[best])

@@ -82,11 +82,24 @@ class FixedPlain(ChoosingMethod):
         return self.model.fixed_coefficients()
 
 
+_searching = []     # this worker's (robot, generated, settings, Fixed): one per search
+
+
 def score_fixed(robot, generated, targets, q0, coefficients, settings):
-    """Follow the whole task with fixed ``coefficients``: (sum of CI / points, solved)."""
+    """Follow the whole task with fixed ``coefficients``: (sum of CI / points, solved).
+
+    A worker builds one ``Fixed`` per robot and settings and gives each candidate its
+    coefficients (the kernels take them as an input): building the kernels costs several
+    times a short task's points."""
     model = parallel.worker_model(robot, generated)
-    result = follow(model, Fixed(model, settings, coefficients=np.asarray(coefficients)),
-                    targets, q0)
+    for key_robot, key_generated, key_settings, method in _searching:
+        if (key_robot, key_generated, key_settings) == (robot, generated, settings):
+            break
+    else:
+        method = Fixed(model, settings)
+        _searching[:] = [(robot, generated, settings, method)]
+    method.f = np.array(coefficients, dtype=float)
+    result = follow(model, method, targets, q0)
     return float(np.sum(result.ci)) / len(targets), result.solved
 
 
