@@ -116,6 +116,27 @@ def test_a_bad_cache_entry_is_rebuilt_never_loaded(model, private_cache, tmp_pat
     assert compiled and library.with_name(library.name + ".sha256").exists()
 
 
+def test_a_cached_kernel_is_found_without_writing_its_c(model, private_cache, monkeypatch):
+    """The cache is keyed on the function's graph: the same kernel built again (a new
+    function object, as in a later run) is loaded from the cache, its C never generated;
+    a kernel that differs gets its own entry."""
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    from aej.kernels import compile as kernel_compile
+    from aej.kernels.point import extended_jacobian_point
+
+    assert _compile_small(model)[1]
+    before = sorted(private_cache.glob("*.so"))
+    generated = []
+    original = kernel_compile._generate
+    monkeypatch.setattr(kernel_compile, "_generate",
+                        lambda fn: generated.append(fn.name()) or original(fn))
+    function, compiled = _compile_small(model)
+    assert compiled and generated == [] and sorted(private_cache.glob("*.so")) == before
+    other = kernel_compile.compile_function(extended_jacobian_point(model, 1e-9, 2, 0))
+    assert other[1] and len(generated) == 1 and len(list(private_cache.glob("*.so"))) == 2
+
+
 def test_a_run_leaves_no_temporary_folders_behind(tmp_path):
     """The private copies kernels are loaded from, and the temporary cache used in place of a
     shared one, are gone when the process ends."""

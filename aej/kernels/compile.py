@@ -2,8 +2,8 @@
 
 A kernel's function is built from its ``shared_form`` (its common subexpressions shared):
 C generated for it, built by the system C compiler into a shared library named by the
-SHA-256 of the function's own C, the flags and ``BUILD_FORM``, and loaded with
-``casadi.external``. The library is reused on later runs (the cache lives in
+SHA-256 of the function's serialized graph and CasADi's version, the flags and
+``BUILD_FORM``, and loaded with ``casadi.external``. The library is reused on later runs (the cache lives in
 ``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else ``~/.cache/aej``).
 
 ``kernel_function`` never waits: where the cache lacks a library, the build starts on a
@@ -188,7 +188,7 @@ def _wanted(enabled):
     return enabled and os.environ.get("AEJ_COMPILE", "1") != "0"
 
 
-_SOURCES = weakref.WeakKeyDictionary()     # function -> (name, C source)
+_DIGESTS = weakref.WeakKeyDictionary()     # function -> digest of its graph
 _SHARED = weakref.WeakKeyDictionary()      # function -> its form with shared subexpressions
 # Part of each library's cache key: how its C is written from the function's (``shared_form``).
 BUILD_FORM = "cse"
@@ -204,15 +204,18 @@ def _generate(function):
         return Path(work, f"{name}.c").read_bytes()
 
 
-def _source(function):
-    """(name, C source, cache library path) of ``function``. The C code is generated once
-    per function object: ``prebuild`` and ``kernel_function`` both ask for it. The library
-    is named by the digest of this source, the flags and ``BUILD_FORM``."""
-    if function not in _SOURCES:
-        _SOURCES[function] = (function.name(), _generate(function))
-    name, source = _SOURCES[function]
-    digest = _digest(source + " ".join(CFLAGS + (BUILD_FORM,)).encode())[:24]
-    return name, source, _trusted_dir() / f"{name}-{digest}.so"
+def _library(function):
+    """(name, cache library path) of ``function``: the library is named by the digest of
+    the function's serialized graph (what its C is generated from, with CasADi's version),
+    the flags and ``BUILD_FORM``, taken once per function object (``prebuild`` and
+    ``kernel_function`` both ask). The C is generated only where the library is built: a
+    cached run never writes it (the serialization takes half the code generator's time)."""
+    if function not in _DIGESTS:
+        graph = function.serialize().encode()
+        _DIGESTS[function] = _digest(graph + f" casadi {ca.__version__}".encode())
+    name = function.name()
+    digest = _digest((_DIGESTS[function] + " ".join(CFLAGS + (BUILD_FORM,))).encode())[:24]
+    return name, _trusted_dir() / f"{name}-{digest}.so"
 
 
 def shared_form(function):
@@ -340,7 +343,7 @@ def _start(cc, function):
     (or built and not yet taken by a kernel), else a new one where the cache lacks it; or,
     where the cache holds it, no build and the library's checked bytes (a library built and
     taken is read from the cache like any other)."""
-    name, _, library = _source(function)
+    name, library = _library(function)
     build = _BUILDS.get(library)
     if build is not None and not build.failed and not (build.claimed and build.done()):
         return build, None
@@ -393,7 +396,7 @@ def kernel_function(function, enabled=True, wait=False):
                 loaded = _load(function.name(), data)
             except RuntimeError:
                 # Bytes CasADi cannot use: built afresh, once.
-                library = _source(function)[2]
+                library = _library(function)[1]
                 library.with_name(library.name + ".sha256").unlink(missing_ok=True)
                 continue
             STATS["cached"] += 1
