@@ -14,12 +14,16 @@ import os
 import tempfile
 
 import numpy as np
-from matplotlib import animation, cm, colors
+from matplotlib import cm, colors
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from PIL import Image
 
 from .atomic import atomic_file
 
 MAX_FRAMES = 120
+FPS = 12
+DPI = 80
 MAX_PATH_POINTS = 2000
 
 
@@ -32,13 +36,26 @@ def frames_of(result, count=MAX_FRAMES):
 
 
 def _figure(dims):
-    fig = Figure(figsize=(6.4, 5.6))
+    fig = Figure(figsize=(6.4, 5.6), dpi=DPI)
+    FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d" if dims == 3 else None)
     return fig, ax
 
 
+def _drawn(ax, artist):
+    """``artist`` drawn onto the canvas as it is now (a 3-D collection projected first, as the
+    axes' own draw does)."""
+    if hasattr(artist, "do_3d_projection"):
+        artist.do_3d_projection()
+    ax.draw_artist(artist)
+
+
 def write_animation(result, path, title="", count=MAX_FRAMES):
-    """Write ``path`` (a GIF) of ``result``'s mechanism moving; False where it cannot be drawn."""
+    """Write ``path`` (a GIF) of ``result``'s mechanism moving; False where it cannot be drawn.
+
+    The axes, the path and the points reached are drawn once onto a background that each
+    frame's newly reached points are added to; a frame draws only the mechanism and its
+    title over it (a full redraw of the axes, ticks and all, took 70-100 ms a frame)."""
     model = result.robot
     if model.drawing is None or not result.solved:
         return False
@@ -55,48 +72,64 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
     pad = 0.05 * float(np.max(high - low) or 1.0)
     norm = colors.Normalize(0.0, 1.0)
     links = model.drawing["links"]
-    # Every frame draws the path through at most MAX_PATH_POINTS of its points: drawing
-    # costs the frames, not the points.
+    # The path is drawn through at most MAX_PATH_POINTS of its points.
     path_step = max(1, math.ceil(len(targets) / MAX_PATH_POINTS))
     trace = targets[::path_step]
     reached = np.arange(0, result.solved, path_step)
     colour = cm.viridis(norm(result.ci[reached]))
-
-    def draw(frame):
-        ax.clear()
-        k = indices[frame]
+    ax.plot(*trace[:, :dims].T, lw=0.5, color="0.6")
+    for axis, lo, hi in zip("xyz", low, high):
+        getattr(ax, f"set_{axis}lim")(lo - pad, hi + pad)
+    if dims == 2:
+        ax.set_aspect("equal")
+    # The mechanism and the title: drawn anew at each frame, never into the background.
+    bars = [ax.plot(*np.zeros((dims, 2)), color="C3", lw=2, animated=True)[0] for _ in links]
+    joints = ax.plot(*np.zeros((dims, 1)), "ko", ms=2 * math.sqrt(3) if dims == 3 else 4,
+                     animated=True)[0]
+    ax.set_title(" \n ", fontsize=9)
+    ax.title.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    names = [c.name for c in model.coefficients]
+    frames, done = [], 0
+    for frame, k in enumerate(indices):
         P = shapes[frame]
         upto = int(np.searchsorted(reached, k, side="right"))
+        canvas.restore_region(background)
+        if upto > done:
+            # The points reached since the last frame join the background (CI colours as
+            # they are: no depth shading in 3-D).
+            new = targets[reached[done:upto], :dims].T
+            extra = {"depthshade": False} if dims == 3 else {}
+            dots = ax.scatter(*new, c=colour[done:upto], s=3 if dims == 3 else 4,
+                              animated=True, **extra)
+            _drawn(ax, dots)
+            dots.remove()
+            background = canvas.copy_from_bbox(fig.bbox)
+            done = upto
+        for bar, (a, b) in zip(bars, links):
+            if dims == 3:
+                bar.set_data_3d(*np.c_[P[:, a], P[:, b]])
+            else:
+                bar.set_data([P[0, a], P[0, b]], [P[1, a], P[1, b]])
+            _drawn(ax, bar)
         if dims == 3:
-            ax.plot(*trace[:, :3].T, lw=0.5, color="0.6")
-            ax.scatter(*targets[reached[:upto], :3].T, c=colour[:upto], s=3)
-            for a, b in links:
-                ax.plot(*np.c_[P[:, a], P[:, b]], color="C3", lw=2)
-            ax.scatter(*P, color="k", s=12)
-            ax.set_xlim(low[0] - pad, high[0] + pad)
-            ax.set_ylim(low[1] - pad, high[1] + pad)
-            ax.set_zlim(low[2] - pad, high[2] + pad)
+            joints.set_data_3d(*P)
         else:
-            ax.plot(trace[:, 0], trace[:, 1], lw=0.5, color="0.6")
-            ax.scatter(targets[reached[:upto], 0], targets[reached[:upto], 1],
-                       c=colour[:upto], s=4)
-            for a, b in links:
-                ax.plot([P[0, a], P[0, b]], [P[1, a], P[1, b]], color="C3", lw=2)
-            ax.plot(P[0], P[1], "ko", ms=4)
-            ax.set_xlim(low[0] - pad, high[0] + pad)
-            ax.set_ylim(low[1] - pad, high[1] + pad)
-            ax.set_aspect("equal")
-        names = [c.name for c in model.coefficients]
+            joints.set_data(P[0], P[1])
+        _drawn(ax, joints)
         f = ("" if result.coefficients is None else "  " + ", ".join(
             f"{n}={v:.3g}" for n, v in zip(names, result.coefficients[k])))
-        ax.set_title(f"{title}\npoint {k}/{len(targets) - 1}  CI {result.ci[k]:.3f}{f}",
-                     fontsize=9, parse_math=False)
-        return []
-
-    movie = animation.FuncAnimation(fig, draw, frames=len(indices), blit=False)
+        ax.title.set_text(f"{title}\npoint {k}/{len(targets) - 1}  CI {result.ci[k]:.3f}{f}")
+        ax.title.set_parse_math(False)
+        _drawn(ax, ax.title)
+        frames.append(Image.frombuffer("RGBA", canvas.get_width_height(),
+                                       bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1))
     with tempfile.TemporaryDirectory() as work:
         temporary = os.path.join(work, "animation.gif")
-        movie.save(temporary, writer=animation.PillowWriter(fps=12), dpi=80)
+        frames[0].save(temporary, save_all=True, append_images=frames[1:],
+                       duration=int(1000 / FPS), loop=0)
         with open(temporary, "rb") as handle, atomic_file(path) as out:
             out.write(handle.read())
     return True

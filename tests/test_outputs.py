@@ -38,6 +38,21 @@ def test_the_animation_is_a_bounded_gif(model, tmp_path):
     assert write_animation(result, tmp_path / "a.gif", "arc", count=12)
     with Image.open(tmp_path / "a.gif") as gif:
         assert 1 < gif.n_frames <= 13
+        frames = []
+        for i in range(gif.n_frames):
+            gif.seek(i)
+            frames.append(np.asarray(gif.convert("RGB"), dtype=int))
+    # The mechanism moves from frame to frame, and the points reached (coloured by their CI,
+    # neither grey nor the links' red) accumulate.
+    assert all(np.any(a != b) for a, b in zip(frames, frames[1:]))
+    red = np.array([214, 39, 40])
+
+    def coloured(frame):
+        spread = frame.max(axis=2) - frame.min(axis=2)
+        return np.count_nonzero((spread > 60) & (np.abs(frame - red).sum(axis=2) > 90))
+
+    counts = [coloured(f) for f in frames]
+    assert counts[0] < counts[-1]
     from aej.animation import frames_of
     assert len(frames_of(result)) <= MAX_FRAMES + 1 and frames_of(result)[-1] == result.solved - 1
 
