@@ -90,7 +90,7 @@ class _Progress:
         self.quiet = quiet
         self.total = total
         self.solved = 0
-        self.logged = None      # when the last plain line was written
+        self.started = self.logged = None   # when the points started; the last plain line
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)

@@ -10,6 +10,7 @@ the task position x(q).
 
 from __future__ import annotations
 
+import hashlib
 import types
 from pathlib import Path
 
@@ -47,6 +48,7 @@ class Model:
         meta = module.METADATA
         self.module = module
         self.path = path
+        self.source_key = None     # set by load_model: what the model was loaded from
         self.name = meta["name"]
         self.joints = tuple(meta["joints"])
         self.task = tuple(meta["task"])
@@ -307,4 +309,8 @@ def load_model(robot, generated_dir=None, check_source=True):
     except Exception as exc:  # noqa: BLE001 - an aej-gen module of another version, say
         raise SpecError(f"{module_path.name}: cannot load the generated model "
                         f"({type(exc).__name__}); regenerate it with aej-gen") from None
+    # What the model is made of: the module's text (its header names the robot file's
+    # digest) and the robot file's checked digest, where it was checked.
+    model.source_key = (hashlib.sha256(raw).hexdigest(),
+                        header.source_sha256 if check_source else None)
     return model

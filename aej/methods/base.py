@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import weakref
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,15 +77,36 @@ class PointResult:
 
 
 _FUNCTIONS = weakref.WeakKeyDictionary()    # model -> {key: CasADi function}
+_BY_SOURCE = OrderedDict()     # a loaded model's source key -> {key: CasADi function}
+KEPT_SOURCES = 16              # the models' sources whose functions are kept, latest used
 
 
 def kept_function(model, key, build):
     """``build()``'s function, built once per ``model`` and ``key`` (a tuple naming the
-    function and every setting it depends on)."""
-    functions = _FUNCTIONS.setdefault(model, {})
+    function and every setting it depends on).
+
+    A model loaded from its generated module (``aej.model.load_model``) is known by that
+    module's text and robot file (``source_key``), which is all its functions are made of:
+    the same robot loaded again, as each ``aej.Task`` naming it does, finds the functions
+    (and their compiled or shared forms) already built. Where a test or a script changes
+    how kernels are built (a module constant, say), ``forget_kept_functions`` clears them."""
+    source = getattr(model, "source_key", None)
+    if source is None:
+        functions = _FUNCTIONS.setdefault(model, {})
+    else:
+        functions = _BY_SOURCE.setdefault(source, {})
+        _BY_SOURCE.move_to_end(source)
+        while len(_BY_SOURCE) > KEPT_SOURCES:
+            _BY_SOURCE.popitem(last=False)
     if key not in functions:
         functions[key] = build()
     return functions[key]
+
+
+def forget_kept_functions():
+    """Every kept function is built again at its next use."""
+    _FUNCTIONS.clear()
+    _BY_SOURCE.clear()
 
 
 class Method(ABC):
