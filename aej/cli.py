@@ -27,6 +27,7 @@ import re
 import sys
 import time
 import warnings
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,7 @@ from .conditioning import ci_of
 from .errors import AejError, OutputError, SpecError
 from .files import read_regular
 from .kernels import compile as kernel_compile
+from .render import Figures
 from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
@@ -149,11 +151,13 @@ class _Progress:
 
 
 def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None,
-             animate=False):
+             animate=False, drawer=None):
     """Solve one task with each method; returns (summaries, interrupted, table).
 
     An interrupt stops the current method where it is; what it solved is written
-    (the files being written are always finished), then the run ends."""
+    (the files being written are always finished), then the run ends. With ``drawer``
+    (an ``aej.render.Figures``) each run's figures are drawn by its worker process while
+    the next method solves."""
     task = load_task(task_path)
     model = task.model(generated)
     path = task.path(model)
@@ -183,7 +187,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
                   f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
                   f"its first steps may jump far", file=sys.stderr)
     _prebuild(task, model, methods, quiet)
-    summaries, results, interrupted, written = [], [], False, {}
+    summaries, results, interrupted, written, pending = [], [], False, {}, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
         kernel_compile.ON_BUILD = progress.building
@@ -215,19 +219,23 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             break
         written[name] = []
         if figures and result.solved:
+            title = f"{task.name} ({name})"
+            drawing = (drawer.submit(task_path, generated, run_dir, title, animate)
+                       if drawer is not None else None)
+            if drawing is not None:
+                pending[name] = drawing
+                continue
             try:
+                animated = None
                 written[name] = _plots(task, result, run_dir)
                 if animate:
-                    if write_animation(result, run_dir / "animation.gif",
-                                       f"{task.name} ({name})"):
-                        written[name].append("animation.gif")
-                    else:
-                        print(f"warning: {task.name} {name}: no animation.gif: {model.name} has "
-                              f"no drawing (give the robot file a 'drawing:' section)",
-                              file=sys.stderr)
+                    animated = write_animation(result, run_dir / "animation.gif", title)
+                _animated(task, name, model, animated, written)
             except KeyboardInterrupt:
                 interrupted = True
                 break
+    if pending:
+        interrupted = _drawn(task, model, pending, written, drawer, interrupted)
     comparison = comparison_cells(task, summaries) if summaries else None
     table = comparison.text() if comparison else f"{task.name}: nothing solved"
     with signals.deferred():
@@ -298,6 +306,37 @@ def _run_task_quietly(task_path, methods, out_dir, figures, generated):
     outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated)
     kernel_compile.wait_all(kernel_compile.pending())
     return outcome
+
+
+def _animated(task, name, model, animated, written):
+    """Note the animation written, or say why there is none (``animated`` None: not asked)."""
+    if animated:
+        written[name].append("animation.gif")
+    elif animated is not None:
+        print(f"warning: {task.name} {name}: no animation.gif: {model.name} has no drawing "
+              f"(give the robot file a 'drawing:' section)", file=sys.stderr)
+
+
+def _drawn(task, model, pending, written, drawer, interrupted):
+    """Wait for the figures the drawer's worker draws ({method: future}); an interrupt, or
+    one before, stops it. Returns whether the run was interrupted."""
+    if interrupted:
+        drawer.stop()
+        return True
+    try:
+        for name, drawing in pending.items():
+            try:
+                names, animated = drawing.result()
+            except BrokenProcessPool:
+                print(f"warning: {task.name} {name}: the figures were not drawn (their worker "
+                      f"process ended)", file=sys.stderr)
+                continue
+            written[name] = list(names)
+            _animated(task, name, model, animated, written)
+    except KeyboardInterrupt:
+        drawer.stop()
+        return True
+    return False
 
 
 def _plots(task, result, run_dir):
@@ -396,11 +435,23 @@ def run_main(argv):
         outcomes = client.gather(futures)
     else:
         outcomes = []
-        for path, directory in zip(args.tasks, dirs):
-            outcomes.append(run_task(path, methods, directory, not args.no_plots,
-                                     args.quiet, args.generated, args.animate))
-            if outcomes[-1][1]:
-                break
+        # Figures drawn beside the points where there is more than one run to draw.
+        drawer = (Figures() if not args.no_plots and len(args.tasks) * len(methods or [None]) > 1
+                  else None)
+        if drawer is not None:
+            drawer.start()
+        try:
+            for path, directory in zip(args.tasks, dirs):
+                outcomes.append(run_task(path, methods, directory, not args.no_plots,
+                                         args.quiet, args.generated, args.animate, drawer))
+                if outcomes[-1][1]:
+                    break
+        except BaseException:
+            if drawer is not None:
+                drawer.stop()
+            raise
+        if drawer is not None:
+            drawer.close()
     for summaries, interrupted, table in outcomes:
         if args.parallel and len(args.tasks) > 1 and not args.quiet:
             print(table)

@@ -70,6 +70,45 @@ def test_a_run_writes_a_self_contained_report(tmp_path, model):
     assert (out / "adaptive" / "animation.gif").stat().st_size > 1000
 
 
+def test_figures_drawn_by_the_worker_are_those_drawn_in_process(tmp_path):
+    # Two runs: the figures are drawn by the worker process from the written folders; one
+    # run alone is drawn in the calling process from the result in memory. The same bytes.
+    task = tmp_path / "arc.yaml"
+    task.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5325, 0.8], radius: 0.5, "
+                    "laps: 0.5, points: 40}\ninitial: {d1: 1.065, d4: 0.0}\n")
+    both, alone = tmp_path / "both", tmp_path / "alone"
+    assert cli.main([str(task), "--method", "fixed,adaptive", "--out", str(both), "--quiet"]) == 0
+    assert cli.main([str(task), "--method", "adaptive", "--out", str(alone), "--quiet"]) == 0
+    names = sorted(p.name for p in (alone / "adaptive").glob("*.png"))
+    assert names == ["ci.png", "coefficients.png", "joints.png", "path.png"]
+    for name in names:
+        assert (both / "adaptive" / name).read_bytes() == (alone / "adaptive" / name).read_bytes()
+    assert (both / "report.html").read_text().count("data:image/png;base64,") == 9
+
+
+def test_a_drawing_stopped_leaves_no_file_half_written(tmp_path, model):
+    import time
+
+    from aej.render import Figures
+
+    task = tmp_path / "arc.yaml"
+    task.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5325, 0.8], radius: 0.5, "
+                    "laps: 1, points: 2000}\ninitial: {d1: 1.065, d4: 0.0}\n")
+    run = tmp_path / "out" / "fixed"
+    aej.solve(aej.load_task(task), "fixed").save(run)
+    before = sorted(p.name for p in run.iterdir())
+    drawer = Figures()
+    drawing = drawer.submit(task, None, run, "arc", True)
+    deadline = time.monotonic() + 60
+    while not list(run.glob("*.png")) and time.monotonic() < deadline:
+        time.sleep(0.02)            # stopped once it has started writing
+    drawer.stop()
+    assert drawing.done()
+    left = sorted(p.name for p in run.iterdir())
+    assert not [name for name in left if name.startswith(".")], left
+    assert set(before) <= set(left) and "animation.gif" not in left   # it never finished
+
+
 def test_an_animation_asked_of_a_robot_without_a_drawing_is_refused_aloud(root, tmp_path,
                                                                           capsys):
     from codegen import cli as gen_cli

@@ -1,0 +1,118 @@
+"""A run's figures drawn in a worker process while the next method solves.
+
+``aej-run`` writes each run's folder, then hands the folder to ``Figures``: one spawned
+worker process reads the run back (``aej.load_result``) with its robot's model and writes
+its figures (and, asked, its animation) there, while the command goes on to the next
+method; the report waits for them. Drawing is a third of the paper's case study's time
+and the points use one core: on two cores the two overlap. The worker writes each file
+atomically; an interrupt stops it (a file it was writing is removed, never left half
+written), and a worker that cannot start leaves the drawing to the calling process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+
+from . import plots
+from .animation import write_animation
+from .saved import load_result
+from .tasks import load_task
+
+_MODELS = {}     # in the worker: (task file, generated folder) -> model
+_DRAWING = [False]   # in the worker: whether a drawing is under way
+
+
+@dataclass
+class _Run:
+    """A run read back from its folder, with its robot's model: what the plots read."""
+
+    saved: object
+    robot: object
+
+    def __getattr__(self, name):
+        return getattr(self.saved, name)
+
+
+def _stopped(signum, frame):
+    if _DRAWING[0]:
+        raise KeyboardInterrupt     # the file being written is removed on the way out
+    os._exit(0)
+
+
+def _worker_started():
+    # The command stops its worker itself (SIGTERM, ``Figures.stop``): Ctrl-C at a terminal,
+    # which reaches the worker too, is the command's to handle.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stopped)
+
+
+def draw_run(task_path, generated, run_dir, title, animate):
+    """Write the figures of the run in ``run_dir`` (and its animation where asked):
+    (figure names, whether the animation was written)."""
+    key = (str(task_path), str(generated))
+    if key not in _MODELS:
+        task = load_task(task_path)
+        _MODELS[key] = (task.model(generated), task.held_joints)
+    model, held = _MODELS[key]
+    run = _Run(load_result(run_dir), model)
+    _DRAWING[0] = True
+    try:
+        names = plots.save_run_figures(run, run_dir, title, held)
+        animated = None
+        if animate:
+            animated = write_animation(run, os.path.join(run_dir, "animation.gif"), title)
+    finally:
+        _DRAWING[0] = False
+    return names, animated
+
+
+class Figures:
+    """The figures of a command's runs, drawn by one worker process (spawned at the first
+    run, kept for the command's later tasks)."""
+
+    def __init__(self):
+        self._pool = None
+        self._broken = False
+
+    def start(self):
+        """Spawn the worker now: its imports overlap the first method's setup and points."""
+        self._call(int)
+
+    def submit(self, task_path, generated, run_dir, title, animate):
+        """A future of ``draw_run``, or None where no worker could start (draw in-process)."""
+        return self._call(draw_run, str(task_path), str(generated) if generated else None,
+                          str(run_dir), title, animate)
+
+    def _call(self, function, *args):
+        if self._broken:
+            return None
+        try:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_worker_started)
+            return self._pool.submit(function, *args)
+        except (OSError, RuntimeError, BrokenProcessPool):
+            self._broken = True
+            return None
+
+    def stop(self):
+        """End the worker now: a drawing in progress is interrupted (its file removed)."""
+        if self._pool is None:
+            return
+        for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+            if process.is_alive():
+                os.kill(process.pid, signal.SIGTERM)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
+
+    def close(self):
+        """End the worker once its drawings are done."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
