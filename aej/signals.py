@@ -13,11 +13,12 @@ import signal
 import threading
 from contextlib import contextmanager
 
-_state = {"signal": None, "deferring": 0, "pending": False}
+_state = {"signal": None, "deferring": 0, "pending": False, "count": 0}
 
 
 def _handler(signum, frame):
     _state["signal"] = signum
+    _state["count"] += 1
     if _state["deferring"]:
         _state["pending"] = True
         return
@@ -43,6 +44,29 @@ def deferred():
     if _state["pending"] and not _state["deferring"]:
         _state["pending"] = False
         raise KeyboardInterrupt
+
+
+def _noted_interrupt(signum, frame):
+    _state["count"] += 1
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def watched():
+    """Within the block, note every interrupt, where C code that runs it catches the
+    ``KeyboardInterrupt`` it raises (CasADi's IPOPT interface takes it for an error and
+    returns): yields a callable that tells whether one arrived. Python's own Ctrl-C handler
+    is replaced by one that also notes it, for the block (main thread only)."""
+    start = _state["count"]
+    replaced = None
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+        replaced = signal.signal(signal.SIGINT, _noted_interrupt)
+    try:
+        yield lambda: _state["count"] != start
+    finally:
+        if replaced is not None:
+            signal.signal(signal.SIGINT, replaced)
 
 
 def exit_code():

@@ -517,3 +517,32 @@ def test_a_task_steering_that_ipopt_does_not_solve_from_is_solved_again_from_the
     kept = aej.solve(steered, "optimal")
     assert "task_steering_warm_start" not in kept.summary["optimal"]
     assert not np.array_equal(kept.joints, expected.joints)
+
+
+@pytest.mark.parametrize("where", ["callback", "ipopt"])
+def test_an_interrupt_while_ipopt_runs_ends_the_run(root, monkeypatch, where):
+    # CasADi's IPOPT interface catches a KeyboardInterrupt raised while IPOPT runs and ends
+    # IPOPT as with an error, which optimal's retry would solve again: the run must stop.
+    import os
+    import signal
+    import threading
+
+    from aej.methods import optimal
+
+    calls = {"n": 0}
+    original = optimal.Stall._eval
+
+    def interrupting(self, arg):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            if where == "callback":             # raised in the Python callback itself
+                os.kill(os.getpid(), signal.SIGINT)
+            else:                               # while IPOPT's own code runs
+                threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return original(self, arg)
+
+    monkeypatch.setattr(optimal.Stall, "_eval", interrupting)
+    task = aej.load_task(root / "tasks" / "paper_test2.yaml")
+    with pytest.raises(KeyboardInterrupt):
+        aej.solve(task, "optimal")
+    assert calls["n"] >= 2

@@ -72,6 +72,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .. import signals
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
@@ -115,6 +116,7 @@ class Stall(ca.Callback):
         self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
         self.history = []
         self.stalled = False
+        self.interrupted = False
         self.construct("stall", {})
 
     def get_n_in(self):
@@ -140,6 +142,16 @@ class Stall(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        # An interrupt raised here, in the one Python code IPOPT calls, would be taken by
+        # CasADi for a request to stop and return a solution: IPOPT is stopped, and the
+        # program raises it once IPOPT has returned.
+        try:
+            return self._eval(arg)
+        except KeyboardInterrupt:
+            self.interrupted = True
+            return [1]
+
+    def _eval(self, arg):
         names = ca.nlpsol_out()
         value = float(arg[names.index("f")])
         g = np.ravel(np.array(arg[names.index("g")]))
@@ -561,9 +573,15 @@ class Optimal(Method):
                                                                  latest),
                             "ipopt.max_iter": o.max_iterations, **self._tolerances(V)})
         start = time.perf_counter()
-        out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
-                     ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
+        with signals.watched() as interrupted:
+            out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
+                         ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
         elapsed = time.perf_counter() - start
+        if interrupted() or stall.interrupted:
+            # Ctrl-C or SIGTERM while IPOPT ran: CasADi's interface catches the interrupt
+            # and ends IPOPT as with an error (which a retry would solve again); the run
+            # stops here, as anywhere else.
+            raise KeyboardInterrupt
         stats = solver.stats()
         if stats["return_status"] == "User_Requested_Stop" and stall.stalled:
             stats["return_status"] = "Stalled_Feasible"
