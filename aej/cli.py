@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import fcntl
+import multiprocessing
 import os
 import secrets
 import re
@@ -32,14 +33,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import parallel, plots, signals
+from . import parallel, plots, render, signals
 from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
 from .errors import AejError, OutputError, SpecError
 from .files import read_regular
 from .kernels import compile as kernel_compile
-from .render import Figures
 from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
@@ -408,6 +408,11 @@ def check_output_dir(directory):
 
 
 def run_main(argv):
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        # A spawned worker (the figures' or Dask's) importing a script that calls the
+        # command at import time would run it again.
+        raise SpecError("called while a worker process imported the calling "
+                        "script; call it under `if __name__ == \"__main__\":`")
     args = _run_parser().parse_args(argv)
     methods = parse_methods(args.method, lambda m: SpecError(f"--method: {m}")) if args.method else None
     for path in args.tasks:
@@ -435,9 +440,9 @@ def run_main(argv):
         outcomes = client.gather(futures)
     else:
         outcomes = []
-        # Figures drawn beside the points where there is more than one run to draw.
-        drawer = (Figures() if not args.no_plots and len(args.tasks) * len(methods or [None]) > 1
-                  else None)
+        # Figures drawn beside the points where there are enough runs to draw.
+        runs = len(args.tasks) * len(methods or [None])
+        drawer = render.Figures() if not args.no_plots and runs >= render.MIN_RUNS else None
         if drawer is not None:
             drawer.start()
         try:

@@ -23,6 +23,12 @@ from .animation import write_animation
 from .saved import load_result
 from .tasks import load_task
 
+# The worker pays where it takes more drawing off the command than its start costs: a run's
+# figures take 0.5-0.7 s to draw (the paper's case study: 11.6 s for 16 runs), the worker's
+# start (an interpreter importing aej and matplotlib) 1-1.5 s, and the run it draws overlaps
+# the next method's points. From three runs on (and for short runs of two it was slower:
+# 2.1-2.7 s against 1.6-1.9 s for two 80-point runs).
+MIN_RUNS = 3
 _MODELS = {}     # in the worker: (task file, generated folder) -> model
 _DRAWING = [False]   # in the worker: whether a drawing is under way
 

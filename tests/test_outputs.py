@@ -71,19 +71,22 @@ def test_a_run_writes_a_self_contained_report(tmp_path, model):
 
 
 def test_figures_drawn_by_the_worker_are_those_drawn_in_process(tmp_path):
-    # Two runs: the figures are drawn by the worker process from the written folders; one
+    # Three runs: the figures are drawn by the worker process from the written folders; one
     # run alone is drawn in the calling process from the result in memory. The same bytes.
     task = tmp_path / "arc.yaml"
     task.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5325, 0.8], radius: 0.5, "
                     "laps: 0.5, points: 40}\ninitial: {d1: 1.065, d4: 0.0}\n")
     both, alone = tmp_path / "both", tmp_path / "alone"
-    assert cli.main([str(task), "--method", "fixed,adaptive", "--out", str(both), "--quiet"]) == 0
+    assert cli.main([str(task), "--method", "fixed,pinv,adaptive", "--out", str(both),
+                     "--quiet"]) == 0
     assert cli.main([str(task), "--method", "adaptive", "--out", str(alone), "--quiet"]) == 0
     names = sorted(p.name for p in (alone / "adaptive").glob("*.png"))
     assert names == ["ci.png", "coefficients.png", "joints.png", "path.png"]
     for name in names:
         assert (both / "adaptive" / name).read_bytes() == (alone / "adaptive" / name).read_bytes()
-    assert (both / "report.html").read_text().count("data:image/png;base64,") == 9
+    drawn = sum(len(list((both / m).glob("*.png"))) for m in ("fixed", "pinv", "adaptive"))
+    assert drawn == 4 + 3 + 4           # pinv has no coefficients
+    assert (both / "report.html").read_text().count("data:image/png;base64,") == drawn + 1
 
 
 def test_a_drawing_stopped_leaves_no_file_half_written(tmp_path, model):
