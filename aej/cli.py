@@ -221,7 +221,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         if figures and result.solved:
             title = f"{task.name} ({name})"
             drawing = (drawer.submit(task_path, generated, run_dir, title, animate)
-                       if drawer is not None else None)
+                       if drawer is not None and result.solved <= render.MAX_POINTS else None)
             if drawing is not None:
                 pending[name] = drawing
                 continue

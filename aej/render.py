@@ -29,6 +29,9 @@ from .tasks import load_task
 # the next method's points. From three runs on (and for short runs of two it was slower:
 # 2.1-2.7 s against 1.6-1.9 s for two 80-point runs).
 MIN_RUNS = 3
+# The worker reads a second copy of the run's arrays: above this many points (some 100 MB a
+# run for a 7-joint arm) the run is drawn in the calling process, from the arrays it has.
+MAX_POINTS = 1_000_000
 _MODELS = {}     # in the worker: (task file, generated folder) -> model
 _DRAWING = [False]   # in the worker: whether a drawing is under way
 

@@ -89,6 +89,21 @@ def test_figures_drawn_by_the_worker_are_those_drawn_in_process(tmp_path):
     assert (both / "report.html").read_text().count("data:image/png;base64,") == drawn + 1
 
 
+def test_a_run_too_large_for_a_second_copy_is_drawn_in_process(tmp_path, monkeypatch):
+    from aej import render
+
+    monkeypatch.setattr(render, "MAX_POINTS", 30)
+    sent = []
+    monkeypatch.setattr(render.Figures, "submit", lambda self, *args: sent.append(args))
+    task = tmp_path / "arc.yaml"
+    task.write_text("robot: planar_4p\npath: {kind: circle, center: [0.5325, 0.8], radius: 0.5, "
+                    "laps: 0.5, points: 40}\ninitial: {d1: 1.065, d4: 0.0}\n")
+    out = tmp_path / "out"
+    assert cli.main([str(task), "--method", "fixed,pinv,adaptive", "--out", str(out),
+                     "--quiet"]) == 0
+    assert sent == [] and (out / "adaptive" / "path.png").stat().st_size > 1000
+
+
 def test_a_drawing_stopped_leaves_no_file_half_written(tmp_path, model):
     import time
 
