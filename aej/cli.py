@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import fcntl
-import multiprocessing
 import os
 import secrets
 import re
@@ -227,7 +226,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
                 continue
             try:
                 animated = None
-                written[name] = _plots(task, result, run_dir)
+                written[name] = plots.save_run_figures(result, run_dir, title,
+                                                       task.held_joints)
                 if animate:
                     animated = write_animation(result, run_dir / "animation.gif", title)
                 _animated(task, name, model, animated, written)
@@ -339,12 +339,6 @@ def _drawn(task, model, pending, written, drawer, interrupted):
     return False
 
 
-def _plots(task, result, run_dir):
-    """Write the run's figures; their file names."""
-    return plots.save_run_figures(result, run_dir, f"{task.name} ({result.method})",
-                                  task.held_joints)
-
-
 MAX_FIGURE_BYTES = 64 << 20
 
 
@@ -408,9 +402,7 @@ def check_output_dir(directory):
 
 
 def run_main(argv):
-    if getattr(multiprocessing.current_process(), "_inheriting", False):
-        # A spawned worker (the figures' or Dask's) importing a script that calls the
-        # command at import time would run it again.
+    if parallel.importing_in_worker():      # the figures' or Dask's worker
         raise SpecError("called while a worker process imported the calling "
                         "script; call it under `if __name__ == \"__main__\":`")
     args = _run_parser().parse_args(argv)

@@ -310,7 +310,6 @@ def load_model(robot, generated_dir=None, check_source=True):
         raise SpecError(f"{module_path.name}: cannot load the generated model "
                         f"({type(exc).__name__}); regenerate it with aej-gen") from None
     # What the model is made of: the module's text (its header names the robot file's
-    # digest) and the robot file's checked digest, where it was checked.
-    model.source_key = (hashlib.sha256(raw).hexdigest(),
-                        header.source_sha256 if check_source else None)
+    # digest, checked above where asked).
+    model.source_key = hashlib.sha256(raw).hexdigest()
     return model

@@ -34,6 +34,12 @@ _UNGUARDED = ("the Dask workers could not start ({}); a script that runs fixed-s
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls)://)?[A-Za-z0-9.\-]+:[0-9]{1,5}$")
 
 
+def importing_in_worker():
+    """Whether this process is a spawned worker still importing the calling script (a
+    script that starts a run at import time would start it again there)."""
+    return bool(getattr(multiprocessing.current_process(), "_inheriting", False))
+
+
 def client():
     if _state["client"] is None:
         from distributed import Client, LocalCluster
@@ -50,9 +56,8 @@ def client():
                 raise SpecError(f"--scheduler {address}: no Dask scheduler answered within "
                                 f"{CONNECT_TIMEOUT_S} s ({reason})") from None
         else:
-            if getattr(multiprocessing.current_process(), "_inheriting", False):
-                # A spawned worker importing the calling script, which starts a run at
-                # import time: say so here, before the worker tries a cluster of its own.
+            if importing_in_worker():
+                # Said here, before the worker tries a cluster of its own.
                 raise SpecError(_UNGUARDED.format("a worker process imported the script"))
             workers = _config["workers"] or os.cpu_count() or 1
             try:

@@ -3,8 +3,9 @@
 A kernel's function is built from its ``shared_form`` (its common subexpressions shared):
 C generated for it, built by the system C compiler into a shared library named by the
 SHA-256 of the function's serialized graph and CasADi's version, the flags and
-``BUILD_FORM``, and loaded with ``casadi.external``. The library is reused on later runs (the cache lives in
-``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else ``~/.cache/aej``).
+``BUILD_FORM``, and loaded with ``casadi.external``. The library is reused on later runs
+(the cache lives in ``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else
+``~/.cache/aej``).
 
 ``kernel_function`` never waits: where the cache lacks a library, the build starts on a
 compiler thread (one per core, ``prebuild`` orders several largest first) and the caller

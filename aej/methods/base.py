@@ -86,10 +86,11 @@ def kept_function(model, key, build):
     function and every setting it depends on).
 
     A model loaded from its generated module (``aej.model.load_model``) is known by that
-    module's text and robot file (``source_key``), which is all its functions are made of:
-    the same robot loaded again, as each ``aej.Task`` naming it does, finds the functions
-    (and their compiled or shared forms) already built. Where a test or a script changes
-    how kernels are built (a module constant, say), ``forget_kept_functions`` clears them."""
+    module's text (``source_key``; its header carries the robot file's digest), which is all
+    its functions are made of: the same robot loaded again, as each ``aej.Task`` naming it
+    does, finds the functions (and their compiled or shared forms) already built. Where a
+    test or a script changes how kernels are built (a module constant, say),
+    ``forget_kept_functions`` clears them."""
     source = getattr(model, "source_key", None)
     if source is None:
         functions = _FUNCTIONS.setdefault(model, {})

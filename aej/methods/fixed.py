@@ -82,7 +82,7 @@ class FixedPlain(ChoosingMethod):
         return self.model.fixed_coefficients()
 
 
-_searching = []     # this worker's (robot, generated, settings, Fixed): one per search
+_searching = {}     # this worker's search: its "key" (robot, generated, settings), "method"
 
 
 def score_fixed(robot, generated, targets, q0, coefficients, settings):
@@ -92,12 +92,9 @@ def score_fixed(robot, generated, targets, q0, coefficients, settings):
     coefficients (the kernels take them as an input): building the kernels costs several
     times a short task's points."""
     model = parallel.worker_model(robot, generated)
-    for key_robot, key_generated, key_settings, method in _searching:
-        if (key_robot, key_generated, key_settings) == (robot, generated, settings):
-            break
-    else:
-        method = Fixed(model, settings)
-        _searching[:] = [(robot, generated, settings, method)]
+    if _searching.get("key") != (robot, generated, settings):
+        _searching.update(key=(robot, generated, settings), method=Fixed(model, settings))
+    method = _searching["method"]
     method.f = np.array(coefficients, dtype=float)
     result = follow(model, method, targets, q0)
     return float(np.sum(result.ci)) / len(targets), result.solved
