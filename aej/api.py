@@ -160,6 +160,8 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     # The kernels built for this run, apart from the points' time: the compiler's seconds
     # of those built by the run's end (each kernel's own), and how many were still building
     # (their points ran interpreted, same results).
+    builds = kernel_compile.CLAIMED[claimed:]         # with those started by the points
+    setup["kernels_built"] = len(builds)
     setup["compile_s"] = kernel_compile.compile_seconds(builds)
     setup["kernels_building"] = sum(not b.done() for b in builds)
     task_ci = task_ci_of_run(model, run)

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import parallel, plots, render, signals
+from . import parallel, render, signals
 from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
@@ -43,7 +43,6 @@ from .grid import NEAR_SINGULAR_CI, best_ci_at, grid_values
 from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
 from .options import describe
-from .animation import write_animation
 from .resources import tasks_dir
 from .report import comparison_cells, html_report, to_json, write_run
 from .start import check_search
@@ -96,10 +95,15 @@ class _Progress:
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
 
-    def building(self, name):
+    def building(self, name, level):
         """A kernel's build starts (seconds, once: it is cached)."""
-        if not self.quiet:
-            print(f"{self.label}: compiling kernel {name} ...", file=sys.stderr, flush=True)
+        if self.quiet:
+            return
+        line = f"{self.label}: {_build_line(name, level)}"
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stderr)
+        else:
+            print(line, file=sys.stderr, flush=True)
 
     def setup(self, figures, builds=()):
         """The method's setup is done: say what its kernels cost where they were built, and
@@ -157,6 +161,10 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     (the files being written are always finished), then the run ends. With ``drawer``
     (an ``aej.render.Figures``) each run's figures are drawn by its worker process while
     the next method solves."""
+    if figures:
+        # matplotlib is imported only where figures are drawn (0.4-0.7 s of start-up).
+        from . import plots
+        from .animation import write_animation
     task = load_task(task_path)
     model = task.model(generated)
     path = task.path(model)
@@ -265,14 +273,22 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     return summaries, interrupted, table
 
 
+def _build_line(name, level):
+    """What a kernel build starting is said as."""
+    if level == kernel_compile.OPTIMIZED and kernel_compile.QUICK != level:
+        return (f"optimizing kernel {name} ({level}): its calls have taken as long as this "
+                f"build is expected to ...")
+    return f"compiling kernel {name} ({level}) ..."
+
+
 def _prebuild(task, model, methods, quiet):
     """Every method's kernels built side by side before the first method runs (where the
     cache lacks them): a first run on a new robot waits for the compiler once."""
     functions = [fn for name in methods
                  for fn in method_class(name).kernel_functions(model, task.settings)]
     if not quiet:
-        kernel_compile.ON_BUILD = lambda name: print(f"{task.name}: compiling kernel {name} ...",
-                                                     file=sys.stderr)
+        kernel_compile.ON_BUILD = lambda name, level: print(
+            f"{task.name}: {_build_line(name, level)}", file=sys.stderr)
     try:
         kernel_compile.prebuild(functions, task.settings.compile, task.settings.compile_wait)
     finally:
@@ -532,6 +548,8 @@ def ci_map_main(argv):
               for k in range(f.shape[0])]
     write_text(args.out / "ci_map.csv", "\n".join(lines) + "\n")
     posture = ", ".join(f"{j}={v:g}" for j, v in zip(model.joints, q))
+    from . import plots
+
     fig, ax = plots.figure(1, 1, (6.5, 5.2))
     plots.plot_ci_map(chosen, axes, ci, best_values, ax[0, 0])
     ax[0, 0].set_title(f"{model.name}: CI at {posture}", parse_math=False)

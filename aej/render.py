@@ -18,8 +18,6 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from . import plots
-from .animation import write_animation
 from .saved import load_result
 from .tasks import load_task
 
@@ -58,11 +56,15 @@ def _worker_started():
     # which reaches the worker too, is the command's to handle.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stopped)
+    from . import animation, plots  # noqa: F401  (matplotlib's imports, while the first run solves)
 
 
 def draw_run(task_path, generated, run_dir, title, animate):
     """Write the figures of the run in ``run_dir`` (and its animation where asked):
     (figure names, whether the animation was written)."""
+    from . import plots
+    from .animation import write_animation
+
     key = (str(task_path), str(generated))
     if key not in _MODELS:
         task = load_task(task_path)

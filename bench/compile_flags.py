@@ -24,7 +24,7 @@ CASES = (("paper_test2", "fixed,adaptive"), ("planar_8r_circle", "adaptive"),
 
 
 def at_level(level, cache):
-    kernel_compile.CFLAGS = (level, "-fPIC", "-shared")
+    kernel_compile.QUICK = kernel_compile.OPTIMIZED = level
     os.environ["AEJ_CACHE_DIR"] = cache
 
 

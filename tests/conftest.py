@@ -38,12 +38,13 @@ def root():
 
 @pytest.fixture
 def compiled(monkeypatch):
-    """Let this test build native kernels (into the session's temporary cache), at -O0: the
-    same IEEE arithmetic as the package's -Og (no fast-math either way), in less time."""
+    """Let this test build native kernels (into the session's temporary cache), at -O0 only:
+    the same IEEE arithmetic as the package's -Og (no fast-math either way), in less time."""
     from aej.kernels import compile as kernel_compile
 
     monkeypatch.setenv("AEJ_COMPILE", "1")
-    monkeypatch.setattr(kernel_compile, "CFLAGS", ("-O0",) + kernel_compile.CFLAGS[1:])
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED", "-O0")
+    monkeypatch.setattr(kernel_compile, "QUICK", "-O0")
 
 
 @pytest.fixture(scope="session")

@@ -200,7 +200,7 @@ def test_kernels_built_side_by_side_are_counted_for_the_run_that_loads_them(comp
     assert kernel_compile.STATS["cached"] == before["cached"]
     assert kernel_compile.STATS["build_s"] > before["build_s"]
     for (native, _), fn in zip(loaded, functions):
-        np.testing.assert_allclose(np.ravel(native([0.1, 0.2, 0.3])),
-                                   np.ravel(fn([0.1, 0.2, 0.3])), rtol=1e-15)
+        np.testing.assert_allclose(np.array(native([0.1, 0.2, 0.3])).ravel(),
+                                   np.array(fn([0.1, 0.2, 0.3])).ravel(), rtol=1e-15)
     kernel_compile.compile_function(functions[0])
     assert kernel_compile.STATS["cached"] == before["cached"] + 1

@@ -9,6 +9,8 @@ a call's results by the names the CasADi function declares.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 
@@ -29,8 +31,8 @@ class Kernel:
         self.function = function
         self.name = function.name()
         self.output_names = function.name_out()
-        # Asked before each call where a compiled form of the function is being built
-        # (``aej.kernels.bundle``): it rebinds the kernel once the library is loaded.
+        # Asked before each call, and charged its time, where the kernel may move to another
+        # form of its function (``aej.kernels.bundle.Swap``): it rebinds the kernel.
         self.upgrade = None
         self.inputs = []
         for i in range(function.n_in()):
@@ -60,13 +62,17 @@ class Kernel:
 
     def __call__(self, *args):
         """Evaluate at ``args``; returns the output arrays (overwritten by the next call)."""
-        if self.upgrade is not None:
-            self.upgrade()
+        upgrade = self.upgrade
+        if upgrade is not None:
+            upgrade()
+            started = time.perf_counter()
         for array, value in zip(self.inputs, args):
             if getattr(value, "ndim", 1) > 1:
                 value = value.ravel(order="F")  # CasADi's column-major layout
             array[:] = value
         self._evaluate()
+        if upgrade is not None:
+            upgrade.charge(time.perf_counter() - started)
         return self.outputs
 
     def named(self, *args):

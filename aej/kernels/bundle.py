@@ -31,31 +31,36 @@ SPANS = (4, 8, 16, 32)
 
 
 class Swap:
-    """Moves the kernels made from one function to its compiled library once it is built:
-    asked before each of their calls (``Kernel.upgrade``), it rebinds every one of them, each
-    to its own form of the library (``derive``: the point itself, a chain of it, ...), and
-    is asked no more. Interpreted and compiled kernels run the same operations
-    (``shared_form``), so the results do not depend on when this happens."""
+    """Moves the kernels made from one function along its ``Tiers`` (the quick library once
+    built, the optimized one once their calls have paid for it): asked before each of their
+    calls (``Kernel.upgrade``), it rebinds every one of them, each to its own form of the new
+    library (``derive``: the point itself, a chain of it, ...), and is charged the calls'
+    time; it is asked no more once the last level is reached. Interpreted and compiled
+    kernels run the same operations (``shared_form``) at every level, so the results do not
+    depend on when this happens."""
 
-    def __init__(self, build, made):
-        self.build, self.made = build, made          # made: [(kernel, derive)]
-        self.compiled = False
+    def __init__(self, tiers, made):
+        self.tiers, self.made = tiers, made          # made: [(kernel, derive)]
+        self.compiled = tiers.level is not None
         for kernel, _ in made:
             kernel.upgrade = self
 
     def __call__(self):
-        native = self.build.function()
-        if native is None and not self.build.failed:
-            return                                   # still building
-        for kernel, derive in self.made:
-            kernel.upgrade = None
-            if native is not None:
+        native = self.tiers.advance()
+        if native is not None:
+            for kernel, derive in self.made:
                 kernel.rebind(derive(native))
-        self.compiled = native is not None
+            self.compiled = True
+        if self.tiers.final:
+            for kernel, _ in self.made:
+                kernel.upgrade = None
+
+    def charge(self, seconds):
+        self.tiers.charge(seconds)
 
 
 class Compiled:
-    """Whether kernels made from one function run its compiled library: from the start
+    """Whether kernels made from one function run a compiled library: from the start
     (cached or waited for), or since their ``Swap``."""
 
     def __init__(self, now, swap):
@@ -72,9 +77,9 @@ def kernel(function, compile=True, wait=False):
     """(Kernel of ``function``, its ``Compiled``): the compiled library where the cache
     holds it (or, with ``wait``, once built), else interpreted while it builds, then
     compiled (``aej.kernels.compile.kernel_function``)."""
-    current, compiled, build = kernel_function(function, compile, wait)
+    current, compiled, tiers = kernel_function(function, compile, wait)
     made = Kernel(current)
-    swap = Swap(build, [(made, lambda native: native)]) if build is not None else None
+    swap = Swap(tiers, [(made, lambda native: native)]) if tiers is not None else None
     return made, Compiled(compiled, swap)
 
 
@@ -82,7 +87,7 @@ class PointKernels:
     def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3,
                  wait=False):
         self.chunk_size = chunk
-        current, compiled, build = kernel_function(point, compile, wait)
+        current, compiled, tiers = kernel_function(point, compile, wait)
         name = point.name()
         made = []
 
@@ -106,13 +111,13 @@ class PointKernels:
             self.look_count = lookahead_count
             self.look_all = Kernel(look(current))
             made.append((self.look_all, look))
-        swap = Swap(build, made) if build is not None else None
+        swap = Swap(tiers, made) if tiers is not None else None
         self.state = Compiled(compiled, swap)
         self.output_names = self.single.output_names
 
     @property
     def compiled(self):
-        """Whether the kernels run the compiled library (from the start, or since it was
+        """Whether the kernels run a compiled library (from the start, or since it was
         built while the first points ran interpreted)."""
         return self.state.compiled
 

@@ -1,4 +1,4 @@
-"""Compiling CasADi functions to native code, once per function, cached on disk.
+"""Compiling CasADi functions to native code, once per function and level, cached on disk.
 
 A kernel's function is built from its ``shared_form`` (its common subexpressions shared):
 C generated for it, built by the system C compiler into a shared library named by the
@@ -7,10 +7,21 @@ SHA-256 of the function's serialized graph and CasADi's version, the flags and
 (the cache lives in ``$AEJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/aej``, else
 ``~/.cache/aej``).
 
+Two levels, as a JIT tiers its code. A kernel the cache lacks is built first at ``QUICK``
+(-O0: half the compiler time of -Og on a 7-joint arm's kernels, and 1.3-1.7 times its time
+per point). It is rebuilt at ``OPTIMIZED`` (-Og) once its calls below that level, in this
+run and earlier ones (their seconds are recorded beside the library, ``<name>.rent``), have
+taken as long as that build is expected to take (``OPTIMIZED_S_PER_INSTRUCTION`` of its
+instructions): the rule of renting skis until the rent paid equals the price, which never
+spends more than twice what the best choice made in hindsight would. Short runs do not wait
+for the slower build until their calls have paid for it; a long run pays for it with its
+own. ``wait`` (the ``compile_wait`` setting, the benchmarks) builds ``OPTIMIZED`` at once.
+
 ``kernel_function`` never waits: where the cache lacks a library, the build starts on a
 compiler thread (one per core, ``prebuild`` orders several largest first) and the caller
-evaluates the shared form interpreted until the ``Build`` is done; the interpreted and the
-compiled forms run the same operations, so the results are the same to the last bit.
+evaluates the shared form interpreted until the ``Build`` is done; the interpreted form
+and the libraries of every level run the same operations (no fast-math, no contraction of
+products and sums), so the results are the same to the last bit whenever a kernel moves.
 ``compile_function`` and ``prebuild(wait=True)`` wait for the build. Where no compiler works,
 the shared form runs interpreted (a few times slower) and ``compiled`` is False.
 ``AEJ_COMPILE=0`` in the environment asks for the interpreted evaluation everywhere (the
@@ -48,19 +59,24 @@ from ..atomic import write_text
 from ..errors import SpecError
 from ..files import read_regular
 
-# -Og: the kernels are CasADi's straight-line arithmetic, where -O1's further passes took
-# up to 2.6 times the compile time (a 7-joint arm's adaptive kernels: 24.9 s of compiler
-# against 13.3 s; the paper's: 8.1 s against 3.1 s) for a time per point within the
-# machine's noise of -Og's on every case measured side by side, and -O0's was 1.5-2 times
-# -Og's (python bench/compile_flags.py: the paper's circle, the 8R chain, the Panda pose
-# task; docs/results/compile-flags.md). No level changes the arithmetic (no fast-math, no
-# contraction on x86-64): the same results.
-CFLAGS = ("-Og", "-fPIC", "-shared")
+# The levels (python bench/compile_flags.py; docs/results/compile-flags.md). -Og: the kernels
+# are CasADi's straight-line arithmetic, where -O1's further passes took up to 2.6 times the
+# compile time (a 7-joint arm's adaptive kernels: 24.9 s of compiler against 13.3 s) for a
+# time per point within the machine's noise of -Og's on every case measured side by side.
+# -O0 took about half -Og's compile time (7.5 s against 13.3 s) for 1.3-1.7 times its time
+# per point. No level changes the arithmetic: no fast-math, and -ffp-contract=off keeps every
+# product and sum apart on machines with fused multiply-add (x86-64 has none by default).
+QUICK, OPTIMIZED = "-O0", "-Og"
+FLAGS = ("-fPIC", "-shared", "-ffp-contract=off")
+# What an OPTIMIZED build is expected to take, per instruction of the kernel's function:
+# 0.035-0.09 ms for a 7-joint arm's kernels of 19,000-146,000 instructions built one at a time
+# (1.1-6.1 s each; 0.24 ms for one of 1,000).
+OPTIMIZED_S_PER_INSTRUCTION = 5e-5
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time, each kernel's own (kernels built side by side count their sum);
 # ``aej.api`` reports a run's share of them as its setup.
 STATS = {"built": 0, "cached": 0, "build_s": 0.0}
-ON_BUILD = None     # told the kernel's name before each build (the command line's progress)
+ON_BUILD = None     # told (name, level) before each build (the command line's progress)
 COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
 MAX_LIBRARY_BYTES = 256 << 20
 _private = {}
@@ -171,14 +187,15 @@ def _run_compiler(command, timeout=None):
         raise subprocess.CalledProcessError(process.returncode, command, out, err)
 
 
-def _build(cc, name, source, directory, library):
-    """Compile the C ``source`` into ``library`` and record its digest; its bytes."""
+def _build(cc, name, source, directory, library, level):
+    """Compile the C ``source`` at ``level`` into ``library`` and record its digest; its
+    bytes."""
     directory.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=directory) as work:
         c_file = Path(work, f"{name}.c")
         c_file.write_bytes(source)
         built = Path(work, library.name)
-        _run_compiler([cc, *CFLAGS, "-o", str(built), str(c_file), "-lm"])
+        _run_compiler([cc, level, *FLAGS, "-o", str(built), str(c_file), "-lm"])
         data = built.read_bytes()
         os.replace(built, library)
     write_text(library.with_name(library.name + ".sha256"), _digest(data) + "\n")
@@ -205,17 +222,18 @@ def _generate(function):
         return Path(work, f"{name}.c").read_bytes()
 
 
-def _library(function):
-    """(name, cache library path) of ``function``: the library is named by the digest of
-    the function's serialized graph (what its C is generated from, with CasADi's version),
-    the flags and ``BUILD_FORM``, taken once per function object (``prebuild`` and
-    ``kernel_function`` both ask). The C is generated only where the library is built: a
-    cached run never writes it (the serialization takes half the code generator's time)."""
+def _library(function, level):
+    """(name, cache library path) of ``function`` built at ``level``: the library is named by
+    the digest of the function's serialized graph (what its C is generated from, with
+    CasADi's version), the level and flags and ``BUILD_FORM``, the graph's taken once per
+    function object (``prebuild`` and ``kernel_function`` both ask). The C is generated only
+    where the library is built: a cached run never writes it (the serialization takes half
+    the code generator's time)."""
     if function not in _DIGESTS:
         graph = function.serialize().encode()
         _DIGESTS[function] = _digest(graph + f" casadi {ca.__version__}".encode())
     name = function.name()
-    digest = _digest((_DIGESTS[function] + " ".join(CFLAGS + (BUILD_FORM,))).encode())[:24]
+    digest = _digest((_DIGESTS[function] + " ".join((level,) + FLAGS + (BUILD_FORM,))).encode())[:24]
     return name, _trusted_dir() / f"{name}-{digest}.so"
 
 
@@ -248,25 +266,25 @@ def _pool():
 
 
 class Build:
-    """A kernel's library compiled on a compiler thread (one per core), the C written
-    beforehand in the calling thread. ``function()`` loads the library once it is built
-    (in the calling thread: CasADi is called from that thread only)."""
+    """A kernel's library compiled at ``level`` on a compiler thread (one per core), the C
+    written beforehand in the calling thread. ``function()`` loads the library once it is
+    built (in the calling thread: CasADi is called from that thread only)."""
 
-    def __init__(self, cc, name, source, library):
-        self.name, self.library = name, library
+    def __init__(self, cc, name, source, library, level):
+        self.name, self.library, self.level = name, library, level
         self.seconds = None             # the compiler's time, once built
         self.claimed = False            # taken by a kernel (counted as built for its run)
         self.failed = False
         self._loaded = None
         if ON_BUILD is not None:
-            ON_BUILD(name)
+            ON_BUILD(name, level)
         self._future = _pool().submit(self._compile, cc, source)
 
     def _compile(self, cc, source):
         if _STOPPING:
             raise subprocess.SubprocessError("kernel builds stopped")
         started = time.perf_counter()
-        data = _build(cc, self.name, source, self.library.parent, self.library)
+        data = _build(cc, self.name, source, self.library.parent, self.library, self.level)
         self.seconds = time.perf_counter() - started
         return data
 
@@ -279,7 +297,7 @@ class Build:
 
     def function(self):
         """The library's function once built and loaded; None while it builds, or where the
-        build failed (said once, as a warning: the kernel stays interpreted). The compiler's
+        build failed (said once, as a warning: the kernel stays as it was). The compiler's
         time counts in ``STATS`` when the library is first loaded."""
         if self._loaded is not None or self.failed or not self._future.done():
             return self._loaded
@@ -288,9 +306,9 @@ class Build:
         except (CancelledError, OSError, subprocess.SubprocessError, RuntimeError) as exc:
             self.failed = True
             detail = (getattr(exc, "stderr", b"") or b"").decode("utf-8", "replace")
-            warnings.warn(f"compiling {self.name} failed ({type(exc).__name__}"
-                          f"{': ' + detail.splitlines()[0][:120] if detail else ''}); using "
-                          f"interpreted CasADi evaluation", stacklevel=3)
+            warnings.warn(f"compiling {self.name} ({self.level}) failed ({type(exc).__name__}"
+                          f"{': ' + detail.splitlines()[0][:120] if detail else ''}); the "
+                          f"kernel keeps its present form (same results)", stacklevel=3)
         else:
             STATS["build_s"] += self.seconds
         return self._loaded
@@ -315,7 +333,7 @@ _STOPPING = []
 
 def stop_builds():
     """Stop every build of this process: those waiting for a compiler thread never start,
-    the compilers running are killed (their kernels stay interpreted; a later run builds
+    the compilers running are killed (their kernels stay as they are; a later run builds
     them). For an interrupted or failed command: nothing of it outlives it."""
     if not pending():
         return
@@ -328,7 +346,7 @@ def stop_builds():
             try:
                 build._future.result()
             except (CancelledError, OSError, subprocess.SubprocessError):
-                build.failed = True             # interpreted, nothing said: it was stopped
+                build.failed = True             # nothing said: it was stopped
                 del _BUILDS[library]
     finally:
         _STOPPING.clear()
@@ -339,20 +357,50 @@ def pending():
     return [build for build in _BUILDS.values() if not build.done()]
 
 
-def _start(cc, function):
-    """(build, data): the Build of ``function``'s library, the one in flight in this process
-    (or built and not yet taken by a kernel), else a new one where the cache lacks it; or,
-    where the cache holds it, no build and the library's checked bytes (a library built and
-    taken is read from the cache like any other)."""
-    name, library = _library(function)
-    build = _BUILDS.get(library)
-    if build is not None and not build.failed and not (build.claimed and build.done()):
-        return build, None
+def _levels():
+    """The levels a kernel moves through after the interpreted form (one where both are
+    set alike)."""
+    return (OPTIMIZED,) if QUICK == OPTIMIZED else (QUICK, OPTIMIZED)
+
+
+def _start(cc, function, level, build=True):
+    """(build, data) of ``function``'s library at ``level``: the Build in flight in this
+    process (or built and not yet taken by a kernel); else, where the cache holds the
+    library, no build and its checked bytes (a library built and taken is read from the
+    cache like any other); else a new Build (none where ``build`` is False)."""
+    name, library = _library(function, level)
+    known = _BUILDS.get(library)
+    if known is not None and not known.failed and not (known.claimed and known.done()):
+        return known, None
     data = _checked_bytes(library)
-    if data is not None:
+    if data is not None or not build:
         return None, data
-    build = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library)
-    return build, None
+    known = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library, level)
+    return known, None
+
+
+def _obtained(cc, function, level, build=True):
+    """(build, loaded): ``_start``'s, with the cache's bytes loaded; bytes CasADi cannot use
+    are built afresh, once."""
+    for _ in range(2):
+        known, data = _start(cc, function, level, build)
+        if data is None:
+            return known, None
+        try:
+            return None, _load(function.name(), data)
+        except RuntimeError:
+            library = _library(function, level)[1]
+            library.with_name(library.name + ".sha256").unlink(missing_ok=True)
+    return _start(cc, function, level, build)[0], None
+
+
+def _claim(build):
+    """``build`` taken by a kernel: counted as built (for the run that takes it first)."""
+    if not build.claimed:
+        build.claimed = True
+        STATS["built"] += 1
+        CLAIMED.append(build)
+    return build
 
 
 def compile_seconds(builds):
@@ -362,61 +410,143 @@ def compile_seconds(builds):
 
 def prebuild(functions, enabled=True, wait=True):
     """Start building the libraries of ``functions`` that the cache does not hold, side by
-    side (one compiler per core), the largest (by their operations) first: on two cores the steered
-    and closing points of a 7-joint arm build together, the small kernels after. With
-    ``wait``, until they are built; the kernels then load them from the cache. An interrupt
-    stops every compiler at once."""
+    side (one compiler per core), the largest (by their operations) first: on two cores the
+    steered and closing points of a 7-joint arm build together, the small kernels after.
+    Without ``wait`` at ``QUICK`` (a library of either level found in the cache is enough);
+    with it at ``OPTIMIZED``, until they are built; the kernels then load them from the
+    cache. An interrupt stops every compiler at once."""
     cc = compiler() if _wanted(enabled) else None
     if cc is None:
         return
     functions = sorted(functions, key=lambda fn: -fn.n_nodes())
-    builds = [build for build, _ in (_start(cc, fn) for fn in functions) if build is not None]
+    builds = []
+    for fn in functions:
+        if not wait and _checked_bytes(_library(fn, OPTIMIZED)[1]) is not None:
+            continue
+        build, _ = _start(cc, fn, OPTIMIZED if wait else _levels()[0])
+        if build is not None:
+            builds.append(build)
     if wait:
         wait_all(builds)
 
 
-def kernel_function(function, enabled=True, wait=False):
-    """(function, compiled, build): what a kernel evaluates now, whether it is the compiled
-    library, and the Build whose library it takes once built (None where there is nothing
-    to wait for).
+_RENT = {}       # optimized library -> seconds its kernels' calls took below OPTIMIZED
+_RENT_READ = {}  # optimized library -> those seconds as its record said (earlier runs')
 
-    The compiled library where the cache holds it or, with ``wait``, once built; else the
-    function's ``shared_form``, interpreted, while its library builds on a compiler thread
-    (the points never wait for the compiler). Interpreted throughout where compiling is
-    off (``enabled``, ``AEJ_COMPILE=0``) or no C compiler is found."""
+
+def _rent_record(library):
+    return library.with_name(library.name + ".rent")
+
+
+def _read_rent(library):
+    """The seconds of earlier runs' calls recorded beside ``library`` (0 where none, or
+    where the record is not a plain non-negative number)."""
+    try:
+        value = float(read_regular(_rent_record(library), 64, "kernel rent").decode("ascii"))
+    except (SpecError, ValueError, UnicodeDecodeError):
+        return 0.0
+    return value if 0.0 <= value < float("inf") else 0.0
+
+
+def _write_rents():
+    """Every rent that grew in this process, recorded for later runs (at exit)."""
+    for library, seconds in _RENT.items():
+        if seconds > _RENT_READ.get(library, 0.0) and not library.exists():
+            try:
+                write_text(_rent_record(library), f"{seconds!r}\n")
+            except OSError:
+                pass                            # the cache is gone (a temporary one): no record
+
+
+class Tiers:
+    """What a kernel moves to next: the library in flight once it is built, then, once its
+    calls of a library below ``OPTIMIZED`` (with earlier runs') have taken as long as an ``OPTIMIZED``
+    build is expected to (``price()``), that build (see the module's notes). ``advance()`` is asked before a
+    call, ``charge(seconds)`` after it; ``final`` once there is nothing left to move to."""
+
+    def __init__(self, cc, function, build, level):
+        self.cc, self.function, self.build = cc, function, build
+        self.level = level                  # the level the kernel runs now (None: interpreted)
+        self.final = False
+        self._optimized = _library(function, OPTIMIZED)[1]
+        self._instructions = function.n_instructions()
+        if self._optimized not in _RENT:
+            if not _RENT:
+                atexit.register(_write_rents)
+            _RENT[self._optimized] = _RENT_READ[self._optimized] = _read_rent(self._optimized)
+
+    def price(self):
+        """The seconds an ``OPTIMIZED`` build of the function is expected to take."""
+        return self._instructions * OPTIMIZED_S_PER_INSTRUCTION
+
+    def charge(self, seconds):
+        """A call's seconds, counted where it ran a library below ``OPTIMIZED`` (what the
+        optimized build would make faster; an interpreted call is the quick build's)."""
+        if self.level is not None:
+            _RENT[self._optimized] += seconds
+
+    def advance(self):
+        """The library to run from now on where there is a new one, else None."""
+        build = self.build
+        if build is not None:
+            if not build.done():
+                return None
+            self.build = None
+            native = build.function()
+            if native is None:
+                self.final = True           # failed (said), or stopped: stays as it is
+                return None
+            self.level = build.level
+            self.final = build.level == OPTIMIZED
+            return native
+        if _RENT[self._optimized] < self.price():
+            return None
+        build, native = _obtained(self.cc, self.function, OPTIMIZED)
+        if native is not None:              # built meanwhile by another kernel of the process
+            self.level, self.final = OPTIMIZED, True
+            return native
+        self.build = _claim(build)
+        return None
+
+
+def kernel_function(function, enabled=True, wait=False):
+    """(function, compiled, tiers): what a kernel evaluates now, whether it is a compiled
+    library, and the ``Tiers`` of what it moves to later (None where nothing is left).
+
+    The ``OPTIMIZED`` library where the cache holds it or, with ``wait``, once built. Else the
+    ``QUICK`` library where the cache holds it, or the function's ``shared_form``,
+    interpreted, while the ``QUICK`` library builds on a compiler thread (the points never
+    wait for the compiler). Interpreted throughout where compiling is off (``enabled``,
+    ``AEJ_COMPILE=0``) or no C compiler is found."""
     if not _wanted(enabled):
         return shared_form(function), False, None
     cc = compiler()
     if cc is None:
         warnings.warn("no C compiler found; using interpreted CasADi evaluation", stacklevel=2)
         return shared_form(function), False, None
-    for _ in range(2):
-        build, data = _start(cc, function)
-        if build is None:
-            try:
-                loaded = _load(function.name(), data)
-            except RuntimeError:
-                # Bytes CasADi cannot use: built afresh, once.
-                library = _library(function)[1]
-                library.with_name(library.name + ".sha256").unlink(missing_ok=True)
-                continue
-            STATS["cached"] += 1
-            return loaded, True, None
-        if not build.claimed:
-            build.claimed = True
-            STATS["built"] += 1
-            CLAIMED.append(build)
-        if wait:
-            build.wait()
-        loaded = build.function()
-        if loaded is not None:
-            return loaded, True, None
-        return shared_form(function), False, (None if build.failed else build)
-    return shared_form(function), False, None
+    build, native = _obtained(cc, function, OPTIMIZED, build=wait)
+    if native is not None:
+        STATS["cached"] += 1
+        return native, True, None
+    if wait:
+        _claim(build).wait()
+        native = build.function()
+        return (native, True, None) if native is not None else (shared_form(function), False,
+                                                                  None)
+    quick = _levels()[0]
+    build, native = _obtained(cc, function, quick)
+    if native is not None:
+        STATS["cached"] += 1
+        return native, True, Tiers(cc, function, None, quick)
+    tiers = Tiers(cc, function, _claim(build), None)
+    native = tiers.advance()            # built already (by prebuild, say)
+    if native is not None:
+        return native, True, (None if tiers.final else tiers)
+    return shared_form(function), False, (None if tiers.final else tiers)
 
 
 def compile_function(function, enabled=True):
-    """(function, compiled): a native build of ``function`` (built now where the cache lacks
-    it), or its interpreted ``shared_form``."""
+    """(function, compiled): an ``OPTIMIZED`` build of ``function`` (built now where the cache
+    lacks it), or its interpreted ``shared_form``."""
     native, compiled, _ = kernel_function(function, enabled, wait=True)
     return native, compiled
