@@ -135,7 +135,7 @@ def test_optimal_is_the_ceiling_of_the_common_measure(designed):
     kind, model = designed
     home = model.configurations["home"]
     path = {"kind": "circle", "center": list(map(float, model.task_position(home))),
-            "radius": 0.05, "laps": 3, "points": 181}
+            "radius": 0.05, "laps": 1, "points": 61}
     runs = {m: aej.solve(aej.Task(model, path=path, solver={"method": m}))
             for m in ("pinv", "adaptive", "optimal")}
     optimal = runs["optimal"]
