@@ -88,6 +88,7 @@ class _Progress:
         self.bar = None
         self.label = label
         self.quiet = quiet
+        self.waited = False             # the task builds its kernels optimized, waited for
         self.total = total
         self.solved = 0
         self.started = self.logged = None   # when the points started; the last plain line
@@ -99,7 +100,7 @@ class _Progress:
         """A kernel's build starts (seconds, once: it is cached)."""
         if self.quiet:
             return
-        line = f"{self.label}: {_build_line(name, level)}"
+        line = f"{self.label}: {_build_line(name, level, self.waited)}"
         if self.bar is not None:
             self.bar.write(line, file=sys.stderr)
         else:
@@ -197,6 +198,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     summaries, results, interrupted, written, pending = [], [], False, {}, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
+        progress.waited = task.settings.compile_wait
         kernel_compile.ON_BUILD = progress.building
         try:
             result = solve_checked(task, name, path, start, progress)
@@ -273,9 +275,9 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     return summaries, interrupted, table
 
 
-def _build_line(name, level):
-    """What a kernel build starting is said as."""
-    if level == kernel_compile.OPTIMIZED and kernel_compile.QUICK != level:
+def _build_line(name, level, waited=False):
+    """What a kernel build starting is said as (``waited``: the task's ``compile_wait``)."""
+    if level == kernel_compile.OPTIMIZED and kernel_compile.QUICK != level and not waited:
         return (f"optimizing kernel {name} ({level}): its calls have taken as long as this "
                 f"build is expected to ...")
     return f"compiling kernel {name} ({level}) ..."
@@ -288,7 +290,8 @@ def _prebuild(task, model, methods, quiet):
                  for fn in method_class(name).kernel_functions(model, task.settings)]
     if not quiet:
         kernel_compile.ON_BUILD = lambda name, level: print(
-            f"{task.name}: {_build_line(name, level)}", file=sys.stderr)
+            f"{task.name}: {_build_line(name, level, task.settings.compile_wait)}",
+            file=sys.stderr)
     try:
         kernel_compile.prebuild(functions, task.settings.compile, task.settings.compile_wait)
     finally:

@@ -113,3 +113,26 @@ def test_the_calls_paid_for_are_kept_for_later_runs(model, two_levels, monkeypat
     for text in ("nan\n", "-1\n", "1e999\n", "__import__('os')\n", "\xff"):
         record.write_bytes(text.encode("latin-1"))
         assert kernel_compile._read_rent(optimized) == 0.0
+
+
+def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_pay(
+        model, two_levels, monkeypatch):
+    """``compile_function`` without ``optimized`` (``optimal``'s Hessian, which IPOPT calls):
+    the quick library, until the seconds its caller charges reach the optimized build's
+    price; then the optimized one."""
+    point, targets, q0, x = _case(model)
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION",
+                        1.0 / point.n_instructions())
+    native, compiled = kernel_compile.compile_function(point, optimized=False)
+    assert compiled and _library(point, "-O0").exists() and not _library(point, "-O1").exists()
+    kernel_compile.charge(point, 0.4)
+    kernel_compile.compile_function(point, optimized=False)
+    assert not _library(point, "-O1").exists()        # 0.4 s of a price of 1 s
+    kernel_compile.charge(point, 0.7)
+    optimized, compiled = kernel_compile.compile_function(point, optimized=False)
+    assert compiled and _library(point, "-O1").exists()
+    f = model.fixed_coefficients()
+    for a, b in zip(native(q0, f, x, targets[0]), optimized(q0, f, x, targets[0])):
+        np.testing.assert_array_equal(np.array(a), np.array(b))
+    kernel_compile.charge(point, 5.0)                  # built: nothing more is counted
+    assert kernel_compile._RENT[_library(point, "-O1")] == pytest.approx(1.1)

@@ -408,22 +408,23 @@ def compile_seconds(builds):
     return sum(b.seconds for b in builds if b.done() and b.seconds is not None)
 
 
-def prebuild(functions, enabled=True, wait=True):
+def prebuild(functions, enabled=True, wait=True, optimized=None):
     """Start building the libraries of ``functions`` that the cache does not hold, side by
     side (one compiler per core), the largest (by their operations) first: on two cores the
     steered and closing points of a 7-joint arm build together, the small kernels after.
-    Without ``wait`` at ``QUICK`` (a library of either level found in the cache is enough);
-    with it at ``OPTIMIZED``, until they are built; the kernels then load them from the
-    cache. An interrupt stops every compiler at once."""
+    At ``OPTIMIZED`` where ``optimized`` (by default ``wait``), else at ``QUICK`` (a library of
+    either level found in the cache is enough); with ``wait``, until they are built. The
+    kernels then load them from the cache. An interrupt stops every compiler at once."""
     cc = compiler() if _wanted(enabled) else None
     if cc is None:
         return
+    optimized = wait if optimized is None else optimized
     functions = sorted(functions, key=lambda fn: -fn.n_nodes())
     builds = []
     for fn in functions:
-        if not wait and _checked_bytes(_library(fn, OPTIMIZED)[1]) is not None:
+        if not optimized and _checked_bytes(_library(fn, OPTIMIZED)[1]) is not None:
             continue
-        build, _ = _start(cc, fn, OPTIMIZED if wait else _levels()[0])
+        build, _ = _start(cc, fn, OPTIMIZED if optimized else _levels()[0])
         if build is not None:
             builds.append(build)
     if wait:
@@ -458,6 +459,36 @@ def _write_rents():
                 pass                            # the cache is gone (a temporary one): no record
 
 
+def _rented(function):
+    """``function``'s ``OPTIMIZED`` library, its rent known (read from its record once)."""
+    library = _library(function, OPTIMIZED)[1]
+    if library not in _RENT:
+        if not _RENT:
+            atexit.register(_write_rents)
+        _RENT[library] = _RENT_READ[library] = _read_rent(library)
+    return library
+
+
+def price(function):
+    """The seconds an ``OPTIMIZED`` build of ``function`` is expected to take."""
+    return function.n_instructions() * OPTIMIZED_S_PER_INSTRUCTION
+
+
+def _paid(function):
+    return _RENT[_rented(function)] >= price(function)
+
+
+def charge(function, seconds, enabled=True):
+    """``seconds`` of calls of ``function``'s library, counted towards its ``OPTIMIZED``
+    build where that is not built (for callers that time the calls themselves: IPOPT's
+    Hessian evaluations). Nothing where compiling is off."""
+    if not _wanted(enabled) or compiler() is None:
+        return
+    library = _rented(function)
+    if not library.exists():
+        _RENT[library] += seconds
+
+
 class Tiers:
     """What a kernel moves to next: the library in flight once it is built, then, once its
     calls of a library below ``OPTIMIZED`` (with earlier runs') have taken as long as an ``OPTIMIZED``
@@ -468,16 +499,7 @@ class Tiers:
         self.cc, self.function, self.build = cc, function, build
         self.level = level                  # the level the kernel runs now (None: interpreted)
         self.final = False
-        self._optimized = _library(function, OPTIMIZED)[1]
-        self._instructions = function.n_instructions()
-        if self._optimized not in _RENT:
-            if not _RENT:
-                atexit.register(_write_rents)
-            _RENT[self._optimized] = _RENT_READ[self._optimized] = _read_rent(self._optimized)
-
-    def price(self):
-        """The seconds an ``OPTIMIZED`` build of the function is expected to take."""
-        return self._instructions * OPTIMIZED_S_PER_INSTRUCTION
+        self._optimized = _rented(function)
 
     def charge(self, seconds):
         """A call's seconds, counted where it ran a library below ``OPTIMIZED`` (what the
@@ -499,7 +521,7 @@ class Tiers:
             self.level = build.level
             self.final = build.level == OPTIMIZED
             return native
-        if _RENT[self._optimized] < self.price():
+        if not _paid(self.function):
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process
@@ -545,8 +567,18 @@ def kernel_function(function, enabled=True, wait=False):
     return shared_form(function), False, (None if tiers.final else tiers)
 
 
-def compile_function(function, enabled=True):
-    """(function, compiled): an ``OPTIMIZED`` build of ``function`` (built now where the cache
-    lacks it), or its interpreted ``shared_form``."""
-    native, compiled, _ = kernel_function(function, enabled, wait=True)
+def compile_function(function, enabled=True, optimized=True):
+    """(function, compiled): a library of ``function``, built now where the cache lacks it,
+    or its interpreted ``shared_form``. With ``optimized`` at ``OPTIMIZED``; without, the
+    ``OPTIMIZED`` library where the cache holds it or where the function's calls (``charge``)
+    have paid for it, else the ``QUICK`` one."""
+    if optimized or not _wanted(enabled) or compiler() is None or _paid(function):
+        native, compiled, _ = kernel_function(function, enabled, wait=True)
+        return native, compiled
+    native, compiled, tiers = kernel_function(function, enabled)
+    if tiers is not None and tiers.build is not None:
+        tiers.build.wait()
+        built = tiers.advance()
+        if built is not None:
+            native, compiled = built, True
     return native, compiled

@@ -76,7 +76,7 @@ from .. import signals
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
-from ..kernels.compile import compile_function, prebuild
+from ..kernels.compile import charge, compile_function, prebuild
 from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
                                 scaled_conditioning_matrix_sx, smooth_kci_sx)
 from ..options import option
@@ -281,7 +281,8 @@ class Optimal(Method):
         # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
         # first program waits for it (``_lagrangian_hessian``).
         self._point_hessian = _kept_point_hessian(model)
-        prebuild([self._point_hessian], settings.compile, wait=False)
+        prebuild([self._point_hessian], settings.compile, wait=False,
+                 optimized=settings.compile_wait)
         self.point_hessian = None
         self.solution = None
         self.failure_reason = None
@@ -583,6 +584,7 @@ class Optimal(Method):
             # stops here, as anywhere else.
             raise KeyboardInterrupt
         stats = solver.stats()
+        charge(self._point_hessian, stats.get("t_wall_nlp_hess_l", 0.0), self.settings.compile)
         if stats["return_status"] == "User_Requested_Stop" and stall.stalled:
             stats["return_status"] = "Stalled_Feasible"
         solution = np.array(out["x"]).reshape((n + p, V), order="F")
@@ -641,7 +643,10 @@ class Optimal(Method):
         targets = ca.DM(self.targets[latest].T)
         scale = -lam_f * ca.DM(weight).T / weight.sum()
         if self.point_hessian is None:
-            self.point_hessian = compile_function(self._point_hessian, self.settings.compile)[0]
+            # At -O0 first, as the other kernels: IPOPT's time in the Hessian pays for the
+            # -Og build (``aej.kernels.compile.charge``).
+            self.point_hessian = compile_function(self._point_hessian, self.settings.compile,
+                                                  optimized=self.settings.compile_wait)[0]
         blocks = self.point_hessian.map(V)(Q, F, targets, scale,
                                            ca.reshape(lam_g[:m * V], m, V))
         sp = ca.diagcat(*[self.point_hessian.sparsity_out(0)] * V)
