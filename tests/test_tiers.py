@@ -15,6 +15,7 @@ def two_levels(compiled, tmp_path, monkeypatch):
     """An empty cache, and two levels (the ``compiled`` fixture sets both to -O0)."""
     monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(kernel_compile, "OPTIMIZED", "-O1")
+    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 0.0)     # small kernels tier too
 
 
 def _case(model):
@@ -136,3 +137,21 @@ def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_p
         np.testing.assert_array_equal(np.array(a), np.array(b))
     kernel_compile.charge(point, 5.0)                  # built: nothing more is counted
     assert kernel_compile._RENT[_library(point, "-O1")] == pytest.approx(1.1)
+
+
+def test_kernels_whose_optimized_builds_are_short_are_built_optimized_at_once(
+        model, two_levels, monkeypatch):
+    """The quick level is for builds that would keep the compiler threads busy: a set whose
+    optimized builds are expected to take less than ``QUICK_FROM_S`` builds at that level
+    at once, one that is expected to take longer at the quick one."""
+    point, targets, q0, x = _case(model)
+    small = fixed_point(model, 1e-9, "position")      # another function of the same size
+    assert kernel_compile.price(point) < 1.0
+    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 1.0)
+    kernel_compile.prebuild([point], wait=False)
+    kernel_compile.wait_all(kernel_compile.pending())
+    assert _library(point, "-O1").exists() and not _library(point, "-O0").exists()
+    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", kernel_compile.price(small) / 2)
+    kernel_compile.prebuild([small], wait=False)
+    kernel_compile.wait_all(kernel_compile.pending())
+    assert _library(small, "-O0").exists() and not _library(small, "-O1").exists()

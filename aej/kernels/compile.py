@@ -15,7 +15,10 @@ taken as long as that build is expected to take (``OPTIMIZED_S_PER_INSTRUCTION``
 instructions): the rule of renting skis until the rent paid equals the price, which never
 spends more than twice what the best choice made in hindsight would. Short runs do not wait
 for the slower build until their calls have paid for it; a long run pays for it with its
-own. ``wait`` (the ``compile_wait`` setting, the benchmarks) builds ``OPTIMIZED`` at once.
+own. Kernels whose ``OPTIMIZED`` builds are expected to keep the compiler threads busy for
+less than ``QUICK_FROM_S`` (those ``prebuild`` is given together, or one by itself) are
+built ``OPTIMIZED`` at once: there the quick level would save less than a run's start-up.
+``wait`` (the ``compile_wait`` setting, the benchmarks) builds ``OPTIMIZED`` at once too.
 
 ``kernel_function`` never waits: where the cache lacks a library, the build starts on a
 compiler thread (one per core, ``prebuild`` orders several largest first) and the caller
@@ -72,6 +75,12 @@ FLAGS = ("-fPIC", "-shared", "-ffp-contract=off")
 # 0.035-0.09 ms for a 7-joint arm's kernels of 19,000-146,000 instructions built one at a time
 # (1.1-6.1 s each; 0.24 ms for one of 1,000).
 OPTIMIZED_S_PER_INSTRUCTION = 5e-5
+# Kernels whose OPTIMIZED builds together are expected to keep the compiler threads busy for
+# less are built OPTIMIZED at once: there -O0 would save about a second, the length of a run's
+# own start-up, for points 1.3-1.5 times slower (the paper's robot: its four adaptive kernels
+# build at -Og in 1.7-2.0 s each, side by side, against 1.0 s at -O0, and its adaptive took
+# 30-37 us a point at -O0 against 18-30 at -Og).
+QUICK_FROM_S = 2.0
 # Kernels built with the C compiler and loaded from the cache in this process, and the
 # compiler's time, each kernel's own (kernels built side by side count their sum);
 # ``aej.api`` reports a run's share of them as its setup.
@@ -357,10 +366,27 @@ def pending():
     return [build for build in _BUILDS.values() if not build.done()]
 
 
-def _levels():
-    """The levels a kernel moves through after the interpreted form (one where both are
-    set alike)."""
-    return (OPTIMIZED,) if QUICK == OPTIMIZED else (QUICK, OPTIMIZED)
+_FIRST = weakref.WeakKeyDictionary()    # function -> the level its first build is at
+
+
+def _first_level(functions):
+    """The level the first builds of ``functions`` (built together) are at: ``QUICK`` where
+    their ``OPTIMIZED`` builds are expected to keep the compiler threads busy for
+    ``QUICK_FROM_S`` or more (the largest build, or their sum shared among the threads),
+    else ``OPTIMIZED``."""
+    if QUICK == OPTIMIZED or not functions:
+        return OPTIMIZED
+    prices = [price(fn) for fn in functions]
+    busy = max(max(prices), sum(prices) / (os.cpu_count() or 1))
+    return QUICK if busy >= QUICK_FROM_S else OPTIMIZED
+
+
+def _first(function):
+    """The level ``function``'s first build is at (as decided with the others of its
+    ``prebuild``, else by itself)."""
+    if function not in _FIRST:
+        _FIRST[function] = _first_level([function])
+    return _FIRST[function]
 
 
 def _start(cc, function, level, build=True):
@@ -420,11 +446,13 @@ def prebuild(functions, enabled=True, wait=True, optimized=None):
         return
     optimized = wait if optimized is None else optimized
     functions = sorted(functions, key=lambda fn: -fn.n_nodes())
+    missing = [fn for fn in functions
+               if optimized or _checked_bytes(_library(fn, OPTIMIZED)[1]) is None]
+    first = OPTIMIZED if optimized else _first_level(missing)
     builds = []
-    for fn in functions:
-        if not optimized and _checked_bytes(_library(fn, OPTIMIZED)[1]) is not None:
-            continue
-        build, _ = _start(cc, fn, OPTIMIZED if optimized else _levels()[0])
+    for fn in missing:
+        _FIRST.setdefault(fn, first)
+        build, _ = _start(cc, fn, OPTIMIZED if optimized else _FIRST[fn])
         if build is not None:
             builds.append(build)
     if wait:
@@ -491,15 +519,17 @@ def charge(function, seconds, enabled=True):
 
 class Tiers:
     """What a kernel moves to next: the library in flight once it is built, then, once its
-    calls of a library below ``OPTIMIZED`` (with earlier runs') have taken as long as an ``OPTIMIZED``
-    build is expected to (``price()``), that build (see the module's notes). ``advance()`` is asked before a
-    call, ``charge(seconds)`` after it; ``final`` once there is nothing left to move to."""
+    calls of a library below ``OPTIMIZED`` (with earlier runs') have taken as long as an
+    ``OPTIMIZED`` build is expected to (``price``), that build (see the module's notes).
+    ``advance()`` is asked before a call, ``charge(seconds)`` after it (both cheap: no file
+    is looked at); ``final`` once there is nothing left to move to."""
 
     def __init__(self, cc, function, build, level):
         self.cc, self.function, self.build = cc, function, build
         self.level = level                  # the level the kernel runs now (None: interpreted)
         self.final = False
         self._optimized = _rented(function)
+        self._instructions = function.n_instructions()
 
     def charge(self, seconds):
         """A call's seconds, counted where it ran a library below ``OPTIMIZED`` (what the
@@ -521,7 +551,7 @@ class Tiers:
             self.level = build.level
             self.final = build.level == OPTIMIZED
             return native
-        if not _paid(self.function):
+        if _RENT[self._optimized] < self._instructions * OPTIMIZED_S_PER_INSTRUCTION:
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process
@@ -555,11 +585,12 @@ def kernel_function(function, enabled=True, wait=False):
         native = build.function()
         return (native, True, None) if native is not None else (shared_form(function), False,
                                                                   None)
-    quick = _levels()[0]
-    build, native = _obtained(cc, function, quick)
-    if native is not None:
-        STATS["cached"] += 1
-        return native, True, Tiers(cc, function, None, quick)
+    if build is None:                   # no OPTIMIZED build in flight: the first level's
+        level = _first(function)
+        build, native = _obtained(cc, function, level)
+        if native is not None:
+            STATS["cached"] += 1
+            return native, True, Tiers(cc, function, None, level)
     tiers = Tiers(cc, function, _claim(build), None)
     native = tiers.advance()            # built already (by prebuild, say)
     if native is not None:
