@@ -88,7 +88,6 @@ class _Progress:
         self.bar = None
         self.label = label
         self.quiet = quiet
-        self.waited = False             # the task builds its kernels optimized, waited for
         self.total = total
         self.solved = 0
         self.started = self.logged = None   # when the points started; the last plain line
@@ -96,11 +95,11 @@ class _Progress:
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
 
-    def building(self, name, level):
+    def building(self, name, level, upgrade):
         """A kernel's build starts (seconds, once: it is cached)."""
         if self.quiet:
             return
-        line = f"{self.label}: {_build_line(name, level, self.waited)}"
+        line = f"{self.label}: {_build_line(name, level, upgrade)}"
         if self.bar is not None:
             self.bar.write(line, file=sys.stderr)
         else:
@@ -198,7 +197,6 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     summaries, results, interrupted, written, pending = [], [], False, {}, {}
     for name in methods:
         progress = _Progress(f"{task.name} {name}", len(path.targets), quiet)
-        progress.waited = task.settings.compile_wait
         kernel_compile.ON_BUILD = progress.building
         try:
             result = solve_checked(task, name, path, start, progress)
@@ -275,9 +273,10 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     return summaries, interrupted, table
 
 
-def _build_line(name, level, waited=False):
-    """What a kernel build starting is said as (``waited``: the task's ``compile_wait``)."""
-    if level == kernel_compile.OPTIMIZED and kernel_compile.QUICK != level and not waited:
+def _build_line(name, level, upgrade):
+    """What a kernel build starting is said as (``upgrade``: of a kernel built before at the
+    quick level, see ``aej.kernels.compile``)."""
+    if upgrade:
         return (f"optimizing kernel {name} ({level}): its calls have taken as long as this "
                 f"build is expected to ...")
     return f"compiling kernel {name} ({level}) ..."
@@ -289,9 +288,8 @@ def _prebuild(task, model, methods, quiet):
     functions = [fn for name in methods
                  for fn in method_class(name).kernel_functions(model, task.settings)]
     if not quiet:
-        kernel_compile.ON_BUILD = lambda name, level: print(
-            f"{task.name}: {_build_line(name, level, task.settings.compile_wait)}",
-            file=sys.stderr)
+        kernel_compile.ON_BUILD = lambda name, level, upgrade: print(
+            f"{task.name}: {_build_line(name, level, upgrade)}", file=sys.stderr)
     try:
         kernel_compile.prebuild(functions, task.settings.compile, task.settings.compile_wait)
     finally:

@@ -39,6 +39,8 @@ def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it
     reference = PointKernels(point, 16, compile=False)
     expected = reference.run(reference.chunk, q0, f, x, targets)
     monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
+    said = []
+    monkeypatch.setattr(kernel_compile, "ON_BUILD", lambda *told: said.append(told))
     kernels = PointKernels(point, 16)
     assert not kernels.compiled                      # interpreted: the quick build runs
     kernel_compile.wait_all(kernel_compile.pending())
@@ -55,6 +57,7 @@ def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it
     swap.tiers.build.wait()
     out = kernels.run(kernels.chunk, q0, f, x, targets)
     assert swap.tiers.level == "-O1" and kernels.chunk.upgrade is None
+    assert said == [(point.name(), "-O0", False), (point.name(), "-O1", True)]   # the upgrade
     assert kernels.single.upgrade is None            # every kernel of the function moved
     for name in expected:
         np.testing.assert_array_equal(out[name], expected[name])

@@ -85,7 +85,7 @@ QUICK_FROM_S = 2.0
 # compiler's time, each kernel's own (kernels built side by side count their sum);
 # ``aej.api`` reports a run's share of them as its setup.
 STATS = {"built": 0, "cached": 0, "build_s": 0.0}
-ON_BUILD = None     # told (name, level) before each build (the command line's progress)
+ON_BUILD = None     # told (name, level, upgrade) before each build (the command's progress)
 COMPILE_TIMEOUT_S = 600     # one kernel; beyond it the kernel runs interpreted (same results)
 MAX_LIBRARY_BYTES = 256 << 20
 _private = {}
@@ -279,14 +279,15 @@ class Build:
     written beforehand in the calling thread. ``function()`` loads the library once it is
     built (in the calling thread: CasADi is called from that thread only)."""
 
-    def __init__(self, cc, name, source, library, level):
+    def __init__(self, cc, name, source, library, level, upgrade=False):
         self.name, self.library, self.level = name, library, level
+        self.upgrade = upgrade          # an OPTIMIZED build of a kernel with a QUICK library
         self.seconds = None             # the compiler's time, once built
         self.claimed = False            # taken by a kernel (counted as built for its run)
         self.failed = False
         self._loaded = None
         if ON_BUILD is not None:
-            ON_BUILD(name, level)
+            ON_BUILD(name, level, upgrade)
         self._future = _pool().submit(self._compile, cc, source)
 
     def _compile(self, cc, source):
@@ -401,7 +402,9 @@ def _start(cc, function, level, build=True):
     data = _checked_bytes(library)
     if data is not None or not build:
         return None, data
-    known = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library, level)
+    upgrade = level == OPTIMIZED != QUICK and _library(function, QUICK)[1].exists()
+    known = _BUILDS[library] = Build(cc, name, _generate(shared_form(function)), library, level,
+                                     upgrade)
     return known, None
 
 
@@ -445,7 +448,7 @@ def prebuild(functions, enabled=True, wait=True, optimized=None):
     if cc is None:
         return
     optimized = wait if optimized is None else optimized
-    functions = sorted(functions, key=lambda fn: -fn.n_nodes())
+    functions = sorted({id(fn): fn for fn in functions}.values(), key=lambda fn: -fn.n_nodes())
     missing = [fn for fn in functions
                if optimized or _checked_bytes(_library(fn, OPTIMIZED)[1]) is None]
     first = OPTIMIZED if optimized else _first_level(missing)
