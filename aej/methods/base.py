@@ -35,8 +35,9 @@ class SolverSettings:
     compile: bool = option(True, "build native kernels with the C compiler (else interpreted "
                                  "CasADi, same results)")
     compile_wait: bool = option(False, "build the kernels the cache lacks before the first "
-                                       "point (else the points run interpreted, same results, "
-                                       "each kernel compiled from the call after its build)")
+                                       "point, at -Og (else the points run interpreted, same "
+                                       "results, each kernel compiled from the call after its "
+                                       "build, at -O0 first where the builds are long)")
     ci_warning: float = option(0.0, "warn about points whose CI is below this (0: off)",
                                minimum=0.0, maximum=1.0)
     grid_step: float | None = option(None, "grid methods: one grid step for every coefficient "
