@@ -6,6 +6,7 @@ from conftest import paper_task
 
 import aej
 from aej.kernels import compile as kernel_compile
+from aej.kernels import rent
 from aej.kernels.bundle import PointKernels
 from aej.methods.fixed import fixed_point
 
@@ -101,22 +102,22 @@ def test_the_calls_paid_for_are_kept_for_later_runs(model, two_levels, monkeypat
     for _ in range(3):
         kernels.run(kernels.chunk, q0, f, x, targets)
     optimized = _library(point, "-O1")
-    paid = kernel_compile._RENT[optimized]
+    paid = rent.paid(optimized)
     assert paid > 0
-    kernel_compile._write_rents()                   # what the run leaves at exit
-    monkeypatch.setattr(kernel_compile, "_RENT", {})          # a later run
-    monkeypatch.setattr(kernel_compile, "_RENT_READ", {})
+    rent.write_all()                                # what the run leaves at exit
+    monkeypatch.setattr(rent, "_PAID", {})          # a later run
+    monkeypatch.setattr(rent, "_READ", {})
     monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION",
                         paid / point.n_instructions())
     later = PointKernels(point, 16)
-    assert kernel_compile._RENT[optimized] == paid
+    assert rent.paid(optimized) == paid
     later.run(later.chunk, q0, f, x, targets)
     assert later.chunk.upgrade.tiers.build.level == "-O1"
     later.chunk.upgrade.tiers.build.wait()
-    record = kernel_compile._rent_record(optimized)
-    for text in ("nan\n", "-1\n", "1e999\n", "__import__('os')\n", "\xff"):
+    record = rent.record(optimized)
+    for text in ("nan\n", "-1\n", "1e999\n", "__import__('os')\n", "\xff", "1" * 100):
         record.write_bytes(text.encode("latin-1"))
-        assert kernel_compile._read_rent(optimized) == 0.0
+        assert rent.read(optimized) == 0.0
 
 
 def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_pay(
@@ -139,7 +140,7 @@ def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_p
     for a, b in zip(native(q0, f, x, targets[0]), optimized(q0, f, x, targets[0])):
         np.testing.assert_array_equal(np.array(a), np.array(b))
     kernel_compile.charge(point, 5.0)                  # built: nothing more is counted
-    assert kernel_compile._RENT[_library(point, "-O1")] == pytest.approx(1.1)
+    assert rent.paid(_library(point, "-O1")) == pytest.approx(1.1)
 
 
 def test_kernels_whose_optimized_builds_are_short_are_built_optimized_at_once(

@@ -10,7 +10,7 @@ SHA-256 of the function's serialized graph and CasADi's version, the flags and
 Two levels, as a JIT tiers its code. A kernel the cache lacks is built first at ``QUICK``
 (-O0: half the compiler time of -Og on a 7-joint arm's kernels, and 1.3-1.7 times its time
 per point). It is rebuilt at ``OPTIMIZED`` (-Og) once its calls below that level, in this
-run and earlier ones (their seconds are recorded beside the library, ``<name>.rent``), have
+run and earlier ones (their seconds are recorded beside the library: ``aej.kernels.rent``), have
 taken as long as that build is expected to take (``OPTIMIZED_S_PER_INSTRUCTION`` of its
 instructions): the rule of renting skis until the rent paid equals the price, which never
 spends more than twice what the best choice made in hindsight would. Short runs do not wait
@@ -61,6 +61,7 @@ import casadi as ca
 from ..atomic import write_text
 from ..errors import SpecError
 from ..files import read_regular
+from . import rent
 
 # The levels (python bench/compile_flags.py; docs/results/compile-flags.md). -Og: the kernels
 # are CasADi's straight-line arithmetic, where -O1's further passes took up to 2.6 times the
@@ -462,51 +463,18 @@ def prebuild(functions, enabled=True, wait=True, optimized=None):
         wait_all(builds)
 
 
-_RENT = {}       # optimized library -> seconds its kernels' calls took below OPTIMIZED
-_RENT_READ = {}  # optimized library -> those seconds as its record said (earlier runs')
-
-
-def _rent_record(library):
-    return library.with_name(library.name + ".rent")
-
-
-def _read_rent(library):
-    """The seconds of earlier runs' calls recorded beside ``library`` (0 where none, or
-    where the record is not a plain non-negative number)."""
-    try:
-        value = float(read_regular(_rent_record(library), 64, "kernel rent").decode("ascii"))
-    except (SpecError, ValueError, UnicodeDecodeError):
-        return 0.0
-    return value if 0.0 <= value < float("inf") else 0.0
-
-
-def _write_rents():
-    """Every rent that grew in this process, recorded for later runs (at exit)."""
-    for library, seconds in _RENT.items():
-        if seconds > _RENT_READ.get(library, 0.0) and not library.exists():
-            try:
-                write_text(_rent_record(library), f"{seconds!r}\n")
-            except OSError:
-                pass                            # the cache is gone (a temporary one): no record
-
-
-def _rented(function):
-    """``function``'s ``OPTIMIZED`` library, its rent known (read from its record once)."""
-    library = _library(function, OPTIMIZED)[1]
-    if library not in _RENT:
-        if not _RENT:
-            atexit.register(_write_rents)
-        _RENT[library] = _RENT_READ[library] = _read_rent(library)
-    return library
-
-
 def price(function):
     """The seconds an ``OPTIMIZED`` build of ``function`` is expected to take."""
     return function.n_instructions() * OPTIMIZED_S_PER_INSTRUCTION
 
 
+def _rented(function):
+    """``function``'s ``OPTIMIZED`` library, its rent known (``rent.known``)."""
+    return rent.known(_library(function, OPTIMIZED)[1])
+
+
 def _paid(function):
-    return _RENT[_rented(function)] >= price(function)
+    return rent.paid(_rented(function)) >= price(function)
 
 
 def charge(function, seconds, enabled=True):
@@ -517,7 +485,7 @@ def charge(function, seconds, enabled=True):
         return
     library = _rented(function)
     if not library.exists():
-        _RENT[library] += seconds
+        rent.charge(library, seconds)
 
 
 class Tiers:
@@ -538,7 +506,7 @@ class Tiers:
         """A call's seconds, counted where it ran a library below ``OPTIMIZED`` (what the
         optimized build would make faster; an interpreted call is the quick build's)."""
         if self.level is not None:
-            _RENT[self._optimized] += seconds
+            rent.charge(self._optimized, seconds)
 
     def advance(self):
         """The library to run from now on where there is a new one, else None."""
@@ -554,7 +522,7 @@ class Tiers:
             self.level = build.level
             self.final = build.level == OPTIMIZED
             return native
-        if _RENT[self._optimized] < self._instructions * OPTIMIZED_S_PER_INSTRUCTION:
+        if rent.paid(self._optimized) < self._instructions * OPTIMIZED_S_PER_INSTRUCTION:
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process
