@@ -30,6 +30,7 @@ MIN_RUNS = 3
 # The worker reads a second copy of the run's arrays: above this many points (some 100 MB a
 # run for a 7-joint arm) the run is drawn in the calling process, from the arrays it has.
 MAX_POINTS = 1_000_000
+STOP_GRACE_S = 0.5   # a stopped worker's time to end its drawing before it is killed
 _MODELS = {}     # in the worker: (task file, generated folder) -> model
 _DRAWING = [False]   # in the worker: whether a drawing is under way
 
@@ -113,12 +114,21 @@ class Figures:
             return None
 
     def stop(self):
-        """End the worker now: a drawing in progress is interrupted (its file removed)."""
+        """End the worker now: a drawing in progress is interrupted (its file removed), and
+        a worker still busy after ``STOP_GRACE_S`` (in matplotlib's C code, which takes the
+        signal only when it returns: 2-4 s on a 7-joint arm's first run, its kernels
+        compiling beside it) is killed; its file being written had no name yet (``aej.atomic``)."""
         if self._pool is None:
             return
-        for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+        processes = [process for process in
+                     list((getattr(self._pool, "_processes", None) or {}).values())
+                     if process.is_alive()]
+        for process in processes:
+            os.kill(process.pid, signal.SIGTERM)
+        for process in processes:
+            process.join(STOP_GRACE_S)
             if process.is_alive():
-                os.kill(process.pid, signal.SIGTERM)
+                process.kill()
         self._pool.shutdown(wait=True, cancel_futures=True)
         self._pool = None
 

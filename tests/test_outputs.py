@@ -127,6 +127,27 @@ def test_a_drawing_stopped_leaves_no_file_half_written(tmp_path, model):
     assert set(before) <= set(left) and "animation.gif" not in left   # it never finished
 
 
+def test_a_figure_worker_that_does_not_end_when_stopped_is_killed():
+    """A worker busy where the stop signal cannot reach it (matplotlib's C code, here a
+    worker with SIGTERM blocked) is killed after the grace period, not waited for."""
+    import signal
+    import time
+
+    from aej import render
+
+    figures = render.Figures()
+    figures._call(signal.pthread_sigmask, signal.SIG_BLOCK, [signal.SIGTERM]).result(timeout=120)
+    sleeping = figures._call(time.sleep, 60)
+    while not sleeping.running():
+        time.sleep(0.05)
+    time.sleep(0.5)                                  # the worker is in the call now
+    workers = list(figures._pool._processes.values())
+    started = time.monotonic()
+    figures.stop()
+    assert time.monotonic() - started < 10
+    assert workers and not any(worker.is_alive() for worker in workers)
+
+
 def test_an_animation_asked_of_a_robot_without_a_drawing_is_refused_aloud(root, tmp_path,
                                                                           capsys):
     from codegen import cli as gen_cli
