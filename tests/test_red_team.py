@@ -160,6 +160,15 @@ def test_a_run_leaves_no_temporary_folders_behind(tmp_path):
     assert list(temporary.iterdir()) == []               # ... and nothing left at exit
 
 
+def _zombie(pid):
+    """The process has ended and waits to be reaped (Linux's /proc; False elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypatch):
     from aej.kernels import compile as kernels_compile
 
@@ -177,6 +186,8 @@ def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypa
             os.kill(child, 0)
         except ProcessLookupError:
             break
+        if _zombie(child):
+            break                           # killed, not yet reaped by init
         time.sleep(0.1)
     else:
         os.kill(child, signal.SIGKILL)
