@@ -8,17 +8,18 @@ SHA-256 of the function's serialized graph and CasADi's version, the flags and
 ``~/.cache/aej``).
 
 Two levels, as a JIT tiers its code. A kernel the cache lacks is built first at ``QUICK``
-(-O0: half the compiler time of -Og on a 7-joint arm's kernels, and 1.3-1.7 times its time
-per point). It is rebuilt at ``OPTIMIZED`` (-Og) once its calls below that level, in this
-run and earlier ones (their seconds are recorded beside the library: ``aej.kernels.rent``), have
-taken as long as that build is expected to take (``OPTIMIZED_S_PER_INSTRUCTION`` of its
-instructions): the rule of renting skis until the rent paid equals the price, which never
-spends more than twice what the best choice made in hindsight would. Short runs do not wait
-for the slower build until their calls have paid for it; a long run pays for it with its
-own. Kernels whose ``OPTIMIZED`` builds are expected to keep the compiler threads busy for
-less than ``QUICK_FROM_S`` (those ``prebuild`` is given together, or one by itself) are
-built ``OPTIMIZED`` at once: there the quick level would save less than a run's start-up.
-``wait`` (the ``compile_wait`` setting, the benchmarks) builds ``OPTIMIZED`` at once too.
+(-O0: half the compiler time of -Og on a 7-joint arm's kernels, for 1.1-2.6 times its time
+per point, about 1.7 times on most). It is rebuilt at ``OPTIMIZED`` (-Og) once its calls
+below that level, in this run and earlier ones (their seconds are recorded beside the
+library: ``aej.kernels.rent``), have taken as long as that build is expected to take
+(``OPTIMIZED_S_PER_INSTRUCTION`` of its instructions): the rule of renting skis until the
+rent paid equals the price, which never spends more than twice what the best choice made in
+hindsight would. Short runs do not wait for the slower build until their calls have paid
+for it; a long run pays for it with its own. Kernels whose ``OPTIMIZED`` builds are expected
+to keep the compiler threads busy for less than ``QUICK_FROM_S`` (those ``prebuild`` is
+given together, or one by itself) are built ``OPTIMIZED`` at once: there the quick level
+would save less than a run's start-up. ``wait`` (the ``compile_wait`` setting, the
+benchmarks) builds ``OPTIMIZED`` at once too.
 
 ``kernel_function`` never waits: where the cache lacks a library, the build starts on a
 compiler thread (one per core, ``prebuild`` orders several largest first) and the caller
@@ -67,9 +68,10 @@ from . import rent
 # are CasADi's straight-line arithmetic, where -O1's further passes took up to 2.6 times the
 # compile time (a 7-joint arm's adaptive kernels: 24.9 s of compiler against 13.3 s) for a
 # time per point within the machine's noise of -Og's on every case measured side by side.
-# -O0 took about half -Og's compile time (7.5 s against 13.3 s) for 1.3-1.7 times its time
-# per point. No level changes the arithmetic: no fast-math, and -ffp-contract=off keeps every
-# product and sum apart on machines with fused multiply-add (x86-64 has none by default).
+# -O0 took about half -Og's compile time (7.5 s against 13.3 s) for 1.1-2.6 times its time
+# per point (about 1.7 on most cases; two runs of the benchmark). No level changes the
+# arithmetic: no fast-math, and -ffp-contract=off keeps every product and sum apart on
+# machines with fused multiply-add (x86-64 has none by default).
 QUICK, OPTIMIZED = "-O0", "-Og"
 FLAGS = ("-fPIC", "-shared", "-ffp-contract=off")
 # What an OPTIMIZED build is expected to take, per instruction of the kernel's function:
@@ -78,7 +80,7 @@ FLAGS = ("-fPIC", "-shared", "-ffp-contract=off")
 OPTIMIZED_S_PER_INSTRUCTION = 5e-5
 # Kernels whose OPTIMIZED builds together are expected to keep the compiler threads busy for
 # less are built OPTIMIZED at once: there -O0 would save about a second, the length of a run's
-# own start-up, for points 1.3-1.5 times slower (the paper's robot: its four adaptive kernels
+# own start-up, for points 1.5-1.8 times slower (the paper's robot: its four adaptive kernels
 # build at -Og in 1.7-2.0 s each, side by side, against 1.0 s at -O0, and its adaptive took
 # 30-37 us a point at -O0 against 18-30 at -Og).
 QUICK_FROM_S = 2.0
