@@ -283,8 +283,8 @@ class Build:
     built (in the calling thread: CasADi is called from that thread only)."""
 
     def __init__(self, cc, name, source, library, level, upgrade=False):
+        # upgrade: an OPTIMIZED build of a kernel with a QUICK library (said as such)
         self.name, self.library, self.level = name, library, level
-        self.upgrade = upgrade          # an OPTIMIZED build of a kernel with a QUICK library
         self.seconds = None             # the compiler's time, once built
         self.claimed = False            # taken by a kernel (counted as built for its run)
         self.failed = False
@@ -465,9 +465,11 @@ def prebuild(functions, enabled=True, wait=True, optimized=None):
         wait_all(builds)
 
 
-def price(function):
-    """The seconds an ``OPTIMIZED`` build of ``function`` is expected to take."""
-    return function.n_instructions() * OPTIMIZED_S_PER_INSTRUCTION
+def price(function, instructions=None):
+    """The seconds an ``OPTIMIZED`` build of ``function`` is expected to take (from its
+    ``instructions`` where the caller keeps their count)."""
+    count = function.n_instructions() if instructions is None else instructions
+    return count * OPTIMIZED_S_PER_INSTRUCTION
 
 
 def _rented(function):
@@ -524,7 +526,7 @@ class Tiers:
             self.level = build.level
             self.final = build.level == OPTIMIZED
             return native
-        if rent.paid(self._optimized) < self._instructions * OPTIMIZED_S_PER_INSTRUCTION:
+        if rent.paid(self._optimized) < price(self.function, self._instructions):
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process
