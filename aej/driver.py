@@ -15,6 +15,7 @@ import numpy as np
 
 from .conditioning import ci_of
 from .errors import PointFailure
+from .limits import LimitGuard
 
 # What a point may fail with: aej's own numerical failures and linear algebra on
 # singular matrices. Anything else is a bug and is raised as one.
@@ -112,6 +113,10 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None):
         result.elapsed_s = time.perf_counter() - start
         return result
     x = model.task_position(q, targets[0])
+    settings = getattr(method, "settings", None)
+    guard = (LimitGuard(model, method, q)
+             if getattr(settings, "limits", "bounds") == "bounds" else None)
+    result.limits = guard.report() if guard else {"mode": "report"}
     try:
         method.begin(targets, q, path)
     except NUMERICAL_FAILURES as failure:
@@ -144,6 +149,21 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None):
                                                   "a non-finite value was produced", point.q, x,
                                                   point.f, point.iterations)
                         break
+                    if guard is not None:
+                        held, why = guard.within(point, q, targets[k], k)
+                        if held is None:
+                            result.failure = _failure(model, k, targets[k], why, q, x, f,
+                                                      point.iterations)
+                            break
+                        if held is not point:
+                            # The method's later points started from its own posture: they
+                            # are solved again from the one inside the limits.
+                            point, residual = held, held.residual
+                            method.moved(k, point)
+                            q, x, f = point.q, point.x, point.f
+                            result.append(q, f, point.ci, point.iterations, residual)
+                            k += 1
+                            break
                     q, x, f = point.q, point.x, point.f
                     result.append(q, f, point.ci, point.iterations, residual)
                     k += 1
@@ -159,6 +179,8 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None):
             k = result.solved
             result.failure = {"point": k, "reason": "interrupted",
                               "target": targets[k].tolist() if k < len(targets) else None}
+    if guard is not None:
+        result.limits = guard.report()
     if result.failure is None and result.solved == len(targets):
         reason = method.finish()
         if reason:

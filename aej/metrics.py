@@ -74,6 +74,8 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
         "max_joint_step": float(max(np.abs(steps.low).max(), np.abs(steps.high).max()))
         if solved > 1 else None,
         "limit_violations": limit_violations(model, q),
+        # How the limits were held (solver.limits) and the points moved inside them.
+        "limits": getattr(result, "limits", None),
         "hold": hold,
         "cyclicity": cyclic,
         "cyclicity_reason": cyclic_reason,

@@ -473,19 +473,27 @@ def test_the_limit_term_of_the_steering_measure_is_that_of_its_definition(bounde
 def test_steering_by_the_limits_keeps_a_run_within_them(bounded_paper_robot):
     """Two laps of the paper's circle from Fig. 4's posture, eliminated block at speed 10:
     limits that only cap the self-motion's length (steer_limit_margin 0) leave the legs past 2
-    at hundreds of points (the CI of S rises as they lengthen); with the limits in the
-    measure no point leaves them, the run settles within a lap, and the GCI stays above
-    0.95; the default near-limit barrier (a tenth of each range) keeps every point within
-    them too, at the GCI of the capped run (0.9808 both)."""
+    at hundreds of points (the CI of S rises as they lengthen) where the limits are only
+    reported; with the limits in the measure no point leaves them, the run settles within a
+    lap, and the GCI stays above 0.95; the default near-limit barrier (a tenth of each range)
+    keeps every point within them too, at the GCI of the capped run (0.9808 both). Held as
+    bounds (the default), the capped run's points are moved inside them and it completes."""
     base = aej.Task(bounded_paper_robot, path={"kind": "circle", "center": [0.5325, 0.8],
                                                "radius": 0.5, "laps": 2, "points": 667},
                     initial={"d1": 1.065, "d4": 0.0})
-    runs = [aej.solve(base.with_settings(method_options={"adaptive": AdaptiveOptions(
-        steer_measure="eliminated", steer_speed=10.0, steer_limits=limits,
-        steer_limit_margin=margin)}), "adaptive")
-        for limits, margin in ((False, 0.0), (True, 0.0), (False, 0.1))]
+
+    def run(limits, margin, held="report"):
+        return aej.solve(base.with_settings(limits=held, method_options={
+            "adaptive": AdaptiveOptions(steer_measure="eliminated", steer_speed=10.0,
+                                        steer_limits=limits, steer_limit_margin=margin)}),
+            "adaptive")
+
+    runs = [run(limits, margin) for limits, margin in ((False, 0.0), (True, 0.0), (False, 0.1))]
     assert all(run.complete for run in runs)
     capped, steered, near = runs
+    bounded = run(False, 0.0, "bounds")
+    assert bounded.complete and bounded.summary["limit_violations"]["points"] == 0
+    assert bounded.summary["limits"]["points_held"] > 0
     assert near.summary["limit_violations"]["points"] == 0
     assert near.gci > capped.gci - 0.001
     assert capped.summary["limit_violations"]["points"] > 100

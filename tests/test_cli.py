@@ -99,8 +99,18 @@ def test_points_path_from_csv(tmp_path, text):
 def test_points_outside_the_joint_limits_are_warned_about(tmp_path, capsys):
     inside = _task(tmp_path, "robot: planar_3r\npath: {kind: circle, center: [0.9, 1.2], "
                    "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 0.3}\n", "inside.yaml")
+    # Limits only reported (solver.limits: report): the points outside are counted and warned
+    # about; held as bounds (the default) none is returned outside.
     outside = _task(tmp_path, "robot: planar_3r\npath: {kind: circle, center: [-0.9, -1.2], "
-                    "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 3.3}\n", "outside.yaml")
+                    "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 3.3}\n"
+                    "solver: {limits: report}\n", "outside.yaml")
+    bounded = _task(tmp_path, "robot: planar_3r\npath: {kind: circle, center: [-0.9, -1.2], "
+                    "radius: 0.2, laps: 1, points: 30}\ninitial: {q1: 3.3}\n", "bounded.yaml")
+    out = tmp_path / "bounded"
+    cli.main([str(bounded), "--method", "fixed", "--out", str(out), "--no-plots"])
+    capsys.readouterr()
+    summary = json.loads((out / "fixed" / "summary.json").read_text())
+    assert summary["solved_points"] > 0 and summary["limit_violations"]["points"] == 0
     for task, warned in ((inside, False), (outside, True)):
         out = tmp_path / task.stem
         assert cli.main([str(task), "--method", "fixed", "--out", str(out), "--no-plots"]) == 0

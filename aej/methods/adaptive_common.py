@@ -377,6 +377,10 @@ class AdaptiveCommon(BatchedMethod):
                     return points[:j + 1]    # the lock takes hold at the next point
         return points
 
+    def moved(self, k, point):
+        if self.lock is not None:
+            self.lock.observe(k, point.f, point.q)
+
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
         span = self.chunk_span(self.levels)

@@ -58,6 +58,12 @@ class SolverSettings:
                                     "position for the others; 'closure', its earlier name, is "
                                     "accepted", kind="choice", choices=("position", "velocity"),
                               aliases=("closure",))
+    limits: str = option("bounds", "how the joint limits are held: bounds (no point is "
+                                   "returned outside them: a posture a method returns outside "
+                                   "is solved again inside them, or the run stops before the "
+                                   "point, naming the joint and its limit; aej.limits) or "
+                                   "report (only counted in the summary)",
+                         choices=("bounds", "report"))
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
     def options_for(self, cls: type) -> object:
@@ -174,6 +180,16 @@ class Method(ABC):
     def finish(self) -> str | None:
         """After the last point: why the run, all points solved, still failed (or None)."""
         return None
+
+    def moved(self, k: int, point: PointResult) -> None:
+        """The driver replaced the method's point ``k`` by ``point`` (moved inside the joint
+        limits, ``aej.limits``): the method's state follows it. The base keeps none."""
+
+    def ci_at(self, q: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
+        """The CI of this method's own matrix (``ci_matrix``) at posture ``q`` with the
+        coefficients ``f``: the driver's figure for a point it moved inside the limits."""
+        _, J_q, rows = self.model.linearize(x, q)
+        return float(ci_of(self.model, J_q, rows, f))
 
     def resolve_point(self, q: np.ndarray, x: np.ndarray, target: np.ndarray, f: np.ndarray,
                       choose: Callable | None = None) -> PointResult:

@@ -64,6 +64,19 @@ class Baseline(BatchedMethod):
     def ci_matrix(self):
         return "J_q J_q^T + lambda^2 I" if self.rule == "dls" else "J_q"
 
+    def ci_at(self, q, x, f):
+        """The CI of J_q (pinv, nullspace) or of G + lambda^2 I (dls) at ``q``."""
+        _, J_q, _ = self.model.linearize(x, q)
+        eig = np.linalg.eigvalsh(J_q @ J_q.T)
+        if self.rule != "dls":
+            return float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
+        lam2 = self.settings.damping ** 2
+        if self.settings.adaptive_damping:
+            m = len(eig)
+            s2 = float(np.prod(eig) / (np.sum(eig) / m) ** (m - 1))
+            lam2 = lam2 * (1 - s2 / lam2) if s2 < lam2 else 0.0
+        return float((eig[0] + lam2) / (eig[-1] + lam2))
+
     def _chunk_results(self, out, count):
         m = self.model.m
         results = []

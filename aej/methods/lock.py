@@ -103,23 +103,27 @@ class PeriodLock:
     def observe(self, k, f, q):
         """Keep point ``k``'s coefficients and posture (the schedule repeats them).
 
-        Only the last period is kept (the points from k + 1 on are scheduled from the
-        points from k + 1 - P on), and the coefficients a blend starts from."""
+        Only the last two periods are kept (the points from k + 1 on are scheduled from
+        the points from k + 1 - P on), and the coefficients a blend starts from. Observing
+        a point again replaces its record."""
         q = np.asarray(q, dtype=float)
         if self.join and k >= 1 and k <= self.lap and k - 1 in self.q:
             self.join_within = max(self.join_within, float(np.max(np.abs(q - self.q[k - 1]))))
         if k >= self.record_start:
             self.f[k], self.q[k] = np.asarray(f, dtype=float), q
             old = k - self.period
-            if self.blend_start is None and old >= self.record_start:
+            if self.blend_start is None and old >= self.record_start and old in self.q:
                 if float(np.max(np.abs(q - self.q[old]))) <= self.join_within:
                     self.blend_start = k + 1    # back to itself: locked from the next point
                 elif k + 1 >= self.deadline:
                     self._blend_from(k + 1)     # not back by the deadline: blended
-            if old >= self.record_start:
-                del self.q[old]
-                if not self.blending or old != self.blend_start - 1:
-                    del self.f[old]
+            # Two periods are kept: a point observed again (the driver moved it inside the
+            # joint limits and solves the later points again) finds its record.
+            older = old - self.period
+            if older >= self.record_start:
+                self.q.pop(older, None)
+                if not self.blending or older != self.blend_start - 1:
+                    self.f.pop(older, None)
 
     def scheduled(self, k):
         return (self.usable and self.abandoned_at is None and self.blend_start is not None

@@ -1,0 +1,198 @@
+"""Joint limits as bounds: where a posture leaves them, the nearest solution inside them, and
+whether a target can be reached inside them at all.
+
+The rule the driver applies to every method (``aej.driver.follow``, ``solver.limits:
+bounds``): a point whose posture a method returns outside the limits is solved again inside
+them, from the method's own posture brought onto the limits it passed (then, if that fails,
+from the posture the robot is at), by Newton's least-norm steps on the closure
+F(target, q) = 0 in which a joint that a step would carry past a limit is held at it while
+the others take the step (``aej.rmc.step_within_limits``). The posture found is the
+solution of the closure nearest the method's, within the limits, to first order: the
+redundancy absorbs what the held joints cannot do. Where neither start reaches the target,
+the run stops before the point, naming the joint and the limit it rests on, and
+``reachable`` says whether any posture inside the limits reaches the target.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .rmc import step_within_limits
+
+MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
+NEWTON_STEPS = 40                 # bounded Newton steps a recovery may take
+REACH_STARTS = 16                 # seeded postures inside the limits tried by ``reachable``
+REACH_SEED = 0
+
+
+class Outside(NamedTuple):
+    """The joint of a posture farthest outside its limits."""
+
+    joint: int
+    value: float
+    bound: float
+    side: str             # "lower" or "upper"
+
+    def describe(self, model) -> str:
+        """'j4 = 0.31, above its upper limit 0.3' for messages."""
+        word = "above" if self.side == "upper" else "below"
+        return (f"{model.joints[self.joint]} = {self.value:.6g}, {word} its {self.side} limit "
+                f"{self.bound:g}")
+
+
+def outside(model, q) -> Outside | None:
+    """The joint of ``q`` farthest outside its limits (by any amount), or None."""
+    q = np.asarray(q, dtype=float)
+    below = model.lower_limits - q
+    above = q - model.upper_limits
+    worst_below, worst_above = int(np.argmax(below)), int(np.argmax(above))
+    if below[worst_below] <= 0 and above[worst_above] <= 0:
+        return None
+    if below[worst_below] >= above[worst_above]:
+        return Outside(worst_below, float(q[worst_below]),
+                       float(model.lower_limits[worst_below]), "lower")
+    return Outside(worst_above, float(q[worst_above]), float(model.upper_limits[worst_above]),
+                   "upper")
+
+
+def any_outside(model, q) -> np.ndarray:
+    """(N,) whether each posture of ``q`` (N, n) leaves a limit."""
+    q = np.asarray(q, dtype=float)
+    return np.any((q < model.lower_limits) | (q > model.upper_limits), axis=-1)
+
+
+class Bounded(NamedTuple):
+    """Where the bounded Newton on the closure ended."""
+
+    q: np.ndarray
+    residual: float           # |F(target, q)|
+    steps: int
+    held: tuple               # the joints resting on a limit at the end
+
+    @property
+    def reached(self) -> bool:
+        return self.residual <= closure_tolerance(self.q)
+
+
+def closure_tolerance(q) -> float:
+    """|F| at which a posture meets the closure (rounding, for joints of the posture's size)."""
+    return 1e-11 * (1.0 + float(np.max(np.abs(q))))
+
+
+def bounded_closure(model, target, q, steps=NEWTON_STEPS) -> Bounded:
+    """Newton's least-norm steps on F(target, q) = 0 from ``q`` brought onto the limits, a
+    joint that a step would carry past one held at it, each step halved until |F| decreases
+    (so that a step from near a singularity does not throw the posture far)."""
+    target = np.asarray(target, dtype=float)
+    q = np.clip(np.array(q, dtype=float), model.lower_limits, model.upper_limits)
+    everything = range(model.n)
+    with np.errstate(all="ignore"):
+        F = model.closure(target, q)
+        residual = float(np.linalg.norm(F))
+        taken = 0
+        for taken in range(1, steps + 1):
+            if not np.isfinite(residual) or residual <= 1e-2 * closure_tolerance(q):
+                break
+            _, J_q, _ = model.linearize(target, q)
+            stepped, _ = step_within_limits(model, J_q, F, q, everything)
+            step, scale = stepped - q, 1.0
+            for _ in range(30):
+                trial = np.clip(q + scale * step, model.lower_limits, model.upper_limits)
+                F_trial = model.closure(target, trial)
+                r_trial = float(np.linalg.norm(F_trial))
+                if r_trial <= (1.0 - 1e-4 * scale) * residual:
+                    break
+                scale /= 2
+            else:
+                break
+            q, F, residual = trial, F_trial, r_trial
+    held = tuple(int(i) for i in np.flatnonzero((q <= model.lower_limits)
+                                                | (q >= model.upper_limits)))
+    return Bounded(q, residual if np.isfinite(residual) else float("inf"), taken, held)
+
+
+def within_limits(model, target, tries) -> Bounded | None:
+    """The first of the starts ``tries`` from which ``bounded_closure`` reaches ``target``,
+    else the last attempt (None for no starts)."""
+    last = None
+    for q in tries:
+        last = bounded_closure(model, target, q)
+        if last.reached and outside(model, last.q) is None:
+            return last
+    return last
+
+
+def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool | None:
+    """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
+    from ``starts`` seeded postures drawn uniformly inside the limits (the home posture
+    first). None where a joint has no finite limit to draw from (unlimited joints are drawn
+    from [-pi, pi])."""
+    low, high = model.lower_limits.copy(), model.upper_limits.copy()
+    free = ~(np.isfinite(low) & np.isfinite(high))
+    low[free], high[free] = -np.pi, np.pi
+    rng = np.random.default_rng(seed)
+    tries = [model.configurations["home"]] if "home" in model.configurations else []
+    tries += list(rng.uniform(low, high, size=(starts, model.n)))
+    found = within_limits(model, target, tries)
+    return bool(found is not None and found.reached and outside(model, found.q) is None)
+
+
+def held_description(model, bounded: Bounded) -> str:
+    """'j2 at its upper limit 1.2, j5 at its lower limit -2' for the joints a recovery held."""
+    parts = []
+    for i in bounded.held:
+        side = "upper" if bounded.q[i] >= model.upper_limits[i] else "lower"
+        bound = model.upper_limits[i] if side == "upper" else model.lower_limits[i]
+        parts.append(f"{model.joints[i]} at its {side} limit {bound:g}")
+    return ", ".join(parts)
+
+
+class LimitGuard:
+    """The driver's check of every posture a method returns (``solver.limits: bounds``): a
+    point outside the limits is solved again inside them (the module's rule), or the run
+    stops before it with the reason."""
+
+    def __init__(self, model, method, q0=None):
+        self.model = model
+        self.method = method
+        self.start_outside = model.outside_limits(q0) if q0 is not None else []
+        self.points_held = 0
+        self.first_held = None
+
+    def within(self, point, q_previous, target, k):
+        """(the point inside the limits, None) or (None, why it cannot be had)."""
+        model = self.model
+        where = outside(model, point.q)
+        if where is None:
+            return point, None
+        found = within_limits(model, target, (point.q, q_previous))
+        if found is not None and found.reached and outside(model, found.q) is None:
+            x = model.task_position(found.q, point.x)
+            self.points_held += 1
+            if self.first_held is None:
+                self.first_held = k
+            return type(point)(found.q, x, point.f, float(self.method.ci_at(found.q, x, point.f)),
+                               point.iterations + found.steps, found.residual), None
+        reason = (f"outside the joint limits: the method's posture has {where.describe(model)}, "
+                  f"and no posture within the limits near it or near the previous one meets "
+                  f"the target")
+        if found is not None and found.held:
+            reason += (f" (from the previous posture the bounded Newton stops at |F| = "
+                       f"{found.residual:.3g} with {held_description(model, found)})")
+        reach = reachable(model, target)
+        if reach is False:
+            reason += (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
+                       f"starts inside them found none)")
+        elif reach:
+            reason += ("; it can be reached inside the limits from another posture (a seeded "
+                       "start found one), not from where the robot is")
+        if self.start_outside:
+            reason += (f"; the start posture is outside the joint limits of "
+                       f"{', '.join(self.start_outside)}")
+        return None, reason
+
+    def report(self) -> dict:
+        return {"mode": "bounds", "points_held": self.points_held,
+                "first_point_held": self.first_held}
