@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import parallel, render, signals
+from . import parallel, render, signals, speeds
 from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
@@ -219,6 +219,13 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             joints = ", ".join(j for j, count in outside["per_joint"].items() if count)
             print(f"warning: {task.name} {name}: {outside['points']} of {result.solved} point(s) "
                   f"outside the joint limits ({joints})", file=sys.stderr)
+        held = summary.get("limits") or {}
+        if held.get("points_held") and not quiet:
+            print(f"{task.name} {name}: {held['points_held']} point(s) moved inside the joint "
+                  f"limits (the first at point {held['first_point_held']})")
+        pace = speeds.describe(summary.get("joint_speeds"))
+        if pace and not quiet:
+            print(f"{task.name} {name}: {pace}")
         summaries.append(summary)
         results.append(result)
         if result.failure and result.failure.get("reason") == "interrupted":

@@ -3,12 +3,13 @@ whether a target can be reached inside them at all.
 
 The rule the driver applies to every method (``aej.driver.follow``, ``solver.limits:
 bounds``): a point whose posture a method returns outside the limits is solved again inside
-them, from the method's own posture brought onto the limits it passed (then, if that fails,
-from the posture the robot is at), by Newton's least-norm steps on the closure
+them, from the method's own posture brought onto the limits it passed and from the posture
+the robot is at (of the two solutions, the one nearer the robot's posture is kept: the
+smaller largest joint move), by Newton's least-norm steps on the closure
 F(target, q) = 0 in which a joint that a step would carry past a limit is held at it while
-the others take the step (``aej.rmc.step_within_limits``). The posture found is the
-solution of the closure nearest the method's, within the limits, to first order: the
-redundancy absorbs what the held joints cannot do. Where neither start reaches the target,
+the others take the step (``aej.rmc.step_within_limits``). Each posture found is, to first
+order, the solution of the closure within the limits nearest its start: the redundancy
+absorbs what the held joints cannot do. Where neither start reaches the target,
 the run stops before the point, naming the joint and the limit it rests on, and
 ``reachable`` says whether any posture inside the limits reaches the target.
 """
@@ -124,6 +125,19 @@ def within_limits(model, target, tries) -> Bounded | None:
     return last
 
 
+def nearest_within_limits(model, target, tries, q_from) -> Bounded | None:
+    """Of the postures ``bounded_closure`` reaches from the starts ``tries``, the one whose
+    largest joint move from ``q_from`` is least; else the last attempt (None: no starts)."""
+    best, last = None, None
+    for q in tries:
+        last = bounded_closure(model, target, q)
+        if last.reached and outside(model, last.q) is None:
+            move = float(np.max(np.abs(last.q - q_from)))
+            if best is None or move < best[0]:
+                best = (move, last)
+    return best[1] if best is not None else last
+
+
 def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool | None:
     """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
     from ``starts`` seeded postures drawn uniformly inside the limits (the home posture
@@ -167,7 +181,7 @@ class LimitGuard:
         where = outside(model, point.q)
         if where is None:
             return point, None
-        found = within_limits(model, target, (point.q, q_previous))
+        found = nearest_within_limits(model, target, (point.q, q_previous), q_previous)
         if found is not None and found.reached and outside(model, found.q) is None:
             x = model.task_position(found.q, point.x)
             self.points_held += 1

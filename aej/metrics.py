@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .conditioning import global_conditioning_index
+from .speeds import joint_speeds
 
 
 def _per_name(names, values):
@@ -27,7 +28,8 @@ def task_ci_of_run(model, result):
     return model.task_ci(result.targets[:result.solved], result.q)
 
 
-def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=None):
+def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=None,
+              pace=None):
     """The summary dictionary of one run (see the docs, reference/outputs.md); ``task_ci``, the task
     measure at its points, is computed where not given."""
     task_ci = task_ci_of_run(model, result) if task_ci is None else task_ci
@@ -76,6 +78,8 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
         "limit_violations": limit_violations(model, q),
         # How the limits were held (solver.limits) and the points moved inside them.
         "limits": getattr(result, "limits", None),
+        # The joint speeds the path needs at the task's pace, against the speed limits.
+        "joint_speeds": joint_speeds(model, q, result.targets, pace),
         "hold": hold,
         "cyclicity": cyclic,
         "cyclicity_reason": cyclic_reason,

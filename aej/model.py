@@ -65,6 +65,10 @@ class Model:
                                       for j in self.joints], dtype=float)
         self.upper_limits = np.array([self.limits.get(j, (-np.inf, np.inf))[1]
                                       for j in self.joints], dtype=float)
+        # each joint's speed limit, inf where the robot file states none
+        self.velocity_limits = dict(meta.get("velocity_limits", {}))
+        self.max_speeds = np.array([self.velocity_limits.get(j, np.inf) for j in self.joints],
+                                   dtype=float)
         # joint ranges for workspace plots: the robot's own, else its limits
         self.workspace = {**self.limits, **meta.get("workspace", {})}
         self.has_forward = bool(meta["has_forward"])

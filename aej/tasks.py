@@ -35,7 +35,8 @@ from .yamlio import Document, load_yaml, read_text
 
 TASK_KEYS_REQUIRED = ("robot",)
 TASK_KEYS_OPTIONAL = ("path", "description", "initial", "initial_search", "guess", "solver",
-                      "reference")
+                      "reference", "pace")
+PACE_KEYS = ("duration", "tip_speed")
 INITIAL_SEARCH_KEYS = ("bounds", "grid", "refinements")
 REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
 
@@ -111,6 +112,9 @@ class Task:
         name: the task's name, in messages and outputs.
         description: free text.
         reference: published figures to print beside the results, as in a task file.
+        pace: how fast the path is followed, ``{"duration": seconds}`` (equal time between
+            targets) or ``{"tip_speed": units per second}`` (along the task's position
+            coordinates): the summary's joint speeds are those it needs.
 
     Raises:
         SpecError: with the one-line message a task file with the same mistake gets.
@@ -120,11 +124,13 @@ class Task:
                  targets: ArrayLike | None = None, initial: Mapping | None = None,
                  guess: Mapping | None = None, initial_search: Mapping | None = None,
                  solver: Mapping | SolverSettings | None = None, name: str = "task",
-                 description: str = "", reference: Mapping | None = None) -> None:
+                 description: str = "", reference: Mapping | None = None,
+                 pace: Mapping | None = None) -> None:
         self._model = robot if isinstance(robot, Model) else None
         data = {"robot": robot.name if isinstance(robot, Model) else str(robot)}
         for key, value in (("path", path), ("initial", initial), ("guess", guess),
-                           ("initial_search", initial_search), ("reference", reference)):
+                           ("initial_search", initial_search), ("reference", reference),
+                           ("pace", pace)):
             if value is not None:
                 data[key] = value
         if description:
@@ -184,6 +190,14 @@ class Task:
                       if root["guess"].present else {})
         self._read_solver(root["solver"].default({}))
         self._read_reference(root["reference"])
+        self.pace = None
+        if root["pace"].present:
+            pace = root["pace"].mapping((), PACE_KEYS)
+            given = [key for key in PACE_KEYS if pace[key].present]
+            if len(given) != 1:
+                raise root["pace"].error("give one of duration (seconds) or tip_speed (task "
+                                         "units per second)")
+            self.pace = {given[0]: pace[given[0]].number(exclusive_minimum=0.0)}
         self.initial_search_field = root["initial_search"]
         self.initial_search = {}
         if root["initial_search"].present:

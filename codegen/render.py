@@ -90,6 +90,7 @@ def render(derived: Derived, source: str) -> str:
         "workspace": {k: list(v) for k, v in spec.workspace.items()},
         "parameters": spec.parameters,
         **({"orientation": list(spec.orientation)} if spec.orientation else {}),
+        **({"velocity_limits": dict(spec.velocity_limits)} if spec.velocity_limits else {}),
     }
     template = f"codegen/templates/{TEMPLATE}"
     body = environment().get_template(TEMPLATE).render(

@@ -24,7 +24,7 @@ from .expressions import ExpressionError, parse_expression
 
 TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
 TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
-                     "configurations", "limits", "workspace", "drawing")
+                     "configurations", "limits", "velocity_limits", "workspace", "drawing")
 MAX_DRAWING_POINTS = 64
 COEFFICIENT_KEYS = ("range", "step", "fixed")
 
@@ -55,6 +55,8 @@ class RobotSpec:
     definitions: list = field(default_factory=list)
     # A chain's orientation task coordinates (the others are lengths); () for other robots.
     orientation: tuple = ()
+    # Each joint's speed limit (rad/s or m/s), where the robot file gives one.
+    velocity_limits: dict = field(default_factory=dict)
 
     @property
     def n(self):
@@ -206,6 +208,13 @@ def load_spec(path, text=None) -> RobotSpec:
                     raise Field(document, item.keys).error(
                         f"'{key}' is not a joint; joints: {', '.join(joints)}")
                 out[key] = item.number_pair()
+    velocity_limits = {}
+    if root["velocity_limits"].present:
+        for key, item in root["velocity_limits"].items():
+            if key not in joints:
+                raise Field(document, item.keys).error(
+                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
+            velocity_limits[key] = item.number(exclusive_minimum=0.0)
 
     return RobotSpec(
         name=name, path=path, source_sha256=source_digest(raw, path, document),
@@ -213,7 +222,7 @@ def load_spec(path, text=None) -> RobotSpec:
         joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
         configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
-        definitions=definitions, orientation=orientation,
+        definitions=definitions, orientation=orientation, velocity_limits=velocity_limits,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )

@@ -46,6 +46,7 @@ class UrdfJoint:
     axis: tuple
     limits: tuple | None
     line: int
+    velocity: float | None = None     # the <limit velocity="..."> speed limit, where given
 
 
 class _Lines(ElementTree.TreeBuilder):
@@ -193,8 +194,13 @@ def chain_joints(path, base, tip):
             # Limits beyond MAX_MAGNITUDE (1e308 for "none", say) are no limits.
             if low < high and max(abs(low), abs(high)) <= MAX_MAGNITUDE:
                 limits = (low, high)
+        velocity = None
+        if kind in MOVING and limit is not None and limit.get("velocity") is not None:
+            speed = _numbers(path, lines, limit, "velocity", 1, (0.0,), bounded=False)[0]
+            # 0 or beyond MAX_MAGNITUDE: no speed limit stated.
+            velocity = speed if 0 < speed <= MAX_MAGNITUDE else None
         out.append(UrdfJoint(joint.get("name"), kind, xyz, rpy, axis, limits,
-                             lines.get(id(joint), 0)))
+                             lines.get(id(joint), 0), velocity))
     return out, root.get("name") or "robot"
 
 
@@ -320,6 +326,11 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
     lines += ["conditioning:", f"  eliminate: [{', '.join(names[a] for a in d.eliminate)}]",
               "configurations:",
               "  home: {" + ", ".join(f"{j}: {v:.10g}" for j, v in zip(names, d.home)) + "}"]
+    speeds = {j.name: j.velocity for j in moving if j.velocity is not None}
+    if speeds:
+        lines += ["# Each joint's speed limit from the URDF (rad/s, m/s for a prismatic joint).",
+                  "velocity_limits: {" + ", ".join(f"{j}: {v:.10g}" for j, v in speeds.items())
+                  + "}"]
     return "\n".join(lines) + "\n", d, tip_at_home
 
 

@@ -70,8 +70,8 @@ def check_out_of_the_box(model, kind, per_lap):
     """Three laps of a 5 cm circle about the tip at home, with pinv, nullspace and adaptive at
     the package defaults: adaptive solves every point, within the limits, its own matrix far
     from singular, its last lap repeating the one before, and a task GCI no lower than that of
-    each classic solver whose run stays within the joint limits (a run past them is not a
-    posture the robot can take)."""
+    each classic solver whose own run stays within the joint limits (every run is held inside
+    them; one the driver had to bring back is a clamped variant of the method)."""
     home = model.configurations["home"]
     centre = list(map(float, model.task_position(home)))
     path = {"kind": "circle", "center": centre, "radius": 0.05, "laps": 3,
@@ -87,8 +87,12 @@ def check_out_of_the_box(model, kind, per_lap):
     q = adaptive.joints
     assert np.abs(q[-per_lap:] - q[-2 * per_lap:-per_lap]).max() <= 1e-9
     for method in ("pinv", "nullspace"):
-        if runs[method].summary["limit_violations"]["points"] == 0:
-            assert adaptive.summary["task_gci"] >= runs[method].summary["task_gci"], method
+        # Against the classic solvers' own runs inside the limits: a run the driver had to
+        # bring back inside them (limits.points_held) is a clamped variant of the method.
+        summary = runs[method].summary
+        assert summary["limit_violations"]["points"] == 0
+        if summary["limits"]["points_held"] == 0:
+            assert adaptive.summary["task_gci"] >= summary["task_gci"], method
 
 
 def test_adaptive_with_the_defaults_is_ahead_of_the_classic_solvers(designed):
