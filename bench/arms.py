@@ -3,14 +3,18 @@
 For each arm of a public robot-description package (``example-robot-data``, an optional
 development dependency: ``pip install example-robot-data``) the robot file is written by
 ``aej-gen --from-urdf`` exactly as a user gets it, generated, and followed on a 5 cm
-horizontal circle about the tip at ``home``, three laps of 400 points, with the position
-task for every arm and the pose task for the arms of 7 joints or more. The start is solved
+horizontal circle about the tip at ``home``, three laps of 400 points (``--path`` for the
+harder ones: a 0.20 m vertical circle, a line out to 90% of the reach and back, a tool
+tilting by +-30 degrees), with the position task for every arm and the pose task for the arms
+of 7 joints or more. The start is solved
 from ``home`` (no joint given). Each method runs with ``solver: {method: NAME}`` and nothing
 else. Printed per arm, task and method: solved points, task GCI and CI min (the robot's own
 task Jacobian), the method's own matrix's CI min, drift at equal targets over the last lap,
-joint-limit violations, us/point; then the spread over arms of adaptive against the others.
+points outside the limits the URDF states (counted from the URDF itself), us/point, and the
+reason of a stop; then the spread over arms of adaptive against the others.
 
     python bench/arms.py [--arms panda,xarm7] [--methods pinv,nullspace,adaptive] [--out DIR]
+                         [--path circle|vertical|line|tilt]
 """
 
 from __future__ import annotations
@@ -77,17 +81,83 @@ def arm_robot(folder, work, name, urdf, base, tip, task):
 ADAPTIVE = {}    # --adaptive: solver.adaptive settings for the experiment (default: none)
 
 
-def circle_task(model, method):
+# --path: what each arm follows, from the tip at home.
+#   circle: RADIUS in the base's x-y plane, LAPS laps of PER_LAP points;
+#   vertical: 0.20 m in the base's x-z plane, three laps in 301 points;
+#   line: out along the base-to-tip direction to 90% of the reach and back (201 points),
+#     the reach being the farthest tip of 4096 seeded postures inside the limits;
+#   tilt: pose tasks only, the tool tilted about the base's y axis by 30 sin(2 pi s) degrees
+#     at the home position, three laps in 301 points.
+PATHS = ("circle", "vertical", "line", "tilt")
+
+
+def reach(model, samples=4096, seed=0):
+    """The farthest the tip gets from the base over seeded postures inside the limits."""
+    low, high = model.lower_limits.copy(), model.upper_limits.copy()
+    free = ~(np.isfinite(low) & np.isfinite(high))
+    low[free], high[free] = -np.pi, np.pi
+    q = np.random.default_rng(seed).uniform(low, high, size=(samples, model.n))
+    position = [i for i in range(model.m) if i not in model.orientation]
+    home = model.configurations["home"]
+    x = model.task_position(home)
+    return max(float(np.linalg.norm(model.task_position(p, x)[position])) for p in q)
+
+
+def path_task(model, method, kind="circle"):
+    """The task of path ``kind`` (``PATHS``) for ``method``, or None where it does not apply."""
     home = model.configurations["home"]
     tip = model.task_position(home)
     centre = list(map(float, tip))
-    return aej.Task(model, path={"kind": "circle", "center": centre, "radius": RADIUS,
-                                 "laps": LAPS, "points": LAPS * PER_LAP + 1},
-                    # The kernels built before the first point: the time per point is the
-                    # compiled kernels' (the first run on an empty cache counts the compiler
-                    # apart, compile_s).
-                    solver={"method": method, "compile_wait": True,
-                            **({"adaptive": ADAPTIVE} if ADAPTIVE else {})})
+    position = [i for i in range(model.m) if i not in model.orientation]
+    # The kernels built before the first point: the time per point is the compiled
+    # kernels' (the first run on an empty cache counts the compiler apart, compile_s).
+    solver = {"method": method, "compile_wait": True,
+              **({"adaptive": ADAPTIVE} if ADAPTIVE else {})}
+    if kind == "circle":
+        path = {"kind": "circle", "center": centre, "radius": RADIUS, "laps": LAPS,
+                "points": LAPS * PER_LAP + 1}
+        return aej.Task(model, path=path, solver=solver)
+    if kind == "vertical":
+        path = {"kind": "circle", "center": centre, "radius": 0.20, "laps": 3, "points": 301,
+                "plane": [model.task[position[0]], model.task[position[2]]]}
+        return aej.Task(model, path=path, solver=solver)
+    if kind == "line":
+        start = tip[position]
+        out = start / np.linalg.norm(start) * 0.9 * reach(model)
+        s = 0.5 - 0.5 * np.cos(np.linspace(0.0, 2 * np.pi, 201))
+        targets = np.tile(tip, (len(s), 1))
+        targets[:, position] = start + np.outer(s, out - start)
+        return aej.Task(model, targets=targets, solver=solver)
+    if kind == "tilt":
+        if not model.orientation:
+            return None
+        s = np.linspace(0.0, 3.0, 301)
+        targets = np.tile(tip, (len(s), 1))
+        targets[:, model.orientation[1]] = np.sin(np.radians(30.0) * np.sin(2 * np.pi * s))
+        return aej.Task(model, targets=targets, solver=solver)
+    raise ValueError(kind)
+
+
+def circle_task(model, method):
+    """The 5 cm circle of the arm criteria (``path_task``'s circle)."""
+    return path_task(model, method, "circle")
+
+
+def urdf_outside(urdf, model, q):
+    """Points of ``q`` outside the joint limits the URDF itself states (read here with
+    ElementTree, not through aej's robot file)."""
+    import xml.etree.ElementTree as ElementTree
+    limits = {}
+    for joint in ElementTree.parse(urdf).getroot().iter("joint"):
+        limit = joint.find("limit")
+        if joint.get("type") in ("revolute", "prismatic") and limit is not None:
+            limits[joint.get("name")] = (float(limit.get("lower", 0)), float(limit.get("upper", 0)))
+    bad = np.zeros(len(q), dtype=bool)
+    for i, name in enumerate(model.joints):
+        if name in limits:
+            low, high = limits[name]
+            bad |= (q[:, i] < low) | (q[:, i] > high)
+    return int(bad.sum())
 
 
 def lap_drift(result, period):
@@ -98,7 +168,7 @@ def lap_drift(result, period):
     return float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
 
 
-def run(arms, methods, work, kinds=("position", "pose")):
+def run(arms, methods, work, kinds=("position", "pose"), path_kind="circle"):
     folder = robots_folder()
     if folder is None:
         print("example-robot-data is not installed: pip install example-robot-data")
@@ -120,19 +190,25 @@ def run(arms, methods, work, kinds=("position", "pose")):
             if model is None:
                 continue
             for method in methods:
-                result = aej.solve(circle_task(model, method))
+                task = path_task(model, method, path_kind)
+                if task is None:
+                    continue
+                result = aej.solve(task)
                 s = result.summary
-                limits = (s["limit_violations"] or {}).get("points", 0)
+                limits = urdf_outside(folder / urdf, model, result.joints)
                 cyclic = s["cyclicity"] or {}
                 last = cyclic.get("last_period", float("nan"))
-                lap = lap_drift(result, PER_LAP)
+                lap = lap_drift(result, {"circle": PER_LAP, "vertical": 100, "tilt": 100,
+                                         "line": 200}[path_kind])
                 rows.append((name, task_kind, method, s, model.n))
                 print(f"{name:12} {task_kind:8} {method:10} "
                       f"{result.solved:>5}/{s['points']:<5} "
                       f"{s['task_gci'] or 0:9.4f} {s['task_ci_min'] or 0:9.4f} "
                       f"{float(np.min(result.ci)) if result.solved else 0:9.2e} "
                       f"{last:8.1e} {lap if lap is not None else float('nan'):9.1e} "
-                      f"{limits:>6} {(s['time_per_point_s'] or 0) * 1e6:8.1f}", flush=True)
+                      f"{limits:>6} {(s['time_per_point_s'] or 0) * 1e6:8.1f}"
+                      + (f"  stop: {result.failure['reason'][:160]}" if result.failure else ""),
+                      flush=True)
     spread(rows)
     return rows
 
@@ -176,6 +252,8 @@ def main(argv=None):
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--out", type=Path, default=None, help="folder for the robot files")
     p.add_argument("--tasks", default="position,pose", help="task kinds: position, pose")
+    p.add_argument("--path", default="circle", choices=PATHS,
+                   help="the path each arm follows (see PATHS in the source)")
     p.add_argument("--page", default=None, help="also write the table as this docs page")
     p.add_argument("--adaptive", default="", help="solver.adaptive settings as KEY=VALUE,... "
                                                   "(an experiment; default: the package's)")
@@ -188,7 +266,7 @@ def main(argv=None):
         key, _, value = item.partition("=")
         ADAPTIVE[key.strip()] = yaml.safe_load(value)
     with page(args.page, "Real arms: every method, package defaults", text=True):
-        rows = run(arms, args.methods.split(","), work, args.tasks.split(","))
+        rows = run(arms, args.methods.split(","), work, args.tasks.split(","), args.path)
     return 0 if isinstance(rows, list) else rows
 
 
