@@ -93,13 +93,15 @@ class PathResult:
 STOPPED = "stopped: it can no longer reach the score asked for"
 
 
-def follow(model, method, targets, q0, progress=None, path=None, stop=None):
+def follow(model, method, targets, q0, progress=None, path=None, stop=None, explain=True):
     """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``.
 
     ``path`` (an ``aej.paths.TaskPath`` of these targets) tells the method what the
     path's definition says about them, such as its period. ``stop``, where given, is asked
     after each call of the method with the result so far: where it says True the run ends
-    there, its failure's reason ``STOPPED``.
+    there, its failure's reason ``STOPPED``. ``explain`` (where the limits are bounds): a
+    stop's reason says whether its target can be reached inside the limits at all (a seeded
+    search, some milliseconds; off for the start search's many trial runs).
     """
     targets = np.asarray(targets, dtype=float)
     result = PathResult(method.name, targets, model.n, model.p, np.array(q0, dtype=float))
@@ -114,7 +116,7 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None):
         return result
     x = model.task_position(q, targets[0])
     settings = getattr(method, "settings", None)
-    guard = (LimitGuard(model, method, q)
+    guard = (LimitGuard(model, method, q, explain)
              if getattr(settings, "limits", "bounds") == "bounds" else None)
     result.limits = guard.report() if guard else {"mode": "report"}
     try:
@@ -132,7 +134,10 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None):
                 try:
                     points = method.solve_points(q, x, k, f)
                 except PointFailure as failure:
-                    result.failure = _failure(model, k, targets[k], failure.reason, failure.q,
+                    # Where the limits are bounds, the reason says whether the target can be
+                    # reached inside them at all.
+                    reason = failure.reason + (guard.reach_clause(targets[k]) if guard else "")
+                    result.failure = _failure(model, k, targets[k], reason, failure.q,
                                               x, f, failure.iterations)
                     break
                 except np.linalg.LinAlgError as exc:

@@ -168,8 +168,9 @@ class LimitGuard:
     point outside the limits is solved again inside them (the module's rule), or the run
     stops before it with the reason."""
 
-    def __init__(self, model, method, q0=None):
+    def __init__(self, model, method, q0=None, explain=True):
         self.model = model
+        self.explain = explain          # a stop's reason says whether the target is in reach
         self.method = method
         self.start_outside = model.outside_limits(q0) if q0 is not None else []
         self.points_held = 0
@@ -195,17 +196,25 @@ class LimitGuard:
         if found is not None and found.held:
             reason += (f" (from the previous posture the bounded Newton stops at |F| = "
                        f"{found.residual:.3g} with {held_description(model, found)})")
-        reach = reachable(model, target)
-        if reach is False:
-            reason += (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
-                       f"starts inside them found none)")
-        elif reach:
-            reason += ("; it can be reached inside the limits from another posture (a seeded "
-                       "start found one), not from where the robot is")
+        reason += self.reach_clause(target)
         if self.start_outside:
             reason += (f"; the start posture is outside the joint limits of "
                        f"{', '.join(self.start_outside)}")
         return None, reason
+
+    def reach_clause(self, target) -> str:
+        """'; the target is out of reach inside the limits (...)', or that it is not, for the
+        reason of a stop at ``target`` ('' where not asked to explain)."""
+        if not self.explain:
+            return ""
+        reach = reachable(self.model, target)
+        if reach is False:
+            return (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
+                    f"starts inside them found none)")
+        if reach:
+            return ("; it can be reached inside the limits from another posture (a seeded "
+                    "start found one), not from where the robot is")
+        return ""
 
     def report(self) -> dict:
         return {"mode": "bounds", "points_held": self.points_held,

@@ -74,7 +74,7 @@ def search_start(task, model, targets, method, progress=None):
             total[1] = run.solved
             return ceiling(total[0], run.solved) - penalty < best_rank
 
-        result = follow(model, method, targets, q0, stop=hopeless)
+        result = follow(model, method, targets, q0, stop=hopeless, explain=False)
         if result.failure and result.failure.get("reason") == "interrupted":
             raise KeyboardInterrupt   # an interrupt ends the search, never just one candidate
         value = float(np.sum(result.ci)) / len(targets)
