@@ -166,7 +166,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     setup["kernels_building"] = sum(not b.done() for b in builds)
     task_ci = task_ci_of_run(model, run)
     summary = summarize(model, task.name, run, task.settings, path, solver.hold, task_ci,
-                        getattr(task, "pace", None))
+                        task.pace)
     summary["ci_matrix"] = solver.ci_matrix
     # The method's one-off setup (its kernels built or loaded), apart from the points' time.
     summary.update(setup)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .conditioning import ci_of
 from .errors import PointFailure
-from .limits import LimitGuard
+from .limits import LimitGuard, any_outside
 
 # What a point may fail with: aej's own numerical failures and linear algebra on
 # singular matrices. Anything else is a bug and is raised as one.
@@ -53,6 +53,12 @@ class PathResult:
         self.failure = None
         self.elapsed_s = 0.0
         self.q0 = q0
+        self.guard = None       # the driver's LimitGuard where the limits are bounds
+
+    @property
+    def limits(self):
+        """How the joint limits were held (the summary's ``limits``)."""
+        return self.guard.report() if self.guard is not None else {"mode": "report"}
 
     def append(self, q, f, ci, iterations, residual):
         k = self.solved
@@ -115,10 +121,8 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
         result.elapsed_s = time.perf_counter() - start
         return result
     x = model.task_position(q, targets[0])
-    settings = getattr(method, "settings", None)
-    guard = (LimitGuard(model, method, q, explain)
-             if getattr(settings, "limits", "bounds") == "bounds" else None)
-    result.limits = guard.report() if guard else {"mode": "report"}
+    guard = result.guard = (LimitGuard(model, method, q, explain)
+                            if method.settings.limits == "bounds" else None)
     try:
         method.begin(targets, q, path)
     except NUMERICAL_FAILURES as failure:
@@ -144,7 +148,9 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
                     result.failure = _failure(model, k, targets[k], f"linear algebra: {exc}",
                                               q, x, f, 0)
                     break
-                for point in points:
+                first = k
+                outside = any_outside(model, [p.q for p in points]) if guard else ()
+                for j, point in enumerate(points):
                     residual = point.residual
                     if residual is None:
                         residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
@@ -154,28 +160,26 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
                                                   "a non-finite value was produced", point.q, x,
                                                   point.f, point.iterations)
                         break
-                    if guard is not None:
-                        held, why = guard.within(point, q, targets[k], k)
-                        if held is None:
+                    moved = guard is not None and outside[j]
+                    if moved:
+                        point, why = guard.within(point, q, targets[k], k)
+                        if point is None:
                             result.failure = _failure(model, k, targets[k], why, q, x, f,
-                                                      point.iterations)
+                                                      points[j].iterations)
                             break
-                        if held is not point:
-                            # The method's later points started from its own posture: they
-                            # are solved again from the one inside the limits.
-                            point, residual = held, held.residual
-                            method.moved(k, point)
-                            q, x, f = point.q, point.x, point.f
-                            result.append(q, f, point.ci, point.iterations, residual)
-                            k += 1
-                            break
+                        residual = point.residual
+                        method.moved(k, point)
                     q, x, f = point.q, point.x, point.f
                     result.append(q, f, point.ci, point.iterations, residual)
                     k += 1
+                    if moved:
+                        # The method's later points started from its own posture: they are
+                        # solved again from the one inside the limits.
+                        break
                 if result.failure:
                     break
                 if progress is not None:
-                    progress(len(points))
+                    progress(k - first)
                 if stop is not None and k < len(targets) and stop(result):
                     result.failure = {"point": k, "reason": STOPPED,
                                       "target": targets[k].tolist()}
@@ -184,8 +188,6 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
             k = result.solved
             result.failure = {"point": k, "reason": "interrupted",
                               "target": targets[k].tolist() if k < len(targets) else None}
-    if guard is not None:
-        result.limits = guard.report()
     if result.failure is None and result.solved == len(targets):
         reason = method.finish()
         if reason:

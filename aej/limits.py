@@ -7,7 +7,7 @@ them, from the method's own posture brought onto the limits it passed and from t
 the robot is at (of the two solutions, the one nearer the robot's posture is kept: the
 smaller largest joint move), by Newton's least-norm steps on the closure
 F(target, q) = 0 in which a joint that a step would carry past a limit is held at it while
-the others take the step (``aej.rmc.step_within_limits``). Each posture found is, to first
+the others take the step (``aej.rmc.newton_on_closure``). Each posture found is, to first
 order, the solution of the closure within the limits nearest its start: the redundancy
 absorbs what the held joints cannot do. Where neither start reaches the target,
 the run stops before the point, naming the joint and the limit it rests on, and
@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .rmc import step_within_limits
+from .rmc import newton_on_closure
 
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
 NEWTON_STEPS = 40                 # bounded Newton steps a recovery may take
@@ -59,8 +59,9 @@ def outside(model, q) -> Outside | None:
 
 
 def any_outside(model, q) -> np.ndarray:
-    """(N,) whether each posture of ``q`` (N, n) leaves a limit."""
-    q = np.asarray(q, dtype=float)
+    """(N,) whether each posture of ``q`` (N, n) leaves a limit (the driver's check of the
+    points of one call at once)."""
+    q = np.asarray(q, dtype=float).reshape(-1, model.n)
     return np.any((q < model.lower_limits) | (q > model.upper_limits), axis=-1)
 
 
@@ -83,74 +84,52 @@ def closure_tolerance(q) -> float:
 
 
 def bounded_closure(model, target, q, steps=NEWTON_STEPS) -> Bounded:
-    """Newton's least-norm steps on F(target, q) = 0 from ``q`` brought onto the limits, a
-    joint that a step would carry past one held at it, each step halved until |F| decreases
-    (so that a step from near a singularity does not throw the posture far)."""
-    target = np.asarray(target, dtype=float)
+    """``aej.rmc.newton_on_closure`` on every joint, within the limits, from ``q`` brought
+    onto them; it stops at a hundredth of ``closure_tolerance``. The posture returned is
+    inside the limits."""
     q = np.clip(np.array(q, dtype=float), model.lower_limits, model.upper_limits)
-    everything = range(model.n)
+    target = np.asarray(target, dtype=float)
     with np.errstate(all="ignore"):
-        F = model.closure(target, q)
-        residual = float(np.linalg.norm(F))
-        taken = 0
-        for taken in range(1, steps + 1):
-            if not np.isfinite(residual) or residual <= 1e-2 * closure_tolerance(q):
-                break
-            _, J_q, _ = model.linearize(target, q)
-            stepped, _ = step_within_limits(model, J_q, F, q, everything)
-            step, scale = stepped - q, 1.0
-            for _ in range(30):
-                trial = np.clip(q + scale * step, model.lower_limits, model.upper_limits)
-                F_trial = model.closure(target, trial)
-                r_trial = float(np.linalg.norm(F_trial))
-                if r_trial <= (1.0 - 1e-4 * scale) * residual:
-                    break
-                scale /= 2
-            else:
-                break
-            q, F, residual = trial, F_trial, r_trial
+        q, residual, _, taken = newton_on_closure(model, target, q, range(model.n),
+                                                  1e-2 * closure_tolerance(q), steps,
+                                                  within_limits=True)
+        if any_outside(model, q):     # a halved step's rounding, a bit past a limit
+            q = np.clip(q, model.lower_limits, model.upper_limits)
+            residual = float(np.linalg.norm(model.closure(target, q)))
     held = tuple(int(i) for i in np.flatnonzero((q <= model.lower_limits)
                                                 | (q >= model.upper_limits)))
     return Bounded(q, residual if np.isfinite(residual) else float("inf"), taken, held)
 
 
-def within_limits(model, target, tries) -> Bounded | None:
-    """The first of the starts ``tries`` from which ``bounded_closure`` reaches ``target``,
-    else the last attempt (None for no starts)."""
-    last = None
+def nearest_within_limits(model, target, tries, q_from) -> Bounded:
+    """Of the postures ``bounded_closure`` reaches from the starts ``tries`` (at least one),
+    the one whose largest joint move from ``q_from`` is least; else the last attempt."""
+    best = last = None
     for q in tries:
         last = bounded_closure(model, target, q)
-        if last.reached and outside(model, last.q) is None:
-            return last
-    return last
-
-
-def nearest_within_limits(model, target, tries, q_from) -> Bounded | None:
-    """Of the postures ``bounded_closure`` reaches from the starts ``tries``, the one whose
-    largest joint move from ``q_from`` is least; else the last attempt (None: no starts)."""
-    best, last = None, None
-    for q in tries:
-        last = bounded_closure(model, target, q)
-        if last.reached and outside(model, last.q) is None:
+        if last.reached:
             move = float(np.max(np.abs(last.q - q_from)))
             if best is None or move < best[0]:
                 best = (move, last)
     return best[1] if best is not None else last
 
 
-def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool | None:
-    """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
-    from ``starts`` seeded postures drawn uniformly inside the limits (the home posture
-    first). None where a joint has no finite limit to draw from (unlimited joints are drawn
-    from [-pi, pi])."""
+def sample_postures(model, count, seed) -> np.ndarray:
+    """(count, n) postures drawn uniformly inside the limits, an unlimited joint from
+    [-pi, pi]."""
     low, high = model.lower_limits.copy(), model.upper_limits.copy()
     free = ~(np.isfinite(low) & np.isfinite(high))
     low[free], high[free] = -np.pi, np.pi
-    rng = np.random.default_rng(seed)
+    return np.random.default_rng(seed).uniform(low, high, size=(count, model.n))
+
+
+def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool:
+    """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
+    from the home posture, then from ``starts`` seeded ``sample_postures``, until one
+    reaches it."""
     tries = [model.configurations["home"]] if "home" in model.configurations else []
-    tries += list(rng.uniform(low, high, size=(starts, model.n)))
-    found = within_limits(model, target, tries)
-    return bool(found is not None and found.reached and outside(model, found.q) is None)
+    tries += list(sample_postures(model, starts, seed))
+    return any(bounded_closure(model, target, q).reached for q in tries)
 
 
 def held_description(model, bounded: Bounded) -> str:
@@ -177,13 +156,12 @@ class LimitGuard:
         self.first_held = None
 
     def within(self, point, q_previous, target, k):
-        """(the point inside the limits, None) or (None, why it cannot be had)."""
+        """(the point inside the limits, None) or (None, why it cannot be had), for a point
+        whose posture is outside them."""
         model = self.model
         where = outside(model, point.q)
-        if where is None:
-            return point, None
         found = nearest_within_limits(model, target, (point.q, q_previous), q_previous)
-        if found is not None and found.reached and outside(model, found.q) is None:
+        if found.reached:
             x = model.task_position(found.q, point.x)
             self.points_held += 1
             if self.first_held is None:
@@ -193,7 +171,7 @@ class LimitGuard:
         reason = (f"outside the joint limits: the method's posture has {where.describe(model)}, "
                   f"and no posture within the limits near it or near the previous one meets "
                   f"the target")
-        if found is not None and found.held:
+        if found.held:
             reason += (f" (from the previous posture the bounded Newton stops at |F| = "
                        f"{found.residual:.3g} with {held_description(model, found)})")
         reason += self.reach_clause(target)
@@ -207,14 +185,11 @@ class LimitGuard:
         reason of a stop at ``target`` ('' where not asked to explain)."""
         if not self.explain:
             return ""
-        reach = reachable(self.model, target)
-        if reach is False:
-            return (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
-                    f"starts inside them found none)")
-        if reach:
+        if reachable(self.model, target):
             return ("; it can be reached inside the limits from another posture (a seeded "
                     "start found one), not from where the robot is")
-        return ""
+        return (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
+                f"starts inside them found none)")
 
     def report(self) -> dict:
         return {"mode": "bounds", "points_held": self.points_held,

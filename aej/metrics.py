@@ -77,7 +77,7 @@ def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=
         if solved > 1 else None,
         "limit_violations": limit_violations(model, q),
         # How the limits were held (solver.limits) and the points moved inside them.
-        "limits": getattr(result, "limits", None),
+        "limits": result.limits,
         # The joint speeds the path needs at the task's pace, against the speed limits.
         "joint_speeds": joint_speeds(model, q, result.targets, pace),
         "hold": hold,

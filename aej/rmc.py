@@ -51,6 +51,53 @@ def step_within_limits(model, J_q, F, q, moving):
     return q, held
 
 
+def newton_on_closure(model, target, q, free, tolerance, max_iterations, within_limits=False):
+    """(q, |F|, whether a joint was held at a limit, steps taken): Newton's least-norm steps
+    on the ``free`` joints for F(target, q) = 0 (``step_within_limits`` within the limits),
+    each shortened by halving until |F| decreases (Armijo), so that a step from near a
+    singularity does not throw the posture onto a far root. Where no halving decreases |F|
+    (a target out of reach, Newton at the closest posture, or |F| at rounding level), Newton
+    stops there: taken whole, such steps carried an out-of-reach start thousands of radians
+    away. |F| is that of the last posture tested against ``tolerance``."""
+    residual, held, steps = np.inf, False, 0
+    F = model.closure(target, q)
+    for _ in range(max_iterations):
+        residual = float(np.linalg.norm(F))
+        if not np.isfinite(residual) or residual <= tolerance or not free:
+            break
+        _, J_q, _ = model.linearize(target, q)
+        if within_limits:
+            stepped, was_held = step_within_limits(model, J_q, F, q, free)
+            held = held or was_held
+        else:
+            # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
+            step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
+            stepped = q.copy()
+            stepped[free] += step
+        decreased = decreasing_step(model, target, q, stepped, residual)
+        if decreased is None:
+            break
+        q, F = decreased
+        steps += 1
+    return q, residual, held, steps
+
+
+def decreasing_step(model, target, q, stepped, residual, halvings=30):
+    """(q + a (stepped - q), F there), a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a)
+    |F(q)|, else None. The whole step is ``stepped`` itself, so that a joint it holds at a
+    limit is at the limit to the bit."""
+    step = stepped - q
+    scale = 1.0
+    with np.errstate(all="ignore"):
+        for _ in range(halvings):
+            trial = stepped if scale == 1.0 else q + scale * step
+            F = model.closure(target, trial)
+            if np.linalg.norm(F) <= (1.0 - 1e-4 * scale) * residual:
+                return trial, F
+            scale /= 2
+    return None
+
+
 def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None,
             hold="velocity"):
     """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.

@@ -59,7 +59,7 @@ def joint_speeds(model, q, targets, pace) -> dict | None:
     return record
 
 
-def describe(record, units="s") -> str | None:
+def describe(record) -> str | None:
     """One line for the command's output, or None where there is nothing to say."""
     if not record or "worst" not in record:
         return None

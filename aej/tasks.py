@@ -29,7 +29,7 @@ from .methods import SolverSettings, method_names, option_sections
 from .model import Model, load_model
 from .options import option_keys, read_options
 from .paths import MAX_POINTS, TaskPath, read_path
-from .rmc import step_within_limits
+from .rmc import newton_on_closure
 from .schema import Field
 from .yamlio import Document, load_yaml, read_text
 
@@ -362,13 +362,14 @@ def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterat
     target = np.asarray(first_target, dtype=float)
     # Within the joint limits where that can be had (a joint a step would carry past its
     # limit is held there); else as near the guess as Newton goes, limits or not.
-    q_within, residual, held = _solved_start(model, target, q.copy(), free, tolerance,
-                                             max_iterations, within_limits=True)
+    q_within, residual, held, _ = newton_on_closure(model, target, q.copy(), free, tolerance,
+                                                    max_iterations, within_limits=True)
     if residual <= tolerance:
         return q_within
     reached = q_within
     if held:    # else that was the plain solve already
-        reached, residual, _ = _solved_start(model, target, q, free, tolerance, max_iterations)
+        reached, residual, _, _ = newton_on_closure(model, target, q, free, tolerance,
+                                                    max_iterations)
         if residual <= tolerance:
             return reached
     given = ", ".join(f"{k}={assigned.get(k, v):g}" for k, v in task.initial.items()) or "none"
@@ -394,50 +395,6 @@ def _singular_free_joints(model, target, q, free, limit=1e-8):
     names = ", ".join(model.joints[i] for i in free)
     return (f"; where Newton stopped, the Jacobian of the joints solved for ({names}) has "
             f"sigma_min/sigma_max = {ratio:.2g}" + (" (a singularity)" if ratio < limit else ""))
-
-
-def _solved_start(model, target, q, free, tolerance, max_iterations, within_limits=False):
-    """(q, |F|, whether a joint was held at a limit): Newton's least-norm steps on the
-    ``free`` joints for F(target, q) = 0 (``aej.rmc.step_within_limits`` within the limits),
-    each shortened by halving until |F| decreases (Armijo), so that a step from near a
-    singularity does not throw the posture onto a far root. Where no halving decreases |F|
-    (a target out of reach, Newton at the closest posture, or |F| at rounding level), Newton
-    stops there: taken whole, such steps carried an out-of-reach start thousands of radians
-    away."""
-    residual, held = np.inf, False
-    F = model.closure(target, q)
-    for _ in range(max_iterations):
-        residual = float(np.linalg.norm(F))
-        if not np.isfinite(residual) or residual <= tolerance or not free:
-            break
-        _, J_q, _ = model.linearize(target, q)
-        if within_limits:
-            stepped, was_held = step_within_limits(model, J_q, F, q, free)
-            held = held or was_held
-        else:
-            # F(x, q + dq) ~ F - J_q dq  (J_q = -dF/dq): least-norm step on the free joints.
-            step, *_ = np.linalg.lstsq(J_q[:, free], F, rcond=None)
-            stepped = q.copy()
-            stepped[free] += step
-        decreased = _decreasing(model, target, q, stepped - q, residual)
-        if decreased is None:
-            break
-        q, F = decreased
-    return q, residual, held
-
-
-def _decreasing(model, target, q, step, residual, halvings=30):
-    """(q + a step, F there), a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a)
-    |F(q)|, else None."""
-    scale = 1.0
-    with np.errstate(all="ignore"):
-        for _ in range(halvings):
-            trial = q + scale * step
-            F = model.closure(target, trial)
-            if np.linalg.norm(F) <= (1.0 - 1e-4 * scale) * residual:
-                return trial, F
-            scale /= 2
-    return None
 
 
 def check_eliminate(model, q0, x0, task):

@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
+from aej.limits import sample_postures  # noqa: E402
 from codegen import cli as gen_cli  # noqa: E402
 from page import page  # noqa: E402
 
@@ -93,10 +94,7 @@ PATHS = ("circle", "vertical", "line", "tilt")
 
 def reach(model, samples=4096, seed=0):
     """The farthest the tip gets from the base over seeded postures inside the limits."""
-    low, high = model.lower_limits.copy(), model.upper_limits.copy()
-    free = ~(np.isfinite(low) & np.isfinite(high))
-    low[free], high[free] = -np.pi, np.pi
-    q = np.random.default_rng(seed).uniform(low, high, size=(samples, model.n))
+    q = sample_postures(model, samples, seed)
     position = [i for i in range(model.m) if i not in model.orientation]
     home = model.configurations["home"]
     x = model.task_position(home)

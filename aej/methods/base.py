@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..conditioning import ci_of
+from ..limits import MODES as LIMIT_MODES
 from ..options import option
 from ..rmc import resolve
 
@@ -63,7 +64,7 @@ class SolverSettings:
                                    "is solved again inside them, or the run stops before the "
                                    "point, naming the joint and its limit; aej.limits) or "
                                    "report (only counted in the summary)",
-                         choices=("bounds", "report"))
+                         choices=LIMIT_MODES)
     method_options: dict = field(default_factory=dict)   # solver.<key> sections, by key
 
     def options_for(self, cls: type) -> object:

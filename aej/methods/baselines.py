@@ -64,34 +64,34 @@ class Baseline(BatchedMethod):
     def ci_matrix(self):
         return "J_q J_q^T + lambda^2 I" if self.rule == "dls" else "J_q"
 
+    def _ci(self, G, lam2):
+        """The CI of the matrix this method inverts, from G = J_q J_q^T and lambda^2: of J_q
+        (pinv, nullspace) or of G + lambda^2 I (dls)."""
+        eig = np.linalg.eigvalsh(G)
+        if self.rule == "dls":
+            return float((eig[0] + lam2) / (eig[-1] + lam2))
+        return float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
+
     def ci_at(self, q, x, f):
-        """The CI of J_q (pinv, nullspace) or of G + lambda^2 I (dls) at ``q``."""
         _, J_q, _ = self.model.linearize(x, q)
-        eig = np.linalg.eigvalsh(J_q @ J_q.T)
-        if self.rule != "dls":
-            return float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
-        lam2 = self.settings.damping ** 2
-        if self.settings.adaptive_damping:
-            m = len(eig)
-            s2 = float(np.prod(eig) / (np.sum(eig) / m) ** (m - 1))
-            lam2 = lam2 * (1 - s2 / lam2) if s2 < lam2 else 0.0
-        return float((eig[0] + lam2) / (eig[-1] + lam2))
+        G = J_q @ J_q.T
+        lam2 = 0.0
+        if self.rule == "dls":
+            # lambda^2 as the point kernel's damping_squared gives it (aej.kernels.point)
+            lam2 = self.settings.damping ** 2
+            if self.settings.adaptive_damping:
+                m = len(G)
+                ratio = float(np.linalg.det(G) / (np.trace(G) / m) ** (m - 1)) / lam2
+                lam2 = lam2 * (1 - ratio) if ratio < 1 else 0.0
+        return self._ci(G, lam2)
 
     def _chunk_results(self, out, count):
         m = self.model.m
-        results = []
-        for j in range(count):
-            G = out.G[:, j].reshape(m, m)
-            lam2 = float(out.lambda2[0, j])
-            eig = np.linalg.eigvalsh(G)
-            if self.rule == "dls":
-                ci = (eig[0] + lam2) / (eig[-1] + lam2)
-            else:
-                ci = float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
-            results.append(PointResult(out.q_next[:, j].copy(), out.x_next[:, j].copy(),
-                                       out.f_next[:, j].copy(), float(ci),
-                                       int(out.iterations[0, j]), float(out.residual[0, j])))
-        return results
+        return [PointResult(out.q_next[:, j].copy(), out.x_next[:, j].copy(),
+                            out.f_next[:, j].copy(),
+                            self._ci(out.G[:, j].reshape(m, m), float(out.lambda2[0, j])),
+                            int(out.iterations[0, j]), float(out.residual[0, j]))
+                for j in range(count)]
 
     def solve_points(self, q, x, k, f_previous):
         out, good = self.solve_chunk(q, f_previous, x, k)
