@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import parallel, render, signals, speeds
+from . import parallel, reach, render, signals, speeds, timing
 from .api import check_methods, solve_checked, start_posture
 from .atomic import atomic_file, write_text
 from .conditioning import ci_of
@@ -44,7 +44,7 @@ from .methods import SolverSettings, method_class, method_names, option_sections
 from .model import load_model
 from .options import describe
 from .resources import tasks_dir
-from .report import comparison_cells, html_report, to_json, write_run
+from .report import comparison_cells, html_report, to_json, write_run, write_timed_csv
 from .start import check_search
 from .tasks import load_task, parse_methods
 
@@ -65,6 +65,14 @@ def _run_parser():
     p.add_argument("--allow-incomplete", action="store_true",
                    help="exit 0 even when a method stops at a point it cannot solve (the table "
                         "and summary.json still report it); for comparison runs")
+    p.add_argument("--reach", action="store_true",
+                   help="first check which targets can be reached inside the joint limits at "
+                        "all (a bounded multi-start search per target); prints the points out "
+                        "of reach and writes reach.json")
+    p.add_argument("--timed", action="store_true",
+                   help="also write timed.csv per method: the shortest timing of the solved "
+                        "joint path within the robot's velocity (and acceleration) limits, by "
+                        "TOPP-RA (pip install 'aej[timing]')")
     p.add_argument("--generated", type=Path, default=None,
                    help="directory of generated models (default: the project's generated/)")
     p.add_argument("--parallel", action="store_true",
@@ -154,13 +162,14 @@ class _Progress:
 
 
 def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None,
-             animate=False, drawer=None):
+             animate=False, drawer=None, reach=False, timed=False):
     """Solve one task with each method; returns (summaries, interrupted, table).
 
     An interrupt stops the current method where it is; what it solved is written
     (the files being written are always finished), then the run ends. With ``drawer``
     (an ``aej.render.Figures``) each run's figures are drawn by its worker process while
-    the next method solves."""
+    the next method solves. ``reach``: first say which targets are out of reach inside the
+    joint limits (``aej.reach``); ``timed``: a timed trajectory per method (``aej.timing``)."""
     if figures:
         # matplotlib is imported only where figures are drawn (0.4-0.7 s of start-up).
         from . import plots
@@ -170,6 +179,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     path = task.path(model)
     methods = methods or task.methods
     check_methods(task, methods, path)
+    if timed:
+        timing.check_robot(model)
     if task.searched_joints:
         check_search(task, model)
         if not quiet:
@@ -193,6 +204,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             print(f"warning: {task.name}: the start posture is near a singularity of the "
                   f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
                   f"its first steps may jump far", file=sys.stderr)
+    if reach:
+        _check_reach(task, model, path.targets, start.q, out_dir, quiet)
     _prebuild(task, model, methods, quiet)
     summaries, results, interrupted, written, pending = [], [], False, {}, {}
     for name in methods:
@@ -208,8 +221,11 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         progress.close(result)
         summary = result.summary
         run_dir = out_dir / name
+        timed_run = _timed(task, name, model, result, quiet) if timed else None
         with signals.deferred():
             write_run(run_dir, result)
+            if timed_run is not None:
+                write_timed_csv(run_dir / "timed.csv", timed_run, model.joints)
         _WRITTEN.append(run_dir)
         if summary["points_below_ci_warning"] and not quiet:
             print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
@@ -280,6 +296,36 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     return summaries, interrupted, table
 
 
+def _check_reach(task, model, targets, q_start, out_dir, quiet):
+    """``--reach``: the targets out of reach inside the limits, printed and in reach.json."""
+    if not quiet:
+        print(f"{task.name}: checking that the {len(targets)} targets can be reached inside "
+              f"the joint limits ...", file=sys.stderr, flush=True)
+    started = time.perf_counter()
+    found = reach.check_targets(model, targets, q_start)
+    with signals.deferred():
+        write_text(out_dir / "reach.json", to_json({"task": task.name, **found.record()}))
+    if not quiet:
+        print(f"{task.name}: {found.describe()} ({time.perf_counter() - started:.1f} s)")
+
+
+def _timed(task, name, model, result, quiet):
+    """``--timed``: the timing of a run's solved postures (its record in the summary), or
+    None where there is none."""
+    if result.solved < 2:
+        return None
+    timed_run = timing.timed_path(model, result.joints)
+    result.summary["timed"] = timed_run.record()
+    if not quiet:
+        acceleration = (f", accelerations up to {timed_run.acceleration_ratio:.3g} of their "
+                        f"limits" if timed_run.acceleration_ratio is not None
+                        else "; the robot file gives no acceleration_limits")
+        print(f"{task.name} {name}: timed.csv: {timed_run.duration:.4g} s within the joint "
+              f"limits (speeds up to {timed_run.speed_ratio:.3g} of their limits"
+              f"{acceleration})")
+    return timed_run
+
+
 def _build_line(name, level, upgrade):
     """What a kernel build starting is said as (``upgrade``: of a kernel built before at the
     quick level, see ``aej.kernels.compile``)."""
@@ -324,10 +370,12 @@ def _finish_builds(quiet):
               file=sys.stderr)
 
 
-def _run_task_quietly(task_path, methods, out_dir, figures, generated):
+def _run_task_quietly(task_path, methods, out_dir, figures, generated, reach=False,
+                      timed=False):
     """A task as one Dask job: outputs written by the worker, the table returned (the
     worker's kernel builds finished first)."""
-    outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated)
+    outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated,
+                       reach=reach, timed=timed)
     kernel_compile.wait_all(kernel_compile.pending())
     return outcome
 
@@ -451,7 +499,8 @@ def run_main(argv):
         client = parallel.client()
         futures = [client.submit(_run_task_quietly, str(path.resolve()), methods,
                                  str(directory.resolve()), not args.no_plots,
-                                 str(args.generated) if args.generated else None, pure=False)
+                                 str(args.generated) if args.generated else None, args.reach,
+                                 args.timed, pure=False)
                    for path, directory in zip(args.tasks, dirs)]
         outcomes = client.gather(futures)
     else:
@@ -464,7 +513,8 @@ def run_main(argv):
         try:
             for path, directory in zip(args.tasks, dirs):
                 outcomes.append(run_task(path, methods, directory, not args.no_plots,
-                                         args.quiet, args.generated, args.animate, drawer))
+                                         args.quiet, args.generated, args.animate, drawer,
+                                         args.reach, args.timed))
                 if outcomes[-1][1]:
                     break
         except BaseException:

@@ -123,13 +123,30 @@ def sample_postures(model, count, seed) -> np.ndarray:
     return np.random.default_rng(seed).uniform(low, high, size=(count, model.n))
 
 
+def reach_starts(model, starts=REACH_STARTS, seed=REACH_SEED) -> list:
+    """The postures ``reachable`` starts from: the home posture, then ``starts`` seeded
+    ``sample_postures``."""
+    tries = [model.configurations["home"]] if "home" in model.configurations else []
+    return tries + list(sample_postures(model, starts, seed))
+
+
+def closest_within_limits(model, target, tries) -> Bounded:
+    """The bounded Newton from each of ``tries`` in turn until one reaches ``target``: that
+    one, else the attempt that came closest (the least |F|)."""
+    best = None
+    for q in tries:
+        found = bounded_closure(model, target, q)
+        if found.reached:
+            return found
+        if best is None or found.residual < best.residual:
+            best = found
+    return best
+
+
 def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool:
     """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
-    from the home posture, then from ``starts`` seeded ``sample_postures``, until one
-    reaches it."""
-    tries = [model.configurations["home"]] if "home" in model.configurations else []
-    tries += list(sample_postures(model, starts, seed))
-    return any(bounded_closure(model, target, q).reached for q in tries)
+    from each of ``reach_starts`` until one reaches it."""
+    return closest_within_limits(model, target, reach_starts(model, starts, seed)).reached
 
 
 def held_description(model, bounded: Bounded) -> str:

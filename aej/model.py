@@ -69,6 +69,10 @@ class Model:
         self.velocity_limits = dict(meta.get("velocity_limits", {}))
         self.max_speeds = np.array([self.velocity_limits.get(j, np.inf) for j in self.joints],
                                    dtype=float)
+        # each joint's acceleration limit, inf where the robot file states none
+        self.acceleration_limits = dict(meta.get("acceleration_limits", {}))
+        self.max_accelerations = np.array([self.acceleration_limits.get(j, np.inf)
+                                           for j in self.joints], dtype=float)
         # joint ranges for workspace plots: the robot's own, else its limits
         self.workspace = {**self.limits, **meta.get("workspace", {})}
         self.has_forward = bool(meta["has_forward"])

@@ -57,6 +57,16 @@ def write_trajectory_csv(path, result):
             frame.write_csv(handle, include_header=start == 0)
 
 
+def write_timed_csv(path, timed, joints):
+    """``timed.csv``: the point, its time in seconds and the joints (``aej.timing``)."""
+    import polars as pl
+
+    columns = {"point": np.arange(len(timed.t)), "t_s": timed.t,
+               **{joint: timed.q[:, i] for i, joint in enumerate(joints)}}
+    with atomic_file(path) as handle:
+        pl.DataFrame(columns).write_csv(handle)
+
+
 def finite_or_null(value):
     """``value`` with every non-finite float replaced by None (JSON null)."""
     if isinstance(value, float):

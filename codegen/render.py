@@ -91,6 +91,8 @@ def render(derived: Derived, source: str) -> str:
         "parameters": spec.parameters,
         **({"orientation": list(spec.orientation)} if spec.orientation else {}),
         **({"velocity_limits": dict(spec.velocity_limits)} if spec.velocity_limits else {}),
+        **({"acceleration_limits": dict(spec.acceleration_limits)}
+           if spec.acceleration_limits else {}),
     }
     template = f"codegen/templates/{TEMPLATE}"
     body = environment().get_template(TEMPLATE).render(

@@ -24,7 +24,8 @@ from .expressions import ExpressionError, parse_expression
 
 TOP_KEYS_REQUIRED = ("name", "joints", "task", "constraints", "coefficients")
 TOP_KEYS_OPTIONAL = ("description", "parameters", "closure", "forward", "chain", "conditioning",
-                     "configurations", "limits", "velocity_limits", "workspace", "drawing")
+                     "configurations", "limits", "velocity_limits",
+                     "acceleration_limits", "workspace", "drawing")
 MAX_DRAWING_POINTS = 64
 COEFFICIENT_KEYS = ("range", "step", "fixed")
 
@@ -57,6 +58,8 @@ class RobotSpec:
     orientation: tuple = ()
     # Each joint's speed limit (rad/s or m/s), where the robot file gives one.
     velocity_limits: dict = field(default_factory=dict)
+    # Each joint's acceleration limit (rad/s^2 or m/s^2), where the robot file gives one.
+    acceleration_limits: dict = field(default_factory=dict)
 
     @property
     def n(self):
@@ -208,13 +211,8 @@ def load_spec(path, text=None) -> RobotSpec:
                     raise Field(document, item.keys).error(
                         f"'{key}' is not a joint; joints: {', '.join(joints)}")
                 out[key] = item.number_pair()
-    velocity_limits = {}
-    if root["velocity_limits"].present:
-        for key, item in root["velocity_limits"].items():
-            if key not in joints:
-                raise Field(document, item.keys).error(
-                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
-            velocity_limits[key] = item.number(exclusive_minimum=0.0)
+    velocity_limits = _joint_rates(root["velocity_limits"], joints, document)
+    acceleration_limits = _joint_rates(root["acceleration_limits"], joints, document)
 
     return RobotSpec(
         name=name, path=path, source_sha256=source_digest(raw, path, document),
@@ -223,9 +221,22 @@ def load_spec(path, text=None) -> RobotSpec:
         closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
         configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
         definitions=definitions, orientation=orientation, velocity_limits=velocity_limits,
+        acceleration_limits=acceleration_limits,
         symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
                  "f": [f_syms[c.name] for c in coefficients]},
     )
+
+
+def _joint_rates(section, joints, document) -> dict:
+    """{joint: limit} of a ``velocity_limits`` or ``acceleration_limits`` section (each > 0)."""
+    rates = {}
+    if section.present:
+        for key, item in section.items():
+            if key not in joints:
+                raise Field(document, item.keys).error(
+                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
+            rates[key] = item.number(exclusive_minimum=0.0)
+    return rates
 
 
 def _chain(root, joints, task, numbers, x_syms, configurations, robot_file, definitions):

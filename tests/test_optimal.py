@@ -97,6 +97,24 @@ solver: {method: optimal, optimal: {max_iterations: 1}}
     table = (out / "table.txt").read_text()
     assert "optimal: failed as a whole: IPOPT: Maximum_Iterations_Exceeded" in table
     assert "stopped at point" not in table
+    # The warm start meets every target inside the limits within the step bound: IPOPT, not
+    # the path, is to blame.
+    assert "the program is feasible" in summary["failure"]["reason"]
+
+
+def test_a_step_bound_too_tight_for_the_path_is_named(model):
+    """A joint-step bound below what the path needs in one step: IPOPT finds no solution and
+    the reason names the step bound, the joint and the step of the warm start past it."""
+    task = aej.Task(model, path=ARC, initial=FIG4,
+                    solver={"method": "optimal", "optimal": {"max_step": 1e-4}})
+    result = aej.solve(task)
+    assert result.failure is not None
+    reason = result.failure["reason"]
+    assert "the step bound is to blame" in reason and "max_step = 0.0001" in reason
+    warm = aej.solve(task, "adaptive")
+    steps = np.abs(np.diff(warm.joints, axis=0))
+    joint = model.joints[int(np.unravel_index(steps.argmax(), steps.shape)[1])]
+    assert f"moves {joint} by {steps.max():.4g}" in reason
 
 
 def test_cyclic_on_a_path_without_a_period_is_refused_before_any_run(tmp_path, capsys):

@@ -77,6 +77,7 @@ from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
 from ..kernels.compile import charge, compile_function, prebuild
+from ..limits import any_outside
 from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
                                 scaled_conditioning_matrix_sx, smooth_kci_sx)
 from ..options import option
@@ -599,7 +600,10 @@ class Optimal(Method):
                       "period": (V - transient) if cyclic else None, "max_step": max_step,
                       "warm_start_gci": float(np.mean(self.warm_run.ci))}
         if stats["return_status"] not in SOLVED:
-            self.failure_reason = f"IPOPT: {stats['return_status']}" + self._outside_limits()
+            held_outside = self._outside_limits()
+            self.failure_reason = (f"IPOPT: {stats['return_status']}" + held_outside
+                                   + ("" if held_outside else
+                                      self._diagnosis(q_start, a, b, max_step, latest)))
             self.solution = self._warm_points()
             return
         self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
@@ -662,6 +666,29 @@ class Optimal(Method):
         outside = self.model.outside_limits(self.q0)
         return (f" (the start posture is outside the joint limits of {', '.join(outside)}, "
                 f"which the program holds at every point)") if outside else ""
+
+    def _diagnosis(self, q_start, a, b, max_step, latest):
+        """Which bound a failed program's warm start (a solution of every closure) breaks:
+        where it meets the joint limits and the joint-step bound, the program is feasible and
+        IPOPT did not converge; else the bound it breaks is named."""
+        steps = np.abs(q_start[b] - q_start[a]) if len(a) else np.zeros((0, self.model.n))
+        outside = np.flatnonzero(any_outside(self.model, q_start))
+        if len(outside):
+            return (f"; the warm start (adaptive, solver.limits: {self.settings.limits}) is "
+                    f"outside the joint limits at {len(outside)} point(s) (the first at point "
+                    f"{int(latest[outside[0]])}), which the program holds: the limits may make "
+                    f"the path infeasible (aej-run --reach says which targets are out of reach "
+                    f"inside them)")
+        if steps.size and steps.max() > max_step:
+            pair, joint = np.unravel_index(int(np.argmax(steps)), steps.shape)
+            return (f"; the warm start meets every target inside the joint limits but moves "
+                    f"{self.model.joints[joint]} by {steps.max():.4g} in one step (point "
+                    f"{int(latest[b[pair]])}), past the joint-step bound max_step = "
+                    f"{max_step:.4g}: the step bound is to blame (raise solver.optimal.max_step)")
+        return (f"; the program is feasible (its warm start meets every target inside the "
+                f"joint limits, with joint steps up to {steps.max() if steps.size else 0:.4g} "
+                f"<= max_step = {max_step:.4g}): IPOPT did not converge from it, and the warm "
+                f"start's postures are kept")
 
     def _polished(self, q, f, latest, column):
         """Each variable's posture moved onto its closure exactly; laid along the task."""
