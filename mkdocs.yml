@@ -71,7 +71,8 @@ nav:
       - Robot file: reference/robot-file.md
       - Task file: reference/task-file.md
       - Options: reference/options.md
-      - Paths: reference/paths.md
+      - Task paths: reference/paths.md
+      - Files and folders: reference/folders.md
       - Outputs: reference/outputs.md
       - Command line: reference/cli.md
       - Safety and limits: reference/safety.md

@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import resources
+from . import projects, resources
 from .errors import PointFailure, SpecError, StaleModelError
 from .files import read_regular
 from .kernels.buffer import Kernel
@@ -274,27 +274,54 @@ def module_of(text, name, filename):
     return module
 
 
-def load_model(robot, generated_dir=None, check_source=True):
-    """Load the model of ``robot``: a robot name, or the path of its YAML file."""
-    generated_dir = (Path(generated_dir).expanduser() if generated_dir
-                     else resources.generated_dir())
+def _source_of(module_path, source):
+    """The robot file a module's header names: absolute, or relative to the project that holds
+    the module's folder (``<project>/generated/<name>.py``)."""
+    source = Path(source)
+    return source if source.is_absolute() else module_path.parent.parent / source
+
+
+def _not_generated(name, yaml_path, folders, generated_dir, task_file):
+    """Why a robot has no model, where it was looked for, and the command that makes it."""
+    if yaml_path is not None:
+        source = yaml_path
+    else:
+        near = [projects.project_of(task_file) / "robots" / f"{name}.yaml"] if task_file else []
+        near.append(Path.cwd() / "robots" / f"{name}.yaml")
+        source = next((p for p in near if p.is_file()), f"robots/{name}.yaml")
+    out = f" --out {generated_dir}" if generated_dir else ""
+    known = sorted({p.stem for folder in folders for p in folder.glob("*.py")
+                    if p.stem != "__init__"})
+    hint = f"; known robots: {', '.join(known)}" if known else ""
+    looked = ", ".join(str(folder) for folder in folders)
+    return (f"robot '{name}': no generated model {name}.py (looked in {looked}); run "
+            f"`aej-gen {source}{out}`{hint}")
+
+
+def load_model(robot, generated_dir=None, check_source=True, task_file=None):
+    """Load the model of ``robot``: a robot name, or the path of its YAML file.
+
+    A robot file's model is looked for in ``generated_dir`` where given, else in its project's
+    ``generated/`` (``aej.projects``), then among the shipped models; a name's in
+    ``generated_dir``, else the project of ``task_file`` (the task that names it), the current
+    folder's ``generated/`` and the shipped models."""
     robot = str(robot)
     yaml_path = None
     if robot.endswith((".yaml", ".yml")):
         yaml_path = Path(robot).expanduser()
         if not yaml_path.is_file():
-            raise SpecError(f"{robot}: no such robot file")
+            where = " (a task's robot path is relative to the task file)" if task_file else ""
+            raise SpecError(f"{robot}: no such robot file{where}")
         name = _robot_name_of(yaml_path)
+        folders = ([Path(generated_dir).expanduser()] if generated_dir else
+                   [projects.models_dir(yaml_path), resources.generated_dir()])
     else:
         name = robot
-    module_path = generated_dir / f"{name}.py"
-    if not module_path.is_file():
-        known = sorted(p.stem for p in generated_dir.glob("*.py") if p.stem != "__init__")
-        hint = f"; known robots: {', '.join(known)}" if known else ""
-        source = yaml_path if yaml_path is not None else f"robots/{name}.yaml"
-        out = "" if generated_dir == resources.generated_dir() else f" --out {generated_dir}"
-        raise SpecError(f"robot '{name}': no generated model {module_path.name} in "
-                        f"{generated_dir}; run `aej-gen {source}{out}`{hint}")
+        folders = projects.models_for(task_file, generated_dir)
+    module_path = next((folder / f"{name}.py" for folder in folders
+                        if (folder / f"{name}.py").is_file()), None)
+    if module_path is None:
+        raise SpecError(_not_generated(name, yaml_path, folders, generated_dir, task_file))
     # The module's text is read once, checked, and run from that same text: nothing of a
     # module that is not aej-gen's, or that was changed since, ever runs.
     raw = read_regular(module_path, MAX_MODULE_BYTES, "generated model")
@@ -305,7 +332,7 @@ def load_model(robot, generated_dir=None, check_source=True):
                         f"regenerate it with aej-gen") from None
     header = read_header(text, module_path.name)
     if check_source:
-        source = yaml_path or (resources.data_root() / header.source)
+        source = yaml_path or _source_of(module_path, header.source)
         if not Path(source).is_file():
             raise StaleModelError(f"{module_path.name} was generated from {header.source}, "
                                   f"which is missing; regenerate from the robot file with aej-gen")

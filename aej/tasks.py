@@ -5,7 +5,8 @@ both through the same validation, so a mistake in either is reported the same
 way (``SpecError``: file or task name, line where there is one, key, what is
 allowed). A task file:
 
-    robot: planar_4p              # a robot name (generated/<name>.py) or a robot YAML path
+    robot: planar_4p              # a robot name or a robot YAML path (relative to this file);
+                                  # a name's model: aej.projects.models_for
     path: {kind: raster, ...}     # see aej.paths
     initial: {d1: 1.065, d4: 0.0} # joints not given are solved from F(first target, q) = 0
     guess: {d3: 1.0, d6: 1.0}     # optional start for that solve (default: the robot's home)
@@ -145,6 +146,7 @@ class Task:
         self._targets = None
         if targets is not None:
             self._targets = targets_array(targets, name)
+        self.file = None
         self._read(Document(path=name, data=data), name, Path.cwd())
         if given_settings is not None:
             self.settings = given_settings
@@ -154,6 +156,7 @@ class Task:
         """The task of a task file."""
         self = cls.__new__(cls)
         self._model, self._targets = None, None
+        self.file = Path(path)
         document = load_yaml(path)
         self._read(document, Path(path).stem, Path(path).parent)
         return self
@@ -249,7 +252,7 @@ class Task:
     def model(self, generated: str | os.PathLike | None = None) -> Model:
         """The task's robot, loaded once."""
         if self._model is None:
-            self._model = load_model(self.robot, generated)
+            self._model = load_model(self.robot, generated, task_file=self.file)
         return self._model
 
     def path(self, model: Model | None = None) -> TaskPath:

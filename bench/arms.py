@@ -14,12 +14,18 @@ points outside the limits the URDF states (counted from the URDF itself), us/poi
 reason of a stop; then the spread over arms of adaptive against the others.
 
     python bench/arms.py [--arms panda,xarm7] [--methods pinv,nullspace,adaptive] [--out DIR]
-                         [--path circle|vertical|line|tilt]
+                         [--path circle|vertical|line|tilt] [--peer]
+
+--peer adds a QP differential-IK peer with the limits as constraints, pink
+(``bench/qp_peer.py``; ``pip install pin-pink qpsolvers quadprog``), and the spread of
+adaptive against it: the paths it follows whole that adaptive does too, and the task GCI there.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
 import tempfile
 from pathlib import Path
@@ -47,6 +53,7 @@ ARMS = [
      "j2s6s200_end_effector"),
 ]
 METHODS = ("pinv", "nullspace", "adaptive")
+PEER = "pink"       # the QP peer's method name (bench/qp_peer.py; where pink is installed)
 RADIUS, LAPS, PER_LAP = 0.05, 3, 400
 
 
@@ -71,11 +78,15 @@ def arm_robot(folder, work, name, urdf, base, tip, task):
     """The generated model of the robot file ``aej-gen --from-urdf`` writes for an arm."""
     robot = work / f"{name}_{task}.yaml"
     if not robot.exists():
-        code = gen_cli.main(["--from-urdf", str(folder / urdf), "--base", base, "--tip", tip,
-                             "--task", task, "--out", str(robot)])
+        said = io.StringIO()     # the files written and the next commands: the work folder's
+        with contextlib.redirect_stdout(said):
+            code = gen_cli.main(["--from-urdf", str(folder / urdf), "--base", base, "--tip",
+                                 tip, "--task", task, "--out", str(robot)])
+            if code == 0:
+                assert gen_cli.main([str(robot), "--out", str(work / "gen")]) == 0
         if code != 0:
             return None
-        assert gen_cli.main([str(robot), "--out", str(work / "gen")]) == 0
+        print(next(line for line in said.getvalue().splitlines() if line.startswith("home:")))
     return aej.load_robot(str(robot), work / "gen")
 
 
@@ -84,7 +95,8 @@ ADAPTIVE = {}    # --adaptive: solver.adaptive settings for the experiment (defa
 
 # --path: what each arm follows, from the tip at home.
 #   circle: RADIUS in the base's x-y plane, LAPS laps of PER_LAP points;
-#   vertical: 0.20 m in the base's x-z plane, three laps in 301 points;
+#   vertical: 0.20 m in the base's x-z plane through the tip at home, where it starts,
+#             three laps in 301 points;
 #   line: out along the base-to-tip direction to 90% of the reach and back (201 points),
 #     the reach being the farthest tip of 4096 seeded postures inside the limits;
 #   tilt: pose tasks only, the tool tilted about the base's y axis by 30 sin(2 pi s) degrees
@@ -116,8 +128,11 @@ def path_task(model, method, kind="circle"):
                 "points": LAPS * PER_LAP + 1}
         return aej.Task(model, path=path, solver=solver)
     if kind == "vertical":
-        path = {"kind": "circle", "center": centre, "radius": 0.20, "laps": 3, "points": 301,
-                "plane": [model.task[position[0]], model.task[position[2]]]}
+        # Through the tip at home, where it starts: the centre 0.20 m from it along x.
+        start_centre = list(centre)
+        start_centre[position[0]] -= 0.20
+        path = {"kind": "circle", "center": start_centre, "radius": 0.20, "laps": 3,
+                "points": 301, "plane": [model.task[position[0]], model.task[position[2]]]}
         return aej.Task(model, path=path, solver=solver)
     if kind == "line":
         start = tip[position]
@@ -188,8 +203,12 @@ def run(arms, methods, work, kinds=("position", "pose"), path_kind="circle"):
             if model is None:
                 continue
             for method in methods:
-                task = path_task(model, method, path_kind)
+                task = path_task(model, method if method != PEER else "pinv", path_kind)
                 if task is None:
+                    continue
+                if method == PEER:
+                    rows.append(peer_row(folder, urdf, base, tip, model, task, name,
+                                         task_kind, path_kind))
                     continue
                 result = aej.solve(task)
                 s = result.summary
@@ -209,6 +228,33 @@ def run(arms, methods, work, kinds=("position", "pose"), path_kind="circle"):
                       flush=True)
     spread(rows)
     return rows
+
+
+def peer_row(folder, urdf, base, tip, model, task, name, task_kind, path_kind):
+    """The QP peer's row (``bench/qp_peer.py``), measured as aej's runs are: solved points in
+    a row, the task CI of the robot's own Jacobian, lap drift, points outside the URDF's
+    limits, us a point."""
+    import qp_peer
+
+    targets = task.path(model).targets
+    peer = qp_peer.Peer(folder / urdf, model, base, tip)
+    q, us = peer.follow(targets, model.configurations["home"])
+    ci = np.array([float(model.task_ci(model.task_position(p, t), p))
+                   for p, t in zip(q, targets)])
+    period = {"circle": PER_LAP, "vertical": 100, "tilt": 100, "line": 200}[path_kind]
+    lap = (float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
+           if len(q) >= 2 * period else float("nan"))
+    limits = urdf_outside(folder / urdf, model, q)
+    summary = {"task_gci": float(ci.mean()) if len(q) else None,
+               "task_ci_min": float(ci.min()) if len(q) else None, "limit_violations": None,
+               "time_per_point_s": us * 1e-6, "points": len(targets), "solved_points": len(q)}
+    print(f"{name:12} {task_kind:8} {PEER:10} {len(q):>5}/{len(targets):<5} "
+          f"{summary['task_gci'] or 0:9.4f} {summary['task_ci_min'] or 0:9.4f} {'-':>9} "
+          f"{'-':>8} {lap:9.1e} {limits:>6} {us:8.1f}"
+          + ("" if len(q) == len(targets) else
+             f"  stop: |F| > {qp_peer.TOLERANCE:g} after {qp_peer.MAX_STEPS} QP steps"),
+          flush=True)
+    return (name, task_kind, PEER, summary, model.n)
 
 
 def spread(rows):
@@ -242,6 +288,26 @@ def spread(rows):
         if ratios:
             print(f"{kind}: adaptive's time per point over pinv's: {min(ratios):.2f} / "
                   f"{np.median(ratios):.2f} / {max(ratios):.2f}")
+        peer_spread(by, kind)
+
+
+def peer_spread(by, kind):
+    """adaptive against the QP peer: the paths the peer follows whole that adaptive does too,
+    and the task GCI over the arms both follow whole."""
+    whole = lambda s: s["solved_points"] == s["points"]     # noqa: E731
+    pairs = [(s, by[(name, kind, "adaptive")]) for (name, task_kind, method), s in by.items()
+             if task_kind == kind and method == PEER and (name, kind, "adaptive") in by]
+    if not pairs:
+        return
+    followed = [(peer, ours) for peer, ours in pairs if whole(peer)]
+    also = sum(whole(ours) for _, ours in followed)
+    margins = [ours["task_gci"] - peer["task_gci"] for peer, ours in followed if whole(ours)]
+    line = (f"{kind}: {PEER} follows {len(followed)} of {len(pairs)} paths whole inside the "
+            f"limits, adaptive {also} of those")
+    if margins:
+        line += (f"; adaptive's task GCI minus {PEER}'s there: {min(margins):+.4f} / "
+                 f"{np.median(margins):+.4f} / {max(margins):+.4f}")
+    print(line)
 
 
 def main(argv=None):
@@ -252,6 +318,9 @@ def main(argv=None):
     p.add_argument("--tasks", default="position,pose", help="task kinds: position, pose")
     p.add_argument("--path", default="circle", choices=PATHS,
                    help="the path each arm follows (see PATHS in the source)")
+    p.add_argument("--peer", action="store_true",
+                   help="also the QP peer, pink with the limits as constraints "
+                        "(bench/qp_peer.py; where pink is installed)")
     p.add_argument("--page", default=None, help="also write the table as this docs page")
     p.add_argument("--adaptive", default="", help="solver.adaptive settings as KEY=VALUE,... "
                                                   "(an experiment; default: the package's)")
@@ -263,8 +332,16 @@ def main(argv=None):
     for item in filter(None, args.adaptive.split(",")):
         key, _, value = item.partition("=")
         ADAPTIVE[key.strip()] = yaml.safe_load(value)
+    methods = args.methods.split(",")
+    if args.peer:
+        import qp_peer
+        if qp_peer.available():
+            methods.append(PEER)
+        else:
+            print("--peer: pink is not installed (pip install pin-pink qpsolvers quadprog); "
+                  "its rows are left out")
     with page(args.page, "Real arms: every method, package defaults", text=True):
-        rows = run(arms, args.methods.split(","), work, args.tasks.split(","), args.path)
+        rows = run(arms, methods, work, args.tasks.split(","), args.path)
     return 0 if isinstance(rows, list) else rows
 
 

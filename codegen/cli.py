@@ -18,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from aej import resources
+from aej import projects, resources
 from aej.atomic import write_text
 from aej.errors import AejError, SpecError
 from aej.provenance import plain_path
@@ -26,18 +26,24 @@ from aej.provenance import plain_path
 from .derive import derive
 from .render import display_path, render
 from .spec import load_spec
-from .urdf import starter_yaml
+from .starter import starter_task_yaml
+from .urdf import plain_name, starter_yaml
 from .verify import evaluate_at_home
 
 PROJECT_ROOT = resources.data_root()
 
 
-def generate(path, evaluate=False):
-    """``(name, source text)`` of the generated module for the robot file at ``path``.
+def generate(path, evaluate=False, out_dir=None):
+    """``(name, source text)`` of the generated module for the robot file at ``path``, to be
+    written in ``out_dir`` (default: the robot file's project's ``generated/``).
 
-    With ``evaluate`` the module is built and evaluated at the robot's home first."""
-    shown = display_path(path, PROJECT_ROOT)
-    if not Path(path).resolve().is_relative_to(PROJECT_ROOT):
+    The module's header names the robot file relative to the project that holds ``out_dir``
+    where the file is inside it (``robots/arm.yaml``: the project may move), else by its
+    absolute path. With ``evaluate`` the module is built and evaluated at the robot's home
+    first."""
+    project = Path(out_dir or projects.models_dir(path)).resolve().parent
+    shown = display_path(path, project)
+    if not Path(path).resolve().is_relative_to(project):
         shown = os.path.abspath(path)
     if not plain_path(shown):
         raise SpecError(f"{os.fspath(path)!r}: a robot file's path must be plain printable "
@@ -54,13 +60,15 @@ def robot_files(directory=None):
     return sorted(Path(directory or resources.robots_dir()).glob("*.yaml"))
 
 
-def check(files, out_dir):
-    """Names of modules in ``out_dir`` that differ from what ``files`` generate, with reasons."""
+def check(files, out_dir=None, orphans=True):
+    """Names of modules that differ from what ``files`` generate, with reasons: in ``out_dir``,
+    else each in its robot file's project; with ``orphans``, also the modules of ``out_dir``
+    that no robot file generates."""
     stale, expected = [], set()
     for path in files:
-        name, text = generate(path)
+        name, text = generate(path, out_dir=out_dir)
         expected.add(f"{name}.py")
-        target = Path(out_dir) / f"{name}.py"
+        target = Path(out_dir or projects.models_dir(path)) / f"{name}.py"
         if not target.exists():
             stale.append(f"{target.name}: missing (from {display_path(path, PROJECT_ROOT)})")
             continue
@@ -77,7 +85,7 @@ def check(files, out_dir):
                           if line[:1] in "+-" and line[:3] not in ("+++", "---"))
             stale.append(f"{target.name}: out of date with {display_path(path, PROJECT_ROOT)} "
                          f"({changed} lines differ)")
-    for orphan in sorted(Path(out_dir).glob("*.py")):
+    for orphan in sorted(Path(out_dir).glob("*.py")) if out_dir and orphans else ():
         if orphan.name not in expected and orphan.name != "__init__.py":
             stale.append(f"{orphan.name}: no robot file generates it")
     return stale
@@ -92,8 +100,10 @@ def parser():
     p.add_argument("--check", action="store_true",
                    help="write nothing; exit 1 and list the modules that are stale")
     p.add_argument("--out", type=Path, default=None,
-                   help="directory for the modules (default: the project's generated/); with "
-                        "--from-urdf, the robot file to write (default: print it)")
+                   help="directory for the modules (default: generated/ in the robot file's "
+                        "project: the folder holding its robots/ folder, else its own "
+                        "folder); with --from-urdf, the robot file to write (default: print "
+                        "it), and a starter task beside it")
     p.add_argument("--emit", choices=("python", "c"), default="python",
                    help="python: the model module (default); c: a self-contained C99 library "
                         "of the model and its point solvers, with an example program, in --out")
@@ -138,7 +148,15 @@ def from_urdf(args):
                                 os.path.dirname(os.path.abspath(args.out)))
     if args.out is not None and os.path.lexists(args.out):
         raise SpecError(f"--out {args.out}: exists; aej-gen does not overwrite a robot file")
-    text, design, tip = starter_yaml(args.from_urdf, args.base, args.tip, shown, args.task)
+    name = None
+    if args.out is not None:
+        name = plain_name(Path(args.out).stem)
+        if name != Path(args.out).stem:
+            raise SpecError(f"--out {args.out}: the file's name is the robot's name, which is "
+                            f"made of ASCII letters, digits and _, starting with a letter "
+                            f"(for instance robots/{name}.yaml)")
+    text, design, tip, name = starter_yaml(args.from_urdf, args.base, args.tip, shown,
+                                           args.task, name)
     where = (f"home: task CI {design.home_ci:.4f}, CI of S {design.best_ci:.4f}; tip at "
              f"({', '.join(f'{v:.4f}' for v in tip)}) in {args.base}")
     if args.out is None:
@@ -146,32 +164,48 @@ def from_urdf(args):
         print(where, file=sys.stderr)
         return 0
     write_text(args.out, text)
-    print(f"wrote {args.out}")
+    print(f"wrote {_shown(args.out)}")
     print(where)
+    task_path = projects.project_of(args.out) / "tasks" / f"{name}_circle.yaml"
+    if os.path.lexists(task_path):
+        print(f"{_shown(task_path)} exists: left as it is")
+    else:
+        task_text, radius = starter_task_yaml(name, tip, 3 if args.task == "pose" else 0)
+        write_text(task_path, task_text)
+        print(f"wrote {_shown(task_path)}: a {radius:g} m circle through the tip at home")
+    print(f"next: aej-gen {_shown(args.out)} && aej-run {_shown(task_path)} "
+          f"--method pinv,nullspace,adaptive")
     return 0
+
+
+def _shown(path):
+    """``path`` relative to the current folder where it is inside it, for messages."""
+    relative = os.path.relpath(os.path.abspath(path))
+    return relative if not relative.startswith("..") else os.path.abspath(path)
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    out_dir = args.out or resources.generated_dir()
+    out_dir = args.out
     try:
         if args.from_urdf is not None:
             return from_urdf(args)
         files = list(args.robots)
         if args.all or (args.check and not files):
             files = robot_files()
+            out_dir = out_dir or resources.generated_dir()
         if not files:
             raise SpecError("aej-gen: name robot files, or use --all or --check")
         for path in files:
             if not Path(path).is_file():
                 shown = os.fspath(path) if plain_path(os.fspath(path)) else repr(os.fspath(path))
                 raise SpecError(f"{shown}: no such robot file")
-        if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
             raise SpecError(f"--out {out_dir}: not a directory")
         if args.emit == "c":
             return emit_c(files, args.out, args.force)
         if args.check:
-            stale = check(files, out_dir)
+            stale = check(files, out_dir, orphans=args.all or not args.robots)
             for line in stale:
                 print(f"stale: {line}")
             if stale:
@@ -180,13 +214,14 @@ def main(argv=None):
             print(f"{len(files)} generated module(s) in step")
             return 0
         for path in files:
-            name, text = generate(path, evaluate=True)
-            target = Path(out_dir) / f"{name}.py"
+            name, text = generate(path, evaluate=True, out_dir=out_dir)
+            folder = Path(out_dir or projects.models_dir(path))
+            target = folder / f"{name}.py"
             try:
                 write_text(target, text)
             except OSError as exc:
-                raise SpecError(f"--out {out_dir}: cannot write {target.name}: "
-                                f"{exc.strerror}") from None
+                raise SpecError(f"{'--out ' if out_dir else ''}{folder}: cannot write "
+                                f"{target.name}: {exc.strerror}") from None
             print(f"wrote {display_path(target, Path.cwd())}")
         return 0
     except AejError as exc:

@@ -251,10 +251,19 @@ def transforms(joints, q_syms):
 TASKS = {"position": 3, "pose": 6}
 
 
-def starter_yaml(path, base, tip, shown_path, task="position"):
-    """(text, design) of a robot file for the chain of ``path`` from ``base`` to ``tip``: its
-    moving joints (limits from the URDF), a ``position`` or ``pose`` task, and the constraint
-    basis, coefficient box, eliminated joints and ``home`` of ``codegen.design``."""
+def plain_name(text) -> str:
+    """``text`` as a robot name: ASCII letters, digits and _, starting with a letter."""
+    name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in text)
+    name = name or "robot"
+    return name if name[0].isalpha() else "robot_" + name
+
+
+def starter_yaml(path, base, tip, shown_path, task="position", name=None):
+    """(text, design, tip at home, name) of a robot file for the chain of ``path`` from
+    ``base`` to ``tip``: its moving joints (limits from the URDF), a ``position`` or ``pose``
+    task, and the constraint basis, coefficient box, eliminated joints and ``home`` of
+    ``codegen.design``. Its name is ``name`` where given (the user's), else the URDF's robot
+    name (with ``_pose`` for a pose task)."""
     if task not in TASKS:
         raise SpecError(f"--task {task}: one of {', '.join(TASKS)}")
     m = TASKS[task]
@@ -272,12 +281,9 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
     arm = UrdfArm(chain)
     d = design(arm, [j.limits for j in moving], m)
     names = [j.name for j in moving]
-    name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in robot)
-    name = name or "robot"
-    if not name[0].isalpha():
-        name = "robot_" + name
-    if task == "pose":
-        name += "_pose"
+    urdf_name = robot
+    if name is None:
+        name = plain_name(robot) + ("_pose" if task == "pose" else "")
     tip_at_home = arm.tip(d.home)
     position = "[px, py, pz]"
     lines = [f"# Written by aej-gen --from-urdf from {os.path.basename(shown_path)} ({task} task,",
@@ -293,6 +299,7 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
              "# - coefficients: fixed at the values whose rows span the null space at home (the",
              f"#   CI of S there is {d.best_ci:.4f}); ranges [-2, 2] widened to hold them with a",
              "#   margin of 1.",
+             f"# The URDF's own name for the robot: {plain_name(urdf_name)}.",
              f"name: {name}",
              f"joints: [{', '.join(names)}]",
              f"task: [px, py, pz{', ox, oy, oz' if m == 6 else ''}]",
@@ -331,7 +338,7 @@ def starter_yaml(path, base, tip, shown_path, task="position"):
         lines += ["# Each joint's speed limit from the URDF (rad/s, m/s for a prismatic joint).",
                   "velocity_limits: {" + ", ".join(f"{j}: {v:.10g}" for j, v in speeds.items())
                   + "}"]
-    return "\n".join(lines) + "\n", d, tip_at_home
+    return "\n".join(lines) + "\n", d, tip_at_home, name
 
 
 SAFE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
