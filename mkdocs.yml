@@ -50,6 +50,7 @@ nav:
       - Adding a robot: tutorials/adding-a-robot.md
       - Adding your arm from URDF: tutorials/adding-an-arm.md
       - The Python API: tutorials/python.md
+      - In a control loop: tutorials/control-loop.md
       - Writing a method: tutorials/writing-a-method.md
       - C export: tutorials/c-export.md
       - Examples: tutorials/examples.md
@@ -82,11 +83,13 @@ nav:
       - "The paper's tests: every table": results/paper-table.md
       - Real arms: results/arms.md
       - "Real arms: the table": results/arms-table.md
+      - "Real arms: inside the limits, a vertical circle": results/arms-vertical-table.md
       - optimal's time: results/optimal.md
       - The kernels' optimization level: results/compile-flags.md
       - Beside other solvers: results/peers.md
       - "Beside other solvers: every table": results/peers-table.md
       - The C library: results/c-export.md
+      - "One target at a time: the Tracker's step": results/tracker.md
   - Development:
       - Architecture: development/architecture.md
       - Testing: development/testing.md

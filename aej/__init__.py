@@ -28,7 +28,7 @@ _PUBLIC = {
     "load_result": "saved", "SavedResult": "saved", "Model": "model",
     "Method": "methods", "ChoosingMethod": "methods", "PointResult": "methods",
     "register": "methods", "AdaptiveOptions": "methods", "FixedOptions": "methods",
-    "OptimalOptions": "methods",
+    "OptimalOptions": "methods", "Tracker": "tracker",
 }
 __all__ = sorted(_PUBLIC) + ["__version__"]
 

@@ -39,9 +39,10 @@ class Kernel:
             if function.nnz_in(i) != function.numel_in(i):
                 raise ValueError(f"{self.name}: input {i} must be dense")
             self.inputs.append(np.zeros(function.numel_in(i)))
-        self.outputs, self._flat = [], []
+        self.outputs, self._flat, self._sizes = [], [], []
         for i in range(function.n_out()):
             rows, cols = function.size_out(i)
+            self._sizes.append((rows, cols))
             if function.nnz_out(i) != rows * cols:
                 raise ValueError(f"{self.name}: output {i} must be dense")
             flat = np.zeros(rows * cols)
@@ -78,5 +79,5 @@ class Kernel:
     def named(self, *args):
         """Evaluate at ``args``; fresh copies of the outputs as 2-D arrays, by name."""
         out = self(*args)
-        return Outputs((name, np.array(o, copy=True).reshape(self.function.size_out(i), order="F"))
-                       for i, (name, o) in enumerate(zip(self.output_names, out)))
+        return Outputs((name, np.array(o, copy=True).reshape(size, order="F"))
+                       for name, o, size in zip(self.output_names, out, self._sizes))

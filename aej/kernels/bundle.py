@@ -101,6 +101,9 @@ class PointKernels:
             self.spans[span] = Kernel(chained(span)(current))
             made.append((self.spans[span], chained(span)))
         self.chunk = self.spans[chunk]
+        # One point is the point itself (a call one target at a time, ``aej.Tracker``):
+        # the same function at the same inputs as the first point of any chain.
+        self.spans[1] = self.single
         self.look_all, self.look_count = None, 0
         if lookahead:
             # The point chained over the lookahead, every candidate in one call on two
@@ -148,6 +151,8 @@ class ChunkSpan:
     def __init__(self, kernels):
         self.kernels = kernels
         self.span = kernels.chunk_size
+        # after a cut, the shortest chain (the single point is for one point alone)
+        self.shortest = min((s for s in kernels.spans if s > 1), default=1)
 
     def count(self, available):
         return min(self.span, available)
@@ -158,7 +163,7 @@ class ChunkSpan:
     def done(self, kept, asked):
         """After a call that asked for ``asked`` points and kept ``kept`` of them."""
         if kept < asked:
-            self.span = min(self.kernels.spans)
+            self.span = self.shortest
         else:
             self.span = min(2 * self.span, self.kernels.chunk_size)
 

@@ -112,7 +112,7 @@ class PeriodLock:
         if k >= self.record_start:
             self.f[k], self.q[k] = np.asarray(f, dtype=float), q
             old = k - self.period
-            if self.blend_start is None and old >= self.record_start:
+            if self.blend_start is None and old >= self.record_start and old in self.q:
                 if float(np.max(np.abs(q - self.q[old]))) <= self.join_within:
                     self.blend_start = k + 1    # back to itself: locked from the next point
                 elif k + 1 >= self.deadline:
