@@ -15,6 +15,10 @@ theme:
     - search.highlight
 hooks:
   - docs/hooks.py
+# The maths of the pages (pymdownx.arithmatex): MathJax, loaded by the reader's browser.
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
 markdown_extensions:
   - admonition
   - attr_list

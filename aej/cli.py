@@ -204,6 +204,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             print(f"warning: {task.name}: the start posture is near a singularity of the "
                   f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
                   f"its first steps may jump far", file=sys.stderr)
+    _drop_earlier_runs(out_dir, methods, quiet)
     if reach:
         _check_reach(task, model, path.targets, start.q, out_dir, quiet)
     _prebuild(task, model, methods, quiet)
@@ -294,6 +295,22 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         print(table)
         print()
     return summaries, interrupted, table
+
+
+def _drop_earlier_runs(out_dir, methods, quiet):
+    """The method folders an earlier run wrote into ``out_dir`` for methods this run does
+    not have, removed: the folder then holds one run, the one its compare.json describes.
+    Only folders named after a method and holding a summary.json are taken."""
+    import shutil
+
+    for name in method_names():
+        folder = out_dir / name
+        if name in methods or folder.is_symlink() or not (folder / "summary.json").is_file():
+            continue
+        shutil.rmtree(folder)
+        if not quiet:
+            print(f"removed {folder}: an earlier run's, not among this run's methods",
+                  file=sys.stderr)
 
 
 def _check_reach(task, model, targets, q_start, out_dir, quiet):

@@ -85,20 +85,24 @@ def targets_array(targets, name):
 class Task:
     """A path to follow with a robot, from a start posture, with solver settings.
 
-    Built in code::
+    Built in code:
 
-        task = aej.Task("planar_4p", path={"kind": "circle", "center": [0.5325, 0.8],
-                        "radius": 0.5, "laps": 1, "points": 200},
-                        initial={"d1": 1.065, "d4": 0.0}, solver={"method": "adaptive"})
+    ```python
+    task = aej.Task("planar_4p", path={"kind": "circle", "center": [0.5325, 0.8],
+                    "radius": 0.5, "laps": 1, "points": 200},
+                    initial={"d1": 1.065, "d4": 0.0}, solver={"method": "adaptive"})
+    ```
 
     ``robot`` is a robot name, a robot YAML path or a loaded robot; the targets
     are a ``path`` description (as in a task file) or an array ``targets`` of
     shape (N, m); ``solver`` is a mapping as in a task file or a ``SolverSettings``.
     In the mapping a method's section may be its options class, checked as the
-    file's mapping would be::
+    file's mapping would be:
 
-        aej.Task("planar_4p", path=..., solver={"method": "adaptive",
-                 "adaptive": aej.AdaptiveOptions(steer_measure="eliminated", steer_speed=10)})
+    ```python
+    aej.Task("planar_4p", path=..., solver={"method": "adaptive",
+             "adaptive": aej.AdaptiveOptions(steer_measure="eliminated", steer_speed=10)})
+    ```
 
     Args:
         robot: a shipped robot's name, a robot YAML path, or an ``aej.Model``.

@@ -251,6 +251,9 @@ def transforms(joints, q_syms):
 TASKS = {"position": 3, "pose": 6}
 
 
+SINGULAR_CI = 1e-9      # a home search's best task CI at or below this: singular everywhere
+
+
 def plain_name(text) -> str:
     """``text`` as a robot name: ASCII letters, digits and _, starting with a letter."""
     name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in text)
@@ -280,6 +283,12 @@ def starter_yaml(path, base, tip, shown_path, task="position", name=None):
                             f"digit or _); rename it in the URDF")
     arm = UrdfArm(chain)
     d = design(arm, [j.limits for j in moving], m)
+    if not d.home_ci > SINGULAR_CI:
+        raise SpecError(f"{path}: the chain from '{base}' to '{tip}' cannot move its tip along "
+                        f"every {task} direction: its task Jacobian is singular at every "
+                        f"posture the home search tried (best task CI {d.home_ci:.2g}); "
+                        f"check the joint axes, --base and --tip"
+                        + (", or use --task position" if task == "pose" else ""))
     names = [j.name for j in moving]
     urdf_name = robot
     if name is None:

@@ -1,5 +1,8 @@
 """The mechanism drawn moving, and the one-page report of a run."""
 
+import json
+import os
+
 import numpy as np
 from PIL import Image
 
@@ -225,3 +228,22 @@ def test_kernels_built_side_by_side_are_counted_for_the_run_that_loads_them(comp
                                    np.array(fn([0.1, 0.2, 0.3])).ravel(), rtol=1e-15)
     kernel_compile.compile_function(functions[0])
     assert kernel_compile.STATS["cached"] == before["cached"] + 1
+
+
+def test_a_second_run_into_the_same_folder_leaves_only_its_own_methods(tmp_path):
+    """--out reused with fewer methods: the earlier run's other method folders are removed,
+    so that the folder holds the run its compare.json describes; other files stay."""
+    run_cli = cli
+    out = tmp_path / "out"
+    task = "tasks/paper_test2.yaml"
+    assert run_cli.main([task, "--method", "fixed,pinv", "--out", str(out), "--no-plots",
+                         "--quiet", "--allow-incomplete"]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert (out / "pinv" / "summary.json").is_file()
+    os.close(cli._LOCKS.pop())       # the first run's hold on the folder, as its exit would
+    assert run_cli.main([task, "--method", "fixed", "--out", str(out), "--no-plots",
+                         "--quiet", "--allow-incomplete"]) == 0
+    assert not (out / "pinv").exists() and (out / "fixed" / "summary.json").is_file()
+    assert (out / "notes.txt").read_text() == "mine"
+    compare = json.loads((out / "compare.json").read_text())
+    assert [m["method"] for m in compare["methods"]] == ["fixed"]

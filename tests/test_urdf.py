@@ -114,3 +114,21 @@ def test_a_changed_urdf_makes_its_model_stale(tmp_path, root):
     (robots / "panda.urdf").write_text((robots / "panda.urdf").read_text().replace("0.333", "0.334"))
     with pytest.raises(aej.SpecError, match="stale"):
         aej.load_robot(str(robots / "panda_urdf.yaml"), gen)
+
+
+def test_a_chain_that_cannot_move_its_tip_everywhere_is_refused(tmp_path, capsys):
+    """Every axis along x and every link along z: the tip moves in the y-z plane only, the
+    task Jacobian is singular everywhere, and --from-urdf refuses it in one line."""
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+        f'<origin xyz="0 0 0.3"/><axis xyz="1 0 0"/><limit lower="-2" upper="2"/></joint>'
+        for i in range(1, 5))
+    links = "".join(f'<link name="l{i}"/>' for i in range(5))
+    urdf = tmp_path / "flat.urdf"
+    urdf.write_text(f'<robot name="flat">{links}{joints}</robot>')
+    code = gen_cli.main(["--from-urdf", str(urdf), "--base", "l0", "--tip", "l4", "--out",
+                         str(tmp_path / "robots" / "flat.yaml")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "cannot move its tip along every position direction" in err
+    assert not (tmp_path / "robots" / "flat.yaml").exists()
