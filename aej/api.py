@@ -157,6 +157,16 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
         progress.setup(setup, builds)
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
+    # A method that can run the path again another way after its stop does so (adaptive
+    # widens its near-limit barrier where it stopped at the joint limits); the last run is kept.
+    again, spent = [], 0.0
+    while not run.complete and (wider := solver.widened(run.failure)) is not None:
+        again.append({"stopped_at": run.failure["point"], "reason": run.failure["reason"],
+                      "elapsed_s": run.elapsed_s})
+        spent += run.elapsed_s
+        solver = wider
+        run = follow(model, solver, path.targets, start.q, progress, path)
+    run.elapsed_s += spent          # the time of the points counts every run's
     # The kernels built for this run, apart from the points' time: the compiler's seconds
     # of those built by the run's end (each kernel's own), and how many were still building
     # (their points ran interpreted, same results).
@@ -172,6 +182,8 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     summary.update(setup)
     summary["settings"] = settings_record(task.settings, solver)
     summary.update(solver.report())
+    if again:
+        summary["runs_before"] = again
     if start.search is not None:
         summary["initial_search"] = start.search
     uses_f = getattr(solver, "uses_coefficients", True)

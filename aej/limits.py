@@ -23,6 +23,7 @@ import numpy as np
 from .rmc import newton_on_closure
 
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
+OUTSIDE = "outside the joint limits"   # how the reason of a stop at the limits begins
 NEWTON_STEPS = 40                 # bounded Newton steps a recovery may take
 REACH_STARTS = 16                 # seeded postures inside the limits tried by ``reachable``
 REACH_SEED = 0
@@ -185,7 +186,7 @@ class LimitGuard:
                 self.first_held = k
             return type(point)(found.q, x, point.f, float(self.method.ci_at(found.q, x, point.f)),
                                point.iterations + found.steps, found.residual), None
-        reason = (f"outside the joint limits: the method's posture has {where.describe(model)}, "
+        reason = (f"{OUTSIDE}: the method's posture has {where.describe(model)}, "
                   f"and no posture within the limits near it or near the previous one meets "
                   f"the target")
         if found.held:

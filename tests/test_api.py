@@ -163,3 +163,58 @@ def test_a_robot_outside_the_project_loads_from_its_own_models(tmp_path, monkeyp
     q = model.configurations["home"]
     np.testing.assert_allclose(model.task_position(q),
                                aej.load_robot("planar_3r").task_position(q), atol=1e-15)
+
+
+def test_a_method_widened_after_a_stop_runs_the_path_again(model, monkeypatch):
+    """A method whose run stops may offer a variant to follow the path again (``widened``):
+    the result is the last run's, the earlier stop is in the summary, and the time counts
+    both runs."""
+    from aej.errors import PointFailure
+    from aej.limits import OUTSIDE
+
+    monkeypatch.setattr(registry, "_METHODS", dict(registry._METHODS))
+
+    @registry.register("stops-once")
+    class StopsOnce(Method):
+        first = True
+
+        def solve_points(self, q, x, k, f_previous):
+            if self.first and k == 2:
+                raise PointFailure(f"{OUTSIDE}: a made-up stop", q, 0)
+            return [PointResult(q, x, f_previous, 0.5, 0)]
+
+        def widened(self, failure):
+            if not self.first:
+                return None
+            again = StopsOnce(self.model, self.settings)
+            again.first = False
+            return again
+
+    task = aej.Task(model, targets=[[0.5325 + 0.5, 0.8]] * 4, initial={"d1": 1.065, "d4": 0.0},
+                    solver={"method": "stops-once"})
+    result = aej.solve(task)
+    assert result.solved == 4 and result.failure is None
+    (before,) = result.summary["runs_before"]
+    assert before["stopped_at"] == 2 and before["reason"].startswith(OUTSIDE)
+    assert result.summary["time_per_point_s"] * 4 >= before["elapsed_s"]
+
+
+def test_adaptive_widens_its_near_limit_barrier_a_tenth_at_a_time(model):
+    """adaptive's variant after a stop at the joint limits: the barrier 0.1 wider, up to
+    0.45, and none after another stop, with the full barrier or with the barrier off."""
+    from aej.limits import OUTSIDE
+    from aej.methods import make_method
+
+    stop = {"point": 3, "reason": f"{OUTSIDE}: d3 = 2.1, above its upper limit 2"}
+    interpreted = aej.SolverSettings(compile=False)      # no kernel builds for a variant
+    method = make_method("adaptive", model, interpreted)
+    margins = []
+    while (method := method.widened(stop)) is not None:
+        margins.append(method.options.steer_limit_margin)
+    assert margins == [0.2, 0.3, 0.4, 0.45]
+    adaptive = make_method("adaptive", model, interpreted)
+    assert adaptive.widened({"point": 3, "reason": "no convergence"}) is None
+    for options in ({"steer_limits": True}, {"steer_limit_margin": 0.0}):
+        settings = aej.Task(model, targets=[[1.0325, 0.8]],
+                            solver={"adaptive": options, "compile": False}).settings
+        assert make_method("adaptive", model, settings).widened(stop) is None

@@ -14,10 +14,13 @@ sub-steps, then plain RMC with the previous and with the fixed coefficients.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
+from ..limits import OUTSIDE
 from .adaptive_common import AdaptiveCommon, global_candidates, steering
 
 
@@ -53,6 +56,9 @@ class SteeredAdaptive(AdaptiveCommon):
             starts = [self.first_f] + starts
         return starts
 
+    def widened(self, failure):
+        return widened_at_limits(self, failure)
+
     def _fallback_order(self):
         # The fallbacks that keep the method's own kernel come first (its point is a function
         # of the posture); plain RMC with other coefficients last.
@@ -83,6 +89,23 @@ class SteeredAdaptive(AdaptiveCommon):
         # (levels_point at w = 1).
         return self._go_on(out, out.f_next[:, 0], out.level[:, 0], k)
 
+
+
+LIMIT_MARGIN_STEP = 0.1     # how much wider the near-limit barrier grows for a new run
+LIMIT_MARGIN_MAX = 0.45     # steer_limit_margin's largest value
+
+
+def widened_at_limits(method, failure):
+    """``SteeredAdaptive.widened``: where a run stopped at the joint limits (the driver's
+    guard found no posture inside them near the robot's), the same method with its
+    near-limit barrier a tenth of the range wider, while it may widen."""
+    o = method.options
+    if (not failure or not str(failure.get("reason", "")).startswith(OUTSIDE)
+            or o.steer_limits or not 0 < o.steer_limit_margin < LIMIT_MARGIN_MAX):
+        return None
+    margin = min(round(o.steer_limit_margin + LIMIT_MARGIN_STEP, 10), LIMIT_MARGIN_MAX)
+    return type(method)(method.model, method.settings,
+                        dataclasses.replace(o, steer_limit_margin=margin))
 
 
 def limit_term(options):

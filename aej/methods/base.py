@@ -186,6 +186,11 @@ class Method(ABC):
         """The driver replaced the method's point ``k`` by ``point`` (moved inside the joint
         limits, ``aej.limits``): the method's state follows it. The base keeps none."""
 
+    def widened(self, failure: dict) -> Method | None:
+        """A variant of this method to follow the path again after a run that stopped with
+        ``failure`` (the run's failure record), or None: the base has none."""
+        return None
+
     def ci_at(self, q: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
         """The CI of this method's own matrix (``ci_matrix``) at posture ``q`` with the
         coefficients ``f``: the driver's figure for a point it moved inside the limits."""
