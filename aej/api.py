@@ -140,6 +140,26 @@ def solve(task: Task, method: str | None = None, start: Start | None = None,
     return solve_checked(task, name, path, start, progress)
 
 
+def _run_again(model, solver, run, start, progress, path):
+    """(run, method, the other runs' records): where a method can follow the path again
+    another way after its stop (``Method.widened``: adaptive widens its near-limit barrier
+    where it stopped at the joint limits), it does, while each run gets further than the one
+    before; the run that got furthest is kept, its time counting every run's."""
+    runs = [(run, solver)]
+    while not run.complete and (wider := solver.widened(run.failure)) is not None:
+        solver = wider
+        run = follow(model, solver, path.targets, start.q, progress, path)
+        runs.append((run, solver))
+        if not (run.complete or run.solved > runs[-2][0].solved):
+            break
+    kept = max(range(len(runs)), key=lambda i: (runs[i][0].complete, runs[i][0].solved, -i))
+    others = [r for i, (r, _) in enumerate(runs) if i != kept]
+    run, solver = runs[kept]
+    run.elapsed_s += sum(r.elapsed_s for r in others)
+    return run, solver, [{"stopped_at": r.failure["point"], "reason": r.failure["reason"],
+                          "elapsed_s": r.elapsed_s} for r in others if r.failure]
+
+
 def solve_checked(task: Task, name, path, start: Start | None = None,
                   progress: Callable | None = None) -> Result:
     """``solve`` on the task's ``path``, once ``check_methods`` has passed it with ``name``
@@ -157,16 +177,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
         progress.setup(setup, builds)
     solver.start_is_free = start.search is not None
     run = follow(model, solver, path.targets, start.q, progress, path)
-    # A method that can run the path again another way after its stop does so (adaptive
-    # widens its near-limit barrier where it stopped at the joint limits); the last run is kept.
-    again, spent = [], 0.0
-    while not run.complete and (wider := solver.widened(run.failure)) is not None:
-        again.append({"stopped_at": run.failure["point"], "reason": run.failure["reason"],
-                      "elapsed_s": run.elapsed_s})
-        spent += run.elapsed_s
-        solver = wider
-        run = follow(model, solver, path.targets, start.q, progress, path)
-    run.elapsed_s += spent          # the time of the points counts every run's
+    run, solver, again = _run_again(model, solver, run, start, progress, path)
     # The kernels built for this run, apart from the points' time: the compiler's seconds
     # of those built by the run's end (each kernel's own), and how many were still building
     # (their points ran interpreted, same results).
@@ -183,7 +194,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     summary["settings"] = settings_record(task.settings, solver)
     summary.update(solver.report())
     if again:
-        summary["runs_before"] = again
+        summary["runs_again"] = again
     if start.search is not None:
         summary["initial_search"] = start.search
     uses_f = getattr(solver, "uses_coefficients", True)

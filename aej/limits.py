@@ -24,6 +24,7 @@ from .rmc import newton_on_closure
 
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
 OUTSIDE = "outside the joint limits"   # how the reason of a stop at the limits begins
+OUT_OF_REACH = "the target is out of reach inside the limits"   # what its reach clause says
 NEWTON_STEPS = 40                 # bounded Newton steps a recovery may take
 REACH_STARTS = 16                 # seeded postures inside the limits tried by ``reachable``
 REACH_SEED = 0
@@ -206,7 +207,7 @@ class LimitGuard:
         if reachable(self.model, target):
             return ("; it can be reached inside the limits from another posture (a seeded "
                     "start found one), not from where the robot is")
-        return (f"; the target is out of reach inside the limits ({REACH_STARTS} seeded "
+        return (f"; {OUT_OF_REACH} ({REACH_STARTS} seeded "
                 f"starts inside them found none)")
 
     def report(self) -> dict:

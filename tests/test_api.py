@@ -194,7 +194,7 @@ def test_a_method_widened_after_a_stop_runs_the_path_again(model, monkeypatch):
                     solver={"method": "stops-once"})
     result = aej.solve(task)
     assert result.solved == 4 and result.failure is None
-    (before,) = result.summary["runs_before"]
+    (before,) = result.summary["runs_again"]
     assert before["stopped_at"] == 2 and before["reason"].startswith(OUTSIDE)
     assert result.summary["time_per_point_s"] * 4 >= before["elapsed_s"]
 

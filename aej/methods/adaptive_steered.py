@@ -20,7 +20,7 @@ import numpy as np
 
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
-from ..limits import OUTSIDE
+from ..limits import OUT_OF_REACH, OUTSIDE
 from .adaptive_common import AdaptiveCommon, global_candidates, steering
 
 
@@ -97,10 +97,12 @@ LIMIT_MARGIN_MAX = 0.45     # steer_limit_margin's largest value
 
 def widened_at_limits(method, failure):
     """``SteeredAdaptive.widened``: where a run stopped at the joint limits (the driver's
-    guard found no posture inside them near the robot's), the same method with its
-    near-limit barrier a tenth of the range wider, while it may widen."""
+    guard found no posture inside them near the robot's) at a target that some posture
+    inside them reaches, the same method with its near-limit barrier a tenth of the range
+    wider, while it may widen."""
     o = method.options
-    if (not failure or not str(failure.get("reason", "")).startswith(OUTSIDE)
+    reason = str((failure or {}).get("reason", ""))
+    if (not reason.startswith(OUTSIDE) or OUT_OF_REACH in reason
             or o.steer_limits or not 0 < o.steer_limit_margin < LIMIT_MARGIN_MAX):
         return None
     margin = min(round(o.steer_limit_margin + LIMIT_MARGIN_STEP, 10), LIMIT_MARGIN_MAX)
