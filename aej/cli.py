@@ -236,6 +236,12 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             joints = ", ".join(j for j, count in outside["per_joint"].items() if count)
             print(f"warning: {task.name} {name}: {outside['points']} of {result.solved} point(s) "
                   f"outside the joint limits ({joints})", file=sys.stderr)
+        again = summary.get("runs_again") or []
+        if again and not quiet:
+            stops = ", ".join(str(r["stopped_at"]) for r in again)
+            print(f"{task.name} {name}: ran the path {len(again) + 1} times after a stop at the "
+                  f"joint limits (adaptive: a wider near-limit barrier each time); kept the run "
+                  f"that got furthest ({result.solved} points), the others stopped at {stops}")
         held = summary.get("limits") or {}
         if held.get("points_held") and not quiet:
             print(f"{task.name} {name}: {held['points_held']} point(s) moved inside the joint "
