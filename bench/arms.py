@@ -100,7 +100,7 @@ ADAPTIVE = {}    # --adaptive: solver.adaptive settings for the experiment (defa
 #   line: out along the base-to-tip direction to 90% of the reach and back (201 points),
 #     the reach being the farthest tip of 4096 seeded postures inside the limits;
 #   tilt: pose tasks only, the tool tilted about the base's y axis by 30 sin(2 pi s) degrees
-#     at the home position, three laps in 301 points.
+#     at the home position, three laps in 301 points (one lap of 100 repeated: period 100).
 PATHS = ("circle", "vertical", "line", "tilt")
 
 
@@ -144,10 +144,13 @@ def path_task(model, method, kind="circle"):
     if kind == "tilt":
         if not model.orientation:
             return None
-        s = np.linspace(0.0, 3.0, 301)
-        targets = np.tile(tip, (len(s), 1))
-        targets[:, model.orientation[1]] = np.sin(np.radians(30.0) * np.sin(2 * np.pi * s))
-        return aej.Task(model, targets=targets, solver=solver)
+        # One lap of 100 points repeated exactly (and closed): a path of period 100.
+        s = np.linspace(0.0, 1.0, 101)[:-1]
+        lap = np.tile(tip, (len(s), 1))
+        lap[:, model.orientation[1]] = np.sin(np.radians(30.0) * np.sin(2 * np.pi * s))
+        targets = np.vstack([lap] * 3 + [lap[:1]])
+        return aej.Task(model, path={"kind": "points", "points": targets.tolist(),
+                                     "period": 100}, solver=solver)
     raise ValueError(kind)
 
 
