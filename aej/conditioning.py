@@ -39,6 +39,18 @@ def conditioning_index(matrix):
     return np.where(finite & (sigma[..., 0] > 0), ci, 0.0)
 
 
+def conditioning_index_of_gram(G):
+    """sigma_min / sigma_max of each (m x n, m <= n) matrix J from its Gram matrix G = J J^T:
+    the square root of the ratio of G's extreme eigenvalues (a few times faster than the SVD
+    on many small matrices); 0 where G is not finite or J is zero."""
+    G = np.asarray(G)
+    finite = np.all(np.isfinite(G), axis=(-2, -1))
+    w = np.linalg.eigvalsh(np.where(finite[..., None, None], G, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ci = np.sqrt(np.maximum(w[..., 0], 0.0) / w[..., -1])
+    return np.where(finite & (w[..., -1] > 0), ci, 0.0)
+
+
 def conditioning_matrix(J_q, H, eliminate=(), keep=()):
     """The matrix whose CI the method maximizes (batched over H's leading axes).
 

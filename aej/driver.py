@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from .conditioning import ci_of
+from .conditioning import ci_of, conditioning_index
 from .errors import PointFailure
 from .limits import LimitGuard, any_outside
 
@@ -211,11 +211,10 @@ def start_singularity(model, q, target, limit=1e-12):
                                   ("J_q", J_q, "a singularity of the mechanism")):
         if not np.all(np.isfinite(matrix)):
             return f"singular start: {name} is not finite at the start posture"
-        sigma = np.linalg.svd(matrix, compute_uv=False)
-        if sigma[0] == 0 or sigma[-1] / sigma[0] < limit:
+        ci = float(conditioning_index(matrix))
+        if ci < limit:
             return (f"singular start: {name} loses rank at the start posture "
-                    f"(sigma_min/sigma_max = {sigma[-1] / sigma[0] if sigma[0] else 0:.2g}; "
-                    f"{meaning})")
+                    f"(sigma_min/sigma_max = {ci:.2g}; {meaning})")
     return None
 
 

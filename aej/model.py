@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import projects, resources
+from .conditioning import conditioning_index_of_gram
 from .errors import PointFailure, SpecError, StaleModelError
 from .files import read_regular
 from .kernels.buffer import Kernel
@@ -31,14 +32,11 @@ TASK_BLOCK = 1024        # points per call of the task Jacobian
 
 
 def _wide_ci(J):
-    """sigma_min / sigma_max of each (m x n, m <= n) matrix of a batch, from the eigenvalues of
-    J J^T (a few times faster than the SVD on many small matrices); 0 where not finite."""
+    """sigma_min / sigma_max of each (m x n, m <= n) matrix of a batch (from J J^T); 0 where
+    not finite."""
     finite = np.all(np.isfinite(J), axis=(-2, -1))
     J = np.where(finite[..., None, None], J, 0.0)
-    w = np.linalg.eigvalsh(J @ np.swapaxes(J, -1, -2))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ci = np.sqrt(np.maximum(w[..., 0], 0.0) / w[..., -1])
-    return np.where(finite & (w[..., -1] > 0), ci, 0.0)
+    return np.where(finite, conditioning_index_of_gram(J @ np.swapaxes(J, -1, -2)), 0.0)
 
 
 class Model:

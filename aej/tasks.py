@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import resources
+from .conditioning import conditioning_index
 from .errors import SpecError
 from .methods import SolverSettings, method_names, option_sections
 from .model import Model, load_model
@@ -395,10 +396,9 @@ def _singular_free_joints(model, target, q, free, limit=1e-8):
     message, where their Jacobian is finite."""
     with np.errstate(all="ignore"):
         _, J_q, _ = model.linearize(target, q)
-        sigma = np.linalg.svd(J_q[:, free], compute_uv=False)
-    if not np.all(np.isfinite(sigma)):
+    if not np.all(np.isfinite(J_q[:, free])):
         return ""
-    ratio = sigma[-1] / sigma[0] if sigma[0] else 0.0
+    ratio = float(conditioning_index(J_q[:, free]))
     names = ", ".join(model.joints[i] for i in free)
     return (f"; where Newton stopped, the Jacobian of the joints solved for ({names}) has "
             f"sigma_min/sigma_max = {ratio:.2g}" + (" (a singularity)" if ratio < limit else ""))
@@ -410,8 +410,7 @@ def check_eliminate(model, q0, x0, task):
         return
     _, _, rows = model.linearize(x0, q0)
     H_a = model.constraint_jacobian(rows, model.fixed_coefficients())[:, list(model.eliminate)]
-    sigma = np.linalg.svd(H_a, compute_uv=False)
-    if np.all(np.isfinite(sigma)) and sigma[0] > 0 and sigma[-1] / sigma[0] > 1e-12:
+    if conditioning_index(H_a) > 1e-12:
         return
     source = resources.data_root() / model.module.SOURCE
     where = str(model.module.SOURCE)

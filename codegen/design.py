@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aej.conditioning import conditioning_index as ci_of_matrix
+
 SAMPLES = 256
 REFINED = 8
 REFINE_ROUNDS = 40
@@ -117,9 +119,9 @@ def task_jacobian(arm, q, pose, length=None):
     return np.vstack([J[:3] / length, J[3:]])
 
 
-def conditioning_index(matrix):
-    sigma = np.linalg.svd(matrix, compute_uv=False)
-    return float(sigma[-1] / sigma[0]) if sigma[0] > 0 and np.isfinite(sigma).all() else 0.0
+def conditioning_index(matrix) -> float:
+    """The CI of one matrix (``aej.conditioning``'s, as a float)."""
+    return float(ci_of_matrix(matrix))
 
 
 def search_box(limits, n):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..conditioning import conditioning_index_of_gram
 from ..errors import PointFailure
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
@@ -67,10 +68,10 @@ class Baseline(BatchedMethod):
     def _ci(self, G, lam2):
         """The CI of the matrix this method inverts, from G = J_q J_q^T and lambda^2: of J_q
         (pinv, nullspace) or of G + lambda^2 I (dls)."""
-        eig = np.linalg.eigvalsh(G)
         if self.rule == "dls":
+            eig = np.linalg.eigvalsh(G)
             return float((eig[0] + lam2) / (eig[-1] + lam2))
-        return float(np.sqrt(max(eig[0], 0.0) / eig[-1])) if eig[-1] > 0 else 0.0
+        return float(conditioning_index_of_gram(G))
 
     def ci_at(self, q, x, f):
         _, J_q, _ = self.model.linearize(x, q)
