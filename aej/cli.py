@@ -181,29 +181,7 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     check_methods(task, methods, path)
     if timed:
         timing.check_robot(model)
-    if task.searched_joints:
-        check_search(task, model)
-        if not quiet:
-            print(f"{task.name}: searching the start posture ({', '.join(task.searched_joints)})",
-                  file=sys.stderr)
-    start = start_posture(task, targets=path.targets)
-    if start.search is not None and not quiet:
-        found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))
-        print(f"{task.name}: start posture {found} (score {start.search['best_score']:.5f} "
-              f"over {start.search['candidates_tried']} candidates)", file=sys.stderr)
-    outside = [f"{j} = {start.q[model.joints.index(j)]:.6g} (limits [{model.limits[j][0]:g}, "
-               f"{model.limits[j][1]:g}])" for j in model.outside_limits(start.q)]
-    if outside and not quiet:
-        print(f"warning: {task.name}: the start posture is outside the joint limits: "
-              f"{', '.join(outside)}", file=sys.stderr)
-    if not quiet and any(method_class(name).uses_coefficients for name in methods):
-        with np.errstate(all="ignore"):
-            x0 = model.task_position(start.q, path.targets[0])
-        best = best_ci_at(model, start.q, x0) if np.all(np.isfinite(x0)) else None
-        if best is not None and best < NEAR_SINGULAR_CI:
-            print(f"warning: {task.name}: the start posture is near a singularity of the "
-                  f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
-                  f"its first steps may jump far", file=sys.stderr)
+    start = _start(task, model, path, methods, quiet)
     _drop_earlier_runs(out_dir, methods, quiet)
     if reach:
         _check_reach(task, model, path.targets, start.q, out_dir, quiet)
@@ -228,27 +206,8 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
             if timed_run is not None:
                 write_timed_csv(run_dir / "timed.csv", timed_run, model.joints)
         _WRITTEN.append(run_dir)
-        if summary["points_below_ci_warning"] and not quiet:
-            print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
-                  f"with CI below {task.ci_warning:g}", file=sys.stderr)
-        outside = summary.get("limit_violations") or {}
-        if outside.get("points") and not quiet:
-            joints = ", ".join(j for j, count in outside["per_joint"].items() if count)
-            print(f"warning: {task.name} {name}: {outside['points']} of {result.solved} point(s) "
-                  f"outside the joint limits ({joints})", file=sys.stderr)
-        again = summary.get("runs_again") or []
-        if again and not quiet:
-            stops = ", ".join(str(r["stopped_at"]) for r in again)
-            print(f"{task.name} {name}: ran the path {len(again) + 1} times after a stop at the "
-                  f"joint limits (adaptive: a wider near-limit barrier each time); kept the run "
-                  f"that got furthest ({result.solved} points), the others stopped at {stops}")
-        held = summary.get("limits") or {}
-        if held.get("points_held") and not quiet:
-            print(f"{task.name} {name}: {held['points_held']} point(s) moved inside the joint "
-                  f"limits (the first at point {held['first_point_held']})")
-        pace = speeds.describe(summary.get("joint_speeds"))
-        if pace and not quiet:
-            print(f"{task.name} {name}: {pace}")
+        if not quiet:
+            _said_of_run(task, name, result)
         summaries.append(summary)
         results.append(result)
         if result.failure and result.failure.get("reason") == "interrupted":
@@ -274,6 +233,74 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
                 break
     if pending:
         interrupted = _drawn(task, model, pending, written, drawer, interrupted)
+    table = _compared(task, model, out_dir, summaries, results, written, figures, interrupted)
+    if not quiet:
+        print(table)
+        print()
+    return summaries, interrupted, table
+
+
+def _start(task, model, path, methods, quiet):
+    """The task's start posture (searched where it says so), with a warning where it is
+    outside the joint limits or near a singularity for every coefficient."""
+    if task.searched_joints:
+        check_search(task, model)
+        if not quiet:
+            print(f"{task.name}: searching the start posture ({', '.join(task.searched_joints)})",
+                  file=sys.stderr)
+    start = start_posture(task, targets=path.targets)
+    if quiet:
+        return start
+    if start.search is not None:
+        found = ", ".join(f"{j}={v:.6g}" for j, v in zip(model.joints, start.q))
+        print(f"{task.name}: start posture {found} (score {start.search['best_score']:.5f} "
+              f"over {start.search['candidates_tried']} candidates)", file=sys.stderr)
+    outside = [f"{j} = {start.q[model.joints.index(j)]:.6g} (limits [{model.limits[j][0]:g}, "
+               f"{model.limits[j][1]:g}])" for j in model.outside_limits(start.q)]
+    if outside:
+        print(f"warning: {task.name}: the start posture is outside the joint limits: "
+              f"{', '.join(outside)}", file=sys.stderr)
+    if any(method_class(name).uses_coefficients for name in methods):
+        with np.errstate(all="ignore"):
+            x0 = model.task_position(start.q, path.targets[0])
+        best = best_ci_at(model, start.q, x0) if np.all(np.isfinite(x0)) else None
+        if best is not None and best < NEAR_SINGULAR_CI:
+            print(f"warning: {task.name}: the start posture is near a singularity of the "
+                  f"extended Jacobian for every coefficient of the box (best CI {best:.2g}); "
+                  f"its first steps may jump far", file=sys.stderr)
+    return start
+
+
+def _said_of_run(task, name, result):
+    """What a run's summary says that a reader should see: points below the CI warning or
+    outside the limits, runs again, points moved inside the limits, the joint speeds."""
+    summary = result.summary
+    if summary["points_below_ci_warning"]:
+        print(f"warning: {task.name} {name}: {summary['points_below_ci_warning']} point(s) "
+              f"with CI below {task.ci_warning:g}", file=sys.stderr)
+    outside = summary.get("limit_violations") or {}
+    if outside.get("points"):
+        joints = ", ".join(j for j, count in outside["per_joint"].items() if count)
+        print(f"warning: {task.name} {name}: {outside['points']} of {result.solved} point(s) "
+              f"outside the joint limits ({joints})", file=sys.stderr)
+    again = summary.get("runs_again") or []
+    if again:
+        stops = ", ".join(str(r["stopped_at"]) for r in again)
+        print(f"{task.name} {name}: ran the path {len(again) + 1} times after a stop at the "
+              f"joint limits (adaptive: a wider near-limit barrier each time); kept the run "
+              f"that got furthest ({result.solved} points), the others stopped at {stops}")
+    held = summary.get("limits") or {}
+    if held.get("points_held"):
+        print(f"{task.name} {name}: {held['points_held']} point(s) moved inside the joint "
+              f"limits (the first at point {held['first_point_held']})")
+    pace = speeds.describe(summary.get("joint_speeds"))
+    if pace:
+        print(f"{task.name} {name}: {pace}")
+
+
+def _compared(task, model, out_dir, summaries, results, written, figures, interrupted):
+    """The methods side by side: table.txt, compare.json, compare_ci.png and report.html;
+    returns the table."""
     comparison = comparison_cells(task, summaries) if summaries else None
     table = comparison.text() if comparison else f"{task.name}: nothing solved"
     with signals.deferred():
@@ -281,26 +308,25 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
         write_text(out_dir / "compare.json", to_json(
             {"task": task.name, "robot": model.name, "methods": summaries,
              "reference": task.reference or None}))
-    if figures and len(results) > 1 and not interrupted:
+    if not figures:
+        return table
+    from . import plots
+    if len(results) > 1 and not interrupted:
         fig, axes = plots.figure(1, 1, (9, 3.8))
         plots.plot_compare_ci(results, axes[0, 0])
         axes[0, 0].set_title(f"{task.name}: CI by method", parse_math=False)
         with signals.deferred():
             plots.save(fig, out_dir / "compare_ci.png")
-    if figures:
-        # Only the figures this run wrote, each read as the regular file it wrote (a link or
-        # a FIFO put in its place is left out, never followed or waited on).
-        runs = [(r.method, _figures_written(out_dir / r.method, written.get(r.method, [])))
-                for r in results]
-        compare = (_figures_written(out_dir, ["compare_ci.png"]).get("compare_ci.png")
-                   if len(results) > 1 and not interrupted else None)
-        with signals.deferred():
-            write_text(out_dir / "report.html",
-                       html_report(task.name, model.name, comparison, runs, compare))
-    if not quiet:
-        print(table)
-        print()
-    return summaries, interrupted, table
+    # Only the figures this run wrote, each read as the regular file it wrote (a link or a
+    # FIFO put in its place is left out, never followed or waited on).
+    runs = [(r.method, _figures_written(out_dir / r.method, written.get(r.method, [])))
+            for r in results]
+    compare = (_figures_written(out_dir, ["compare_ci.png"]).get("compare_ci.png")
+               if len(results) > 1 and not interrupted else None)
+    with signals.deferred():
+        write_text(out_dir / "report.html",
+                   html_report(task.name, model.name, comparison, runs, compare))
+    return table
 
 
 def _drop_earlier_runs(out_dir, methods, quiet):
