@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from aej import cli
+from aej import cli, runs
 
 SUMMARY_KEYS = {"robot", "task", "method", "points", "solved_points", "gci", "ci_min", "ci_max",
                 "time_per_point_s", "max_closure_residual", "joint_step_min", "joint_step_max",
@@ -163,7 +163,7 @@ def test_the_summary_records_the_settings_used(tmp_path):
 def test_off_a_terminal_progress_is_plain_lines(tmp_path, capsys, monkeypatch):
     # Logs and pipes get a line when the points start, one per interval of a long run (here
     # every call) and the end line; no bar control characters.
-    monkeypatch.setattr(cli._Progress, "LOG_EVERY_S", 0.0)
+    monkeypatch.setattr(runs.Progress, "LOG_EVERY_S", 0.0)
     task = _task(tmp_path, SHORT.replace("adaptive-grid", "adaptive"))
     assert cli.main([str(task), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
     lines = capsys.readouterr().err.splitlines()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import aej
-from aej import cli
+from aej import cli, runs
 from aej.errors import SpecError
 from codegen import cli as gen_cli
 from codegen.urdf import chain_joints
@@ -153,12 +153,12 @@ def test_a_method_folder_that_is_a_file_is_one_line(tmp_path, capsys):
 
 
 def test_a_second_writer_of_one_output_folder_is_refused(tmp_path):
-    cli.check_output_dir(tmp_path / "out")
+    runs.check_output_dir(tmp_path / "out")
     try:
         with pytest.raises(SpecError, match="another aej-run is writing there"):
-            cli.check_output_dir(tmp_path / "out")
+            runs.check_output_dir(tmp_path / "out")
     finally:
-        os.close(cli._LOCKS.pop())
+        os.close(runs.LOCKS.pop())
     assert os.listdir(tmp_path / "out") == []
 
 

@@ -7,7 +7,7 @@ import numpy as np
 from PIL import Image
 
 import aej
-from aej import cli
+from aej import cli, runs
 from aej.animation import MAX_FRAMES, write_animation
 
 ARC = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 0.5, "points": 300}
@@ -240,7 +240,7 @@ def test_a_second_run_into_the_same_folder_leaves_only_its_own_methods(tmp_path)
                          "--quiet", "--allow-incomplete"]) == 0
     (out / "notes.txt").write_text("mine")
     assert (out / "pinv" / "summary.json").is_file()
-    os.close(cli._LOCKS.pop())       # the first run's hold on the folder, as its exit would
+    os.close(runs.LOCKS.pop())       # the first run's hold on the folder, as its exit would
     assert run_cli.main([task, "--method", "fixed", "--out", str(out), "--no-plots",
                          "--quiet", "--allow-incomplete"]) == 0
     assert not (out / "pinv").exists() and (out / "fixed" / "summary.json").is_file()
