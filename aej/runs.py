@@ -311,11 +311,11 @@ def _timed(task, name, model, result, quiet):
     timed_run = timing.timed_path(model, result.joints)
     result.summary["timed"] = timed_run.record()
     if not quiet:
-        acceleration = (f", accelerations up to {timed_run.acceleration_ratio:.3g} of their "
+        acceleration = (f", accelerations up to {timed_run.acceleration_ratio:.0%} of their "
                         f"limits" if timed_run.acceleration_ratio is not None
                         else "; the robot file gives no acceleration_limits")
         print(f"{task.name} {name}: timed.csv: {timed_run.duration:.4g} s within the joint "
-              f"limits (speeds up to {timed_run.speed_ratio:.3g} of their limits"
+              f"limits (speeds up to {timed_run.speed_ratio:.0%} of their limits"
               f"{acceleration})")
     return timed_run
 

@@ -12,12 +12,12 @@ per ``step``: the method sees the targets given so far, never one ahead, and kee
 
 **Cyclicity online.** A closed path's period is not known to a Tracker; it finds it in the
 targets. Each recent target is kept with its step's number: where the target of step k
-equals (to ``TARGET_TOLERANCE``) that of step k - P, and so for ``CONFIRM`` steps in a row
-with the same P, the targets repeat with period P. A method with a period lock (``adaptive``:
-``aej.methods.lock``) is then given one, seeded with the postures and coefficients of the last
-P steps, as ``solve`` gives it one from the path's definition: it joins its record where the
-run has come back to itself within one step, or closes onto it over one period, and from then
-on each posture repeats the one a period earlier. Where the targets stop repeating with that
+equals (to ``TARGET_TOLERANCE``) that of step k - P, the targets repeat with period P. A
+method with a period lock (``adaptive``: ``aej.methods.lock``) is then given one, seeded with
+the postures and coefficients of the last P steps, as ``solve`` gives it one from the path's
+definition: it joins its record at once where the run has come back to itself within one step,
+else closes onto it over the next period, and from then on each posture repeats the one a
+period earlier. Where the targets stop repeating with that
 period, the lock is dropped and the method runs free. ``period`` gives the period instead
 (a lock from the first step, as ``solve``'s).
 
@@ -52,7 +52,6 @@ WHOLE_PATH = ("optimal", "fixed-search")     # methods that need every target be
 TARGET_TOLERANCE = 1e-12                     # targets this close count as equal
 REPEAT_TOLERANCE = 1e-9                      # a repeated step's posture and coefficients
 MEMORY = 20_000                              # steps kept (20 s at 1 kHz): the longest period
-CONFIRM = 8                                  # steps in a row that confirm a period
 
 
 class _Seen:
@@ -155,7 +154,6 @@ class Tracker:
         self._ring_target = np.full((size, model.m), np.nan)
         self._ring_q = np.zeros((size, model.n))
         self._ring_f = np.zeros((size, model.p))
-        self._same_gap = (None, 0)    # (P, steps in a row whose target is that of P before)
         self._begun = False
         self.guard = (LimitGuard(self.model, self.method, q)
                       if self.settings.limits == "bounds" else None)
@@ -183,7 +181,7 @@ class Tracker:
         key = np.round(target / TARGET_TOLERANCE).tobytes()
         gap = self._period_of(key, target)
         lock_before = getattr(self.method, "lock", None)
-        self._follow_period(gap)
+        self._follow_period(gap, target)
         try:
             point = self._repeated(key, target)
             if point is None:
@@ -209,25 +207,30 @@ class Tracker:
             return None
         return self.k - earlier
 
-    def _follow_period(self, gap):
+    def _follow_period(self, gap, target):
         """Give the method a period lock where the targets repeat (the module's rule), or
         drop it where they no longer repeat with its period."""
         method = self.method
         if getattr(method, "levels", None) is None or not hasattr(method, "lock"):
             return
-        period, run = self._same_gap
-        self._same_gap = (gap, run + 1 if gap == period and gap is not None else 1)
         lock = method.lock
         if lock is not None:
-            if self.k >= lock.period and gap != lock.period:
+            if self.k >= lock.period and not self._repeats(lock.period, target):
                 method.lock = None                  # the targets left the period
             return
         want = self.period if self.period is not None else gap
-        if want is None or (self.period is None and self._same_gap[1] < min(CONFIRM, want)):
+        if want is None:
             return
         if self.period is not None and self.k > 0 and gap != want:
             return
         method.lock = self._new_lock(want)
+
+    def _repeats(self, period, target):
+        """Whether ``target`` (this step's) is that of ``period`` steps before."""
+        if period > self.memory:
+            return False
+        earlier = self._ring_target[(self.k - period) % self.memory]
+        return bool(np.max(np.abs(earlier - target)) <= TARGET_TOLERANCE)
 
     def _new_lock(self, period):
         """A period lock of ``period`` steps, seeded with the last ``period`` steps."""
@@ -235,8 +238,11 @@ class Tracker:
 
         from .methods.lock import PeriodLock
 
-        lock = PeriodLock(SimpleNamespace(period=period, lap=period), self.model, 2 ** 62,
-                          join=self.method.joins)
+        # Told the path ends two periods from now, the lock joins its record at once where
+        # the run is back to itself, else closes onto it over the next period (``solve``
+        # waits up to a lap for the run to come back, knowing the path's length).
+        lock = PeriodLock(SimpleNamespace(period=period, lap=period), self.model,
+                          self.k + 2 * period, join=self.method.joins)
         first = self.k - period
         if first >= 0:
             steps = [j % self.memory for j in range(first, self.k)]
