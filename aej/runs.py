@@ -308,7 +308,13 @@ def _timed(task, name, model, result, quiet):
     None where there is none."""
     if result.solved < 2:
         return None
-    timed_run = timing.timed_path(model, result.joints)
+    try:
+        timed_run = timing.timed_path(model, result.joints)
+    except timing.TimingError as exc:
+        result.summary["timed"] = {"failure": str(exc)}
+        if not quiet:
+            print(f"warning: {task.name} {name}: no timed.csv: {exc}", file=sys.stderr)
+        return None
     result.summary["timed"] = timed_run.record()
     if not quiet:
         acceleration = (f", accelerations up to {timed_run.acceleration_ratio:.0%} of their "

@@ -24,6 +24,10 @@ import numpy as np
 from .errors import SpecError
 
 CHECK_SAMPLES = 8       # spline samples a step at which the limits are checked
+
+
+class TimingError(Exception):
+    """No timing within the limits could be had along the path (the reason)."""
 SETTLE = 1e-9           # a relative tolerance on the limits at the samples (rounding)
 
 
@@ -91,11 +95,14 @@ def timed_path(model, q) -> Timed:
         constraints.append(toppra.constraint.JointAccelerationConstraint(
             np.c_[-bound, bound],
             discretization_scheme=toppra.constraint.DiscretizationType.Interpolation))
-    solver = toppra.algorithm.TOPPRA(constraints, path, gridpoints=s_kept,
-                                     parametrizer="ParametrizeConstAccel")
-    _, sd, _ = solver.compute_parameterization(0, 0)
+    try:
+        solver = toppra.algorithm.TOPPRA(constraints, path, gridpoints=s_kept,
+                                         parametrizer="ParametrizeConstAccel")
+        _, sd, _ = solver.compute_parameterization(0, 0)
+    except Exception as exc:  # noqa: BLE001 - the library's own failure, reported as such
+        raise TimingError(f"TOPP-RA failed ({type(exc).__name__}: {exc})") from None
     if sd is None or not np.all(np.isfinite(sd)):
-        raise RuntimeError("TOPP-RA found no timing within the limits along the path")
+        raise TimingError("TOPP-RA found no timing within the limits along the path")
     ds = np.diff(s_kept)
     with np.errstate(divide="ignore"):
         t_kept = np.r_[0.0, np.cumsum(2 * ds / (sd[:-1] + sd[1:]))]

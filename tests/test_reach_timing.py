@@ -123,3 +123,31 @@ def test_timed_without_speed_limits_is_refused_before_any_work(tmp_path, capsys)
     with pytest.raises(SpecError, match="velocity_limits"):
         from aej import timing
         timing.check_robot(aej.load_robot("planar_4p"))
+
+
+def test_a_timing_that_cannot_be_had_is_said_and_the_run_still_written(arm, tmp_path, capsys,
+                                                                       monkeypatch):
+    """TOPP-RA failing on a run: a one-line warning, the summary's timed.failure, no
+    timed.csv, and every other file of the run written."""
+    from aej import timing
+
+    def fails(model, q):
+        raise timing.TimingError("TOPP-RA found no timing within the limits along the path")
+
+    monkeypatch.setattr(timing, "timed_path", fails)
+    model, folder = arm
+    tip = model.task_position(model.configurations["home"])
+    task = tmp_path / "circle.yaml"
+    task.write_text(f"robot: {folder / 'elbow_3r.yaml'}\npath: {{kind: circle, center: "
+                    f"[{tip[0] - 0.05:.12g}, {tip[1]:.12g}], radius: 0.05, laps: 1, points: 21}}\n"
+                    f"initial: {{q1: 0.3}}\nsolver: {{method: pinv}}\n")
+    out = tmp_path / "out"
+    assert run_cli.main([str(task), "--generated", str(folder / "gen"), "--out", str(out),
+                         "--timed", "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "no timed.csv: TOPP-RA found no timing" in err
+    summary = json.loads((out / "pinv" / "summary.json").read_text())
+    assert summary["timed"] == {"failure": "TOPP-RA found no timing within the limits along "
+                                           "the path"}
+    assert not (out / "pinv" / "timed.csv").exists()
+    assert (out / "pinv" / "trajectory.csv").is_file()
