@@ -11,15 +11,16 @@ Every function here works on one matrix or on a batch (leading axes).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def extended_jacobian(J_q, H):
+def extended_jacobian(J_q: np.ndarray, H: np.ndarray) -> np.ndarray:
     """J_eq = [J_q; H], stacked along the row axis (batched)."""
     J_q = np.broadcast_to(J_q, H.shape[:-2] + J_q.shape[-2:])
     return np.concatenate([J_q, H], axis=-2)
 
 
-def schur_complement(J_q, H, eliminate, keep):
+def schur_complement(J_q: np.ndarray, H: np.ndarray, eliminate, keep) -> np.ndarray:
     """S = J_q[:, b] - J_q[:, a] H_a^-1 H_b; raises LinAlgError where H_a is singular."""
     H_a = H[..., :, eliminate]
     H_b = H[..., :, keep]
@@ -28,7 +29,7 @@ def schur_complement(J_q, H, eliminate, keep):
     return J_b - J_a @ np.linalg.solve(H_a, H_b)
 
 
-def conditioning_index(matrix):
+def conditioning_index(matrix: ArrayLike) -> np.ndarray:
     """sigma_min / sigma_max of each matrix (0 where it is singular or not finite)."""
     matrix = np.asarray(matrix)
     finite = np.all(np.isfinite(matrix), axis=(-2, -1))
@@ -39,7 +40,7 @@ def conditioning_index(matrix):
     return np.where(finite & (sigma[..., 0] > 0), ci, 0.0)
 
 
-def conditioning_index_of_gram(G):
+def conditioning_index_of_gram(G: ArrayLike) -> np.ndarray:
     """sigma_min / sigma_max of each (m x n, m <= n) matrix J from its Gram matrix G = J J^T:
     the square root of the ratio of G's extreme eigenvalues (a few times faster than the SVD
     on many small matrices); 0 where G is not finite or J is zero."""
@@ -51,7 +52,7 @@ def conditioning_index_of_gram(G):
     return np.where(finite & (w[..., -1] > 0), ci, 0.0)
 
 
-def conditioning_matrix(J_q, H, eliminate=(), keep=()):
+def conditioning_matrix(J_q: np.ndarray, H: np.ndarray, eliminate=(), keep=()) -> np.ndarray:
     """The matrix whose CI the method maximizes (batched over H's leading axes).
 
     Where H_a is singular the Schur complement does not exist; those entries
@@ -74,14 +75,14 @@ def conditioning_matrix(J_q, H, eliminate=(), keep=()):
     return out
 
 
-def ci_of(model, J_q, rows, f):
+def ci_of(model, J_q: np.ndarray, rows, f: ArrayLike) -> np.ndarray:
     """CI at one posture for coefficient vector(s) ``f`` (shape (p,) or (N, p))."""
     f = np.asarray(f, dtype=float)
     H = rows[0] + np.tensordot(f, rows[1:], axes=1)
     return conditioning_index(conditioning_matrix(J_q, H, model.eliminate, model.keep))
 
 
-def global_conditioning_index(ci):
+def global_conditioning_index(ci: ArrayLike) -> float:
     """GCI: the mean of the CI over the solved points of a task."""
     ci = np.asarray(ci, dtype=float)
     return float(np.mean(ci)) if ci.size else float("nan")

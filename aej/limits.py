@@ -16,11 +16,15 @@ the run stops before the point, naming the joint and the limit it rests on, and
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .rmc import newton_on_closure
+
+if TYPE_CHECKING:
+    from .model import Model
 
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
 OUTSIDE = "outside the joint limits"   # how the reason of a stop at the limits begins
@@ -38,14 +42,14 @@ class Outside(NamedTuple):
     bound: float
     side: str             # "lower" or "upper"
 
-    def describe(self, model) -> str:
+    def describe(self, model: Model) -> str:
         """'j4 = 0.31, above its upper limit 0.3' for messages."""
         word = "above" if self.side == "upper" else "below"
         return (f"{model.joints[self.joint]} = {self.value:.6g}, {word} its {self.side} limit "
                 f"{self.bound:g}")
 
 
-def outside(model, q) -> Outside | None:
+def outside(model: Model, q: ArrayLike) -> Outside | None:
     """The joint of ``q`` farthest outside its limits (by any amount), or None."""
     q = np.asarray(q, dtype=float)
     below = model.lower_limits - q
@@ -60,7 +64,7 @@ def outside(model, q) -> Outside | None:
                    "upper")
 
 
-def any_outside(model, q) -> np.ndarray:
+def any_outside(model: Model, q: ArrayLike) -> np.ndarray:
     """(N,) whether each posture of ``q`` (N, n) leaves a limit (the driver's check of the
     points of one call at once)."""
     q = np.asarray(q, dtype=float).reshape(-1, model.n)
@@ -80,12 +84,13 @@ class Bounded(NamedTuple):
         return self.residual <= closure_tolerance(self.q)
 
 
-def closure_tolerance(q) -> float:
+def closure_tolerance(q: ArrayLike) -> float:
     """|F| at which a posture meets the closure (rounding, for joints of the posture's size)."""
     return 1e-11 * (1.0 + float(np.max(np.abs(q))))
 
 
-def bounded_closure(model, target, q, steps=NEWTON_STEPS) -> Bounded:
+def bounded_closure(model: Model, target: ArrayLike, q: ArrayLike,
+                    steps: int = NEWTON_STEPS) -> Bounded:
     """``aej.rmc.newton_on_closure`` on every joint, within the limits, from ``q`` brought
     onto them; it stops at a hundredth of ``closure_tolerance``. The posture returned is
     inside the limits."""
@@ -103,7 +108,7 @@ def bounded_closure(model, target, q, steps=NEWTON_STEPS) -> Bounded:
     return Bounded(q, residual if np.isfinite(residual) else float("inf"), taken, held)
 
 
-def nearest_within_limits(model, target, tries, q_from) -> Bounded:
+def nearest_within_limits(model: Model, target: ArrayLike, tries, q_from: ArrayLike) -> Bounded:
     """Of the postures ``bounded_closure`` reaches from the starts ``tries`` (at least one),
     the one whose largest joint move from ``q_from`` is least; else the last attempt."""
     best = last = None
@@ -116,7 +121,7 @@ def nearest_within_limits(model, target, tries, q_from) -> Bounded:
     return best[1] if best is not None else last
 
 
-def sample_postures(model, count, seed) -> np.ndarray:
+def sample_postures(model: Model, count: int, seed: int) -> np.ndarray:
     """(count, n) postures drawn uniformly inside the limits, an unlimited joint from
     [-pi, pi]."""
     low, high = model.lower_limits.copy(), model.upper_limits.copy()
@@ -125,14 +130,14 @@ def sample_postures(model, count, seed) -> np.ndarray:
     return np.random.default_rng(seed).uniform(low, high, size=(count, model.n))
 
 
-def reach_starts(model, starts=REACH_STARTS, seed=REACH_SEED) -> list:
+def reach_starts(model: Model, starts: int = REACH_STARTS, seed: int = REACH_SEED) -> list:
     """The postures ``reachable`` starts from: the home posture, then ``starts`` seeded
     ``sample_postures``."""
     tries = [model.configurations["home"]] if "home" in model.configurations else []
     return tries + list(sample_postures(model, starts, seed))
 
 
-def closest_within_limits(model, target, tries) -> Bounded:
+def closest_within_limits(model: Model, target: ArrayLike, tries) -> Bounded:
     """The bounded Newton from each of ``tries`` in turn until one reaches ``target``: that
     one, else the attempt that came closest (the least |F|)."""
     best = None
@@ -145,13 +150,14 @@ def closest_within_limits(model, target, tries) -> Bounded:
     return best
 
 
-def reachable(model, target, starts=REACH_STARTS, seed=REACH_SEED) -> bool:
+def reachable(model: Model, target: ArrayLike, starts: int = REACH_STARTS,
+              seed: int = REACH_SEED) -> bool:
     """Whether some posture inside the limits meets F(target, q) = 0: the bounded Newton
     from each of ``reach_starts`` until one reaches it."""
     return closest_within_limits(model, target, reach_starts(model, starts, seed)).reached
 
 
-def held_description(model, bounded: Bounded) -> str:
+def held_description(model: Model, bounded: Bounded) -> str:
     """'j2 at its upper limit 1.2, j5 at its lower limit -2' for the joints a recovery held."""
     parts = []
     for i in bounded.held:
@@ -166,7 +172,8 @@ class LimitGuard:
     point outside the limits is solved again inside them (the module's rule), or the run
     stops before it with the reason."""
 
-    def __init__(self, model, method, q0=None, explain=True):
+    def __init__(self, model: Model, method, q0: ArrayLike | None = None,
+                 explain: bool = True) -> None:
         self.model = model
         self.explain = explain          # a stop's reason says whether the target is in reach
         self.method = method
@@ -174,7 +181,7 @@ class LimitGuard:
         self.points_held = 0
         self.first_held = None
 
-    def within(self, point, q_previous, target, k):
+    def within(self, point, q_previous: np.ndarray, target: np.ndarray, k: int) -> tuple:
         """(the point inside the limits, None) or (None, why it cannot be had), for a point
         whose posture is outside them."""
         model = self.model
@@ -199,7 +206,7 @@ class LimitGuard:
                        f"{', '.join(self.start_outside)}")
         return None, reason
 
-    def reach_clause(self, target) -> str:
+    def reach_clause(self, target: np.ndarray) -> str:
         """'; the target is out of reach inside the limits (...)', or that it is not, for the
         reason of a stop at ``target`` ('' where not asked to explain)."""
         if not self.explain:

@@ -26,18 +26,19 @@ from . import resources
 GROUPED = ("robots", "tasks")      # folders whose files belong to the folder above
 
 
-def project_of(path) -> Path:
+def project_of(path: str | os.PathLike) -> Path:
     """The project folder of a robot or task file at ``path`` (the module's rule)."""
     folder = Path(os.path.abspath(path)).parent
     return folder.parent if folder.name in GROUPED else folder
 
 
-def models_dir(robot_file) -> Path:
+def models_dir(robot_file: str | os.PathLike) -> Path:
     """Where ``aej-gen`` writes the model of ``robot_file``: its project's ``generated/``."""
     return project_of(robot_file) / "generated"
 
 
-def models_for(task_file=None, generated=None) -> list[Path]:
+def models_for(task_file: str | os.PathLike | None = None,
+               generated: str | os.PathLike | None = None) -> list[Path]:
     """The folders a robot name is looked for in, in order: ``generated`` alone where given;
     else the task file's project, the current folder's, and the shipped models."""
     if generated is not None:

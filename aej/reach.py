@@ -17,10 +17,15 @@ postures that reach two neighbours lie in different branches).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .limits import REACH_STARTS, bounded_closure, closest_within_limits, reach_starts
+
+if TYPE_CHECKING:
+    from .model import Model
 
 
 @dataclass
@@ -59,7 +64,7 @@ class Reach:
                 f"and the previous target's posture tried for each")
 
 
-def check_targets(model, targets, q_start=None) -> Reach:
+def check_targets(model: Model, targets: ArrayLike, q_start: ArrayLike | None = None) -> Reach:
     """``Reach`` of every target of ``targets`` (N, m): the module's rule, the continuation
     starting from ``q_start`` (default: the robot's home, else the middle of the limits)."""
     targets = np.asarray(targets, dtype=float)
@@ -79,7 +84,7 @@ def check_targets(model, targets, q_start=None) -> Reach:
     return Reach(reached, residual, postures)
 
 
-def ranges(points) -> list[list[int]]:
+def ranges(points: list[int]) -> list[list[int]]:
     """[[first, last], ...] of the runs of consecutive ``points``."""
     runs = []
     for k in points:

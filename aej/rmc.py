@@ -14,12 +14,18 @@ h_f(q) = e:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .conditioning import extended_jacobian
 from .errors import PointFailure
+
+if TYPE_CHECKING:
+    from .model import Model
 
 
 @dataclass
@@ -29,7 +35,8 @@ class Reached:
     iterations: int
 
 
-def step_within_limits(model, J_q, F, q, moving):
+def step_within_limits(model: Model, J_q: np.ndarray, F: np.ndarray, q: ArrayLike,
+                       moving) -> tuple[np.ndarray, bool]:
     """(q after the step, whether a joint was held): the least-norm step of the ``moving``
     joints with J_q dq = F (F(x, q + dq) ~ F - J_q dq, J_q = -dF/dq), where a joint inside
     its limits that the step would carry past one is held at it and the others take the
@@ -51,7 +58,8 @@ def step_within_limits(model, J_q, F, q, moving):
     return q, held
 
 
-def newton_on_closure(model, target, q, free, tolerance, max_iterations, within_limits=False):
+def newton_on_closure(model: Model, target: np.ndarray, q: np.ndarray, free, tolerance: float,
+                      max_iterations: int, within_limits: bool = False) -> tuple:
     """(q, |F|, whether a joint was held at a limit, steps taken): Newton's least-norm steps
     on the ``free`` joints for F(target, q) = 0 (``step_within_limits`` within the limits),
     each shortened by halving until |F| decreases (Armijo), so that a step from near a
@@ -82,7 +90,8 @@ def newton_on_closure(model, target, q, free, tolerance, max_iterations, within_
     return q, residual, held, steps
 
 
-def decreasing_step(model, target, q, stepped, residual, halvings=30):
+def decreasing_step(model: Model, target: np.ndarray, q: np.ndarray, stepped: np.ndarray,
+                    residual: float, halvings: int = 30) -> tuple | None:
     """(q + a (stepped - q), F there), a = 1, 1/2, 1/4, ...: the first with |F| <= (1 - 1e-4 a)
     |F(q)|, else None. The whole step is ``stepped`` itself, so that a joint it holds at a
     limit is at the limit to the bit."""
@@ -98,8 +107,9 @@ def decreasing_step(model, target, q, stepped, residual, halvings=30):
     return None
 
 
-def resolve(model, q, target, f, tolerance, max_iterations, x_guess=None, choose=None,
-            hold="velocity"):
+def resolve(model: Model, q: ArrayLike, target: ArrayLike, f: ArrayLike, tolerance: float,
+            max_iterations: int, x_guess: np.ndarray | None = None,
+            choose: Callable | None = None, hold: str = "velocity") -> Reached:
     """Newton/RMC iterations from posture ``q`` to ``target`` with coefficients ``f``.
 
     With ``choose(J_q, rows) -> f`` the coefficients are chosen again at every

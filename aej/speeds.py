@@ -11,10 +11,16 @@ the worst ratio of a speed to its limit. Without a pace the steps take equal tim
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from .model import Model
 
 
-def step_times(model, targets, pace) -> np.ndarray:
+def step_times(model: Model, targets: ArrayLike, pace: dict | None) -> np.ndarray:
     """(N - 1,) the time of each step between the ``targets`` at ``pace``; equal steps of
     one unit without a pace."""
     targets = np.asarray(targets, dtype=float)
@@ -28,7 +34,8 @@ def step_times(model, targets, pace) -> np.ndarray:
     return moves / pace["tip_speed"]
 
 
-def joint_speeds(model, q, targets, pace) -> dict | None:
+def joint_speeds(model: Model, q: ArrayLike, targets: np.ndarray,
+                 pace: dict | None) -> dict | None:
     """The summary's ``joint_speeds`` (None without a pace and without speed limits)."""
     limited = np.isfinite(model.max_speeds)
     if not pace and not limited.any():
@@ -59,7 +66,7 @@ def joint_speeds(model, q, targets, pace) -> dict | None:
     return record
 
 
-def describe(record) -> str | None:
+def describe(record: dict | None) -> str | None:
     """One line for the command's output, or None where there is nothing to say."""
     if not record or "worst" not in record:
         return None

@@ -18,10 +18,15 @@ limits hold along the spline too.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import SpecError
+
+if TYPE_CHECKING:
+    from .model import Model
 
 CHECK_SAMPLES = 8       # spline samples a step at which the limits are checked
 
@@ -62,7 +67,7 @@ def available() -> bool:
     return True
 
 
-def check_robot(model) -> None:
+def check_robot(model: Model) -> None:
     """Refuse, before any work, a timing that cannot be had: no toppra, or no speed limit."""
     if not available():
         raise SpecError("--timed needs the toppra library: pip install 'aej[timing]'")
@@ -72,7 +77,7 @@ def check_robot(model) -> None:
                         f"writes them from the URDF)")
 
 
-def timed_path(model, q) -> Timed:
+def timed_path(model: Model, q: ArrayLike) -> Timed:
     """``Timed`` of the postures ``q`` (N, n) along the module's spline within the limits."""
     import toppra
 
