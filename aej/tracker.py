@@ -29,7 +29,9 @@ answers exactly, at the cost of a lookup. ``memory`` steps are kept (the longest
 **Limits per step.** Where the joint limits are bounds (``solver.limits``, the default) a
 posture the method returns outside them is solved again inside them (``aej.limits``), or the
 step is refused. With ``dt`` (the tick, seconds) a step whose joint moves would pass a joint's
-``velocity_limits`` within ``dt`` is refused. A refused step raises ``aej.PointFailure`` with
+``velocity_limits`` within ``dt`` is solved again without a self-motion (plain RMC, the
+coefficients and the constraint levels held: the least joint motion the method allows),
+and refused where that too is too fast. A refused step raises ``aej.PointFailure`` with
 the reason and leaves the Tracker as it was: its posture, task position, coefficients and
 memory (a method's own counters may have moved).
 """
@@ -158,6 +160,7 @@ class Tracker:
         self.guard = (LimitGuard(self.model, self.method, q)
                       if self.settings.limits == "bounds" else None)
         self.repeated = 0          # steps answered from the memory
+        self.slowed = 0            # steps solved again without a self-motion, for the speeds
 
     def step(self, target: ArrayLike) -> np.ndarray:
         """The joints (n,) that reach ``target`` (m,) from the current posture.
@@ -186,7 +189,7 @@ class Tracker:
             point = self._repeated(key, target)
             if point is None:
                 point = self._solved(target)
-            self._check_speed(point.q)
+            point = self._within_speed(point, target)
         except PointFailure:
             if hasattr(self.method, "lock"):
                 self.method.lock = lock_before
@@ -314,18 +317,39 @@ class Tracker:
             point = moved
         return point
 
-    def _check_speed(self, q):
-        """Refuse a step whose joint moves pass a velocity limit within ``dt``."""
+    def _within_speed(self, point, target):
+        """``point``, where its joint moves keep within the velocity limits over ``dt``; else,
+        for a method with constraint rows, the step solved again without a self-motion (plain
+        RMC with the coefficients held and the constraints at their levels: the least motion
+        the method allows), where that keeps within them; else the step is refused."""
+        too_fast = self._too_fast(point.q)
+        if too_fast is None:
+            return point
+        if getattr(self.method, "uses_coefficients", False):
+            try:
+                with np.errstate(all="ignore"):
+                    held = self.method.resolve_point(self.q, self.x, target, self.f)
+            except PointFailure:
+                held = None
+            if (held is not None and self._too_fast(held.q) is None
+                    and not (self.guard is not None and any_outside(self.model, held.q)[0])):
+                self.method.moved(self.k, held)
+                self.slowed += 1
+                return held
+        raise PointFailure(too_fast, self.q, 0)
+
+    def _too_fast(self, q):
+        """Why moving to ``q`` within ``dt`` passes a velocity limit, or None."""
         if self.dt is None:
-            return
+            return None
         limits = self.model.max_speeds
         speeds = np.abs(q - self.q) / self.dt
         over = np.flatnonzero(speeds > limits)
-        if over.size:
-            j = int(over[np.argmax(speeds[over] / limits[over])])
-            raise PointFailure(f"too fast for one tick of {self.dt:g} s: "
-                               f"{self.model.joints[j]} would move at {speeds[j]:.4g} per "
-                               f"second, above its velocity limit {limits[j]:g}", self.q, 0)
+        if not over.size:
+            return None
+        j = int(over[np.argmax(speeds[over] / limits[over])])
+        return (f"too fast for one tick of {self.dt:g} s: {self.model.joints[j]} would move at "
+                f"{speeds[j]:.4g} per second, above its velocity limit {limits[j]:g}")
 
 
 def _load(robot):

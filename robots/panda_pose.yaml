@@ -44,6 +44,8 @@ limits:
   q5: [-2.8973, 2.8973]
   q6: [-0.0175, 3.7525]
   q7: [-2.8973, 2.8973]
+velocity_limits: {q1: 2.175, q2: 2.175, q3: 2.175, q4: 2.175, q5: 2.61, q6: 2.61, q7: 2.61}   # rad/s: the URDF's <limit velocity>
+acceleration_limits: {q1: 15, q2: 7.5, q3: 10, q4: 12.5, q5: 15, q6: 20, q7: 20}   # rad/s^2: Franka's datasheet
 configurations:
   home: {q1: -0.579476083, q2: 0.7959266904, q3: 0.06890440045, q4: -2.3213, q5: 0.09567244208, q6: 0.925, q7: -0.4834782218}
   singular: {q1: 0.0, q2: 0.0, q3: 0.0, q4: 0.0, q5: 0.0, q6: 2.4533237880605, q7: 0.0}   # position Jacobian of rank 2 (found numerically)

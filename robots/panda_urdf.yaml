@@ -36,6 +36,8 @@ coefficients:
   f4_3: {range: [-2, 2], step: 0.5, fixed: 0}   # on panda_joint4
 conditioning:
   eliminate: [panda_joint1, panda_joint5, panda_joint6, panda_joint7]
+velocity_limits: {panda_joint1: 2.175, panda_joint2: 2.175, panda_joint3: 2.175, panda_joint4: 2.175, panda_joint5: 2.61, panda_joint6: 2.61, panda_joint7: 2.61}   # rad/s: the URDF's <limit velocity>
+acceleration_limits: {panda_joint1: 15, panda_joint2: 7.5, panda_joint3: 10, panda_joint4: 12.5, panda_joint5: 15, panda_joint6: 20, panda_joint7: 20}   # rad/s^2: Franka's datasheet
 configurations:
   home: {panda_joint1: -0.4318831158, panda_joint2: -0.7764480756, panda_joint3: -0.007123950931, panda_joint4: -2.3213, panda_joint5: 0.01922326864, panda_joint6: 0.925, panda_joint7: 0.4838203389}
   singular: {panda_joint1: 0.0, panda_joint2: 0.0, panda_joint3: 0.0, panda_joint4: 0.0, panda_joint5: 0.0, panda_joint6: 2.4533237880605, panda_joint7: 0.0}   # position Jacobian of rank 2 (found numerically)

@@ -13,7 +13,8 @@ EXAMPLES = {
     "arm_from_urdf.py": ["adaptive  40/40 points", "outside their limits at 0 points"],
     "custom_method.py": ["damped-example  40/40 points"],
     "c_export.py": ["points solved in C"],
-    "control_loop.py": ["ticks of 1 ms: step median", "last lap against the one before"],
+    "control_loop.py": ["ticks of 25 ms: step median", "last lap against the one before",
+                        "joint speeds up to"],
 }
 
 

@@ -117,3 +117,21 @@ def test_bad_tracker_input_is_refused_in_one_line(arm):
         aej.Tracker(arm, q0=[0.0, 1.0])
     with pytest.raises(SpecError, match="dt"):
         aej.Tracker(arm, dt=-1.0)
+
+
+def test_a_step_too_fast_for_the_joints_gives_up_its_self_motion():
+    """The Panda (Franka's velocity limits in its robot file), a 4 cm figure-eight a second at
+    1 kHz: adaptive's self-motion would pass the limits; those steps are solved again without
+    it, and every step keeps every joint within its limit (checked from the joints here)."""
+    robot = aej.load_robot("panda_position")
+    home = robot.configurations["home"]
+    tip = robot.task_position(home)
+    tracker = aej.Tracker(robot, q0=home, method="adaptive", dt=0.001)
+    phase = 2 * np.pi * np.arange(300) / 1000
+    targets = tip + 0.04 * np.c_[np.sin(phase), 0.5 * np.sin(2 * phase), 0 * phase]
+    joints = _tracked(tracker, targets)
+    assert tracker.slowed > 0
+    speeds = np.abs(np.diff(np.vstack([home, joints]), axis=0)) / 0.001
+    assert np.all(speeds <= robot.max_speeds)
+    for target, q in zip(targets, joints):
+        assert np.linalg.norm(robot.closure(target, q)) <= 1e-9
