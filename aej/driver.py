@@ -151,24 +151,14 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
                 first = k
                 outside = any_outside(model, [p.q for p in points]) if guard else ()
                 for j, point in enumerate(points):
-                    residual = point.residual
-                    if residual is None:
-                        residual = float(np.linalg.norm(model.closure(targets[k], point.q)))
-                    # A finite |F(target, q)| computed from q implies a finite q.
-                    if not (math.isfinite(residual) and math.isfinite(point.ci)):
-                        result.failure = _failure(model, k, targets[k],
-                                                  "a non-finite value was produced", point.q, x,
-                                                  point.f, point.iterations)
+                    try:
+                        point, residual, moved = kept_point(
+                            model, method, guard, point, guard is not None and outside[j], q, f,
+                            targets[k], k)
+                    except Rejected as rejected:
+                        result.failure = _failure(model, k, targets[k], rejected.reason,
+                                                  rejected.q, x, rejected.f, rejected.iterations)
                         break
-                    moved = guard is not None and outside[j]
-                    if moved:
-                        point, why = guard.within(point, q, targets[k], k)
-                        if point is None:
-                            result.failure = _failure(model, k, targets[k], why, q, x, f,
-                                                      points[j].iterations)
-                            break
-                        residual = point.residual
-                        method.moved(k, point)
                     q, x, f = point.q, point.x, point.f
                     result.append(q, f, point.ci, point.iterations, residual)
                     k += 1
@@ -194,6 +184,37 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
             result.failure = {"point": result.solved, "reason": reason, "target": None}
     result.elapsed_s = time.perf_counter() - start
     return result
+
+
+class Rejected(PointFailure):
+    """A point a method returned that the driver's checks refuse (``kept_point``), with the
+    posture and coefficients its failure reports."""
+
+    def __init__(self, reason, q, f, iterations):
+        super().__init__(reason, q, iterations)
+        self.f = f
+
+
+def kept_point(model, method, guard, point, outside, q, f, target, k):
+    """(the point kept, its |F(target, q)|, whether it was moved inside the limits) of a
+    point ``method`` returned from the posture ``q`` (coefficients ``f``) as point ``k``:
+    |F| computed where the method gave none; a non-finite value refused; a point
+    ``outside`` the limits (where ``guard`` holds them as bounds) solved again inside them
+    (``LimitGuard.within``), the method told (``Method.moved``), or refused. Raises
+    ``Rejected``. The driver's check of every point, and a Tracker's of every step."""
+    residual = point.residual
+    if residual is None:
+        residual = float(np.linalg.norm(model.closure(target, point.q)))
+    # A finite |F(target, q)| computed from q implies a finite q.
+    if not (math.isfinite(residual) and math.isfinite(point.ci)):
+        raise Rejected("a non-finite value was produced", point.q, point.f, point.iterations)
+    if not outside:
+        return point, residual, False
+    moved, why = guard.within(point, q, target, k)
+    if moved is None:
+        raise Rejected(why, q, f, point.iterations)
+    method.moved(k, moved)
+    return moved, moved.residual, True
 
 
 def start_singularity(model, q, target, limit=1e-12):

@@ -35,8 +35,8 @@ def _wide_ci(J):
     """sigma_min / sigma_max of each (m x n, m <= n) matrix of a batch (from J J^T); 0 where
     not finite."""
     finite = np.all(np.isfinite(J), axis=(-2, -1))
-    J = np.where(finite[..., None, None], J, 0.0)
-    return np.where(finite, conditioning_index_of_gram(J @ np.swapaxes(J, -1, -2)), 0.0)
+    J = np.where(finite[..., None, None], J, 0.0)     # a zero matrix: CI 0
+    return conditioning_index_of_gram(J @ np.swapaxes(J, -1, -2))
 
 
 class Model:

@@ -29,11 +29,11 @@ if TYPE_CHECKING:
     from .model import Model
 
 CHECK_SAMPLES = 8       # spline samples a step at which the limits are checked
+SETTLE = 1e-9           # a relative tolerance on the limits at the samples (rounding)
 
 
 class TimingError(Exception):
     """No timing within the limits could be had along the path (the reason)."""
-SETTLE = 1e-9           # a relative tolerance on the limits at the samples (rounding)
 
 
 @dataclass

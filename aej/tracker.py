@@ -44,6 +44,8 @@ from collections import OrderedDict
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .api import load_robot, start_posture
+from .driver import kept_point
 from .errors import PointFailure, SpecError
 from .limits import LimitGuard, any_outside
 from .methods import make_method
@@ -88,7 +90,7 @@ class Tracker:
         q0: the start posture (default: the task's, else the robot's ``home``).
         method: a method's name (default: the task's first, else ``adaptive``).
         dt: the tick in seconds: a step that would move a joint faster than its velocity
-            limit is refused (default: none).
+            limit is solved again without a self-motion, else refused (default: none).
         period: the targets' period in steps, where it is known (default: found in the
             targets, the module's rule).
         memory: recent steps kept for cyclicity online, the longest period found (0: none).
@@ -106,8 +108,8 @@ class Tracker:
         if isinstance(task_or_robot, Task):
             task = task_or_robot.with_settings(**settings) if settings else task_or_robot
         else:
-            robot = task_or_robot if isinstance(task_or_robot, Model) else str(task_or_robot)
-            model = robot if isinstance(robot, Model) else _load(robot)
+            model = (task_or_robot if isinstance(task_or_robot, Model)
+                     else load_robot(task_or_robot))
             task = Task(model, targets=np.zeros((1, model.m)), solver=settings or None,
                         name="tracker")
         self.model = model = task.model()
@@ -127,7 +129,6 @@ class Tracker:
         self.settings = task.settings
         if q0 is None:
             if isinstance(task_or_robot, Task):
-                from .api import start_posture
                 q0 = start_posture(task).q
             else:
                 q0 = model.configurations.get("home")
@@ -194,7 +195,7 @@ class Tracker:
             if hasattr(self.method, "lock"):
                 self.method.lock = lock_before
             raise
-        self._keep(key, target, point, gap)
+        self._keep(key, target, point)
         self.q, self.x, self.f = point.q, point.x, point.f
         self.k += 1
         return np.array(self.q)
@@ -203,12 +204,10 @@ class Tracker:
         """P where this step's target is that of P steps before (within the memory), or
         None."""
         earlier = self._last_seen.get(key)
-        if earlier is None or not 0 < self.k - earlier <= self.memory:
+        if earlier is None or not 0 < self.k - earlier:
             return None
-        seen = self._ring_target[earlier % self.memory]
-        if np.max(np.abs(seen - target)) > TARGET_TOLERANCE:
-            return None
-        return self.k - earlier
+        gap = self.k - earlier
+        return gap if self._repeats(gap, target) else None
 
     def _follow_period(self, gap, target):
         """Give the method a period lock where the targets repeat (the module's rule), or
@@ -257,7 +256,7 @@ class Tracker:
             lock.join_within = float(np.max(np.abs(np.diff(q, axis=0)), initial=0.0))
         return lock
 
-    def _keep(self, key, target, point, gap):
+    def _keep(self, key, target, point):
         """Remember this step: its target, answer, and the posture it started from."""
         if not self.memory:
             return
@@ -304,18 +303,10 @@ class Tracker:
             except np.linalg.LinAlgError as exc:
                 raise PointFailure(f"linear algebra: {exc}", self.q, 0) from None
         point = points[0]
-        residual = point.residual
-        if residual is None:
-            residual = float(np.linalg.norm(model.closure(target, point.q)))
-        if not (np.isfinite(residual) and np.isfinite(point.ci)):
-            raise PointFailure("a non-finite value was produced", point.q, point.iterations)
-        if self.guard is not None and any_outside(model, point.q)[0]:
-            moved, why = self.guard.within(point, self.q, target, k)
-            if moved is None:
-                raise PointFailure(why, self.q, point.iterations)
-            self.method.moved(k, moved)
-            point = moved
-        return point
+        outside = self.guard is not None and bool(any_outside(model, point.q)[0])
+        # The driver's own checks of a point (a Rejected is a PointFailure).
+        return kept_point(model, self.method, self.guard, point, outside, self.q, self.f,
+                          target, k)[0]
 
     def _within_speed(self, point, target):
         """``point``, where its joint moves keep within the velocity limits over ``dt``; else,
@@ -351,7 +342,3 @@ class Tracker:
         return (f"too fast for one tick of {self.dt:g} s: {self.model.joints[j]} would move at "
                 f"{speeds[j]:.4g} per second, above its velocity limit {limits[j]:g}")
 
-
-def _load(robot):
-    from .api import load_robot
-    return load_robot(robot)

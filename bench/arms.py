@@ -102,6 +102,7 @@ ADAPTIVE = {}    # --adaptive: solver.adaptive settings for the experiment (defa
 #   tilt: pose tasks only, the tool tilted about the base's y axis by 30 sin(2 pi s) degrees
 #     at the home position, three laps in 301 points (one lap of 100 repeated: period 100).
 PATHS = ("circle", "vertical", "line", "tilt")
+LAP_POINTS = {"circle": PER_LAP, "vertical": 100, "tilt": 100, "line": 200}   # points a lap
 
 
 def reach(model, samples=4096, seed=0):
@@ -176,9 +177,10 @@ def urdf_outside(urdf, model, q):
     return int(bad.sum())
 
 
-def lap_drift(result, period):
-    """The largest joint difference at equal targets between the last lap and the one before."""
-    q = result.joints
+def lap_drift(q, path_kind):
+    """The largest joint difference at equal targets between the last lap of the joints ``q``
+    and the one before (None where there are not two laps)."""
+    period = LAP_POINTS[path_kind]
     if len(q) < 2 * period:
         return None
     return float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
@@ -218,8 +220,7 @@ def run(arms, methods, work, kinds=("position", "pose"), path_kind="circle"):
                 limits = urdf_outside(folder / urdf, model, result.joints)
                 cyclic = s["cyclicity"] or {}
                 last = cyclic.get("last_period", float("nan"))
-                lap = lap_drift(result, {"circle": PER_LAP, "vertical": 100, "tilt": 100,
-                                         "line": 200}[path_kind])
+                lap = lap_drift(result.joints, path_kind)
                 rows.append((name, task_kind, method, s, model.n))
                 print(f"{name:12} {task_kind:8} {method:10} "
                       f"{result.solved:>5}/{s['points']:<5} "
@@ -244,9 +245,8 @@ def peer_row(folder, urdf, base, tip, model, task, name, task_kind, path_kind):
     q, us = peer.follow(targets, model.configurations["home"])
     ci = np.array([float(model.task_ci(model.task_position(p, t), p))
                    for p, t in zip(q, targets)])
-    period = {"circle": PER_LAP, "vertical": 100, "tilt": 100, "line": 200}[path_kind]
-    lap = (float(np.max(np.abs(q[-period:] - q[-2 * period:-period])))
-           if len(q) >= 2 * period else float("nan"))
+    lap = lap_drift(q, path_kind)
+    lap = float("nan") if lap is None else lap
     limits = urdf_outside(folder / urdf, model, q)
     summary = {"task_gci": float(ci.mean()) if len(q) else None,
                "task_ci_min": float(ci.min()) if len(q) else None, "limit_violations": None,
