@@ -27,7 +27,6 @@ from .driver import MAX_MEMORY_BYTES, follow, memory_estimate
 from .errors import SpecError
 from .methods import make_method, method_class
 from .kernels import compile as kernel_compile
-from .kernels.compile import STATS as compile_stats
 from .metrics import summarize, task_ci_of_run
 from .model import Model, load_model
 from .result import Result
@@ -166,13 +165,15 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     among its methods."""
     model = task.model()
     start = start or start_posture(task, targets=path.targets)
-    before, started = dict(compile_stats), time.perf_counter()
-    claimed = len(kernel_compile.CLAIMED)
+    builds_of = kernel_compile.BUILDS
+    before, started = builds_of.statistics(), time.perf_counter()
+    mark = builds_of.mark()
     solver = make_method(name, model, task.settings)
-    builds = kernel_compile.CLAIMED[claimed:]
+    builds = builds_of.since(mark)
+    after = builds_of.statistics()
     setup = {"setup_s": time.perf_counter() - started,
-             "kernels_built": compile_stats["built"] - before["built"],
-             "kernels_cached": compile_stats["cached"] - before["cached"]}
+             "kernels_built": after["built"] - before["built"],
+             "kernels_cached": after["cached"] - before["cached"]}
     if progress is not None and hasattr(progress, "setup"):
         progress.setup(setup, builds)
     solver.start_is_free = start.search is not None
@@ -181,7 +182,7 @@ def solve_checked(task: Task, name, path, start: Start | None = None,
     # The kernels built for this run, apart from the points' time: the compiler's seconds
     # of those built by the run's end (each kernel's own), and how many were still building
     # (their points ran interpreted, same results).
-    builds = kernel_compile.CLAIMED[claimed:]         # with those started by the points
+    builds = builds_of.since(mark)                    # with those started by the points
     setup["kernels_built"] = len(builds)
     setup["compile_s"] = kernel_compile.compile_seconds(builds)
     setup["kernels_building"] = sum(not b.done() for b in builds)

@@ -298,6 +298,7 @@ def main(argv=None):
         return signals.exit_code()
     finally:
         kernel_compile.stop_builds()        # after an error or an interrupt: none left running
+        kernel_compile.optimize_none_later()
 
 
 if __name__ == "__main__":

@@ -134,14 +134,14 @@ def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=N
     summaries, results, interrupted, written, pending = [], [], False, {}, {}
     for name in methods:
         progress = Progress(f"{task.name} {name}", len(path.targets), quiet)
-        kernel_compile.ON_BUILD = progress.building
+        kernel_compile.BUILDS.on_start = progress.building
         try:
             result = solve_checked(task, name, path, start, progress)
         except KeyboardInterrupt:   # before the first point (building kernels, say)
             interrupted = True
             break
         finally:
-            kernel_compile.ON_BUILD = None
+            kernel_compile.BUILDS.on_start = None
         progress.close(result)
         summary = result.summary
         run_dir = out_dir / name
@@ -341,42 +341,33 @@ def _prebuild(task, model, methods, quiet):
     functions = [fn for name in methods
                  for fn in method_class(name).kernel_functions(model, task.settings)]
     if not quiet:
-        kernel_compile.ON_BUILD = lambda name, level, upgrade: print(
+        kernel_compile.BUILDS.on_start = lambda name, level, upgrade: print(
             f"{task.name}: {_build_line(name, level, upgrade)}", file=sys.stderr)
     try:
         kernel_compile.prebuild(functions, task.settings.compile, task.settings.compile_wait)
     finally:
-        kernel_compile.ON_BUILD = None
+        kernel_compile.BUILDS.on_start = None
 
 
 def finish_builds(quiet):
-    """The kernel builds still running once every run is written finish before aej-run
-    exits, so that the next run starts compiled; an interrupt stops them (the runs are
-    written: a later run builds them)."""
-    left = kernel_compile.pending()
-    if not left:
-        return
-    if not quiet:
-        print(f"aej-run: every run is written; finishing {len(left)} kernel build(s) for later "
-              f"runs ({', '.join(b.name for b in left)}; Ctrl-C skips them)", file=sys.stderr)
-    started = time.perf_counter()
-    try:
-        kernel_compile.wait_all(left)
-    except KeyboardInterrupt:
-        print("aej-run: kernel builds stopped; a later run builds them", file=sys.stderr)
-        return
-    if not quiet:
-        print(f"aej-run: kernels built and cached in {time.perf_counter() - started:.1f} s more",
+    """Once every run is written: the kernel builds still running are stopped, and the
+    optimized builds of the kernels that ran below that level go to a background process
+    (``aej.kernels.background``), so that this command exits now and the next run starts
+    with optimized kernels."""
+    handed = kernel_compile.optimize_later()
+    if handed is not None and not quiet:
+        print(f"aej-run: every run is written; {len(handed.names)} optimized kernel(s) build "
+              f"in the background for later runs ({', '.join(handed.names)})",
               file=sys.stderr)
 
 
 def run_task_quietly(task_path, methods, out_dir, figures, generated, reach=False,
                       timed=False):
     """A task as one Dask job: outputs written by the worker, the table returned (the
-    worker's kernel builds finished first)."""
+    worker's optimized builds handed to a background process)."""
     outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated,
                        reach=reach, timed=timed)
-    kernel_compile.wait_all(kernel_compile.pending())
+    kernel_compile.optimize_later()
     return outcome
 
 

@@ -39,10 +39,12 @@ def root():
 @pytest.fixture
 def compiled(monkeypatch):
     """Let this test build native kernels (into the session's temporary cache), at -O0 only:
-    the same IEEE arithmetic as the package's -Og (no fast-math either way), in less time."""
+    the same IEEE arithmetic as the package's -Og (no fast-math either way), in less time;
+    nothing is handed to a background build at exit."""
     from aej.kernels import compile as kernel_compile
 
     monkeypatch.setenv("AEJ_COMPILE", "1")
+    monkeypatch.setattr(kernel_compile, "OPTIMIZE_AT_EXIT", False)
     monkeypatch.setattr(kernel_compile, "OPTIMIZED", "-O0")
     monkeypatch.setattr(kernel_compile, "QUICK", "-O0")
 

@@ -214,20 +214,21 @@ def test_kernels_built_side_by_side_are_counted_for_the_run_that_loads_them(comp
     monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
     x = ca.SX.sym("x", 3)
     functions = [ca.Function(f"side_by_side_{k}", [x], [ca.sin(x) * (k + 1)]) for k in range(3)]
-    before = dict(kernel_compile.STATS)
+    stats = kernel_compile.BUILDS.statistics
+    before = stats()
     kernel_compile.prebuild(functions)
-    assert kernel_compile.STATS == before             # counted where they are loaded
+    assert stats() == before                          # counted where they are loaded
     assert not kernel_compile.pending()               # prebuild waits by default
     loaded = [kernel_compile.compile_function(fn) for fn in functions]
     assert all(compiled for _, compiled in loaded)
-    assert kernel_compile.STATS["built"] - before["built"] == 3
-    assert kernel_compile.STATS["cached"] == before["cached"]
-    assert kernel_compile.STATS["build_s"] > before["build_s"]
+    assert stats()["built"] - before["built"] == 3
+    assert stats()["cached"] == before["cached"]
+    assert stats()["build_s"] > before["build_s"]
     for (native, _), fn in zip(loaded, functions):
         np.testing.assert_allclose(np.array(native([0.1, 0.2, 0.3])).ravel(),
                                    np.array(fn([0.1, 0.2, 0.3])).ravel(), rtol=1e-15)
     kernel_compile.compile_function(functions[0])
-    assert kernel_compile.STATS["cached"] == before["cached"] + 1
+    assert stats()["cached"] == before["cached"] + 1
 
 
 def test_a_second_run_into_the_same_folder_leaves_only_its_own_methods(tmp_path):

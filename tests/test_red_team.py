@@ -128,8 +128,8 @@ def test_a_cached_kernel_is_found_without_writing_its_c(model, private_cache, mo
     assert _compile_small(model)[1]
     before = sorted(private_cache.glob("*.so"))
     generated = []
-    original = kernel_compile._generate
-    monkeypatch.setattr(kernel_compile, "_generate",
+    original = kernel_compile.c_source
+    monkeypatch.setattr(kernel_compile, "c_source",
                         lambda fn: generated.append(fn.name()) or original(fn))
     function, compiled = _compile_small(model)
     assert compiled and generated == [] and sorted(private_cache.glob("*.so")) == before
@@ -170,7 +170,7 @@ def _zombie(pid):
 
 
 def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypatch):
-    from aej.kernels import compile as kernels_compile
+    from aej.kernels import builds as kernel_builds
 
     pidfile = tmp_path / "child.pid"
     slow = tmp_path / "cc"           # a compiler driver whose own child runs on (as cc1 does)
@@ -178,7 +178,7 @@ def test_a_compiler_past_its_time_is_killed_with_its_children(tmp_path, monkeypa
     slow.chmod(0o755)
     started = time.monotonic()
     with pytest.raises(subprocess.TimeoutExpired):
-        kernels_compile._run_compiler([str(slow)], timeout=1)
+        kernel_builds.run_compiler([str(slow)], timeout=1)
     assert time.monotonic() - started < 30
     child = int(pidfile.read_text())
     for _ in range(50):

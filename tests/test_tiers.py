@@ -1,4 +1,7 @@
-"""A kernel's libraries by level: the quick one first, the optimized one once paid for."""
+"""A kernel's libraries by level: the quick one first, the optimized one once paid for, or
+built in the background once the command has its answer."""
+
+import os
 
 import numpy as np
 import pytest
@@ -6,7 +9,7 @@ from conftest import paper_task
 
 import aej
 from aej.kernels import compile as kernel_compile
-from aej.kernels import rent
+from aej.kernels import background
 from aej.kernels.bundle import PointKernels
 from aej.methods.fixed import fixed_point
 
@@ -17,6 +20,8 @@ def two_levels(compiled, tmp_path, monkeypatch):
     monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(kernel_compile, "OPTIMIZED", "-O1")
     monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 0.0)     # small kernels tier too
+    monkeypatch.setattr(kernel_compile, "_BELOW", {})            # this test's kernels only
+    monkeypatch.setattr(kernel_compile, "_SLOW_S", {})
 
 
 def _case(model):
@@ -41,7 +46,7 @@ def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it
     expected = reference.run(reference.chunk, q0, f, x, targets)
     monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
     said = []
-    monkeypatch.setattr(kernel_compile, "ON_BUILD", lambda *told: said.append(told))
+    monkeypatch.setattr(kernel_compile.BUILDS, "on_start", lambda *told: said.append(told))
     kernels = PointKernels(point, 16)
     assert not kernels.compiled                      # interpreted: the quick build runs
     kernel_compile.wait_all(kernel_compile.pending())
@@ -49,15 +54,15 @@ def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it
         out = kernels.run(kernels.chunk, q0, f, x, targets)
         for name in expected:
             np.testing.assert_array_equal(out[name], expected[name])
-    swap = kernels.chunk.upgrade
-    assert kernels.compiled and swap.tiers.level == "-O0"
-    assert swap.tiers.build is None and not _library(point, "-O1").exists()
+    rebinder = kernels.chunk.upgrade
+    assert kernels.compiled and rebinder.upgrade.level == "-O0"
+    assert rebinder.upgrade.build is None and not _library(point, "-O1").exists()
     monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 0.0)   # paid at once
     kernels.run(kernels.chunk, q0, f, x, targets)
-    assert swap.tiers.build.level == "-O1"
-    swap.tiers.build.wait()
+    assert rebinder.upgrade.build.level == "-O1"
+    rebinder.upgrade.build.wait()
     out = kernels.run(kernels.chunk, q0, f, x, targets)
-    assert swap.tiers.level == "-O1" and kernels.chunk.upgrade is None
+    assert rebinder.upgrade.level == "-O1" and kernels.chunk.upgrade is None
     assert said == [(point.name(), "-O0", False), (point.name(), "-O1", True)]   # the upgrade
     assert kernels.single.upgrade is None            # every kernel of the function moved
     for name in expected:
@@ -77,47 +82,59 @@ def test_a_cached_quick_library_is_loaded_and_no_build_starts_before_it_is_paid_
         model, two_levels):
     point, targets, q0, x = _case(model)
     kernel_compile.prebuild([point], wait=False)
-    assert kernel_compile._BUILDS[_library(point, "-O0")].level == "-O0"
+    assert kernel_compile.BUILDS.by_library[_library(point, "-O0")].level == "-O0"
     kernel_compile.wait_all(kernel_compile.pending())
     PointKernels(point, 16).compiled              # takes the built library
     kernels = PointKernels(point, 16)
-    tiers = kernels.chunk.upgrade.tiers
-    assert kernels.compiled and tiers.level == "-O0"
+    upgrade = kernels.chunk.upgrade.upgrade
+    assert kernels.compiled and upgrade.level == "-O0"
     kernels.run(kernels.chunk, q0, model.fixed_coefficients(), x, targets)
-    assert tiers.build is None
-    before = len(kernel_compile._BUILDS)
+    assert upgrade.build is None
+    before = len(kernel_compile.BUILDS.by_library)
     kernel_compile.prebuild([point], wait=False)    # a quick library is enough: nothing built
-    assert len(kernel_compile._BUILDS) == before
+    assert len(kernel_compile.BUILDS.by_library) == before
 
 
-def test_the_calls_paid_for_are_kept_for_later_runs(model, two_levels, monkeypatch):
-    """A run's calls below the optimized level are recorded beside its library at exit; a
-    later run goes on from them (here they pay for the build at its first call), and a record
-    that is not a plain number counts as none."""
+def test_what_ran_below_the_optimized_level_is_built_optimized_in_the_background(
+        model, two_levels, monkeypatch):
+    """Once a command has its answer, the optimized builds of the kernels that ran at the
+    quick level (and of those still building) go to a process of their own: it builds them
+    into the cache, each with its digest, removes its folder and markers, and a later run's
+    kernel loads the optimized library at once, with the same results bit for bit. A library
+    the cache holds, or one another background build is making, is not handed over."""
     point, targets, q0, x = _case(model)
+    other = fixed_point(model, 1e-9, "position")
     f = model.fixed_coefficients()
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
     kernels = PointKernels(point, 16)
     kernel_compile.wait_all(kernel_compile.pending())
-    for _ in range(3):
-        kernels.run(kernels.chunk, q0, f, x, targets)
-    optimized = _library(point, "-O1")
-    paid = rent.paid(optimized)
-    assert paid > 0
-    rent.write_all()                                # what the run leaves at exit
-    monkeypatch.setattr(rent, "_PAID", {})          # a later run
-    monkeypatch.setattr(rent, "_READ", {})
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION",
-                        paid / point.n_instructions())
+    quick = kernels.run(kernels.chunk, q0, f, x, targets)
+    assert kernels.chunk.upgrade.upgrade.level == "-O0"
+    PointKernels(other, 16)                            # still building at the end
+    assert kernel_compile.pending()
+    handed = kernel_compile.optimize_later()
+    assert not kernel_compile.pending()                # this process's builds stopped
+    assert handed.names == [point.name(), other.name()]          # the larger first
+    assert handed.process.wait(timeout=240) == 0
+    cache = _library(point, "-O1").parent
+    for function in (point, other):
+        library = _library(function, "-O1")
+        assert kernel_compile.checked_bytes(library) is not None
+        assert not background.marker(library).exists()
+    assert not list(cache.glob(".background-*"))
     later = PointKernels(point, 16)
-    assert rent.paid(optimized) == paid
-    later.run(later.chunk, q0, f, x, targets)
-    assert later.chunk.upgrade.tiers.build.level == "-O1"
-    later.chunk.upgrade.tiers.build.wait()
-    record = rent.record(optimized)
-    for text in ("nan\n", "-1\n", "1e999\n", "__import__('os')\n", "\xff", "1" * 100):
-        record.write_bytes(text.encode("latin-1"))
-        assert rent.read(optimized) == 0.0
+    assert later.compiled and later.chunk.upgrade is None
+    out = later.run(later.chunk, q0, f, x, targets)
+    for name in quick:
+        np.testing.assert_array_equal(out[name], quick[name])
+    assert kernel_compile.optimize_later() is None      # nothing below the level now
+    third = fixed_point(model, 1e-8, "position")
+    library = _library(third, "-O1")
+    background.marker(library).write_text(f"{os.getpid()}")   # a live builder's marker
+    assert background.hand_over([(third, library, "-O1")]) is None
+    background.marker(library).write_text("999999999")        # a dead one's: handed over
+    handed = background.hand_over([(third, library, "-O1")])
+    assert handed is not None and handed.process.wait(timeout=240) == 0
 
 
 def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_pay(
@@ -140,7 +157,7 @@ def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_p
     for a, b in zip(native(q0, f, x, targets[0]), optimized(q0, f, x, targets[0])):
         np.testing.assert_array_equal(np.array(a), np.array(b))
     kernel_compile.charge(point, 5.0)                  # built: nothing more is counted
-    assert rent.paid(_library(point, "-O1")) == pytest.approx(1.1)
+    assert kernel_compile._SLOW_S[_library(point, "-O1")] == pytest.approx(1.1)
 
 
 def test_kernels_whose_optimized_builds_are_short_are_built_optimized_at_once(
@@ -150,12 +167,12 @@ def test_kernels_whose_optimized_builds_are_short_are_built_optimized_at_once(
     at once, one that is expected to take longer at the quick one."""
     point, targets, q0, x = _case(model)
     small = fixed_point(model, 1e-9, "position")      # another function of the same size
-    assert kernel_compile.price(point) < 1.0
+    assert kernel_compile.expected_build_s(point) < 1.0
     monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 1.0)
     kernel_compile.prebuild([point], wait=False)
     kernel_compile.wait_all(kernel_compile.pending())
     assert _library(point, "-O1").exists() and not _library(point, "-O0").exists()
-    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", kernel_compile.price(small) / 2)
+    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", kernel_compile.expected_build_s(small) / 2)
     kernel_compile.prebuild([small], wait=False)
     kernel_compile.wait_all(kernel_compile.pending())
     assert _library(small, "-O0").exists() and not _library(small, "-O1").exists()

@@ -32,7 +32,7 @@ class Kernel:
         self.name = function.name()
         self.output_names = function.name_out()
         # Asked before each call, and charged its time, where the kernel may move to another
-        # form of its function (``aej.kernels.bundle.Swap``): it rebinds the kernel.
+        # form of its function (``aej.kernels.bundle.Rebinder``): it rebinds the kernel.
         self.upgrade = None
         self.inputs = []
         for i in range(function.n_in()):

@@ -30,64 +30,65 @@ from .point import PSI_FLOOR, RESIDUAL_BOUND
 SPANS = (4, 8, 16, 32)
 
 
-class Swap:
-    """Moves the kernels made from one function along its ``Tiers`` (the quick library once
-    built, the optimized one once their calls have paid for it): asked before each of their
-    calls (``Kernel.upgrade``), it rebinds every one of them, each to its own form of the new
-    library (``derive``: the point itself, a chain of it, ...), and is charged the calls'
-    time; it is asked no more once the last level is reached. Interpreted and compiled
+class Rebinder:
+    """Moves the kernels made from one function along its ``Upgrade`` (the library in
+    flight once built, the optimized one once their calls have paid for it): asked before
+    each of their calls (``Kernel.upgrade``), it rebinds every one of them, each to its own
+    form of the new library (``derive``: the point itself, a chain of it, ...), and is
+    charged the calls' time; it is asked no more once the last level is reached. Interpreted and compiled
     kernels run the same operations (``shared_form``) at every level, so the results do not
     depend on when this happens."""
 
-    def __init__(self, tiers, made):
-        self.tiers, self.made = tiers, made          # made: [(kernel, derive)]
-        self.compiled = tiers.level is not None
+    def __init__(self, upgrade, made):
+        self.upgrade, self.made = upgrade, made      # made: [(kernel, derive)]
+        self.compiled = upgrade.level is not None
         for kernel, _ in made:
             kernel.upgrade = self
 
     def __call__(self):
-        native = self.tiers.advance()
+        native = self.upgrade.advance()
         if native is not None:
             for kernel, derive in self.made:
                 kernel.rebind(derive(native))
             self.compiled = True
-        if self.tiers.final:
+        if self.upgrade.final:
             for kernel, _ in self.made:
                 kernel.upgrade = None
 
     def charge(self, seconds):
-        self.tiers.charge(seconds)
+        self.upgrade.charge(seconds)
 
 
-class Compiled:
+class CompiledState:
     """Whether kernels made from one function run a compiled library: from the start
-    (cached or waited for), or since their ``Swap``."""
+    (cached or waited for), or since their ``Rebinder`` moved them."""
 
-    def __init__(self, now, swap):
-        self.now, self.swap = now, swap
+    def __init__(self, now, rebinder):
+        self.now, self.rebinder = now, rebinder
 
     @property
     def compiled(self):
-        if self.swap is not None and not self.swap.compiled:
-            self.swap()                     # built since the last call: rebound now
-        return self.now or (self.swap is not None and self.swap.compiled)
+        rebinder = self.rebinder
+        if rebinder is not None and not rebinder.compiled:
+            rebinder()                      # built since the last call: rebound now
+        return self.now or (rebinder is not None and rebinder.compiled)
 
 
 def kernel(function, compile=True, wait=False):
-    """(Kernel of ``function``, its ``Compiled``): the compiled library where the cache
+    """(Kernel of ``function``, its ``CompiledState``): the compiled library where the cache
     holds it (or, with ``wait``, once built), else interpreted while it builds, then
     compiled (``aej.kernels.compile.kernel_function``)."""
-    current, compiled, tiers = kernel_function(function, compile, wait)
+    current, compiled, upgrade = kernel_function(function, compile, wait)
     made = Kernel(current)
-    swap = Swap(tiers, [(made, lambda native: native)]) if tiers is not None else None
-    return made, Compiled(compiled, swap)
+    rebinder = Rebinder(upgrade, [(made, lambda native: native)]) if upgrade else None
+    return made, CompiledState(compiled, rebinder)
 
 
 class PointKernels:
     def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3,
                  wait=False):
         self.chunk_size = chunk
-        current, compiled, tiers = kernel_function(point, compile, wait)
+        current, compiled, upgrade = kernel_function(point, compile, wait)
         name = point.name()
         made = []
 
@@ -114,8 +115,8 @@ class PointKernels:
             self.look_count = lookahead_count
             self.look_all = Kernel(look(current))
             made.append((self.look_all, look))
-        swap = Swap(tiers, made) if tiers is not None else None
-        self.state = Compiled(compiled, swap)
+        rebinder = Rebinder(upgrade, made) if upgrade is not None else None
+        self.state = CompiledState(compiled, rebinder)
         self.output_names = self.single.output_names
 
     @property
