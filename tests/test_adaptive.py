@@ -384,7 +384,7 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
     from aej.conditioning import schur_complement
     from aej.kernels.point import steering_measure
 
-    gradient, _ = steering_measure(model, kind)
+    gradient = steering_measure(model, kind)
     a, b = list(model.eliminate), list(model.keep)
     for q, f, x_guess in _postures_near(model, "feasible", 0.1, seed=7):
 
@@ -398,6 +398,28 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
         expected = _central_differences(measure, q)
         np.testing.assert_allclose(gradient(q, f, x_guess).full().ravel(), expected, rtol=1e-5,
                                    atol=1e-7)
+
+
+def test_the_steering_curvature_is_the_second_derivative_along_the_self_motion(model):
+    """The secant of the gradient along v (what sizes the self-motion) against the second
+    derivative of the measure along v by central differences of its gradient at a step a
+    hundred times longer: within 1e-5 of it, relative to the Hessian's scale along v."""
+    import casadi as ca
+
+    from aej.kernels.point import secant_curvature, steering_measure
+
+    gradient = steering_measure(model, "eliminated", limits=0.1, task=True)
+    rng = np.random.default_rng(11)
+    for q, f, x_guess in _postures_near(model, "feasible", 0.1, seed=5):
+        v = rng.normal(size=model.n)
+        g = gradient(q, f, x_guess)
+        secant = float(secant_curvature(gradient, ca.DM(q), ca.DM(f), ca.DM(x_guess),
+                                        ca.DM(v), g))
+        h = 1e-5 / np.abs(v).max()
+        exact = float(ca.dot(gradient(q + h * v, f, x_guess) - gradient(q - h * v, f, x_guess),
+                             ca.DM(v))) / (2 * h)
+        scale = np.abs(exact) + np.linalg.norm(g.full()) * np.linalg.norm(v)
+        assert abs(secant - exact) <= 1e-5 * scale
 
 
 def test_the_steering_measure_and_speed_choose_the_run(model):
@@ -458,8 +480,8 @@ def test_the_limit_term_of_the_steering_measure_is_that_of_its_definition(bounde
     from aej.kernels.point import steering_measure
 
     model = bounded_paper_robot
-    plain, _ = steering_measure(model, "eliminated")
-    limited, _ = steering_measure(model, "eliminated", limits=True)
+    plain = steering_measure(model, "eliminated")
+    limited = steering_measure(model, "eliminated", limits=True)
     for q, f, x in _postures_near(model, "home", 0.3, seed=5):
 
         def term(q):

@@ -178,12 +178,12 @@ STEER_MEASURES = ("extended", "eliminated", "task")
 
 
 def steering_measure(model, kind="extended", limits=False, task=False):
-    """(q, f, x_guess) -> (gradient in q, and for a direction v: v^T Hessian v) of the measure
-    the self-motion climbs: log psi of the conditioning matrix S and, where joints are
-    eliminated (S alone does not see the eliminated block H_a degenerate), of a second
-    matrix, alike: ``extended``, J_eq, the matrix RMC solves, log(psi(S) psi(J_eq));
-    ``eliminated``, H_a, the other matrix J_eq's block elimination inverts,
-    log(psi(S) psi(H_a)). Without eliminated joints S is J_eq and both are log psi(J_eq).
+    """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs: log psi
+    of the conditioning matrix S and, where joints are eliminated (S alone does not see the
+    eliminated block H_a degenerate), of a second matrix, alike: ``extended``, J_eq, the
+    matrix RMC solves, log(psi(S) psi(J_eq)); ``eliminated``, H_a, the other matrix J_eq's
+    block elimination inverts, log(psi(S) psi(H_a)). Without eliminated joints S is J_eq
+    and both are log psi(J_eq).
 
     With ``limits``, each joint with limits [low, high] adds log of its distance measure
     (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
@@ -193,8 +193,8 @@ def steering_measure(model, kind="extended", limits=False, task=False):
     extended Jacobian's."""
     if kind not in STEER_MEASURES:
         raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
-    q, f, x_guess, v = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
-                        ca.SX.sym("x_guess", model.m), ca.SX.sym("v", model.n))
+    q, f, x_guess = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
+                     ca.SX.sym("x_guess", model.m))
     x = task_position_sx(model, q, x_guess)
     _, J_q = model.functions["jacobians"](x, q)
     H = rows_matrix(constraint_rows(model, q), f)
@@ -214,11 +214,23 @@ def steering_measure(model, kind="extended", limits=False, task=False):
         measure = measure + limit_measure_sx(model, q)
     elif limits:        # a margin: only near a limit
         measure = measure + near_limit_measure_sx(model, q, float(limits))
-    slope = ca.jtimes(measure, q, v)
-    return (ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
-                        [ca.gradient(measure, q)]),
-            ca.Function(f"{model.name}_steer_curvature", [q, f, x_guess, v],
-                        [ca.jtimes(slope, q, v)]))
+    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
+                       [ca.gradient(measure, q)])
+
+
+# The secant's step along the self-motion direction (scaled to a largest joint motion of 1):
+# about the square root of the machine epsilon times a joint's scale, where a forward
+# difference of the gradient loses the fewest digits to rounding and to the third derivative.
+SECANT_STEP = 1e-7
+
+
+def secant_curvature(gradient, q, f, x_guess, v, g):
+    """v^T H v of the steering measure at q along v, from its gradient ``g`` at q and at
+    q + t v (a forward difference of the gradient, t = ``SECANT_STEP`` / max |v|): one more
+    gradient in place of the exact second derivative, a third of the operations on a 7-joint
+    pose arm, and the same choice of the self-motion's length to about 1e-7 of it."""
+    t = SECANT_STEP / (ca.mmax(ca.fabs(v)) + 1e-300)
+    return ca.dot(gradient(q + t * v, f, x_guess) - g, v) / t
 
 
 def task_measure_sx(model, x, q):
@@ -340,7 +352,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     low, high = coefficient_box(model)
     newton = p <= newton_limit
     objective = objective_function(model, newton)
-    gradient, curvature = steering_measure(model, measure, limits, task)
+    gradient = steering_measure(model, measure, limits, task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
@@ -348,7 +360,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0],
                              coefficient_steps, newton)
     level = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                           curvature, speed)
+                           speed)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       tolerance, unroll)
     _, J_q = fn["jacobians"](x, q)
@@ -362,8 +374,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, curvature,
-                   speed):
+def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, speed):
     """The levels of ``steered_point``'s self-motion at q0: h_f(q0) + s w."""
     m, r = model.m, model.r
     # Self-motion up the steering measure, no faster than the task moves the joints.
@@ -373,7 +384,7 @@ def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradien
     v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
     task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
     reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
-    bend = curvature(q0, f, x_guess, v)
+    bend = secant_curvature(gradient, q0, f, x_guess, v, g)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     s = _within_limits(model, q0, v, s)
     return model.functions["constraints"](q0, f) + s * w
@@ -402,7 +413,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     newton = p <= newton_limit
     objective = objective_function(model, newton)
-    gradient, curvature = steering_measure(model, measure, limits, task)
+    gradient = steering_measure(model, measure, limits, task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
@@ -410,7 +421,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0, f_record],
                              coefficient_steps, newton)
     steered = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                             curvature, speed)
+                             speed)
     level = (1 - w) * steered + w * fn["constraints"](q_record, f)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       tolerance, unroll)
