@@ -34,11 +34,12 @@ sys.path.insert(0, str(ROOT))
 import aej  # noqa: E402
 from aej.kernels import buffer  # noqa: E402
 from aej.kernels import point as points  # noqa: E402
+from aej.kernels import steering as steering_kernels  # noqa: E402
 from aej.kernels.cache import shared_form  # noqa: E402
 from aej.kernels.compile import compile_function  # noqa: E402
 from aej.kernels.symbolic import constraint_rows, objective_function, task_position_sx  # noqa: E402
 from aej.methods import make_method, method_class  # noqa: E402
-from aej.methods.adaptive_common import global_candidates  # noqa: E402
+from aej.methods.adaptive_options import global_candidates  # noqa: E402
 from aej.methods.adaptive_steered import limit_term, steering  # noqa: E402
 from page import page  # noqa: E402
 
@@ -96,7 +97,7 @@ def steered_pieces(task):
     model = task.model()
     o = make_method("adaptive", model, task.settings).options
     measure, task_term, speed = steering(model, o)
-    gradient = points.steering_measure(model, measure, limit_term(o), task_term)
+    gradient = steering_kernels.steering_measure(model, measure, limit_term(o), task_term)
     n, m, p = model.n, model.m, model.p
     q, f = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess, level = ca.SX.sym("target", m), ca.SX.sym("x_guess", m), ca.SX.sym(
@@ -108,7 +109,7 @@ def steered_pieces(task):
     chosen = points._chosen_coefficients(model, objective_function(model, newton), J_q, rows,
                                          global_candidates(model, o), [f], o.coefficient_steps,
                                          newton)
-    steered = points._steered_level(model, q, f, x_guess, target, x, J_x, J_q, rows,
+    steered = steering_kernels.steered_level(model, q, f, x_guess, target, x, J_x, J_q, rows,
                                     gradient, speed)
     rmc = points._rmc_to_level(model, q, x_guess, f, level, target, 1e-10, o.unroll)
     return {

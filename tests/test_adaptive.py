@@ -215,7 +215,7 @@ def test_the_self_motion_covers_at_most_half_the_way_to_a_limit():
 
     import casadi as ca
 
-    from aej.kernels.point import _within_limits
+    from aej.kernels.steering import within_limits as _within_limits
     robot = SimpleNamespace(joints=["a", "b", "c"], limits={"a": [-1.0, 1.0], "b": [0.0, 2.0]})
     q, v, s = ca.SX.sym("q", 3), ca.SX.sym("v", 3), ca.SX.sym("s")
     capped = ca.Function("capped", [q, v, s], [_within_limits(robot, q, v, s)])
@@ -382,7 +382,7 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
     """extended: log psi(S) + log psi(J_eq); eliminated: log psi(S) + log psi(H_a), against
     central differences of those matrices taken from the model in numpy."""
     from aej.conditioning import schur_complement
-    from aej.kernels.point import steering_measure
+    from aej.kernels.steering import steering_measure
 
     gradient = steering_measure(model, kind)
     a, b = list(model.eliminate), list(model.keep)
@@ -406,7 +406,7 @@ def test_the_steering_curvature_is_the_second_derivative_along_the_self_motion(m
     hundred times longer: within 1e-5 of it, relative to the Hessian's scale along v."""
     import casadi as ca
 
-    from aej.kernels.point import secant_curvature, steering_measure
+    from aej.kernels.steering import secant_curvature, steering_measure
 
     gradient = steering_measure(model, "eliminated", limits=0.1, task=True)
     rng = np.random.default_rng(11)
@@ -477,7 +477,7 @@ def bounded_paper_robot(tmp_path_factory):
 
 def test_the_limit_term_of_the_steering_measure_is_that_of_its_definition(bounded_paper_robot):
     """steer_limits adds log((q - low)(high - q) / half^2) per limited joint to the measure."""
-    from aej.kernels.point import steering_measure
+    from aej.kernels.steering import steering_measure
 
     model = bounded_paper_robot
     plain = steering_measure(model, "eliminated")

@@ -22,9 +22,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .steering import steered_level, steering_measure
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
-                       constraint_rows, improve, log_order_index_sx, log_psi_of_f, log_psi_sx,
-                       objective_function, psi_context, rows_matrix, symbols, task_position_sx)
+                       constraint_rows, improve, log_psi_of_f, log_psi_sx, objective_function,
+                       psi_context, rows_matrix, symbols, task_position_sx)
 
 PSI_FLOOR = 1e-8
 PSI_FULL_SCALE = 1e-4   # the full J_eq may be this much worse than S before a step is refused
@@ -174,120 +175,6 @@ def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
     return q, task_position_sx(model, q, x), iterations, active, psi_min
 
 
-STEER_MEASURES = ("extended", "eliminated", "task")
-
-
-def steering_measure(model, kind="extended", limits=False, task=False):
-    """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs: log psi
-    of the conditioning matrix S and, where joints are eliminated (S alone does not see the
-    eliminated block H_a degenerate), of a second matrix, alike: ``extended``, J_eq, the
-    matrix RMC solves, log(psi(S) psi(J_eq)); ``eliminated``, H_a, the other matrix J_eq's
-    block elimination inverts, log(psi(S) psi(H_a)). Without eliminated joints S is J_eq
-    and both are log psi(J_eq).
-
-    With ``limits``, each joint with limits [low, high] adds log of its distance measure
-    (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
-    where the joint must not go, so the measure is the log of a product of such factors
-    (``limit_measure_sx``). With ``task``, it also climbs log psi of the robot's own task
-    Jacobian (``task_measure_sx``): the distance from the robot's singularities, beside the
-    extended Jacobian's."""
-    if kind not in STEER_MEASURES:
-        raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
-    q, f, x_guess = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
-                     ca.SX.sym("x_guess", model.m))
-    x = task_position_sx(model, q, x_guess)
-    _, J_q = model.functions["jacobians"](x, q)
-    H = rows_matrix(constraint_rows(model, q), f)
-    if kind == "task":
-        # The robot's own task Jacobian alone: the coefficients, chosen at every point,
-        # keep the extended Jacobian conditioned; the self-motion climbs the robot's.
-        measure = task_measure_sx(model, x, q)
-    else:
-        measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
-        if model.eliminate:
-            second = (ca.vertcat(J_q, H) if kind == "extended"
-                      else H[:, list(model.eliminate)])
-            measure = measure + log_psi_sx(second)[0]
-        if task:
-            measure = measure + task_measure_sx(model, x, q)
-    if limits is True:
-        measure = measure + limit_measure_sx(model, q)
-    elif limits:        # a margin: only near a limit
-        measure = measure + near_limit_measure_sx(model, q, float(limits))
-    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
-                       [ca.gradient(measure, q)])
-
-
-# The secant's step along the self-motion direction (scaled to a largest joint motion of 1):
-# about the square root of the machine epsilon times a joint's scale, where a forward
-# difference of the gradient loses the fewest digits to rounding and to the third derivative.
-SECANT_STEP = 1e-7
-
-
-def secant_curvature(gradient, q, f, x_guess, v, g):
-    """v^T H v of the steering measure at q along v, from its gradient ``g`` at q and at
-    q + t v (a forward difference of the gradient, t = ``SECANT_STEP`` / max |v|): one more
-    gradient in place of the exact second derivative, a third of the operations on a 7-joint
-    pose arm, and the same choice of the self-motion's length to about 1e-7 of it."""
-    t = SECANT_STEP / (ca.mmax(ca.fabs(v)) + 1e-300)
-    return ca.dot(gradient(q + t * v, f, x_guess) - g, v) / t
-
-
-def task_measure_sx(model, x, q):
-    """log kappa_k of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
-    translational rows divided by ``model.task_length``), k = ``TASK_INDEX_ORDER``
-    (``log_order_index_sx``): the self-motion climbs the common measure, the CI of J_t,
-    through an index within 6^(1/32) of it that stays smooth where J_t's two smallest
-    singular values cross (log psi, the geometric over the arithmetic mean of the squared
-    singular values, rises there while the CI falls). 0 where J_t's singular values are
-    equal, -inf where it loses rank."""
-    return log_order_index_sx(model.task_jacobian_sx(x, q))
-
-
-def limit_measure_sx(model, q):
-    """The sum over the joints with limits [low, high] of log((q - low)(high - q) / half^2),
-    half = (high - low) / 2: 0 at mid-range, -inf at a limit (floored past it)."""
-    total = ca.SX(0.0)
-    for log_g in _log_limit_distances(model, q):
-        total = total + log_g
-    return total
-
-
-def _log_limit_distances(model, q):
-    """log((q - low)(high - q) / half^2) of each joint with limits (half the range: 0 at
-    mid-range, -inf at a limit, floored past it)."""
-    for j, joint in enumerate(model.joints):
-        if joint in model.limits:
-            low, high = model.limits[joint]
-            half = (high - low) / 2
-            yield ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
-
-
-def near_limit_measure_sx(model, q, margin):
-    """A barrier only near the limits: for each joint with limits [low, high], with
-    g = (q - low)(high - q) / half^2 (1 at mid-range, 0 at a limit) and g0 its value at
-    ``margin`` of the range from a limit, -(log g0 - log g)^2 where g < g0, else 0 (once
-    differentiable): the self-motion is free where the joints are far from their limits and
-    turns away from a limit within ``margin`` of its range."""
-    total = ca.SX(0.0)
-    g0 = np.log(4 * margin * (1 - margin))
-    for log_g in _log_limit_distances(model, q):
-        total = total - ca.fmax(g0 - log_g, 0) ** 2
-    return total
-
-
-def _within_limits(model, q, v, s):
-    """The self-motion length s, capped so that the self-motion s v covers at most half the
-    distance from q to each joint limit ahead of it: a limit is approached, never crossed,
-    by the self-motion (the target step alone may still take a joint past it)."""
-    for j, joint in enumerate(model.joints):
-        if joint in model.limits:
-            low, high = model.limits[joint]
-            ahead = ca.if_else(v[j] > 0, high - q[j], q[j] - low)
-            s = ca.fmin(s, 0.5 * ca.fmax(ahead, 0) / (ca.fabs(v[j]) + 1e-300))
-    return s
-
-
 TIE = 1e-9     # the mean of tied candidates counts as theirs within this of log psi
 
 
@@ -341,7 +228,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     the levels move by s w, with s the maximizer of the measure's quadratic model along v,
     capped so that the self-motion is at most ``speed`` times the joint motion the target
     step asks for (no target motion, no self-motion) and covers at most half the distance
-    to each joint limit ahead (``_within_limits``). RMC then solves
+    to each joint limit ahead (``aej.kernels.steering.within_limits``). RMC then solves
     [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish f at the posture
     reached (the f the point reports and the next starts from).
     """
@@ -359,7 +246,7 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0],
                              coefficient_steps, newton)
-    level = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
+    level = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
                            speed)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       tolerance, unroll)
@@ -374,22 +261,6 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, speed):
-    """The levels of ``steered_point``'s self-motion at q0: h_f(q0) + s w."""
-    m, r = model.m, model.r
-    # Self-motion up the steering measure, no faster than the task moves the joints.
-    J_eq = ca.vertcat(J_q0, rows_matrix(rows0, f))
-    g = gradient(q0, f, x_guess)
-    w = ca.solve(J_eq.T, g)[m:]
-    v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
-    task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
-    reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
-    bend = secant_curvature(gradient, q0, f, x_guess, v, g)
-    s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
-    s = _within_limits(model, q0, v, s)
-    return model.functions["constraints"](q0, f) + s * w
-
-
 def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
                 measure="extended", speed=1.0, limits=False, task=False):
     """A point of a steered run's closing onto the period it recorded (``aej.methods.lock``).
@@ -399,7 +270,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     at q as ``steered_point`` chooses them, with the record's coefficients at this target
     (``f_record``) as a second warm start. The lower rows aim at
     (1 - w) (h_f(q) + s w_sm) + w h_f(q_record): the steered self-motion's levels
-    (``_steered_level``) moving to those of q_record, the posture one period earlier at this
+    (``steered_level``) moving to those of q_record, the posture one period earlier at this
     target. At w = 1 q_record is a root of F(target, q) = 0, h_f(q) = h_f(q_record) whatever
     f is, so the run comes onto its record with the coefficients its postures on the way
     condition best, instead of the coefficients moved from the last free ones to the
@@ -420,7 +291,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0, f_record],
                              coefficient_steps, newton)
-    steered = _steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
+    steered = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
                              speed)
     level = (1 - w) * steered + w * fn["constraints"](q_record, f)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,

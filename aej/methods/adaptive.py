@@ -3,14 +3,15 @@
 Two algorithms, one name: by default (``steer: true``, at position level) the steered
 method (``aej.methods.adaptive_steered``), every point a function of the posture it starts
 from; with ``steer: false`` the warm-started search with global passes and lookahead
-(``aej.methods.adaptive_search``). What they share, options included, is in
-``aej.methods.adaptive_common``.
+(``aej.methods.adaptive_search``). What they share is in
+``aej.methods.adaptive_common``, their options in ``aej.methods.adaptive_options``.
 """
 
 from __future__ import annotations
 
-from .adaptive_common import (AdaptiveCommon, AdaptiveOptions, constant_rows,  # noqa: F401
-                              global_candidates, steering, steers)
+from .adaptive_common import AdaptiveCommon
+from .adaptive_options import (AdaptiveOptions, constant_rows, global_candidates,  # noqa: F401
+                               steering, steers)
 from .adaptive_search import SearchAdaptive, search_kernel_point
 from .adaptive_steered import SteeredAdaptive, steered_kernel_point
 from .registry import register

@@ -21,7 +21,8 @@ import numpy as np
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
 from ..limits import OUT_OF_REACH, OUTSIDE
-from .adaptive_common import AdaptiveCommon, global_candidates, steering
+from .adaptive_common import AdaptiveCommon
+from .adaptive_options import global_candidates, steering
 
 
 class SteeredAdaptive(AdaptiveCommon):
