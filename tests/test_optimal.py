@@ -288,6 +288,7 @@ def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(
     now, finds one: solved, or stalled at a feasible point, which is kept). Made to fail, the
     whole task is solved as one program instead."""
     from aej.methods.optimal import SOLVED, Optimal
+    from aej.methods.optimal_program import Outcome
 
     laps = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 6, "points": 601}
     task = aej.Task(model, path=laps, initial={"d1": 0.5, "d4": -1.0})
@@ -300,8 +301,7 @@ def test_a_transient_it_cannot_solve_gives_way_to_the_whole_task_as_one_program(
 
     def no_transient(self, *args, solved_start=True, **kwargs):
         if not solved_start:               # the transient's program, from a straight line
-            self._last_status, self._last_iterations = "Infeasible_Problem_Detected", 0
-            return None, None
+            return Outcome("Infeasible_Problem_Detected", 0, 0.0, 0.0, None, None, 1.0)
         return program(self, *args, solved_start=solved_start, **kwargs)
 
     monkeypatch.setattr(Optimal, "_program", no_transient)
@@ -545,7 +545,7 @@ def test_an_interrupt_while_ipopt_runs_ends_the_run(root, monkeypatch, where):
     import signal
     import threading
 
-    from aej.methods import optimal
+    from aej.methods import optimal_program as optimal
 
     calls = {"n": 0}
     original = optimal.Stall._eval

@@ -65,148 +65,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
-from .. import signals
 from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
 from ..kernels.compile import charge, compile_function, prebuild
-from ..limits import any_outside
-from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
-                                scaled_conditioning_matrix_sx, smooth_kci_sx)
 from ..options import option
-from ..rmc import step_within_limits
-from .adaptive import Adaptive, AdaptiveOptions, steering
-from .base import Method, PointResult, kept_function
+from ..rmc import newton_on_closure
+from .adaptive import Adaptive, AdaptiveOptions
 from .adaptive_grid import AdaptiveGrid
+from .base import Method, PointResult
+from .optimal_program import (CONVERGED, SOLVED, WARM_INITIALIZATION, Outcome,  # noqa: F401
+                              build_program, failure_diagnosis, kept_point, kept_point_hessian,
+                              largest_step, layout, path_step, solve_program)
 from .registry import register
-
-SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
-CONVERGED = SOLVED[:2]     # solved, not stalled
-STEP_FACTOR = 4.0          # the default step bound: room for self-motion over the least motion
-STALL_WINDOW = 20          # iterations ...
-STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
-FEASIBLE = 1e-8            # while every constraint holds to this
-PSI_FLOOR = 1e-6           # the measure's floor (smooth_kci_sx): smooth where S is singular
-# IPOPT's own warm-start initialization: the start taken as it is, nothing pushed off its
-# bounds, a small barrier (a cold start re-centres it: bound_push 1e-2, mu_init 0.1)
-WARM_INITIALIZATION = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
-                       "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.mu_init": 1e-6}
-
-
-class Stall(ca.Callback):
-    """Ends IPOPT once the objective has stopped improving at a feasible point.
-
-    The optimum lies on a plateau of CI near 1 on which many joint paths are
-    equally good; there IPOPT's dual infeasibility can stay large for hundreds
-    of iterations while the objective changes in its seventh digit. The GCI is
-    what is wanted, and it is known once the objective has improved by less
-    than ``STALL_CHANGE`` (relative) over ``STALL_WINDOW`` iterations with the
-    constraints met to ``FEASIBLE``; the postures are polished afterwards.
-    """
-
-    def __init__(self, nx, ng, lbg, ubg):
-        ca.Callback.__init__(self)
-        self.nx, self.ng = nx, ng
-        self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
-        self.history = []
-        self.stalled = False
-        self.interrupted = False
-        self.construct("stall", {})
-
-    def get_n_in(self):
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self):
-        return 1
-
-    def get_name_in(self, i):
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i):
-        return "ret"
-
-    def get_sparsity_in(self, i):
-        name = ca.nlpsol_out(i)
-        if name == "f":
-            return ca.Sparsity.scalar()
-        if name in ("x", "lam_x"):
-            return ca.Sparsity.dense(self.nx)
-        if name in ("g", "lam_g"):
-            return ca.Sparsity.dense(self.ng)
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg):
-        # An interrupt raised here, in the one Python code IPOPT calls, would be taken by
-        # CasADi for a request to stop and return a solution: IPOPT is stopped, and the
-        # program raises it once IPOPT has returned.
-        try:
-            return self._eval(arg)
-        except KeyboardInterrupt:
-            self.interrupted = True
-            return [1]
-
-    def _eval(self, arg):
-        names = ca.nlpsol_out()
-        value = float(arg[names.index("f")])
-        g = np.ravel(np.array(arg[names.index("g")]))
-        self.history.append(value)
-        violation = max(float(np.max(self.lbg - g, initial=0.0)),
-                        float(np.max(g - self.ubg, initial=0.0)))
-        # Only a point better than the start counts: a flat stretch on the way (a degenerate
-        # region where every CI is 0, say) is not the plateau of the optimum.
-        if len(self.history) > STALL_WINDOW and violation <= FEASIBLE and \
-                value < self.history[0]:
-            gain = self.history[-STALL_WINDOW - 1] - value
-            if gain <= STALL_CHANGE * max(1.0, abs(value)):
-                self.stalled = True
-                return [1]
-        return [0]
-
-
-def _point_function(model, task=False):
-    """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
-    the program. With ``task`` (where ``adaptive``'s steering climbs the robot's own task
-    Jacobian too: constant constraint rows, ``steering``), the measure is the task
-    Jacobian's kappa_32 (``log_order_index_sx``, within 6^(1/32) of the common measure, the
-    index adaptive's self-motion climbs), with 0.01 log of S's measure as a barrier that
-    keeps S off its singularities."""
-    q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
-    _, J_q = model.functions["jacobians"](x, q)
-    S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    measure = smooth_kci_sx(S, PSI_FLOOR)
-    if task:
-        task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
-        measure = task_index + 0.01 * ca.log(measure)
-    return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
-
-
-def _kept_point(model):
-    """``_point_function`` of ``model``, built once (``kept_function``)."""
-    return kept_function(model, ("optimal", "point"),
-                         lambda: _point_function(model, steering(model, AdaptiveOptions()).task))
-
-
-def _kept_point_hessian(model):
-    """``_point_hessian`` of ``model``'s point, built once (``kept_function``)."""
-    return kept_function(model, ("optimal", "point_hessian"),
-                         lambda: _point_hessian(model, _kept_point(model)))
-
-
-def _point_hessian(model, point):
-    """(q, f, x, c, lam) -> the Hessian in (q, f) of c mu + lam^T F(x, q), ``point``'s measure
-    and closure: one variable column's block of the program's Lagrangian Hessian."""
-    q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
-    c, lam = ca.SX.sym("c"), ca.SX.sym("lam", model.m)
-    closure, measure = point(q, f, x)
-    block = ca.hessian(c * measure + ca.dot(lam, closure), ca.vertcat(q, f))[0]
-    return ca.Function("point_hessian", [q, f, x, c, lam], [block])
 
 
 @dataclass
@@ -240,6 +115,12 @@ class OptimalOptions:
                                           "local one; up to about three times the time")
 
 
+def _said(outcome):
+    """What the summary keeps of one solve of a staged program."""
+    return {"status": outcome.status, "iterations": outcome.iterations,
+            "solve_s": outcome.solve_s}
+
+
 def default_steering(settings):
     """adaptive's options of the task, steered by the package defaults' measure and speed,
     or None where the task steers by them already (the second warm start, see ``begin``)."""
@@ -270,18 +151,18 @@ class Optimal(Method):
     @classmethod
     def kernel_functions(cls, model, settings):
         # Its warm start's, and the point Hessian's, built side by side with them.
-        return Adaptive.kernel_functions(model, settings) + [_kept_point_hessian(model)]
+        return Adaptive.kernel_functions(model, settings) + [kept_point_hessian(model)]
 
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        self.point = _kept_point(model)
+        self.point = kept_point(model)
         # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
         # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
         # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
         # first program waits for it (``_lagrangian_hessian``).
-        self._point_hessian = _kept_point_hessian(model)
+        self._point_hessian = kept_point_hessian(model)
         prebuild([self._point_hessian], settings.compile, wait=False,
                  optimized=settings.compile_wait)
         self.point_hessian = None
@@ -420,41 +301,34 @@ class Optimal(Method):
         """The periodic path (one period, periodic q and f, free start), then the transient
         from the given start to where it joins it, both ends held; laid along the task."""
         N, period = len(self.targets), self.path.period
-        start = time.perf_counter()
         orbit_column = np.arange(N) % period
-        q_orbit, f_orbit = self._program(q_warm, f_warm, True, orbit_column, 0, record=False,
-                                         fixed_start=False)
-        orbit = {"status": self._last_status, "iterations": self._last_iterations,
-                 "solve_s": time.perf_counter() - start}
-        if q_orbit is None:
+        orbit = self._program(q_warm, f_warm, True, orbit_column, 0, record=False,
+                              fixed_start=False)
+        if not orbit.solved:
             return self._program(q_warm, f_warm, True, column, transient)
-        q_laid, f_laid = q_orbit[orbit_column], f_orbit[orbit_column]
+        q_laid, f_laid = orbit.q[orbit_column], orbit.f[orbit_column]
         end = q_laid[transient]
         share = np.linspace(0.0, 1.0, transient + 1)[:, None]
         q_line = (1 - share) * self.q0 + share * end     # a straight start for the transient
-        middle = time.perf_counter()
-        q_part, f_part = self._program(q_line, f_laid[:transient + 1], False,
-                                       np.arange(transient + 1), 0, record=False,
-                                       fixed_end=(transient, end), solved_start=False)
-        self.stats = {"status": self._last_status if q_part is None else orbit["status"],
-                      "iterations": orbit["iterations"] + self._last_iterations,
-                      "solve_s": time.perf_counter() - start, "periodic_path": orbit,
-                      "transient_path": {"status": self._last_status,
-                                         "iterations": self._last_iterations,
-                                         "solve_s": time.perf_counter() - middle},
+        part = self._program(q_line, f_laid[:transient + 1], False, np.arange(transient + 1),
+                             0, record=False, fixed_end=(transient, end), solved_start=False)
+        self.stats = {"status": part.status if not part.solved else orbit.status,
+                      "iterations": orbit.iterations + part.iterations,
+                      "solve_s": orbit.solve_s + part.solve_s,
+                      "periodic_path": _said(orbit), "transient_path": _said(part),
                       "lap_warm_start": getattr(self, "_lap_stats", None), "cyclic": True,
                       "variables": int((period + transient + 1) * (self.model.n + self.model.p)),
                       "points_optimized": period + transient + 1, "transient": transient,
-                      "period": period, "max_step": self._last_max_step,
+                      "period": period, "max_step": part.max_step,
                       "warm_start_gci": float(np.mean(self.warm_run.ci))}
-        if q_part is None:
+        if not part.solved:
             # No transient onto that periodic path within the step bound: the whole task
             # as one program instead, from the warm start.
             staged = {key: self.stats[key] for key in ("periodic_path", "transient_path")}
             self._program(q_warm, f_warm, True, column, transient)
             self.stats["staged"] = staged
             return
-        q_laid[:transient + 1], f_laid[:transient + 1] = q_part, f_part
+        q_laid[:transient + 1], f_laid[:transient + 1] = part.q, part.f
         self.solution = self._polished(q_laid, f_laid, np.arange(N), np.arange(N))
         self._compare_with_warm_start()
 
@@ -486,127 +360,68 @@ class Optimal(Method):
     def _lap_warm_start(self, q_warm, f_warm):
         path, count = self.path, int(round(self.path.lap))
         lap_column = np.arange(len(self.targets)) % count
-        start = time.perf_counter()
-        q_lap, f_lap = self._program(q_warm, f_warm, True, lap_column, 0, record=False,
-                                     fixed_start=False)
-        self._lap_stats = {"points": count, "status": self._last_status,
-                           "iterations": self._last_iterations,
-                           "solve_s": time.perf_counter() - start}
-        if q_lap is None:
+        lap = self._program(q_warm, f_warm, True, lap_column, 0, record=False,
+                            fixed_start=False)
+        self._lap_stats = {"points": count, **_said(lap)}
+        if not lap.solved:
             return None, None
         phase = path.phase(np.arange(len(self.targets)))
         lap_phase = path.phase(np.arange(count))
+
         def along(values):
             return np.stack([np.interp(phase, lap_phase, values[:, j], period=1.0)
                              for j in range(values.shape[1])], axis=1)
-        q, f = along(q_lap), along(f_lap)
+        q, f = along(lap.q), along(lap.f)
         q[0] = q_warm[0]
         return q, f
 
     def _program(self, q_warm, f_warm, cyclic, column, transient, record=True, fixed_start=None,
-                 fixed_end=None, solved_start=True):
-        model, o = self.model, self.options
-        n, p = model.n, model.p
-        V = int(column.max()) + 1
-        # The target, warm start and weight of each variable column: the latest task point
-        # standing for it (a locked warm start is periodic there).
-        latest = np.zeros(V, dtype=int)
-        latest[column] = np.arange(len(column))
-        weight = np.bincount(column, minlength=V).astype(float)
-        pairs = {(column[k], column[k + 1]) for k in range(len(column) - 1)}
-        if cyclic:
-            period = V - transient
-            pairs |= {(transient + j, transient + (j + 1) % period) for j in range(period)}
-        pairs.discard((0, 0))
-        pairs = sorted(pairs)
-        a = np.array([i for i, _ in pairs])
-        b = np.array([j for _, j in pairs])
-        q_start = q_warm[latest]
-        max_step = o.max_step
+                 fixed_end=None, solved_start=True) -> Outcome:
+        """One program over the columns ``column`` lays the task on: built, solved, and
+        (with ``record``) its outcome kept as the method's solution, or its failure."""
+        lay = layout(column, cyclic, transient)
+        q_start = q_warm[lay.latest]
+        max_step = self.options.max_step
         if max_step is None:
             # The default bound admits the program's start: a warm start whose steps broke
-            # it began IPOPT outside its feasible set, and from a seeded start on the
-            # rectangle (adaptive's step 0.27 rad where the bound was 0.20) IPOPT left the
-            # warm start's GCI of 0.999 for 0.25 and took 1000 iterations to climb back.
-            max_step = max(self._path_step(), float(np.abs(q_start[b] - q_start[a]).max())
-                           if len(pairs) else 0.0)
-
-        X = ca.MX.sym("X", n + p, V)
-        Q, F = X[:n, :], X[n:, :]
-        closure, quality = self.point.map(V)(Q, F, ca.DM(self.targets[latest].T))
-        span = ca.DM([c.span for c in model.coefficients])
-        dq = (Q[:, b] - Q[:, a]) / max_step
-        df = (F[:, b] - F[:, a]) / ca.repmat(span, 1, len(pairs))
-        steps = max(len(pairs), 1)          # a path of one point has no steps
-        smooth = (o.smoothness * ca.sumsqr(dq) / steps
-                  + o.coefficient_smoothness * ca.sumsqr(df) / steps)
-        objective = -ca.dot(ca.DM(weight), quality.T) / weight.sum() + smooth
-        g = ca.vertcat(ca.vec(closure), ca.vec(Q[:, b] - Q[:, a]))
-        lbg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), -max_step)]
-        ubg = np.r_[np.zeros(model.m * V), np.full(n * len(pairs), max_step)]
-        low, high = model.lower_limits, model.upper_limits
-        f_low = np.array([c.low for c in model.coefficients])
-        f_high = np.array([c.high for c in model.coefficients])
-        lbx = np.tile(np.r_[low, f_low][:, None], (1, V))
-        ubx = np.tile(np.r_[high, f_high][:, None], (1, V))
+            # it began IPOPT outside its feasible set.
+            max_step = max(path_step(self.model, self.targets, self.q0),
+                           largest_step(q_start, lay))
         fixed = (not self.start_is_free) if fixed_start is None else fixed_start
-        if fixed:
-            lbx[:n, column[0]] = ubx[:n, column[0]] = self.q0
-        if fixed_end is not None:
-            lbx[:n, fixed_end[0]] = ubx[:n, fixed_end[0]] = fixed_end[1]
-        guess = np.vstack([q_start.T, np.clip(f_warm[latest].T, f_low[:, None],
-                                              f_high[:, None])])
-        guess = np.clip(guess, lbx, ubx)
-        stall = Stall(X.numel(), g.numel(), lbg, ubg)
-        solver = ca.nlpsol("optimal", "ipopt", {"x": ca.vec(X), "f": objective, "g": g},
-                           {"ipopt.print_level": int(os.environ.get("AEJ_IPOPT_PRINT", "0")),
-                            "print_time": False, "ipopt.sb": "yes",
-                            "ipopt.mu_strategy": "adaptive", "iteration_callback": stall,
-                            # The objective is a mean over the V variable columns, so its
-                            # gradient in one variable is O(1/V) where each bound's barrier
-                            # term is O(mu): unscaled, the barrier centres every coefficient in
-                            # its box before the objective is seen (on the paper's rectangle
-                            # the first steps left a warm start of GCI 0.995 for 0.17, and
-                            # 1000 iterations did not come back). Scaled by V, both count alike.
-                            "ipopt.obj_scaling_factor": float(V),
-                            "ipopt.acceptable_iter": 0,
-                            **self._initialization(solved_start),
-                            "hess_lag": self._lagrangian_hessian(X, smooth, g.numel(), weight,
-                                                                 latest),
-                            "ipopt.max_iter": o.max_iterations, **self._tolerances(V)})
-        start = time.perf_counter()
-        with signals.watched() as interrupted:
-            out = solver(x0=guess.ravel(order="F"), lbx=lbx.ravel(order="F"),
-                         ubx=ubx.ravel(order="F"), lbg=lbg, ubg=ubg)
-        elapsed = time.perf_counter() - start
-        if interrupted() or stall.interrupted:
-            # Ctrl-C or SIGTERM while IPOPT ran: CasADi's interface catches the interrupt
-            # and ends IPOPT as with an error (which a retry would solve again); the run
-            # stops here, as anywhere else.
-            raise KeyboardInterrupt
-        stats = solver.stats()
-        charge(self._point_hessian, stats.get("t_wall_nlp_hess_l", 0.0), self.settings.compile)
-        if stats["return_status"] == "User_Requested_Stop" and stall.stalled:
-            stats["return_status"] = "Stalled_Feasible"
-        solution = np.array(out["x"]).reshape((n + p, V), order="F")
-        self._last_status, self._last_iterations = stats["return_status"], int(stats["iter_count"])
-        self._last_max_step = max_step
-        if not record:
-            return (solution[:n].T, solution[n:].T) if stats["return_status"] in SOLVED else (
-                None, None)
-        self.stats = {"status": stats["return_status"], "iterations": int(stats["iter_count"]),
-                      "solve_s": elapsed, "cyclic": cyclic, "variables": int(X.numel()),
-                      "points_optimized": V, "transient": transient if cyclic else None,
-                      "period": (V - transient) if cyclic else None, "max_step": max_step,
+        program = build_program(self.model, self.point, self.options, self.targets, lay,
+                                q_start, f_warm, max_step, self.q0 if fixed else None,
+                                fixed_end)
+        if self.point_hessian is None:
+            # At -O0 first, as the other kernels: IPOPT's time in the Hessian pays for the
+            # -Og build (``aej.kernels.compile.charge``).
+            self.point_hessian = compile_function(self._point_hessian, self.settings.compile,
+                                                  optimized=self.settings.compile_wait)[0]
+        outcome = solve_program(self.model, program, self.options,
+                                self._initialization(solved_start), self.point_hessian)
+        charge(self._point_hessian, outcome.hessian_s, self.settings.compile)
+        if record:
+            self._record(program, outcome)
+        return outcome
+
+    def _record(self, program, outcome):
+        """``outcome`` kept: its figures in ``stats``, its postures polished onto the closure
+        and compared with the warm start; a failure keeps the warm start's, with its reason."""
+        lay = program.layout
+        V = lay.columns
+        self.stats = {"status": outcome.status, "iterations": outcome.iterations,
+                      "solve_s": outcome.solve_s, "cyclic": lay.cyclic,
+                      "variables": int(program.X.numel()), "points_optimized": V,
+                      "transient": lay.transient if lay.cyclic else None,
+                      "period": (V - lay.transient) if lay.cyclic else None,
+                      "max_step": program.max_step,
                       "warm_start_gci": float(np.mean(self.warm_run.ci))}
-        if stats["return_status"] not in SOLVED:
-            held_outside = self._outside_limits()
-            self.failure_reason = (f"IPOPT: {stats['return_status']}" + held_outside
-                                   + ("" if held_outside else
-                                      self._diagnosis(q_start, a, b, max_step, latest)))
+        if not outcome.solved:
+            why = self._outside_limits() or failure_diagnosis(self.model, program,
+                                                              self.settings.limits)
+            self.failure_reason = f"IPOPT: {outcome.status}" + why
             self.solution = self._warm_points()
             return
-        self.solution = self._polished(solution[:n].T, solution[n:].T, latest, column)
+        self.solution = self._polished(outcome.q, outcome.f, lay.latest, lay.column)
         self._compare_with_warm_start()
 
     def _initialization(self, solved_start):
@@ -620,45 +435,6 @@ class Optimal(Method):
         initialization took up to 844 iterations; so chosen, none failed."""
         return WARM_INITIALIZATION if solved_start != self.retry else {}
 
-    def _tolerances(self, V):
-        """``ipopt_tolerance`` on the program as written. Its objective is a mean over the V
-        variable columns, which IPOPT sees scaled by V (``obj_scaling_factor``), and IPOPT's
-        ``tol`` bounds the scaled problem's optimality error: unchanged, it asked the mean's
-        gradient for V times the tolerance, and on the paper's rectangle IPOPT went on for
-        80 iterations after the optimum was met to it (GCI's sixth digit). So ``tol`` is the
-        tolerance times V, and the unscaled dual infeasibility, constraint violation and
-        complementarity are each held to the tolerance itself."""
-        t = self.options.ipopt_tolerance
-        return {"ipopt.tol": t * V, "ipopt.dual_inf_tol": t, "ipopt.constr_viol_tol": t,
-                "ipopt.compl_inf_tol": t}
-
-    def _lagrangian_hessian(self, X, smooth, constraints, weight, latest):
-        """The Hessian of the program's Lagrangian from its structure: a block per variable
-        column (the point's measure and closure, from the point's own second derivatives,
-        mapped over the columns) plus the smoothness terms' constant one (the step
-        constraints are linear). IPOPT's upper triangle."""
-        n, m = self.model.n, self.model.m
-        V = X.shape[1]
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", constraints)
-        symbols = ca.SX.sym("X", X.shape)
-        quadratic = ca.Function("smooth", [X], [smooth]).expand()
-        H_smooth = ca.evalf(ca.hessian(quadratic(symbols), ca.vec(symbols))[0])
-        Q, F = X[:n, :], X[n:, :]
-        targets = ca.DM(self.targets[latest].T)
-        scale = -lam_f * ca.DM(weight).T / weight.sum()
-        if self.point_hessian is None:
-            # At -O0 first, as the other kernels: IPOPT's time in the Hessian pays for the
-            # -Og build (``aej.kernels.compile.charge``).
-            self.point_hessian = compile_function(self._point_hessian, self.settings.compile,
-                                                  optimized=self.settings.compile_wait)[0]
-        blocks = self.point_hessian.map(V)(Q, F, targets, scale,
-                                           ca.reshape(lam_g[:m * V], m, V))
-        sp = ca.diagcat(*[self.point_hessian.sparsity_out(0)] * V)
-        H = ca.sparsity_cast(blocks, sp) + lam_f * H_smooth
-        return ca.Function("hess_lag", [ca.vec(X), ca.MX.sym("p", 0), lam_f, lam_g],
-                           [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
-                           ["triu_hess_gamma_x_x"])
-
     def _outside_limits(self):
         """Why a program may have no solution: a held start outside the joint limits."""
         if self.start_is_free:
@@ -666,29 +442,6 @@ class Optimal(Method):
         outside = self.model.outside_limits(self.q0)
         return (f" (the start posture is outside the joint limits of {', '.join(outside)}, "
                 f"which the program holds at every point)") if outside else ""
-
-    def _diagnosis(self, q_start, a, b, max_step, latest):
-        """Which bound a failed program's warm start (a solution of every closure) breaks:
-        where it meets the joint limits and the joint-step bound, the program is feasible and
-        IPOPT did not converge; else the bound it breaks is named."""
-        steps = np.abs(q_start[b] - q_start[a]) if len(a) else np.zeros((0, self.model.n))
-        outside = np.flatnonzero(any_outside(self.model, q_start))
-        if len(outside):
-            return (f"; the warm start (adaptive, solver.limits: {self.settings.limits}) is "
-                    f"outside the joint limits at {len(outside)} point(s) (the first at point "
-                    f"{int(latest[outside[0]])}), which the program holds: the limits may make "
-                    f"the path infeasible (aej-run --reach says which targets are out of reach "
-                    f"inside them)")
-        if steps.size and steps.max() > max_step:
-            pair, joint = np.unravel_index(int(np.argmax(steps)), steps.shape)
-            return (f"; the warm start meets every target inside the joint limits but moves "
-                    f"{self.model.joints[joint]} by {steps.max():.4g} in one step (point "
-                    f"{int(latest[b[pair]])}), past the joint-step bound max_step = "
-                    f"{max_step:.4g}: the step bound is to blame (raise solver.optimal.max_step)")
-        return (f"; the program is feasible (its warm start meets every target inside the "
-                f"joint limits, with joint steps up to {steps.max() if steps.size else 0:.4g} "
-                f"<= max_step = {max_step:.4g}): IPOPT did not converge from it, and the warm "
-                f"start's postures are kept")
 
     def _polished(self, q, f, latest, column):
         """Each variable's posture moved onto its closure exactly; laid along the task."""
@@ -708,35 +461,18 @@ class Optimal(Method):
             points.append(PointResult(polished, x, f[v].copy(), ci, iterations))
         return [points[v] for v in column]
 
-    def _path_step(self):
-        """The default joint-step bound, from the path: ``STEP_FACTOR`` times the joint
-        motion the pseudoinverse needs at the start for the path's largest target step,
-        max_k |x_(k+1) - x_k| * sigma_max(J_q^+ J_x)."""
-        model = self.model
-        target_step = (float(np.max(np.linalg.norm(np.diff(self.targets, axis=0), axis=1)))
-                       if len(self.targets) > 1 else 1.0)
-        x = model.task_position(self.q0, self.targets[0])
-        J_x, J_q, _ = model.linearize(x, self.q0)
-        gain = float(np.linalg.norm(np.linalg.pinv(J_q) @ J_x, 2))
-        return max(STEP_FACTOR * target_step * gain, 1e-9)
-
     def _onto_closure(self, q, target, steps=20):
-        """Gauss-Newton on F(target, q) = 0 alone (least-norm steps J_q^+ F): the nearest
-        posture that meets the closure to rounding, from one that meets it to IPOPT's
-        tolerance. Within the joint limits: IPOPT may end a few 1e-9 past a limit its
-        solution rests on, so the posture is first brought back onto the limit, and a joint
-        a step would carry past its limit is held there while the others take the step."""
+        """Gauss-Newton on F(target, q) = 0 alone within the joint limits
+        (``aej.rmc.newton_on_closure``): the nearest posture that meets the closure to
+        rounding, from one that meets it to IPOPT's tolerance. IPOPT may end a few 1e-9
+        past a limit its solution rests on, so the posture is first brought back onto it."""
         model = self.model
         q = np.clip(np.array(q, dtype=float), model.lower_limits, model.upper_limits)
-        for iteration in range(1, steps + 1):
-            F = model.closure(target, q)
-            if np.linalg.norm(F) <= 1e-13 * (1.0 + np.max(np.abs(q))):
-                return q, iteration - 1
-            _, J_q, _ = model.linearize(target, q)
-            q, _ = step_within_limits(model, J_q, F, q, range(model.n))
-            if not np.all(np.isfinite(q)):
-                return None, iteration
-        return (q, steps) if np.linalg.norm(model.closure(target, q)) <= 1e-10 else (None, steps)
+        q, _, _, taken = newton_on_closure(model, target, q, list(range(model.n)),
+                                           1e-13 * (1.0 + np.max(np.abs(q))), steps,
+                                           within_limits=True)
+        met = np.all(np.isfinite(q)) and np.linalg.norm(model.closure(target, q)) <= 1e-10
+        return (q, taken) if met else (None, taken)
 
     def _warm_points(self):
         run = self.warm_run
