@@ -66,7 +66,8 @@ def timings(repeats):
 
 
 def kernel_share(name):
-    """(calls a point, us a point inside the kernels) of one adaptive run."""
+    """(calls a point, us a point inside the kernels, us a point in all) of one adaptive
+    run, its kernel calls timed."""
     spent = {"calls": 0, "s": 0.0}
     original = buffer.Kernel.__call__
 
@@ -84,7 +85,8 @@ def kernel_share(name):
     finally:
         buffer.Kernel.__call__ = original
     points_count = len(result.targets)
-    return spent["calls"] / points_count, spent["s"] / points_count * 1e6
+    return (spent["calls"] / points_count, spent["s"] / points_count * 1e6,
+            result.summary["time_per_point_s"] * 1e6)
 
 
 def instructions(function):
@@ -177,19 +179,25 @@ def main(repeats):
         print(f"\nThis machine's rate on compiled straight-line scalar code: "
               f"{rate / 1e9:.2f} Gflop/s (16 independent multiply-add chains"
               f"{'' if compiled else ', interpreted: no compiler'}).\n")
-        print("| task | kernel calls a point | in the kernels us/point | Python us/point | "
-              "the limit us/point | Python / limit | kernels / limit |")
+        print(f"An adaptive point's time, its kernel calls timed ({repeats} runs, medians; "
+              f"the timing adds about a microsecond a call): in the kernels (the compiled "
+              f"code), and in all, as the summary reports it (Python between the calls "
+              f"included); the limit and each one's distance from it.\n")
+        print("| task | kernel calls a point | in the kernels us/point | in all us/point | "
+              "the limit us/point | in all / limit | kernels / limit |")
         print("|---|---|---|---|---|---|---|")
         details = {}
         for name in CASES:
             task = _task(name)
-            calls, inside = kernel_share(name)
-            total = statistics.median(times[name]["adaptive"])
+            shares = [kernel_share(name) for _ in range(repeats)]
+            calls = statistics.median(c for c, _, _ in shares)
+            inside = statistics.median(i for _, i, _ in shares)
+            total = statistics.median(t for _, _, t in shares)
             flops = limit_flops(task.model())
             limit = sum(flops.values()) / rate * 1e6
             details[name] = flops
-            print(f"| {name} | {calls:.2f} | {inside:.1f} | {max(total - inside, 0.0):.1f} | "
-                  f"{limit:.2f} | {total / limit:.0f} | {inside / limit:.0f} |")
+            print(f"| {name} | {calls:.2f} | {inside:.1f} | {total:.1f} | "
+                  f"{limit:.2f} | {total / limit:.1f} | {inside / limit:.1f} |")
         print("\nThe limit's flops:\n")
         print("| task | " + " | ".join(next(iter(details.values()))) + " | total |")
         print("|---|" + "---|" * (len(next(iter(details.values()))) + 1))
