@@ -207,14 +207,28 @@ def main(repeats):
         print("\nInstructions of adaptive's kernels (after sharing common subexpressions):\n")
         print("| task | kernel | instructions |")
         print("|---|---|---|")
+        shares = {}
         for name in CASES:
             task = _task(name)
             model = task.model()
+            steered = None
             for function in method_class("adaptive").kernel_functions(model, task.settings):
                 print(f"| {name} | {function.name()} | {instructions(function):,} |")
-            if model.r:
-                for piece, count in steered_pieces(task).items():
-                    print(f"| {name} | steered point: {piece} | {count:,} |")
+                if function.name().endswith("_steered_point"):
+                    steered = instructions(function)
+            pieces = steered_pieces(task)
+            for piece, count in pieces.items():
+                print(f"| {name} | steered point: {piece} | {count:,} |")
+            shares[name] = {piece: count / steered for piece, count in pieces.items()
+                            if piece != "steering gradient"}
+        print("\nThe steered point's pieces as shares of its instructions (the pieces share "
+              "some subexpressions, so the shares need not sum to 1):\n")
+        for name, pieces in shares.items():
+            print(f"- {name}: " + "; ".join(f"{piece} {share:.0%}"
+                                            for piece, share in pieces.items()))
+        print("\nThe rate is that of code written as CasADi writes it (every value through "
+              "its work array) at -Og, on one core; the limit counts flops at that rate, so "
+              "it is the floor for this code's form, not the processor's peak.")
 
 
 if __name__ == "__main__":
