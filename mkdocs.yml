@@ -90,6 +90,7 @@ nav:
       - "Real arms: inside the limits, a vertical circle": results/arms-vertical-table.md
       - optimal's time: results/optimal.md
       - The kernels' optimization level: results/compile-flags.md
+      - "Where an adaptive point's time goes": results/point-time.md
       - Beside other solvers: results/peers.md
       - "Beside other solvers: every table": results/peers-table.md
       - The C library: results/c-export.md
