@@ -423,18 +423,29 @@ def test_the_steering_curvature_is_the_second_derivative_along_the_self_motion(m
 
 
 def test_the_steering_measure_and_speed_choose_the_run(model):
-    """On two laps of the paper's circle from Fig. 4's posture the default steering holds an
-    orbit of GCI 0.794 with the joints within 1.5; the eliminated block's psi in place of
-    J_eq's, with the self-motion allowed ten times the target step's joint motion, reaches
-    0.987, the joints out to 5.2 (the CI of S rises as the legs lengthen)."""
+    """On two laps of the paper's circle from Fig. 4's posture: the steering that climbs S
+    and J_eq at the target's pace (the default before the front was measured) holds an orbit
+    of S's GCI 0.794, task GCI 0.533; the eliminated block's psi in place of J_eq's, with the
+    self-motion allowed ten times the target step's joint motion, reaches S's 0.977 with the
+    joints out to 4.6, at the price of the robot's own task Jacobian (task GCI 0.133, below
+    pinv's 0.406); the default, the robot's task Jacobian climbed at twice the pace, has
+    both: S's 0.962, task GCI 0.945, task CI never below 0.49."""
     base = aej.Task(model, path={"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5,
                                  "laps": 2, "points": 667}, initial={"d1": 1.065, "d4": 0.0})
+    earlier = AdaptiveOptions(steer_measure="extended", steer_speed=1.0)
     chosen = AdaptiveOptions(steer_measure="eliminated", steer_speed=10.0)
     default = aej.solve(base, "adaptive")
+    before = aej.solve(base.with_settings(method_options={"adaptive": earlier}), "adaptive")
     steered = aej.solve(base.with_settings(method_options={"adaptive": chosen}), "adaptive")
-    assert default.complete and steered.complete
-    assert steered.gci > default.gci + 0.1
-    assert np.abs(steered.joints).max() > np.abs(default.joints).max()
+    pinv = aej.solve(base, "pinv")
+    assert default.complete and before.complete and steered.complete
+    assert steered.gci > before.gci + 0.1
+    assert np.abs(steered.joints).max() > np.abs(before.joints).max()
+    assert steered.summary["task_gci"] < pinv.summary["task_gci"]
+    assert default.gci > before.gci + 0.1 and default.gci > 0.95
+    assert default.summary["task_gci"] > max(pinv.summary["task_gci"],
+                                             before.summary["task_gci"]) + 0.3
+    assert default.summary["task_ci_min"] >= 0.05
 
 
 def test_without_eliminated_joints_the_steering_measures_are_one(tmp_path):

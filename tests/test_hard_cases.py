@@ -177,13 +177,23 @@ def test_a_robot_without_a_forward_map_follows_as_the_one_with_it(root, tmp_path
     robot.write_text(implicit.replace("name: planar_4p", "name: implicit_4p"))
     assert gen_cli.main([str(robot), "--out", str(tmp_path)]) == 0
     path = {"kind": "circle", "center": [0.5325, 0.8], "radius": 0.5, "laps": 1, "points": 60}
-    solver = {"method": method, "compile": False}
+    # adaptive steered by S and J_eq at the target's pace: a self-motion that does not
+    # amplify the rounding in which the two forms differ (the default, climbing the task
+    # Jacobian at twice the pace, carries it to 4e-5 over these 60 points; both whole)
+    solver = {"method": method, "compile": False,
+              "adaptive": {"steer_measure": "extended", "steer_speed": 1.0}}
     runs = [aej.solve(aej.Task(aej.load_robot(r, g), path=path, solver=solver,
                                initial={"d1": 1.065, "d4": 0.0}))
             for r, g in ((str(robot), tmp_path), ("planar_4p", None))]
     assert not runs[0].robot.has_forward and runs[1].robot.has_forward
     assert all(run.failure is None and run.solved == 60 for run in runs)
     assert np.max(np.abs(runs[0].joints - runs[1].joints)) < 1e-8
+    if method == "adaptive":
+        defaults = [aej.solve(aej.Task(aej.load_robot(r, g), path=path, initial={
+            "d1": 1.065, "d4": 0.0}, solver={"method": method, "compile": False}))
+            for r, g in ((str(robot), tmp_path), ("planar_4p", None))]
+        assert all(run.failure is None and run.solved == 60 for run in defaults)
+        assert np.max(np.abs(defaults[0].joints - defaults[1].joints)) < 1e-3
 
 
 def test_the_compiled_methods_keep_to_max_iterations(model):

@@ -435,9 +435,15 @@ configurations:
     _check_feasible(chain, again)
 
 
+# adaptive's steering where the constraint rows depend on the posture, before the front
+# between the two measures was measured (docs/results/front.md): these cases were found with it.
+EARLIER_STEERING = {"steer_measure": "extended", "steer_speed": 1.0}
+
+
 def test_a_second_warm_start_from_the_papers_grid_finds_a_better_optimum(tmp_path):
     """IPOPT's optimum is a local one. On a planar 4R chain's two-lap circle the program from
-    adaptive's solution ends at GCI 0.165, its warm start's; from adaptive-grid's it ends at
+    adaptive's solution (steered as by the defaults before the front was measured, which
+    this case was found with) ends at GCI 0.165, its warm start's; from adaptive-grid's it ends at
     0.208 (adaptive-grid itself: 0.216, a path that does not repeat). With
     ``grid_warm_start`` both are solved and the better is kept."""
     chain = generated_robot(tmp_path, """
@@ -462,9 +468,11 @@ configurations:
     circle = {"kind": "circle", "center": [0.8004863227141059, 2.0658113495722774],
               "radius": 0.2684083366554639, "laps": 2, "points": 121}
     initial = {"j0": 0.53, "j1": 0.217}
-    alone = aej.solve(aej.Task(chain, path=circle, initial=initial), "optimal")
+    alone = aej.solve(aej.Task(chain, path=circle, initial=initial,
+                               solver={"adaptive": EARLIER_STEERING}), "optimal")
     both = aej.solve(aej.Task(chain, path=circle, initial=initial,
-                              solver={"optimal": {"grid_warm_start": True}}), "optimal")
+                              solver={"adaptive": EARLIER_STEERING,
+                                      "optimal": {"grid_warm_start": True}}), "optimal")
     assert alone.complete and both.complete, (alone.failure, both.failure)
     info = both.summary["optimal"]
     assert info["warm_start"] == "adaptive-grid" and info["grid_warm_start"]["complete"]
@@ -479,10 +487,13 @@ def test_the_second_warm_start_keeps_adaptives_optimum_where_it_is_no_better(mod
                                                                              grid_completes):
     """On a quarter circle the program from adaptive-grid's solution ends lower than from
     adaptive's; on three laps adaptive-grid stops at point 4. Either way adaptive's optimum is
-    the result, the same as without the option."""
-    alone = aej.solve(aej.Task(model, path=path, initial=FIG4), "optimal")
+    the result, the same as without the option (adaptive steered as by the defaults before
+    the front was measured, which these cases were found with)."""
+    alone = aej.solve(aej.Task(model, path=path, initial=FIG4,
+                               solver={"adaptive": EARLIER_STEERING}), "optimal")
     both = aej.solve(aej.Task(model, path=path, initial=FIG4,
-                              solver={"optimal": {"grid_warm_start": True}}), "optimal")
+                              solver={"adaptive": EARLIER_STEERING,
+                                      "optimal": {"grid_warm_start": True}}), "optimal")
     info = both.summary["optimal"]
     assert info["warm_start"] == "adaptive"
     assert info["grid_warm_start"]["complete"] is grid_completes

@@ -70,16 +70,16 @@ class AdaptiveOptions(BatchOptions):
                                         "eliminated block (eliminated); auto: eliminated where "
                                         "the constraint rows are constant (linear "
                                         "constraints: H_a cannot degenerate, J_eq changes "
-                                        "only through J_q), extended otherwise; task: "
-                                        "log psi of the robot's own task Jacobian alone (the "
-                                        "coefficients keep S conditioned)",
+                                        "only through J_q), task otherwise; task: the "
+                                        "robot's own task Jacobian alone (the coefficients, "
+                                        "chosen at every point, keep S conditioned)",
                                 choices=("auto",) + STEER_MEASURES)
     steer_speed: float | None = option(None, "steered: the self-motion moves the joints at "
                                              "most this many times as far as the target step "
                                              "does; default (null): 10 where the constraint "
                                              "rows are constant, as aej-gen --from-urdf writes "
                                              "them (H_a cannot degenerate and the near-limit "
-                                             "barrier guards the limits), 1 otherwise",
+                                             "barrier guards the limits), 2 otherwise",
                                        kind="number", exclusive_minimum=0.0, maximum=1000.0)
     steer_limit_margin: float = option(0.1, "steered, without steer_limits: the self-motion "
                                             "turns away from a joint limit within this "
@@ -117,24 +117,31 @@ class Steering(NamedTuple):
 
 
 LINEAR_STEER_SPEED = 10.0    # steer_speed's default where the constraint rows are constant
+# ... and where they depend on the posture: the least of 1, 2, 3 at which both of the paper's
+# tests ran whole from Fig. 4's posture moved by up to 1e-9 over 20 seeded starts (1: 39 of
+# 40; 3: the rectangle stopped at 1511; docs/results/front.md).
+POSTURE_STEER_SPEED = 2.0
 
 
 def steering(model, options):
     """The self-motion's ``Steering``, the options' "auto" and nulls resolved from the
-    constraint rows: constant rows (linear constraints, as ``codegen.design`` writes them)
+    constraint rows. Constant rows (linear constraints, as ``codegen.design`` writes them)
     cannot make H_a degenerate and change J_eq only through J_q, so the self-motion climbs
     S, H_a and the robot's task Jacobian, with an order of magnitude of room (speed 10) to
     follow the best posture as the target moves, the near-limit barrier keeping it off the
-    limits; rows that depend on the posture climb S and J_eq, which sees H_a degenerate, no
-    faster than the target step moves the joints (speed 1)."""
+    limits. Where the rows depend on the posture, the coefficients chosen at every point
+    keep S conditioned and the self-motion climbs the robot's own task Jacobian alone, at
+    speed 2: climbing S and J_eq as well drove the paper's robot to postures where its own
+    task Jacobian lost rank (a task GCI of 0.02 for S's 0.995), and the optimum of both
+    measures at once lies near high values of both (docs/results/front.md)."""
     linear = constant_rows(model)
     measure = options.steer_measure
     if measure == "auto":
-        measure = "eliminated" if linear else "extended"
+        measure = "eliminated" if linear else "task"
     task = linear if options.steer_task is None else options.steer_task
     speed = options.steer_speed
     if speed is None:
-        speed = LINEAR_STEER_SPEED if linear else 1.0
+        speed = LINEAR_STEER_SPEED if linear else POSTURE_STEER_SPEED
     return Steering(measure, bool(task), float(speed))
 
 

@@ -113,6 +113,12 @@ class OptimalOptions:
                                           "solution (where it completes) and keep the optimum "
                                           "with the higher mean measure: IPOPT's optimum is a "
                                           "local one; up to about three times the time")
+    task_weight: float | None = option(None, "weight w of the robot's own task Jacobian in the "
+                                             "program's measure: (1 - w) mu(S) + w kappa_32 of "
+                                             "the task Jacobian, for the front between the two "
+                                             "(default: the measure adaptive's steering "
+                                             "climbs, see the docs)",
+                                       kind="number", minimum=0.0, maximum=1.0)
 
 
 def _said(outcome):
@@ -151,18 +157,19 @@ class Optimal(Method):
     @classmethod
     def kernel_functions(cls, model, settings):
         # Its warm start's, and the point Hessian's, built side by side with them.
-        return Adaptive.kernel_functions(model, settings) + [kept_point_hessian(model)]
+        weight = settings.options_for(cls).task_weight
+        return Adaptive.kernel_functions(model, settings) + [kept_point_hessian(model, weight)]
 
     def __init__(self, model, settings, options=None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
-        self.point = kept_point(model)
+        self.point = kept_point(model, self.options.task_weight)
         # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
         # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
         # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
         # first program waits for it (``_lagrangian_hessian``).
-        self._point_hessian = kept_point_hessian(model)
+        self._point_hessian = kept_point_hessian(model, self.options.task_weight)
         prebuild([self._point_hessian], settings.compile, wait=False,
                  optimized=settings.compile_wait)
         self.point_hessian = None

@@ -108,33 +108,38 @@ class Stall(ca.Callback):
         return [0]
 
 
-def point_function(model, task=False):
+def point_function(model, task=False, task_weight=None):
     """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
     the program. With ``task`` (where ``adaptive``'s steering climbs the robot's own task
     Jacobian too: constant constraint rows, ``steering``), the measure is the task
     Jacobian's kappa_32 (``log_order_index_sx``, within 6^(1/32) of the common measure, the
     index adaptive's self-motion climbs), with 0.01 log of S's measure as a barrier that
-    keeps S off its singularities."""
+    keeps S off its singularities. With a ``task_weight`` w, whatever the steering, the
+    measure is (1 - w) mu(S) + w kappa_32(J_t): both measures at once, for the front
+    between them."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
     _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
     measure = smooth_kci_sx(S, PSI_FLOOR)
-    if task:
-        task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
+    task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
+    if task_weight is not None:
+        measure = (1 - task_weight) * measure + task_weight * task_index
+    elif task:
         measure = task_index + 0.01 * ca.log(measure)
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
-def kept_point(model):
-    """``point_function`` of ``model``, built once (``kept_function``)."""
-    return kept_function(model, ("optimal", "point"),
-                         lambda: point_function(model, steering(model, AdaptiveOptions()).task))
+def kept_point(model, task_weight=None):
+    """``point_function`` of ``model``, built once per weight (``kept_function``)."""
+    return kept_function(model, ("optimal", "point", task_weight),
+                         lambda: point_function(model, steering(model, AdaptiveOptions()).task,
+                                                task_weight))
 
 
-def kept_point_hessian(model):
-    """``point_hessian`` of ``model``'s point, built once (``kept_function``)."""
-    return kept_function(model, ("optimal", "point_hessian"),
-                         lambda: point_hessian(model, kept_point(model)))
+def kept_point_hessian(model, task_weight=None):
+    """``point_hessian`` of ``model``'s point, built once per weight (``kept_function``)."""
+    return kept_function(model, ("optimal", "point_hessian", task_weight),
+                         lambda: point_hessian(model, kept_point(model, task_weight)))
 
 
 def point_hessian(model, point):
