@@ -108,17 +108,7 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
             dots.remove()
             background = canvas.copy_from_bbox(fig.bbox)
             done = upto
-        for bar, (a, b) in zip(bars, links):
-            if dims == 3:
-                bar.set_data_3d(*np.c_[P[:, a], P[:, b]])
-            else:
-                bar.set_data([P[0, a], P[0, b]], [P[1, a], P[1, b]])
-            _drawn(ax, bar)
-        if dims == 3:
-            joints.set_data_3d(*P)
-        else:
-            joints.set_data(P[0], P[1])
-        _drawn(ax, joints)
+        _mechanism_drawn(ax, bars, joints, links, P)
         f = ("" if result.coefficients is None else "  " + ", ".join(
             f"{n}={v:.3g}" for n, v in zip(names, result.coefficients[k])))
         ax.title.set_text(f"{title}\npoint {k}/{len(targets) - 1}  CI {result.ci[k]:.3f}{f}")
@@ -126,10 +116,31 @@ def write_animation(result, path, title="", count=MAX_FRAMES):
         _drawn(ax, ax.title)
         frames.append(Image.frombuffer("RGBA", canvas.get_width_height(),
                                        bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1))
+    _write_gif(frames, path)
+    return True
+
+
+def _mechanism_drawn(ax, bars, joints, links, P):
+    """The mechanism at one frame (its points P, dims x points) drawn over the background."""
+    dims = P.shape[0]
+    for bar, (a, b) in zip(bars, links):
+        if dims == 3:
+            bar.set_data_3d(*np.c_[P[:, a], P[:, b]])
+        else:
+            bar.set_data([P[0, a], P[0, b]], [P[1, a], P[1, b]])
+        _drawn(ax, bar)
+    if dims == 3:
+        joints.set_data_3d(*P)
+    else:
+        joints.set_data(P[0], P[1])
+    _drawn(ax, joints)
+
+
+def _write_gif(frames, path):
+    """The frames as a looping GIF at ``FPS``, written whole or not at all."""
     with tempfile.TemporaryDirectory() as work:
         temporary = os.path.join(work, "animation.gif")
         frames[0].save(temporary, save_all=True, append_images=frames[1:],
                        duration=int(1000 / FPS), loop=0)
         with open(temporary, "rb") as handle, atomic_file(path) as out:
             out.write(handle.read())
-    return True

@@ -135,37 +135,8 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
     with np.errstate(all="ignore"):
         try:
             while k < len(targets):
-                try:
-                    points = method.solve_points(q, x, k, f)
-                except PointFailure as failure:
-                    # Where the limits are bounds, the reason says whether the target can be
-                    # reached inside them at all.
-                    reason = failure.reason + (guard.reach_clause(targets[k]) if guard else "")
-                    result.failure = _failure(model, k, targets[k], reason, failure.q,
-                                              x, f, failure.iterations)
-                    break
-                except np.linalg.LinAlgError as exc:
-                    result.failure = _failure(model, k, targets[k], f"linear algebra: {exc}",
-                                              q, x, f, 0)
-                    break
                 first = k
-                outside = any_outside(model, [p.q for p in points]) if guard else ()
-                for j, point in enumerate(points):
-                    try:
-                        point, residual, moved = kept_point(
-                            model, method, guard, point, guard is not None and outside[j], q, f,
-                            targets[k], k)
-                    except Rejected as rejected:
-                        result.failure = _failure(model, k, targets[k], rejected.reason,
-                                                  rejected.q, x, rejected.f, rejected.iterations)
-                        break
-                    q, x, f = point.q, point.x, point.f
-                    result.append(q, f, point.ci, point.iterations, residual)
-                    k += 1
-                    if moved:
-                        # The method's later points started from its own posture: they are
-                        # solved again from the one inside the limits.
-                        break
+                k, q, x, f = _one_call(model, method, result, guard, targets, k, q, x, f)
                 if result.failure:
                     break
                 if progress is not None:
@@ -184,6 +155,42 @@ def follow(model, method, targets, q0, progress=None, path=None, stop=None, expl
             result.failure = {"point": result.solved, "reason": reason, "target": None}
     result.elapsed_s = time.perf_counter() - start
     return result
+
+
+def _one_call(model, method, result, guard, targets, k, q, x, f):
+    """One call of ``method`` from point k, and the driver's check of each point it returns
+    (``kept_point``): (k, q, x, f) after the points kept, ``result.failure`` set where the
+    path stops."""
+    try:
+        points = method.solve_points(q, x, k, f)
+    except PointFailure as failure:
+        # Where the limits are bounds, the reason says whether the target can be reached
+        # inside them at all.
+        reason = failure.reason + (guard.reach_clause(targets[k]) if guard else "")
+        result.failure = _failure(model, k, targets[k], reason, failure.q, x, f,
+                                  failure.iterations)
+        return k, q, x, f
+    except np.linalg.LinAlgError as exc:
+        result.failure = _failure(model, k, targets[k], f"linear algebra: {exc}", q, x, f, 0)
+        return k, q, x, f
+    outside = any_outside(model, [p.q for p in points]) if guard else ()
+    for j, point in enumerate(points):
+        try:
+            point, residual, moved = kept_point(model, method, guard, point,
+                                                guard is not None and outside[j], q, f,
+                                                targets[k], k)
+        except Rejected as rejected:
+            result.failure = _failure(model, k, targets[k], rejected.reason, rejected.q, x,
+                                      rejected.f, rejected.iterations)
+            return k, q, x, f
+        q, x, f = point.q, point.x, point.f
+        result.append(q, f, point.ci, point.iterations, residual)
+        k += 1
+        if moved:
+            # The method's later points started from its own posture: they are solved
+            # again from the one inside the limits.
+            break
+    return k, q, x, f
 
 
 class Rejected(PointFailure):

@@ -89,7 +89,61 @@ def load_spec(path, text=None) -> RobotSpec:
 
     name = root["name"].name()
     description = root["description"].string() if root["description"].present else ""
-    declared = {}  # name -> key path where it was declared
+    parameters, joints, task, coefficients = _declarations(root, document)
+    n, m = len(joints), len(task)
+    r = n - m
+
+    numbers = {k: sympy.Float(v) for k, v in parameters.items()}
+    q_syms = {j: sympy.Symbol(j, real=True) for j in joints}
+    x_syms = {t: sympy.Symbol(t, real=True) for t in task}
+    f_syms = {c.name: sympy.Symbol(c.name, real=True) for c in coefficients}
+
+    # Configurations first: a chain's reference orientation may name one.
+    configurations = _configurations(root, document, joints)
+
+    drawing, chain_limits, definitions, orientation = None, {}, [], ()
+    if root["chain"].present:
+        closure, forward, drawing, chain_limits, orientation = _chain(
+            root, joints, task, numbers, x_syms, configurations, path, definitions)
+    elif not root["closure"].present:
+        raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
+    if not root["chain"].present:
+        closure, forward = _closure(root, m, {**numbers, **q_syms, **x_syms}), None
+    if root["forward"].present:
+        forward = _forward(root, document, task, {**numbers, **q_syms}, definitions)
+
+    constraints = _constraints(root, n, m, {**numbers, **q_syms, **f_syms}, coefficients,
+                               f_syms)
+
+    eliminate = _eliminated(root, joints, r)
+
+    if root["drawing"].present:
+        if root["chain"].present:
+            raise root["drawing"].error("a chain is drawn from its frames; remove 'drawing'")
+        drawing = _drawing(root["drawing"], {**numbers, **q_syms, **x_syms}, _formula)
+
+    limits = {**chain_limits, **_joint_ranges(root["limits"], joints, document)}
+    workspace = _joint_ranges(root["workspace"], joints, document)
+    velocity_limits = _joint_rates(root["velocity_limits"], joints, document)
+    acceleration_limits = _joint_rates(root["acceleration_limits"], joints, document)
+
+    return RobotSpec(
+        name=name, path=path, source_sha256=source_digest(raw, path, document),
+        description=description,
+        joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
+        closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
+        configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
+        definitions=definitions, orientation=orientation, velocity_limits=velocity_limits,
+        acceleration_limits=acceleration_limits,
+        symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
+                 "f": [f_syms[c.name] for c in coefficients]},
+    )
+
+
+def _declarations(root, document) -> tuple:
+    """(parameters, joints, task coordinates, coefficients): every name the file declares,
+    each declared once across the four, with a redundant robot's n > m."""
+    declared = {}  # name -> what it was declared as
 
     def declare(item_field, kind):
         value = item_field.name()
@@ -109,70 +163,68 @@ def load_spec(path, text=None) -> RobotSpec:
     if n <= m:
         raise root["joints"].error(f"a redundant robot needs more joints than task coordinates; "
                                    f"got {n} joints for {m} task coordinates")
-    r = n - m
-
     coefficients = []
     for key, item in root["coefficients"].items():
         declare(Field(document, item.keys, key), "a coefficient")
         coefficients.append(_coefficient(key, item))
     if not coefficients:
         raise root["coefficients"].error("at least one adaptive coefficient is needed")
+    return parameters, joints, task, coefficients
 
-    numbers = {k: sympy.Float(v) for k, v in parameters.items()}
-    q_syms = {j: sympy.Symbol(j, real=True) for j in joints}
-    x_syms = {t: sympy.Symbol(t, real=True) for t in task}
-    f_syms = {c.name: sympy.Symbol(c.name, real=True) for c in coefficients}
 
-    def formula(item, allowed, what):
-        try:
-            return parse_expression(item.value, allowed)
-        except ExpressionError as exc:
-            raise item.error(f"{exc} (in {what})") from None
+def _formula(item, allowed, what):
+    """The expression of ``item``, parsed through the whitelist over the names ``allowed``."""
+    try:
+        return parse_expression(item.value, allowed)
+    except ExpressionError as exc:
+        raise item.error(f"{exc} (in {what})") from None
 
-    # Configurations first: a chain's reference orientation may name one.
+
+def _configurations(root, document, joints) -> dict:
+    """{name: {joint: value}} of the ``configurations`` section, every joint given."""
     configurations = {}
     if root["configurations"].present:
         for key, item in root["configurations"].items():
             Field(document, item.keys, key).name()
             item.mapping(joints)
             configurations[key] = {j: item[j].number() for j in joints}
+    return configurations
 
-    drawing, chain_limits, definitions, orientation = None, {}, [], ()
-    if root["chain"].present:
-        closure, forward, drawing, chain_limits, orientation = _chain(
-            root, joints, task, numbers, x_syms, configurations, path, definitions)
-    elif not root["closure"].present:
-        raise root.error("missing key 'closure' (or 'chain' for a serial chain)")
-    closure_scope = {**numbers, **q_syms, **x_syms}
-    if not root["chain"].present:
-        _count_ok(root["closure"], m, "closure equations", f"one per task coordinate, m = {m}")
-        closure = [formula(item, closure_scope, "a closure equation; names: joints, task, parameters")
-                   for item in root["closure"].elements(m, m)]
-        forward = None
-    if root["forward"].present:
-        forward = {}
-        scope = {**numbers, **q_syms}
-        for key, item in root["forward"].items():
-            if key not in task:
-                raise Field(document, item.keys).error(
-                    f"'{key}' is not a task coordinate; forward entries are: {', '.join(task)}")
-            expr = formula(item, scope, "a forward entry; names: joints, parameters, earlier entries")
-            # A later entry refers to this one through a defined symbol, not a copy.
-            symbol = sympy.Symbol(f"_fw_{key}", real=True)
-            definitions.append((symbol, expr))
-            forward[key] = symbol
-            scope = {**scope, key: symbol}
-        missing = [t for t in task if t not in forward]
-        if missing:
-            raise root["forward"].error(f"missing entries for task coordinates: {', '.join(missing)}")
-        forward = {t: forward[t] for t in task}
 
-    constraint_scope = {**numbers, **q_syms, **f_syms}
-    _count_ok(root["constraints"], r, "constraint functions",
-              f"r = n - m = {n} - {m} = {r}")
+def _closure(root, m, scope) -> list:
+    """The m closure equations F(x, q) = 0 of the ``closure`` section."""
+    _count_ok(root["closure"], m, "closure equations", f"one per task coordinate, m = {m}")
+    return [_formula(item, scope, "a closure equation; names: joints, task, parameters")
+            for item in root["closure"].elements(m, m)]
+
+
+def _forward(root, document, task, scope, definitions) -> dict:
+    """{task coordinate: symbol} of the ``forward`` section, each entry's expression added to
+    ``definitions`` (a later entry refers to an earlier one through its symbol, not a copy)."""
+    forward = {}
+    for key, item in root["forward"].items():
+        if key not in task:
+            raise Field(document, item.keys).error(
+                f"'{key}' is not a task coordinate; forward entries are: {', '.join(task)}")
+        expr = _formula(item, scope, "a forward entry; names: joints, parameters, earlier entries")
+        symbol = sympy.Symbol(f"_fw_{key}", real=True)
+        definitions.append((symbol, expr))
+        forward[key] = symbol
+        scope = {**scope, key: symbol}
+    missing = [t for t in task if t not in forward]
+    if missing:
+        raise root["forward"].error(f"missing entries for task coordinates: {', '.join(missing)}")
+    return {t: forward[t] for t in task}
+
+
+def _constraints(root, n, m, scope, coefficients, f_syms) -> list:
+    """The r = n - m constraint functions, each affine in the coefficients, every
+    coefficient in one of them at least."""
+    r = n - m
+    _count_ok(root["constraints"], r, "constraint functions", f"r = n - m = {n} - {m} = {r}")
     constraints = []
     for item in root["constraints"].elements(r, r):
-        expr = formula(item, constraint_scope, "a constraint; names: joints, coefficients, parameters")
+        expr = _formula(item, scope, "a constraint; names: joints, coefficients, parameters")
         _check_affine(item, expr, list(f_syms.values()))
         constraints.append(expr)
     used = set().union(*(e.free_symbols for e in constraints))
@@ -180,51 +232,40 @@ def load_spec(path, text=None) -> RobotSpec:
         if f_syms[c.name] not in used:
             raise root["coefficients"][c.name].error(
                 f"coefficient '{c.name}' appears in no constraint function")
+    return constraints
 
-    eliminate = ()
-    if root["conditioning"].present:
-        cond = root["conditioning"].mapping((), ("eliminate",))
-        if cond["eliminate"].present:
-            items = cond["eliminate"].elements()
-            if len(items) != r:
-                raise cond["eliminate"].error(f"name exactly r = {r} joints to eliminate, got {len(items)}")
-            names = []
-            for item in items:
-                value = item.name()
-                if value not in joints:
-                    raise item.error(f"'{value}' is not a joint; joints: {', '.join(joints)}")
-                if value in names:
-                    raise item.error(f"joint '{value}' listed twice")
-                names.append(value)
-            eliminate = tuple(names)
 
-    if root["drawing"].present:
-        if root["chain"].present:
-            raise root["drawing"].error("a chain is drawn from its frames; remove 'drawing'")
-        drawing = _drawing(root["drawing"], {**numbers, **q_syms, **x_syms}, formula)
+def _eliminated(root, joints, r) -> tuple:
+    """The r joints ``conditioning.eliminate`` names, or () where it names none."""
+    if not root["conditioning"].present:
+        return ()
+    cond = root["conditioning"].mapping((), ("eliminate",))
+    if not cond["eliminate"].present:
+        return ()
+    items = cond["eliminate"].elements()
+    if len(items) != r:
+        raise cond["eliminate"].error(f"name exactly r = {r} joints to eliminate, got {len(items)}")
+    names = []
+    for item in items:
+        value = item.name()
+        if value not in joints:
+            raise item.error(f"'{value}' is not a joint; joints: {', '.join(joints)}")
+        if value in names:
+            raise item.error(f"joint '{value}' listed twice")
+        names.append(value)
+    return tuple(names)
 
-    limits, workspace = dict(chain_limits), {}
-    for section, out in (("limits", limits), ("workspace", workspace)):
-        if root[section].present:
-            for key, item in root[section].items():
-                if key not in joints:
-                    raise Field(document, item.keys).error(
-                        f"'{key}' is not a joint; joints: {', '.join(joints)}")
-                out[key] = item.number_pair()
-    velocity_limits = _joint_rates(root["velocity_limits"], joints, document)
-    acceleration_limits = _joint_rates(root["acceleration_limits"], joints, document)
 
-    return RobotSpec(
-        name=name, path=path, source_sha256=source_digest(raw, path, document),
-        description=description,
-        joints=joints, task=task, coefficients=tuple(coefficients), parameters=parameters,
-        closure=closure, forward=forward, constraints=constraints, eliminate=eliminate,
-        configurations=configurations, limits=limits, workspace=workspace, drawing=drawing,
-        definitions=definitions, orientation=orientation, velocity_limits=velocity_limits,
-        acceleration_limits=acceleration_limits,
-        symbols={"q": [q_syms[j] for j in joints], "x": [x_syms[t] for t in task],
-                 "f": [f_syms[c.name] for c in coefficients]},
-    )
+def _joint_ranges(section, joints, document) -> dict:
+    """{joint: (low, high)} of a ``limits`` or ``workspace`` section ({} where absent)."""
+    ranges = {}
+    if section.present:
+        for key, item in section.items():
+            if key not in joints:
+                raise Field(document, item.keys).error(
+                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
+            ranges[key] = item.number_pair()
+    return ranges
 
 
 def _joint_rates(section, joints, document) -> dict:
