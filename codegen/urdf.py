@@ -115,6 +115,23 @@ def _numbers(path, lines, element, attribute, count, default=None, bounded=True)
 def chain_joints(path, base, tip):
     """The joints from ``base`` to ``tip``, in order, and the robot's name."""
     root, lines = parse(path)
+    by_child = _joints_by_child(root, path, lines)
+    links = [link.get("name") for link in root.findall("link") if link.get("name")]
+    for joint, parent in by_child.values():
+        for name in (parent, joint.find("child").get("link")):
+            if name and name not in links:
+                links.append(name)
+    for role, name in (("base", base), ("tip", tip)):
+        if name not in links:
+            shown = ", ".join(links[:40]) + (", ..." if len(links) > 40 else "")
+            raise SpecError(f"{path}: no link '{name[:60]}' (--{role}); links: {shown}")
+    chain = _chain_to(by_child, path, base, tip)
+    return [_urdf_joint(joint, path, lines) for joint in chain], root.get("name") or "robot"
+
+
+def _joints_by_child(root, path, lines) -> dict:
+    """{child link: (its joint element, the parent link)} of the robot's kinematic joints,
+    each defined once, each link the child of one joint at most."""
     by_child, names = {}, set()
     # The kinematic joints are the <robot>'s own children; <joint> elements inside
     # <transmission>, <ros2_control> or <gazebo> only name them.
@@ -134,15 +151,11 @@ def chain_joints(path, base, tip):
                             f"joint '{by_child[child_link][0].get('name')[:40]}'; a link has "
                             f"one parent joint")
         by_child[child_link] = (joint, parent.get("link"))
-    links = [link.get("name") for link in root.findall("link") if link.get("name")]
-    for joint, parent in by_child.values():
-        for name in (parent, joint.find("child").get("link")):
-            if name and name not in links:
-                links.append(name)
-    for role, name in (("base", base), ("tip", tip)):
-        if name not in links:
-            shown = ", ".join(links[:40]) + (", ..." if len(links) > 40 else "")
-            raise SpecError(f"{path}: no link '{name[:60]}' (--{role}); links: {shown}")
+    return by_child
+
+
+def _chain_to(by_child, path, base, tip) -> list:
+    """The joint elements from ``base`` down to ``tip``, in order (a tree's one path)."""
     chain, link, seen = [], tip, {tip}
     while link != base:
         if link not in by_child:
@@ -159,49 +172,52 @@ def chain_joints(path, base, tip):
         if len(chain) > 64:
             raise SpecError(f"{path}: the chain from '{base}' to '{tip}' has more than 64 joints")
     chain.reverse()
-    out = []
-    for joint in chain:
-        where = f"{path}:{lines.get(id(joint), '?')}: <joint name={joint.get('name')[:40]!r}>"
-        kind = joint.get("type")
-        if joint.find("mimic") is not None:
-            raise SpecError(f"{where}: mimic joints are not supported; give the joint its own "
-                            f"variable or fix it")
-        if kind not in TAKEN:
-            raise SpecError(f"{where}: type '{kind}' is not supported; supported: "
-                            f"{', '.join(TAKEN)}")
-        origin = joint.find("origin")
-        xyz = rpy = (0.0, 0.0, 0.0)
-        if origin is not None:
-            xyz = _numbers(path, lines, origin, "xyz", 3, (0.0, 0.0, 0.0))
-            rpy = _numbers(path, lines, origin, "rpy", 3, (0.0, 0.0, 0.0))
-        axis = (1.0, 0.0, 0.0)
-        if joint.find("axis") is not None:
-            axis = _numbers(path, lines, joint.find("axis"), "xyz", 3, (1.0, 0.0, 0.0),
-                            bounded=False)
-        # Scaled by its largest entry first: the norm of (1e200, 0, 0) does not overflow.
-        largest = max(abs(a) for a in axis)
-        if kind in MOVING and largest == 0:
-            raise SpecError(f"{where}: the axis is zero")
-        if largest:
-            axis = tuple(a / largest for a in axis)
-            norm = math.sqrt(sum(a * a for a in axis))
-            axis = tuple(a / norm for a in axis)
-        limits = None
-        limit = joint.find("limit")
-        if kind in ("revolute", "prismatic") and limit is not None:
-            low = _numbers(path, lines, limit, "lower", 1, (0.0,), bounded=False)[0]
-            high = _numbers(path, lines, limit, "upper", 1, (0.0,), bounded=False)[0]
-            # Limits beyond MAX_MAGNITUDE (1e308 for "none", say) are no limits.
-            if low < high and max(abs(low), abs(high)) <= MAX_MAGNITUDE:
-                limits = (low, high)
-        velocity = None
-        if kind in MOVING and limit is not None and limit.get("velocity") is not None:
-            speed = _numbers(path, lines, limit, "velocity", 1, (0.0,), bounded=False)[0]
-            # 0 or beyond MAX_MAGNITUDE: no speed limit stated.
-            velocity = speed if 0 < speed <= MAX_MAGNITUDE else None
-        out.append(UrdfJoint(joint.get("name"), kind, xyz, rpy, axis, limits,
-                             lines.get(id(joint), 0), velocity))
-    return out, root.get("name") or "robot"
+    return chain
+
+
+def _urdf_joint(joint, path, lines) -> UrdfJoint:
+    """One joint element of the chain read: its type, origin, unit axis, position limits
+    (none where they are no limits) and velocity limit."""
+    where = f"{path}:{lines.get(id(joint), '?')}: <joint name={joint.get('name')[:40]!r}>"
+    kind = joint.get("type")
+    if joint.find("mimic") is not None:
+        raise SpecError(f"{where}: mimic joints are not supported; give the joint its own "
+                        f"variable or fix it")
+    if kind not in TAKEN:
+        raise SpecError(f"{where}: type '{kind}' is not supported; supported: "
+                        f"{', '.join(TAKEN)}")
+    origin = joint.find("origin")
+    xyz = rpy = (0.0, 0.0, 0.0)
+    if origin is not None:
+        xyz = _numbers(path, lines, origin, "xyz", 3, (0.0, 0.0, 0.0))
+        rpy = _numbers(path, lines, origin, "rpy", 3, (0.0, 0.0, 0.0))
+    axis = (1.0, 0.0, 0.0)
+    if joint.find("axis") is not None:
+        axis = _numbers(path, lines, joint.find("axis"), "xyz", 3, (1.0, 0.0, 0.0),
+                        bounded=False)
+    # Scaled by its largest entry first: the norm of (1e200, 0, 0) does not overflow.
+    largest = max(abs(a) for a in axis)
+    if kind in MOVING and largest == 0:
+        raise SpecError(f"{where}: the axis is zero")
+    if largest:
+        axis = tuple(a / largest for a in axis)
+        norm = math.sqrt(sum(a * a for a in axis))
+        axis = tuple(a / norm for a in axis)
+    limits = None
+    limit = joint.find("limit")
+    if kind in ("revolute", "prismatic") and limit is not None:
+        low = _numbers(path, lines, limit, "lower", 1, (0.0,), bounded=False)[0]
+        high = _numbers(path, lines, limit, "upper", 1, (0.0,), bounded=False)[0]
+        # Limits beyond MAX_MAGNITUDE (1e308 for "none", say) are no limits.
+        if low < high and max(abs(low), abs(high)) <= MAX_MAGNITUDE:
+            limits = (low, high)
+    velocity = None
+    if kind in MOVING and limit is not None and limit.get("velocity") is not None:
+        speed = _numbers(path, lines, limit, "velocity", 1, (0.0,), bounded=False)[0]
+        # 0 or beyond MAX_MAGNITUDE: no speed limit stated.
+        velocity = speed if 0 < speed <= MAX_MAGNITUDE else None
+    return UrdfJoint(joint.get("name"), kind, xyz, rpy, axis, limits, lines.get(id(joint), 0),
+                     velocity)
 
 
 def _rotation_rpy(roll, pitch, yaw):
@@ -271,16 +287,8 @@ def starter_yaml(path, base, tip, shown_path, task="position", name=None):
         raise SpecError(f"--task {task}: one of {', '.join(TASKS)}")
     m = TASKS[task]
     chain, robot = chain_joints(path, base, tip)
-    moving = [j for j in chain if j.kind in MOVING]
+    moving = _moving_joints(chain, path, base, tip, task, m)
     n = len(moving)
-    if n <= m:
-        raise SpecError(f"{path}: {n} moving joints from '{base}' to '{tip}'; a redundant "
-                        f"robot for a {task} task needs more than {m}")
-    for joint in moving:
-        if not SAFE_NAME.fullmatch(joint.name):
-            raise SpecError(f"{path}:{joint.line}: joint name {joint.name[:40]!r} is not usable "
-                            f"as a variable name (ASCII letters, digits and _, not first a "
-                            f"digit or _); rename it in the URDF")
     arm = UrdfArm(chain)
     d = design(arm, [j.limits for j in moving], m)
     if not d.home_ci > SINGULAR_CI:
@@ -319,26 +327,8 @@ def starter_yaml(path, base, tip, shown_path, task="position", name=None):
              f"  position: {position}"]
     if m == 6:
         lines += ["  orientation: [ox, oy, oz]", "  reference: home"]
-    lines.append("constraints:")
-
-    def term(k):
-        joint = names[k]
-        offset = d.home[k]
-        shifted = joint if offset == 0 else f"({joint} {'-' if offset > 0 else '+'} {abs(offset):.10g})"
-        return shifted if d.scale[k] == 1 else f"{shifted}/{d.scale[k]:.10g}"
-
-    coefficient_lines = []
-    for i, a in enumerate(d.eliminate, 1):
-        parts = [term(a)]
-        for j, b in enumerate(d.keep, 1):
-            coefficient = f"f{i}_{j}"
-            parts.append(f"{coefficient}*{term(b)}")
-            coefficient_lines.append(
-                f"  {coefficient}: {{range: [{d.low[i - 1, j - 1]:g}, {d.high[i - 1, j - 1]:g}], "
-                f"step: 0.5, fixed: {d.fixed[i - 1, j - 1] + 0.0:.4g}}}   # on {names[b]}")
-        lines.append(f"  - {' + '.join(parts)}")
-    lines.append("coefficients:")
-    lines += coefficient_lines
+    constraint_lines, coefficient_lines = _basis_lines(d, names)
+    lines += ["constraints:", *constraint_lines, "coefficients:", *coefficient_lines]
     lines += ["conditioning:", f"  eliminate: [{', '.join(names[a] for a in d.eliminate)}]",
               "configurations:",
               "  home: {" + ", ".join(f"{j}: {v:.10g}" for j, v in zip(names, d.home)) + "}"]
@@ -348,6 +338,43 @@ def starter_yaml(path, base, tip, shown_path, task="position", name=None):
                   "velocity_limits: {" + ", ".join(f"{j}: {v:.10g}" for j, v in speeds.items())
                   + "}"]
     return "\n".join(lines) + "\n", d, tip_at_home, name
+
+
+def _moving_joints(chain, path, base, tip, task, m) -> list:
+    """The chain's moving joints: more than the task's m, each named as a variable can be."""
+    moving = [j for j in chain if j.kind in MOVING]
+    if len(moving) <= m:
+        raise SpecError(f"{path}: {len(moving)} moving joints from '{base}' to '{tip}'; a "
+                        f"redundant robot for a {task} task needs more than {m}")
+    for joint in moving:
+        if not SAFE_NAME.fullmatch(joint.name):
+            raise SpecError(f"{path}:{joint.line}: joint name {joint.name[:40]!r} is not usable "
+                            f"as a variable name (ASCII letters, digits and _, not first a "
+                            f"digit or _); rename it in the URDF")
+    return moving
+
+
+def _basis_lines(d, names) -> tuple[list, list]:
+    """(constraint lines, coefficient lines) of the design ``d``: h_i = u_a_i + sum_j f_i_j
+    u_b_j, u = q - home (divided by the joint's scale), each coefficient with its box, its
+    fixed value and the joint it multiplies."""
+    def term(k):
+        joint = names[k]
+        offset = d.home[k]
+        shifted = joint if offset == 0 else f"({joint} {'-' if offset > 0 else '+'} {abs(offset):.10g})"
+        return shifted if d.scale[k] == 1 else f"{shifted}/{d.scale[k]:.10g}"
+
+    constraint_lines, coefficient_lines = [], []
+    for i, a in enumerate(d.eliminate, 1):
+        parts = [term(a)]
+        for j, b in enumerate(d.keep, 1):
+            coefficient = f"f{i}_{j}"
+            parts.append(f"{coefficient}*{term(b)}")
+            coefficient_lines.append(
+                f"  {coefficient}: {{range: [{d.low[i - 1, j - 1]:g}, {d.high[i - 1, j - 1]:g}], "
+                f"step: 0.5, fixed: {d.fixed[i - 1, j - 1] + 0.0:.4g}}}   # on {names[b]}")
+        constraint_lines.append(f"  - {' + '.join(parts)}")
+    return constraint_lines, coefficient_lines
 
 
 SAFE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
