@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 
+import casadi as ca
 import numpy as np
 
 
@@ -27,7 +28,7 @@ class Outputs(dict):
 class Kernel:
     """A CasADi function bound to fixed numpy input and output buffers."""
 
-    def __init__(self, function):
+    def __init__(self, function: ca.Function):
         self.function = function
         self.name = function.name()
         self.output_names = function.name_out()
@@ -51,7 +52,7 @@ class Kernel:
             self.outputs.append(flat.reshape(cols, rows).T if cols > 1 else flat)
         self.rebind(function)
 
-    def rebind(self, function):
+    def rebind(self, function: ca.Function) -> None:
         """Evaluate ``function`` from now on: one of the same inputs and outputs (the
         compiled library of the function the kernel was made with), into the same arrays."""
         self.function = function
@@ -61,7 +62,7 @@ class Kernel:
         for i, flat in enumerate(self._flat):
             self._buffer.set_res(i, memoryview(flat))
 
-    def __call__(self, *args):
+    def __call__(self, *args: np.ndarray) -> list:
         """Evaluate at ``args``; returns the output arrays (overwritten by the next call)."""
         upgrade = self.upgrade
         if upgrade is not None:
@@ -76,7 +77,7 @@ class Kernel:
             upgrade.charge(time.perf_counter() - started)
         return self.outputs
 
-    def named(self, *args):
+    def named(self, *args: np.ndarray) -> Outputs:
         """Evaluate at ``args``; fresh copies of the outputs as 2-D arrays, by name."""
         out = self(*args)
         return Outputs((name, np.array(o, copy=True).reshape(size, order="F"))

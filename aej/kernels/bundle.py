@@ -20,10 +20,11 @@ span (each point is the same function of the same inputs).
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
-from .buffer import Kernel
-from .compile import kernel_function
+from .buffer import Kernel, Outputs
+from .compile import Upgrade, kernel_function
 from .point import PSI_FLOOR, RESIDUAL_BOUND
 
 
@@ -39,13 +40,13 @@ class Rebinder:
     kernels run the same operations (``shared_form``) at every level, so the results do not
     depend on when this happens."""
 
-    def __init__(self, upgrade, made):
+    def __init__(self, upgrade: Upgrade, made: list):
         self.upgrade, self.made = upgrade, made      # made: [(kernel, derive)]
         self.compiled = upgrade.level is not None
         for kernel, _ in made:
             kernel.upgrade = self
 
-    def __call__(self):
+    def __call__(self) -> None:
         native = self.upgrade.advance()
         if native is not None:
             for kernel, derive in self.made:
@@ -55,7 +56,7 @@ class Rebinder:
             for kernel, _ in self.made:
                 kernel.upgrade = None
 
-    def charge(self, seconds):
+    def charge(self, seconds: float) -> None:
         self.upgrade.charge(seconds)
 
 
@@ -63,18 +64,19 @@ class CompiledState:
     """Whether kernels made from one function run a compiled library: from the start
     (cached or waited for), or since their ``Rebinder`` moved them."""
 
-    def __init__(self, now, rebinder):
+    def __init__(self, now: bool, rebinder: Rebinder | None):
         self.now, self.rebinder = now, rebinder
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         rebinder = self.rebinder
         if rebinder is not None and not rebinder.compiled:
             rebinder()                      # built since the last call: rebound now
         return self.now or (rebinder is not None and rebinder.compiled)
 
 
-def kernel(function, compile=True, wait=False):
+def kernel(function: ca.Function, compile: bool = True,
+           wait: bool = False) -> tuple[Kernel, CompiledState]:
     """(Kernel of ``function``, its ``CompiledState``): the compiled library where the cache
     holds it (or, with ``wait``, once built), else interpreted while it builds, then
     compiled (``aej.kernels.compile.kernel_function``)."""
@@ -85,8 +87,8 @@ def kernel(function, compile=True, wait=False):
 
 
 class PointKernels:
-    def __init__(self, point, chunk, compile=True, lookahead=0, lookahead_count=0, accumulate=3,
-                 wait=False):
+    def __init__(self, point: ca.Function, chunk: int, compile: bool = True, lookahead: int = 0,
+                 lookahead_count: int = 0, accumulate: int = 3, wait: bool = False):
         self.chunk_size = chunk
         current, compiled, upgrade = kernel_function(point, compile, wait)
         name = point.name()
@@ -120,20 +122,21 @@ class PointKernels:
         self.output_names = self.single.output_names
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         """Whether the kernels run a compiled library (from the start, or since it was
         built while the first points ran interpreted)."""
         return self.state.compiled
 
-    def chain_size(self, count):
+    def chain_size(self, count: int) -> int:
         """The length of the shortest chained kernel of at least ``count`` points."""
         return min(s for s in self.spans if s >= count)
 
-    def chain(self, count):
+    def chain(self, count: int) -> Kernel:
         """The shortest chained kernel of at least ``count`` points."""
         return self.spans[self.chain_size(count)]
 
-    def run(self, kernel, q, f, x, targets):
+    def run(self, kernel: Kernel, q: np.ndarray, f: np.ndarray, x: np.ndarray,
+            targets: np.ndarray) -> Outputs:
         """A chained kernel over ``targets`` (count x m, padded with the last one), by name."""
         count = kernel.function.size_in(3)[1]
         block = np.empty((targets.shape[1], count))
@@ -141,7 +144,7 @@ class PointKernels:
         block[:, len(targets):] = targets[-1][:, None]
         return kernel.named(q, f, x, block)
 
-    def one(self, q, f, x, target):
+    def one(self, q: np.ndarray, f: np.ndarray, x: np.ndarray, target: np.ndarray) -> Outputs:
         """The single-point kernel at one target, by name (arrays of one column)."""
         return self.single.named(q, f, x, target)
 
@@ -149,19 +152,19 @@ class PointKernels:
 class ChunkSpan:
     """How many points the next chained call takes (see the module's notes)."""
 
-    def __init__(self, kernels):
+    def __init__(self, kernels: PointKernels):
         self.kernels = kernels
         self.span = kernels.chunk_size
         # after a cut, the shortest chain (the single point is for one point alone)
         self.shortest = min((s for s in kernels.spans if s > 1), default=1)
 
-    def count(self, available):
+    def count(self, available: int) -> int:
         return min(self.span, available)
 
-    def kernel(self, count):
+    def kernel(self, count: int) -> Kernel:
         return self.kernels.chain(count)
 
-    def done(self, kept, asked):
+    def done(self, kept: int, asked: int) -> None:
         """After a call that asked for ``asked`` points and kept ``kept`` of them."""
         if kept < asked:
             self.span = self.shortest
@@ -169,7 +172,7 @@ class ChunkSpan:
             self.span = min(2 * self.span, self.kernels.chunk_size)
 
 
-def accepted_mask(out, columns, max_iterations=None):
+def accepted_mask(out: Outputs, columns: slice, max_iterations: int | None = None) -> np.ndarray:
     """Which points of ``columns`` were solved cleanly (within ``max_iterations`` where given:
     a kernel call runs up to its ``unroll`` iterations, which may be more)."""
     clean = ((out.converged[0, columns] > 0.5) & (out.psi_min[0, columns] > PSI_FLOOR)
@@ -179,18 +182,18 @@ def accepted_mask(out, columns, max_iterations=None):
     return clean
 
 
-def accepted_prefix(out, limit, max_iterations=None):
+def accepted_prefix(out: Outputs, limit: int, max_iterations: int | None = None) -> int:
     """How many leading points of a chained result were solved cleanly."""
     bad = np.flatnonzero(~accepted_mask(out, slice(0, limit), max_iterations))
     return int(bad[0]) if bad.size else limit
 
 
-def accepted(out, j=0, max_iterations=None):
+def accepted(out: Outputs, j: int = 0, max_iterations: int | None = None) -> bool:
     """Point ``j`` of a result was solved cleanly."""
     return bool(accepted_mask(out, slice(j, j + 1), max_iterations)[0])
 
 
-def healthy(out, j=0):
+def healthy(out: Outputs, j: int = 0) -> bool:
     """Point ``j`` stopped short of convergence but nothing went wrong on the way."""
     return (out.converged[0, j] < 0.5 and out.psi_min[0, j] > PSI_FLOOR
             and bool(np.isfinite(out.q_next[:, j]).all()) and np.isfinite(out.residual[0, j]))

@@ -19,8 +19,13 @@ A point is accepted (``accepted``) when it converged, psi never fell to
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model import Model
 
 from .steering import steered_level, steering_measure
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
@@ -64,9 +69,10 @@ def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
             ["ci" if exact else "psi", "iterations", "converged", "psi_min", "residual", "S"])
 
 
-def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_limit=6,
-                            improve_iterations=None, final_steps=0, proximal=0.0,
-                            hold="velocity"):
+def extended_jacobian_point(model: Model, tolerance: float, unroll: int,
+                            coefficient_steps: int, newton_limit: int = 6,
+                            improve_iterations: int | None = None, final_steps: int = 0,
+                            proximal: float = 0.0, hold: str = "velocity") -> ca.Function:
     """RMC on J_eq dq = [J_x (target - x); lower] with the coefficients improved on the way.
 
     Before each of the first ``improve_iterations`` iterations, ``coefficient_steps``
@@ -117,8 +123,9 @@ def extended_jacobian_point(model, tolerance, unroll, coefficient_steps, newton_
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def held_point(model, tolerance, unroll, hold="position", final_steps=0, newton_limit=6,
-               proximal=0.0, name=None):
+def held_point(model: Model, tolerance: float, unroll: int, hold: str = "position",
+               final_steps: int = 0, newton_limit: int = 6, proximal: float = 0.0,
+               name: str | None = None) -> ca.Function:
     """A point gone on from an iterate, with what its start fixed held.
 
     (q, f, x_guess, c, anchor, target) -> the outputs of ``extended_jacobian_point``:
@@ -214,8 +221,10 @@ def _chosen_coefficients(model, objective, J_q0, rows0, candidates, warm, coeffi
     return improve(objective, f, context0, low, high, coefficient_steps, newton)
 
 
-def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                  final_steps=0, measure="extended", speed=1.0, limits=False, task=False):
+def steered_point(model: Model, tolerance: float, unroll: int, candidates: np.ndarray,
+                  coefficient_steps: int, newton_limit: int = 6, final_steps: int = 0,
+                  measure: str = "extended", speed: float = 1.0, limits: bool | float = False,
+                  task: bool = False) -> ca.Function:
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
@@ -261,8 +270,10 @@ def steered_point(model, tolerance, unroll, candidates, coefficient_steps, newto
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_limit=6,
-                measure="extended", speed=1.0, limits=False, task=False):
+def blend_point(model: Model, tolerance: float, unroll: int, candidates: np.ndarray,
+                coefficient_steps: int, newton_limit: int = 6, measure: str = "extended",
+                speed: float = 1.0, limits: bool | float = False,
+                task: bool = False) -> ca.Function:
     """A point of a steered run's closing onto the period it recorded (``aej.methods.lock``).
 
     (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point`` and
@@ -306,7 +317,7 @@ def blend_point(model, tolerance, unroll, candidates, coefficient_steps, newton_
                        ["q_next", "f_next", "x_next"] + names + ["level"])
 
 
-def levels_point(model, tolerance, unroll):
+def levels_point(model: Model, tolerance: float, unroll: int) -> ca.Function:
     """RMC to a target with coefficients and constraint levels given with the point.
 
     (q, x_guess, f, c, w, q_root, target) -> ``q_next``, ``x_next``, ``f_next`` (= f)
@@ -333,7 +344,8 @@ def levels_point(model, tolerance, unroll):
                        ["q_next", "x_next", "f_next"] + names)
 
 
-def baseline_point(model, rule, tolerance, unroll, damping, adaptive_damping, gain, objective):
+def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, damping: float,
+                   adaptive_damping: bool, gain: float, objective: str) -> ca.Function:
     """The classic solvers' iterations (see ``aej.methods.baselines``), outputs ``G``, ``lambda2``."""
     n, m, p = model.n, model.m, model.p
     fn = model.functions
@@ -446,7 +458,7 @@ def _code_per_candidate(single, free, candidates):
     return unrolled(2).n_instructions() - unrolled(1).n_instructions()
 
 
-def psi_function(model, candidates, form=None):
+def psi_function(model: Model, candidates: np.ndarray, form: str | None = None) -> ca.Function:
     """(J_q, A_0..A_p) -> psi of each of the ``candidates`` (p x count) (1 x count)."""
     _, J_q, rows = symbols(model)
     psi = _PsiOfCandidates(model, candidates, psi_context(model, J_q, rows, form), form)
@@ -454,7 +466,7 @@ def psi_function(model, candidates, form=None):
                        [psi.of_context(psi.free)])
 
 
-def maximizer_function(model, steps, newton_limit=6):
+def maximizer_function(model: Model, steps: int, newton_limit: int = 6) -> ca.Function:
     """(f_start, J_q, A_0..A_p) -> f after ``steps`` projected ascent steps on log psi."""
     newton = model.p <= newton_limit
     objective = objective_function(model, newton, 0.0)
@@ -464,7 +476,7 @@ def maximizer_function(model, steps, newton_limit=6):
     return ca.Function(f"{model.name}_maximize_{steps}", [f, J_q] + rows, [best])
 
 
-def exact_ci_from_psi(psi):
+def exact_ci_from_psi(psi: np.ndarray) -> np.ndarray:
     """For k = 2: psi = 2 CI / (1 + CI^2), so CI = psi / (1 + sqrt(1 - psi^2))."""
     psi = np.clip(psi, 0.0, 1.0)
     return psi / (1.0 + np.sqrt(1.0 - psi * psi))

@@ -10,8 +10,13 @@ gradient), capped by the task step and by the joint limits ahead.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model import Model
 
 from .symbolic import (conditioning_matrix_sx, constraint_rows, log_order_index_sx,
                        log_psi_sx, rows_matrix, task_position_sx)
@@ -20,7 +25,8 @@ from .symbolic import (conditioning_matrix_sx, constraint_rows, log_order_index_
 STEER_MEASURES = ("extended", "eliminated", "task")
 
 
-def steering_measure(model, kind="extended", limits=False, task=False):
+def steering_measure(model: Model, kind: str = "extended", limits: bool | float = False,
+                     task: bool = False) -> ca.Function:
     """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs: log psi
     of the conditioning matrix S and, where joints are eliminated (S alone does not see the
     eliminated block H_a degenerate), of a second matrix, alike: ``extended``, J_eq, the
@@ -67,7 +73,8 @@ def steering_measure(model, kind="extended", limits=False, task=False):
 SECANT_STEP = 1e-7
 
 
-def secant_curvature(gradient, q, f, x_guess, v, g):
+def secant_curvature(gradient: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX, v: ca.SX,
+                     g: ca.SX) -> ca.SX:
     """v^T H v of the steering measure at q along v, from its gradient ``g`` at q and at
     q + t v (a forward difference of the gradient, t = ``SECANT_STEP`` / max |v|): one more
     gradient in place of the exact second derivative, a third of the operations on a 7-joint
@@ -76,7 +83,7 @@ def secant_curvature(gradient, q, f, x_guess, v, g):
     return ca.dot(gradient(q + t * v, f, x_guess) - g, v) / t
 
 
-def task_measure_sx(model, x, q):
+def task_measure_sx(model: Model, x: ca.SX, q: ca.SX) -> ca.SX:
     """log kappa_k of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
     translational rows divided by ``model.task_length``), k = ``TASK_INDEX_ORDER``
     (``log_order_index_sx``): the self-motion climbs the common measure, the CI of J_t,
@@ -87,7 +94,7 @@ def task_measure_sx(model, x, q):
     return log_order_index_sx(model.task_jacobian_sx(x, q))
 
 
-def limit_measure_sx(model, q):
+def limit_measure_sx(model: Model, q: ca.SX) -> ca.SX:
     """The sum over the joints with limits [low, high] of log((q - low)(high - q) / half^2),
     half = (high - low) / 2: 0 at mid-range, -inf at a limit (floored past it)."""
     total = ca.SX(0.0)
@@ -106,7 +113,7 @@ def _log_limit_distances(model, q):
             yield ca.log(ca.fmax((q[j] - low) * (high - q[j]), 1e-300) / half ** 2)
 
 
-def near_limit_measure_sx(model, q, margin):
+def near_limit_measure_sx(model: Model, q: ca.SX, margin: float) -> ca.SX:
     """A barrier only near the limits: for each joint with limits [low, high], with
     g = (q - low)(high - q) / half^2 (1 at mid-range, 0 at a limit) and g0 its value at
     ``margin`` of the range from a limit, -(log g0 - log g)^2 where g < g0, else 0 (once
@@ -119,7 +126,7 @@ def near_limit_measure_sx(model, q, margin):
     return total
 
 
-def within_limits(model, q, v, s):
+def within_limits(model: Model, q: ca.SX, v: ca.SX, s: ca.SX) -> ca.SX:
     """The self-motion length s, capped so that the self-motion s v covers at most half the
     distance from q to each joint limit ahead of it: a limit is approached, never crossed,
     by the self-motion (the target step alone may still take a joint past it)."""
@@ -131,7 +138,9 @@ def within_limits(model, q, v, s):
     return s
 
 
-def steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient, speed):
+def steered_level(model: Model, q0: ca.SX, f: ca.SX, x_guess: ca.SX, target: ca.SX, x0: ca.SX,
+                  J_x0: ca.SX, J_q0: ca.SX, rows0: list, gradient: ca.Function,
+                  speed: float) -> ca.SX:
     """The levels of ``steered_point``'s self-motion at q0: h_f(q0) + s w."""
     m, r = model.m, model.r
     # Self-motion up the steering measure, no faster than the task moves the joints.

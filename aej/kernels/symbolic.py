@@ -24,11 +24,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
 
+if TYPE_CHECKING:
+    from ..model import Model
 
-def conditioning_matrix_sx(model, J_q, H):
+
+def conditioning_matrix_sx(model: Model, J_q: ca.SX, H: ca.SX) -> ca.SX:
     if not model.eliminate:
         return ca.vertcat(J_q, H)
     a, b = list(model.eliminate), list(model.keep)
@@ -38,7 +43,7 @@ def conditioning_matrix_sx(model, J_q, H):
 ADJUGATE_MAX = 3
 
 
-def adjugate_sx(A):
+def adjugate_sx(A: ca.SX) -> ca.SX:
     """adj(A), so that A adj(A) = det(A) I: cofactors, for up to ADJUGATE_MAX rows."""
     r = A.shape[0]
     if r == 1:
@@ -52,7 +57,7 @@ def adjugate_sx(A):
     return out
 
 
-def scaled_conditioning_matrix_sx(model, J_q, H):
+def scaled_conditioning_matrix_sx(model: Model, J_q: ca.SX, H: ca.SX) -> ca.SX:
     """A matrix with the CI (and psi) of ``conditioning_matrix_sx`` and no division:
     det(H_a) S = det(H_a) J_b - J_a adj(H_a) H_b. Both are scale-free measures, and this one
     stays finite where H_a loses rank (S itself does not: it divides by H_a), its measures
@@ -64,7 +69,7 @@ def scaled_conditioning_matrix_sx(model, J_q, H):
     return ca.det(H_a) * J_q[:, b] - ca.mtimes([J_q[:, a], adjugate_sx(H_a), H[:, b]])
 
 
-def log_det_sq_sx(A):
+def log_det_sq_sx(A: ca.SX) -> ca.SX:
     """log det(A)^2 of a square matrix: explicit up to 3 x 3, else through its QR."""
     if A.shape[0] <= 3:
         return ca.log(ca.det(A) ** 2 + 1e-300)
@@ -72,7 +77,7 @@ def log_det_sq_sx(A):
     return ca.sum1(ca.log(ca.diag(R) ** 2 + 1e-300))
 
 
-def smooth_psi_sx(S, floor):
+def smooth_psi_sx(S: ca.SX, floor: float) -> ca.SX:
     """(psi^k + floor^k)^(1/k), psi = k det(S^T S)^(1/k) / tr(S^T S), without logarithms up
     to 3 x 3: smooth where S is singular (psi 0), where log psi and its derivatives are not
     (log det^2 of a singular S is -inf, and the Hessian of exp(log psi) gives inf * 0), and
@@ -86,7 +91,7 @@ def smooth_psi_sx(S, floor):
     return (k ** k * ca.det(S) ** 2 / trace ** k + floor ** k) ** (1.0 / k)
 
 
-def smooth_kci_sx(S, floor):
+def smooth_kci_sx(S: ca.SX, floor: float) -> ca.SX:
     """A smooth CI measure for a program to maximize: psi (``smooth_psi_sx``) for k <= 2, and
     for larger k the Frobenius-norm conditioning index KCI = k / (|S|_F |S^-1|_F), as
     sqrt(KCI^2 + floor^2). Where psi ranges over [CI^2, k CI^(2/k)], KCI stays within
@@ -122,7 +127,7 @@ def _log_trace_power(A, squarings):
     return log_scale
 
 
-def log_order_index_sx(J, order=TASK_INDEX_ORDER):
+def log_order_index_sx(J: ca.SX, order: int = TASK_INDEX_ORDER) -> ca.SX:
     """log kappa_k of a wide m x n matrix J of full row rank, G = J J^T:
     kappa_k = (m / sqrt(tr(G^k) tr(G^-k)))^(1/k), k = ``order`` (a power of 2). It is 1 where
     J's singular values are equal, within [CI, m^(1/k) CI] (CI = sigma_min / sigma_max), and
@@ -138,7 +143,7 @@ def log_order_index_sx(J, order=TASK_INDEX_ORDER):
                                + _log_trace_power(inverse, squarings))) / order
 
 
-def log_psi_sx(S):
+def log_psi_sx(S: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """(log psi(S), psi(S), the exact CI where k <= 2, else psi)."""
     k = S.shape[0]
     trace = ca.sumsqr(S)
@@ -156,7 +161,7 @@ def log_psi_sx(S):
     return log_psi, psi, ci
 
 
-def rows_matrix(rows, f):
+def rows_matrix(rows: list, f: ca.SX) -> ca.SX:
     """dh/dq = A_0 + sum_j f_j A_j."""
     H = rows[0]
     for j in range(f.shape[0]):
@@ -164,13 +169,13 @@ def rows_matrix(rows, f):
     return H
 
 
-def constraint_rows(model, q):
+def constraint_rows(model: Model, q: ca.SX) -> list:
     """A_0(q) .. A_p(q) as a list."""
     rows = model.functions["constraint_rows"](q)
     return list(rows) if isinstance(rows, (list, tuple)) else [rows]
 
 
-def symbols(model):
+def symbols(model: Model) -> tuple[ca.SX, ca.SX, list]:
     """Fresh symbols f (p), J_q (m x n) and A_0..A_p (r x n each)."""
     f = ca.SX.sym("f", model.p)
     J_q = ca.SX.sym("J_q", model.m, model.n)
@@ -178,24 +183,24 @@ def symbols(model):
     return f, J_q, rows
 
 
-def coefficient_box(model):
+def coefficient_box(model: Model) -> tuple[ca.DM, ca.DM]:
     return (ca.DM([c.low for c in model.coefficients]),
             ca.DM([c.high for c in model.coefficients]))
 
 
-def conditioning_size(model):
+def conditioning_size(model: Model) -> int:
     """k: the size of the matrix whose CI is reported (m for a Schur complement, else n)."""
     return model.m if model.eliminate else model.n
 
 
-def null_space_form(model):
+def null_space_form(model: Model) -> bool:
     """Whether log psi of f is taken in the null-space form (see the module's notes): where
     the conditioning matrix (k x k) needs a QR for its determinant and r < k."""
     k = conditioning_size(model)
     return k > 3 and model.r < k
 
 
-def null_space_sx(M):
+def null_space_sx(M: ca.SX) -> tuple[ca.SX, ca.SX]:
     """(U, log det R^2) for a full-row-rank M (m x n, m < n): U (n x n-m) an orthonormal
     basis of M's null space and R the triangle of M^T = Q R (Householder reflections)."""
     m, n = M.shape
@@ -216,7 +221,7 @@ def null_space_sx(M):
     return U, log_det_sq
 
 
-def psi_context(model, J_q, rows, form=None):
+def psi_context(model: Model, J_q: ca.SX, rows: list, form: str | None = None) -> list:
     """The pieces of log psi that do not depend on f, at one posture: J_q and A_0..A_p, and in
     the null-space form also A_j U (r x r each) and log det R^2 (``null_space_sx`` of J_q).
     ``form``: None (the model's, ``null_space_form``), "direct" or "null_space"."""
@@ -226,7 +231,7 @@ def psi_context(model, J_q, rows, form=None):
     return [J_q] + list(rows) + [ca.mtimes(A, U) for A in rows] + [log_det_r]
 
 
-def context_symbols(model, form=None):
+def context_symbols(model: Model, form: str | None = None) -> list:
     """Fresh symbols shaped as ``psi_context``'s pieces."""
     _, J_q, rows = symbols(model)
     if not _uses_null_space(model, form):
@@ -236,7 +241,7 @@ def context_symbols(model, form=None):
             + [ca.SX.sym("log_det_r")])
 
 
-def log_psi_of_f(model, f, context, form=None):
+def log_psi_of_f(model: Model, f: ca.SX, context: list, form: str | None = None) -> ca.SX:
     """log psi of the conditioning matrix at coefficients f, from ``psi_context``'s pieces."""
     p = model.p
     J_q, rows = context[0], context[1:p + 2]
@@ -260,7 +265,8 @@ def _uses_null_space(model, form):
     return null_space_form(model) if form is None else form == "null_space"
 
 
-def objective_function(model, newton, proximal=0.0, form=None):
+def objective_function(model: Model, newton: bool, proximal: float = 0.0,
+                       form: str | None = None) -> ca.Function:
     """(f, context..., f_anchor) -> log psi - proximal |(f - f_anchor)/span|^2, gradient[,
     Hessian], the context being ``psi_context``'s pieces at one posture."""
     f = ca.SX.sym("f", model.p)
@@ -278,7 +284,8 @@ def objective_function(model, newton, proximal=0.0, form=None):
     return ca.Function(f"{model.name}_log_psi", [f] + context + [anchor], outputs)
 
 
-def improve(objective, f, context, low, high, steps, newton, anchor=None):
+def improve(objective: ca.Function, f: ca.SX, context: list, low: ca.DM, high: ca.DM,
+            steps: int, newton: bool, anchor: ca.SX | None = None) -> ca.SX:
     """``steps`` projected ascent steps on log psi, each the best of five candidates.
 
     Coefficients at a bound whose gradient points out of the box are held
@@ -324,7 +331,7 @@ def improve(objective, f, context, low, high, steps, newton, anchor=None):
     return f
 
 
-def task_position_sx(model, q, x):
+def task_position_sx(model: Model, q: ca.SX, x: ca.SX) -> ca.SX:
     """x(q) as CasADi expressions: the forward map, else 4 Newton steps on F(x, q) = 0 from x."""
     fn = model.functions
     if model.has_forward:
