@@ -9,6 +9,8 @@ from; with ``steer: false`` the warm-started search with global passes and looka
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .adaptive_common import AdaptiveCommon
 from .adaptive_options import (AdaptiveOptions, constant_rows, global_candidates,  # noqa: F401
                                steering, steers)
@@ -16,8 +18,15 @@ from .adaptive_search import SearchAdaptive, search_kernel_point
 from .adaptive_steered import SteeredAdaptive, steered_kernel_point
 from .registry import register
 
+if TYPE_CHECKING:
+    import casadi as ca
 
-def adaptive_point(model, tolerance, options, hold):
+    from ..model import Model
+    from .base import SolverSettings
+
+
+def adaptive_point(model: Model, tolerance: float, options: AdaptiveOptions,
+                   hold: str) -> ca.Function:
     """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
     if steers(options, hold):
         return steered_kernel_point(model, tolerance, options)
@@ -28,17 +37,18 @@ def adaptive_point(model, tolerance, options, hold):
 class Adaptive(AdaptiveCommon):
     """``adaptive``: makes the steered method or the search, as the options say."""
 
-    def __new__(cls, model, settings, options=None):
+    def __new__(cls, model: Model, settings: SolverSettings,
+                options: AdaptiveOptions | None = None) -> AdaptiveCommon:
         o = options or settings.options_for(cls)
         return cls.algorithm(settings, o)(model, settings, o)
 
     @classmethod
-    def algorithm(cls, settings, options):
+    def algorithm(cls, settings: SolverSettings, options: AdaptiveOptions) -> type[AdaptiveCommon]:
         """The class of the algorithm the options ask for."""
         hold = settings.hold or cls.default_hold
         return SteeredAdaptive if steers(options, hold) else SearchAdaptive
 
     @classmethod
-    def kernel_functions(cls, model, settings):
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         o = settings.options_for(cls)
         return cls.algorithm(settings, o).kernel_functions(model, settings)

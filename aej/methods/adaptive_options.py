@@ -7,10 +7,13 @@ constraint rows.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model import Model
 
 from ..grid import coefficient_grid, sampled_box
 from ..kernels.steering import STEER_MEASURES
@@ -98,7 +101,7 @@ class AdaptiveOptions(BatchOptions):
                                      kind="boolean")
 
 
-def global_candidates(model, options):
+def global_candidates(model: Model, options: AdaptiveOptions) -> np.ndarray:
     """The coefficient candidates of the box: its grid, or a seeded sample where the grid
     would have more than ``max_global_candidates`` points (with the fixed coefficients)."""
     size = np.prod([int(np.floor((c.high - c.low) / c.step + 1e-9)) + 1
@@ -123,7 +126,7 @@ LINEAR_STEER_SPEED = 10.0    # steer_speed's default where the constraint rows a
 POSTURE_STEER_SPEED = 2.0
 
 
-def steering(model, options):
+def steering(model: Model, options: AdaptiveOptions) -> Steering:
     """The self-motion's ``Steering``, the options' "auto" and nulls resolved from the
     constraint rows. Constant rows (linear constraints, as ``codegen.design`` writes them)
     cannot make H_a degenerate and change J_eq only through J_q, so the self-motion climbs
@@ -145,7 +148,7 @@ def steering(model, options):
     return Steering(measure, bool(task), float(speed))
 
 
-def constant_rows(model):
+def constant_rows(model: Model) -> bool:
     """Whether the constraint rows A_0..A_p do not depend on the posture."""
     q = ca.SX.sym("q", model.n)
     rows = model.functions["constraint_rows"](q)
@@ -153,6 +156,6 @@ def constant_rows(model):
     return all(ca.SX(row).is_constant() for row in rows)
 
 
-def steers(options, hold):
+def steers(options: AdaptiveOptions, hold: str) -> bool:
     """Whether ``adaptive`` steers: the steered step holds its levels at position level."""
     return options.steer and hold == "position"

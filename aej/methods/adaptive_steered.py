@@ -14,9 +14,17 @@ sub-steps, then plain RMC with the previous and with the fixed coefficients.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import casadi as ca
+
+    from ..model import Model
+    from .adaptive_options import AdaptiveOptions
 
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
@@ -40,7 +48,8 @@ class SteeredAdaptive(AdaptiveCommon):
     def _held_steps(self):
         return self.options.final_steps, 0.0
 
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: object | None = None) -> None:
         super().begin(targets, q0, path)
         if q0 is not None:
             # The first point has no coefficients of its own: it starts from the box's best
@@ -57,7 +66,7 @@ class SteeredAdaptive(AdaptiveCommon):
             starts = [self.first_f] + starts
         return starts
 
-    def widened(self, failure):
+    def widened(self, failure: dict) -> SteeredAdaptive | None:
         return widened_at_limits(self, failure)
 
     def _fallback_order(self):
@@ -96,7 +105,7 @@ LIMIT_MARGIN_STEP = 0.1     # how much wider the near-limit barrier grows for a 
 LIMIT_MARGIN_MAX = 0.45     # steer_limit_margin's largest value
 
 
-def widened_at_limits(method, failure):
+def widened_at_limits(method: SteeredAdaptive, failure: dict) -> SteeredAdaptive | None:
     """``SteeredAdaptive.widened``: where a run stopped at the joint limits (the driver's
     guard found no posture inside them near the robot's) at a target that some posture
     inside them reaches, the same method with its near-limit barrier a tenth of the range
@@ -111,13 +120,14 @@ def widened_at_limits(method, failure):
                         dataclasses.replace(o, steer_limit_margin=margin))
 
 
-def limit_term(options):
+def limit_term(options: AdaptiveOptions) -> bool | float:
     """The limits' term of the steering measure (``steering_measure``'s ``limits``): True for
     the full barrier (``steer_limits``), else the near-limit margin, False where it is 0."""
     return options.steer_limits or options.steer_limit_margin or False
 
 
-def steered_kernel_point(model, tolerance, options):
+def steered_kernel_point(model: Model, tolerance: float,
+                         options: AdaptiveOptions) -> ca.Function:
     """The steered per-point kernel function (``aej.export`` writes it as C)."""
     o = options
     measure, task, speed = steering(model, o)

@@ -13,10 +13,14 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as ca
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model import Model
+    from .optimal_options import OptimalOptions
 
 from .. import signals
 from ..limits import any_outside
@@ -49,7 +53,7 @@ class Stall(ca.Callback):
     constraints met to ``FEASIBLE``; the postures are polished afterwards.
     """
 
-    def __init__(self, nx, ng, lbg, ubg):
+    def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray):
         ca.Callback.__init__(self)
         self.nx, self.ng = nx, ng
         self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
@@ -58,19 +62,19 @@ class Stall(ca.Callback):
         self.interrupted = False
         self.construct("stall", {})
 
-    def get_n_in(self):
+    def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
 
-    def get_n_out(self):
+    def get_n_out(self) -> int:
         return 1
 
-    def get_name_in(self, i):
+    def get_name_in(self, i: int) -> str:
         return ca.nlpsol_out(i)
 
-    def get_name_out(self, i):
+    def get_name_out(self, i: int) -> str:
         return "ret"
 
-    def get_sparsity_in(self, i):
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
         name = ca.nlpsol_out(i)
         if name == "f":
             return ca.Sparsity.scalar()
@@ -80,7 +84,7 @@ class Stall(ca.Callback):
             return ca.Sparsity.dense(self.ng)
         return ca.Sparsity(0, 0)
 
-    def eval(self, arg):
+    def eval(self, arg: list) -> list:
         # An interrupt raised here, in the one Python code IPOPT calls, would be taken by
         # CasADi for a request to stop and return a solution: IPOPT is stopped, and the
         # program raises it once IPOPT has returned.
@@ -108,7 +112,8 @@ class Stall(ca.Callback):
         return [0]
 
 
-def point_function(model, task=False, task_weight=None):
+def point_function(model: Model, task: bool = False,
+                   task_weight: float | None = None) -> ca.Function:
     """(q, f, x) -> (F(x, q), the smooth CI measure of the conditioning matrix): one point of
     the program. With ``task`` (where ``adaptive``'s steering climbs the robot's own task
     Jacobian too: constant constraint rows, ``steering``), the measure is the task
@@ -129,20 +134,20 @@ def point_function(model, task=False, task_weight=None):
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
-def kept_point(model, task_weight=None):
+def kept_point(model: Model, task_weight: float | None = None) -> ca.Function:
     """``point_function`` of ``model``, built once per weight (``kept_function``)."""
     return kept_function(model, ("optimal", "point", task_weight),
                          lambda: point_function(model, steering(model, AdaptiveOptions()).task,
                                                 task_weight))
 
 
-def kept_point_hessian(model, task_weight=None):
+def kept_point_hessian(model: Model, task_weight: float | None = None) -> ca.Function:
     """``point_hessian`` of ``model``'s point, built once per weight (``kept_function``)."""
     return kept_function(model, ("optimal", "point_hessian", task_weight),
                          lambda: point_hessian(model, kept_point(model, task_weight)))
 
 
-def point_hessian(model, point):
+def point_hessian(model: Model, point: ca.Function) -> ca.Function:
     """(q, f, x, c, lam) -> the Hessian in (q, f) of c mu + lam^T F(x, q), ``point``'s measure
     and closure: one variable column's block of the program's Lagrangian Hessian."""
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
@@ -195,7 +200,7 @@ def largest_step(q_start: np.ndarray, lay: Layout) -> float:
 STEP_FACTOR = 4.0          # the default step bound: room for self-motion over the least motion
 
 
-def path_step(model, targets: np.ndarray, q0: np.ndarray) -> float:
+def path_step(model: Model, targets: np.ndarray, q0: np.ndarray) -> float:
     """The default joint-step bound, from the path: ``STEP_FACTOR`` times the joint
     motion the pseudoinverse needs at the start for the path's largest target step,
     max_k |x_(k+1) - x_k| * sigma_max(J_q^+ J_x)."""
@@ -226,7 +231,8 @@ class Program:
     max_step: float
 
 
-def build_program(model, point, options, targets, lay: Layout, q_start: np.ndarray,
+def build_program(model: Model, point: ca.Function, options: OptimalOptions,
+                  targets: np.ndarray, lay: Layout, q_start: np.ndarray,
                   f_start: np.ndarray, max_step: float, held_start: np.ndarray | None = None,
                   held_end: tuple | None = None) -> Program:
     """The program over ``lay``'s columns (see ``aej.methods.optimal``): the mean measure
@@ -265,7 +271,7 @@ def build_program(model, point, options, targets, lay: Layout, q_start: np.ndarr
                    column_targets, q_start, max_step)
 
 
-def lagrangian_hessian(model, program: Program, hessian: ca.Function) -> ca.Function:
+def lagrangian_hessian(model: Model, program: Program, hessian: ca.Function) -> ca.Function:
     """The Hessian of the program's Lagrangian from its structure: a block per variable
     column (``hessian``, the point's measure and closure from the point's own second
     derivatives, mapped over the columns) plus the smoothness terms' constant one (the step
@@ -317,7 +323,7 @@ class Outcome(NamedTuple):
         return self.status in SOLVED
 
 
-def solve_program(model, program: Program, options, initialization: dict,
+def solve_program(model: Model, program: Program, options: OptimalOptions, initialization: dict,
                   hessian: ca.Function) -> Outcome:
     """``program`` solved by IPOPT, stopped early where its objective stalls at a feasible
     point (``Stall``); an interrupt while IPOPT runs is raised once it has returned."""
@@ -358,7 +364,7 @@ def solve_program(model, program: Program, options, initialization: dict,
                    program.max_step)
 
 
-def failure_diagnosis(model, program: Program, limits_setting) -> str:
+def failure_diagnosis(model: Model, program: Program, limits_setting: str) -> str:
     """Which bound a failed program's warm start (a solution of every closure) breaks:
     where it meets the joint limits and the joint-step bound, the program is feasible and
     IPOPT did not converge; else the bound it breaks is named."""

@@ -10,9 +10,15 @@ read by that declaration into ``settings.method_options[options_key]``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from collections.abc import Callable
 
 from ..errors import SpecError
+
+if TYPE_CHECKING:
+    from ..model import Model
+    from .base import Method, SolverSettings
 
 _METHODS = {}
 
@@ -37,14 +43,14 @@ def method_names() -> tuple[str, ...]:
     return tuple(name for name, (_, listed) in _METHODS.items() if listed)
 
 
-def method_class(name):
+def method_class(name: str) -> type[Method]:
     try:
         return _METHODS[name][0]
     except KeyError:
         raise SpecError(f"unknown method '{name}'; methods: {', '.join(method_names())}") from None
 
 
-def option_sections():
+def option_sections() -> dict[str, type]:
     """{options_key: Options class} of every registered method that declares options."""
     sections = {}
     for cls, _ in _METHODS.values():
@@ -54,5 +60,5 @@ def option_sections():
     return sections
 
 
-def make_method(name, model, settings):
+def make_method(name: str, model: Model, settings: SolverSettings) -> Method:
     return method_class(name)(model, settings)
