@@ -88,6 +88,7 @@ nav:
       - Real arms: results/arms.md
       - "Real arms: the table": results/arms-table.md
       - "Real arms: inside the limits, a vertical circle": results/arms-vertical-table.md
+      - "The paper's robot: the front between the two measures": results/front.md
       - optimal's time: results/optimal.md
       - The kernels' optimization level: results/compile-flags.md
       - "Where an adaptive point's time goes": results/point-time.md
