@@ -159,7 +159,11 @@ class ChunkSpan:
         self.shortest = min((s for s in kernels.spans if s > 1), default=1)
 
     def count(self, available: int) -> int:
-        return min(self.span, available)
+        """How many points the next call takes of ``available``: the longest chain within
+        the span and within what is available (no chain is padded past the points it is
+        given; a call of 36 points runs 32, then 4, in place of 64 with 28 padded)."""
+        wanted = min(self.span, available)
+        return max((s for s in self.kernels.spans if s <= wanted), default=wanted)
 
     def kernel(self, count: int) -> Kernel:
         return self.kernels.chain(count)
