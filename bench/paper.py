@@ -7,13 +7,15 @@
     python bench/paper.py --page docs/results/paper-table.md   # also write the docs page
 
 Prints markdown tables, every figure measured in this one process:
-1. per test and method: hold (position or velocity level), points solved, GCI, CI min, the largest joint
+1. per test and method: hold (position or velocity level), points solved, GCI, CI min, the
+   task GCI and task CI min (the robot's own task Jacobian's), the largest joint
    difference at equal targets in the last period and where the joints settle,
    the largest joint step and joint value, time per point (median of --repeats
    runs) beside the paper's, and GCI as a fraction of the optimum's (optimal also
    with grid_warm_start, a second program from adaptive-grid's solution);
 2. adaptive (as the tasks steer it, eliminated at speed 10; with the package
-   defaults, extended at speed 1; and with steer: false) from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05
+   defaults, the task Jacobian at speed 2; with the earlier defaults, extended at speed 1;
+   and with steer: false) from seeded starts d1 = 1.065 +- 0.05, d4 = 0 +- 0.05
    (--starts of them): min, median and max of GCI and of the last period's
    drift, how many settle within two laps, the largest joint step against the
    first lap's, the largest joint value;
@@ -74,10 +76,12 @@ def steered_by(measure, speed, limits=False):
     return change
 
 
-# The paper's task files steer adaptive by eliminated at speed 10; the package defaults are
-# extended at speed 1 on the paper's robot (its constraint rows depend on the posture).
+# The paper's task files steer adaptive by eliminated at speed 10; the package defaults
+# climb the robot's task Jacobian at speed 2 on the paper's robot (its constraint rows depend
+# on the posture), where they were extended at speed 1 before.
 MODES = (("adaptive (the tasks' steering: eliminated, speed 10)", lambda t: t),
-         ("adaptive, the package defaults (extended, speed 1)", steered_by("extended", 1.0)),
+         ("adaptive, the package defaults (task, speed 2)", steered_by("task", 2.0)),
+         ("adaptive, the earlier defaults (extended, speed 1)", steered_by("extended", 1.0)),
          ("adaptive, steer: false", searching))
 
 
@@ -120,7 +124,9 @@ def paper_tables(repeats, quick):
                 ("adaptive-grid, step 0.5 (the paper's algorithm)", "adaptive-grid", base,
                  max(1, repeats // 3), "adaptive"),
                 ("adaptive (eliminated, speed 10)", "adaptive", base, repeats, None),
-                ("adaptive, the package defaults (extended, speed 1)", "adaptive",
+                ("adaptive, the package defaults (task, speed 2)", "adaptive",
+                 steered_by("task", 2.0)(base), repeats, None),
+                ("adaptive, the earlier defaults (extended, speed 1)", "adaptive",
                  steered_by("extended", 1.0)(base), repeats, None),
                 ("adaptive, steer: false (search and lookahead)", "adaptive", searching(base),
                  repeats, None),
@@ -144,10 +150,10 @@ def paper_tables(repeats, quick):
         best = next(r.gci for label, _, r, _, _ in results if label == "optimal")
         print(f"\n### {name} ({len(base.path(base.model()).targets)} points, from Fig. 4's "
               f"posture unless marked)\n")
-        print("| method | hold | solved | GCI | GCI / optimal | CI min | drift, last period "
-              "| settled from point | max joint step | max abs joint | us/point | paper us/point "
-              "| paper / ours |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        print("| method | hold | solved | GCI | GCI / optimal | CI min | task GCI (min) "
+              "| drift, last period | settled from point | max joint step | max abs joint "
+              "| us/point | paper us/point | paper / ours |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for label, method, result, per_point, paper in results:
             steps = np.abs(np.diff(result.joints, axis=0)).max() if result.solved > 1 else 0.0
             d, settled = drift(result)
@@ -158,7 +164,9 @@ def paper_tables(repeats, quick):
                 gci += f" (paper: {PAPER_GCI[(name, paper)]})"
             print(f"| {label} | {result.summary['hold'] or '-'} | {result.solved}/"
                   f"{len(result.targets)} | {gci} | "
-                  f"{(result.gci or 0) / best:.4f} | {result.ci.min():.3f} | {d} | {settled} | "
+                  f"{(result.gci or 0) / best:.4f} | {result.ci.min():.3f} | "
+                  f"{result.summary['task_gci']:.3f} ({result.summary['task_ci_min']:.3f}) | "
+                  f"{d} | {settled} | "
                   f"{steps:.3f} | {np.abs(result.joints).max():.2f} | {us:.1f} | {ref or '-'} | "
                   f"{f'{ref / us:.0f}x' if ref else '-'} |")
         rows[name] = results
@@ -240,7 +248,8 @@ def on_robot(model, t):
                     name=t.name, initial_search=search)
 
 
-BOUNDED_MODES = (("adaptive, the package defaults", steered_by("extended", 1.0)),
+BOUNDED_MODES = (("adaptive, the package defaults", steered_by("task", 2.0)),
+                 ("adaptive, the earlier defaults", steered_by("extended", 1.0)),
                  ("adaptive, steer_limits: true", steered_by("extended", 1.0, True)),
                  ("adaptive, steer_measure: eliminated, steer_limits: true",
                   steered_by("eliminated", 1.0, True)),
@@ -410,7 +419,7 @@ def side_by_side(t, methods, rounds):
 
 # (measure, speed); ("auto", None) is the package defaults, resolved from the robot's rows
 STEERING = (("auto", None), ("extended", 1.0), ("extended", 10.0), ("eliminated", 1.0),
-            ("eliminated", 10.0))
+            ("eliminated", 10.0), ("task", 2.0))
 STEERING_TASKS = ("paper_test1", "paper_test2", "panda_position_circle", "panda_pose_circle",
                   "planar_3r_circle", "planar_8r_circle")
 
