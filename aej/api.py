@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from typing import TYPE_CHECKING
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields, is_dataclass
 
 import numpy as np
@@ -32,6 +33,10 @@ from .model import Model, load_model
 from .result import Result
 from .start import search_start
 from .tasks import Task, check_eliminate, initial_posture
+
+if TYPE_CHECKING:
+    from .methods.base import Method, SolverSettings
+    from .paths import TaskPath
 
 
 def load_robot(robot: str | os.PathLike, generated: str | os.PathLike | None = None) -> Model:
@@ -48,7 +53,7 @@ def load_robot(robot: str | os.PathLike, generated: str | os.PathLike | None = N
     return load_model(robot, generated)
 
 
-def check_memory(model, points, where):
+def check_memory(model: Model, points: int, where: str) -> None:
     """Refuse up front a run that would not fit (see ``aej.driver.memory_estimate``)."""
     need = memory_estimate(model, points)
     if need > MAX_MEMORY_BYTES:
@@ -93,7 +98,7 @@ def start_posture(task: Task, progress: Callable | None = None,
     return Start(q0, search)
 
 
-def check_methods(task: Task, methods, path) -> None:
+def check_methods(task: Task, methods: Sequence[str], path: TaskPath) -> None:
     """Refuse (``SpecError``) up front a task that one of ``methods`` cannot run on
     ``path`` (the task's): settings the method cannot use there, or a path too long to fit
     in memory."""
@@ -103,7 +108,7 @@ def check_methods(task: Task, methods, path) -> None:
     check_memory(model, len(path.targets), task.source)
 
 
-def settings_record(settings, solver):
+def settings_record(settings: SolverSettings, solver: Method) -> dict:
     """The settings a run used, for its summary: the solver section's shared settings and,
     for a method with options of its own, those under its key (defaults filled in)."""
     record = {f.name: getattr(settings, f.name) for f in fields(settings)
@@ -159,7 +164,7 @@ def _run_again(model, solver, run, start, progress, path):
                           "elapsed_s": r.elapsed_s} for r in others if r.failure]
 
 
-def solve_checked(task: Task, name, path, start: Start | None = None,
+def solve_checked(task: Task, name: str, path: TaskPath, start: Start | None = None,
                   progress: Callable | None = None) -> Result:
     """``solve`` on the task's ``path``, once ``check_methods`` has passed it with ``name``
     among its methods."""

@@ -10,6 +10,8 @@ Every function here works on one matrix or on a batch (leading axes).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -20,7 +22,8 @@ def extended_jacobian(J_q: np.ndarray, H: np.ndarray) -> np.ndarray:
     return np.concatenate([J_q, H], axis=-2)
 
 
-def schur_complement(J_q: np.ndarray, H: np.ndarray, eliminate, keep) -> np.ndarray:
+def schur_complement(J_q: np.ndarray, H: np.ndarray, eliminate: Sequence[int],
+                     keep: Sequence[int]) -> np.ndarray:
     """S = J_q[:, b] - J_q[:, a] H_a^-1 H_b; raises LinAlgError where H_a is singular."""
     H_a = H[..., :, eliminate]
     H_b = H[..., :, keep]
@@ -52,7 +55,8 @@ def conditioning_index_of_gram(G: ArrayLike) -> np.ndarray:
     return np.where(finite & (w[..., -1] > 0), ci, 0.0)
 
 
-def conditioning_matrix(J_q: np.ndarray, H: np.ndarray, eliminate=(), keep=()) -> np.ndarray:
+def conditioning_matrix(J_q: np.ndarray, H: np.ndarray, eliminate: Sequence[int] = (),
+                        keep: Sequence[int] = ()) -> np.ndarray:
     """The matrix whose CI the method maximizes (batched over H's leading axes).
 
     Where H_a is singular the Schur complement does not exist; those entries
@@ -75,7 +79,7 @@ def conditioning_matrix(J_q: np.ndarray, H: np.ndarray, eliminate=(), keep=()) -
     return out
 
 
-def ci_of(model, J_q: np.ndarray, rows, f: ArrayLike) -> np.ndarray:
+def ci_of(model: object, J_q: np.ndarray, rows: np.ndarray, f: ArrayLike) -> np.ndarray:
     """CI at one posture for coefficient vector(s) ``f`` (shape (p,) or (N, p))."""
     f = np.asarray(f, dtype=float)
     H = rows[0] + np.tensordot(f, rows[1:], axes=1)

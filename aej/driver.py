@@ -10,12 +10,20 @@ from __future__ import annotations
 
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .conditioning import ci_of, conditioning_index
 from .errors import PointFailure
 from .limits import LimitGuard, any_outside
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .methods.base import Method, PointResult
+    from .model import Model
+    from .paths import TaskPath
 
 # What a point may fail with: aej's own numerical failures and linear algebra on
 # singular matrices. Anything else is a bug and is raised as one.
@@ -25,7 +33,7 @@ NUMERICAL_FAILURES = (PointFailure, np.linalg.LinAlgError)
 MAX_MEMORY_BYTES = 8 << 30
 
 
-def memory_estimate(model, points):
+def memory_estimate(model: Model, points: int) -> int:
     """Bytes a run of ``points`` holds at its peak: the targets, the per-point results and
     the summary's working copies (about 8 (3 n + 2 p + 2 m + 8) bytes a point)."""
     return 8 * points * (3 * model.n + 2 * model.p + 2 * model.m + 8)
@@ -34,7 +42,8 @@ def memory_estimate(model, points):
 class PathResult:
     """The points of a path solved so far, in arrays filled as the run goes."""
 
-    def __init__(self, method, targets, n, p, q0=None):
+    def __init__(self, method: str, targets: np.ndarray, n: int, p: int,
+                 q0: np.ndarray | None = None):
         self.method = method
         self.targets = targets
         count = len(targets)
@@ -56,11 +65,12 @@ class PathResult:
         self.guard = None       # the driver's LimitGuard where the limits are bounds
 
     @property
-    def limits(self):
+    def limits(self) -> dict:
         """How the joint limits were held (the summary's ``limits``)."""
         return self.guard.report() if self.guard is not None else {"mode": "report"}
 
-    def append(self, q, f, ci, iterations, residual):
+    def append(self, q: np.ndarray, f: np.ndarray, ci: float, iterations: int,
+               residual: float) -> None:
         k = self.solved
         self._q[k], self._ci[k] = q, ci
         self._iterations[k], self._residual[k] = iterations, residual
@@ -79,7 +89,7 @@ class PathResult:
     q = property(lambda self: self._q[:self.solved])
 
     @property
-    def f(self):
+    def f(self) -> np.ndarray:
         """(solved, p) coefficients of the points solved (read-only where all are equal)."""
         if self._f is not None:
             return self._f[:self.solved]
@@ -92,14 +102,17 @@ class PathResult:
     residual = property(lambda self: self._residual[:self.solved])
 
     @property
-    def complete(self):
+    def complete(self) -> bool:
         return self.failure is None and self.solved == len(self.targets)
 
 
 STOPPED = "stopped: it can no longer reach the score asked for"
 
 
-def follow(model, method, targets, q0, progress=None, path=None, stop=None, explain=True):
+def follow(model: Model, method: Method, targets: np.ndarray, q0: np.ndarray,
+           progress: Callable[[int], None] | None = None, path: TaskPath | None = None,
+           stop: Callable[[PathResult], bool] | None = None,
+           explain: bool = True) -> PathResult:
     """Solve ``targets`` (N, m) in order from posture ``q0`` with ``method``.
 
     ``path`` (an ``aej.paths.TaskPath`` of these targets) tells the method what the
@@ -197,12 +210,14 @@ class Rejected(PointFailure):
     """A point a method returned that the driver's checks refuse (``kept_point``), with the
     posture and coefficients its failure reports."""
 
-    def __init__(self, reason, q, f, iterations):
+    def __init__(self, reason: str, q: np.ndarray, f: np.ndarray, iterations: int):
         super().__init__(reason, q, iterations)
         self.f = f
 
 
-def kept_point(model, method, guard, point, outside, q, f, target, k):
+def kept_point(model: Model, method: Method, guard: LimitGuard | None, point: PointResult,
+               outside: bool, q: np.ndarray, f: np.ndarray, target: np.ndarray,
+               k: int) -> tuple[PointResult, float, bool]:
     """(the point kept, its |F(target, q)|, whether it was moved inside the limits) of a
     point ``method`` returned from the posture ``q`` (coefficients ``f``) as point ``k``:
     |F| computed where the method gave none; a non-finite value refused; a point
@@ -224,7 +239,8 @@ def kept_point(model, method, guard, point, outside, q, f, target, k):
     return moved, moved.residual, True
 
 
-def start_singularity(model, q, target, limit=1e-12):
+def start_singularity(model: Model, q: np.ndarray, target: np.ndarray,
+                      limit: float = 1e-12) -> str | None:
     """Why the start posture is singular, or None: x(q) undefined, J_x or J_q losing rank."""
     with np.errstate(all="ignore"):
         try:

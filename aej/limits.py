@@ -24,6 +24,8 @@ from numpy.typing import ArrayLike
 from .rmc import newton_on_closure
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
+
     from .model import Model
 
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
@@ -108,7 +110,8 @@ def bounded_closure(model: Model, target: ArrayLike, q: ArrayLike,
     return Bounded(q, residual if np.isfinite(residual) else float("inf"), taken, held)
 
 
-def nearest_within_limits(model: Model, target: ArrayLike, tries, q_from: ArrayLike) -> Bounded:
+def nearest_within_limits(model: Model, target: ArrayLike, tries: Iterable[np.ndarray],
+                          q_from: ArrayLike) -> Bounded:
     """Of the postures ``bounded_closure`` reaches from the starts ``tries`` (at least one),
     the one whose largest joint move from ``q_from`` is least; else the last attempt."""
     best = last = None
@@ -137,7 +140,8 @@ def reach_starts(model: Model, starts: int = REACH_STARTS, seed: int = REACH_SEE
     return tries + list(sample_postures(model, starts, seed))
 
 
-def closest_within_limits(model: Model, target: ArrayLike, tries) -> Bounded:
+def closest_within_limits(model: Model, target: ArrayLike,
+                          tries: Iterable[np.ndarray]) -> Bounded:
     """The bounded Newton from each of ``tries`` in turn until one reaches ``target``: that
     one, else the attempt that came closest (the least |F|)."""
     best = None
@@ -172,7 +176,7 @@ class LimitGuard:
     point outside the limits is solved again inside them (the module's rule), or the run
     stops before it with the reason."""
 
-    def __init__(self, model: Model, method, q0: ArrayLike | None = None,
+    def __init__(self, model: Model, method: object, q0: ArrayLike | None = None,
                  explain: bool = True) -> None:
         self.model = model
         self.explain = explain          # a stop's reason says whether the target is in reach
@@ -181,7 +185,8 @@ class LimitGuard:
         self.points_held = 0
         self.first_held = None
 
-    def within(self, point, q_previous: np.ndarray, target: np.ndarray, k: int) -> tuple:
+    def within(self, point: object, q_previous: np.ndarray, target: np.ndarray,
+               k: int) -> tuple:
         """(the point inside the limits, None) or (None, why it cannot be had), for a point
         whose posture is outside them."""
         model = self.model

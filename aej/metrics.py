@@ -6,10 +6,18 @@ the docs, reference/outputs.md).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .conditioning import global_conditioning_index
 from .speeds import joint_speeds
+
+if TYPE_CHECKING:
+    from .driver import PathResult
+    from .methods.base import SolverSettings
+    from .model import Model
+    from .paths import TaskPath
 
 
 def _per_name(names, values):
@@ -20,7 +28,7 @@ TASK_CI_OF = ("the task Jacobian J_x^-1 J_q (dx/dq), its translational rows divi
               "base-to-tip distance at home for a pose task")
 
 
-def task_ci_of_run(model, result):
+def task_ci_of_run(model: Model, result: PathResult) -> np.ndarray:
     """The CI of the robot's own task Jacobian at each solved posture (``Model.task_ci``),
     its target being the task position there."""
     if not result.solved:
@@ -28,8 +36,9 @@ def task_ci_of_run(model, result):
     return model.task_ci(result.targets[:result.solved], result.q)
 
 
-def summarize(model, task_name, result, settings, path=None, hold=None, task_ci=None,
-              pace=None):
+def summarize(model: Model, task_name: str, result: PathResult, settings: SolverSettings,
+              path: TaskPath | None = None, hold: str | None = None,
+              task_ci: np.ndarray | None = None, pace: dict | None = None) -> dict:
     """The summary dictionary of one run (see the docs, reference/outputs.md); ``task_ci``, the task
     measure at its points, is computed where not given."""
     task_ci = task_ci_of_run(model, result) if task_ci is None else task_ci
@@ -116,7 +125,7 @@ class _StepFigures:
                 self.f_variation += np.abs(f[start + 1:stop + 1] - f[start:stop]).sum(axis=0)
 
 
-def limit_violations(model, q):
+def limit_violations(model: Model, q: np.ndarray) -> dict | None:
     """Points outside the robot's joint limits, in all and per joint (None: no limits)."""
     if not model.limits:
         return None
@@ -133,7 +142,8 @@ def limit_violations(model, q):
 CYCLIC_TOLERANCE = 1e-9
 
 
-def cyclicity(q, period, reason=None, tolerance=CYCLIC_TOLERANCE):
+def cyclicity(q: np.ndarray, period: int | None, reason: str | None = None,
+              tolerance: float = CYCLIC_TOLERANCE) -> tuple[dict | None, str | None]:
     """How the joints repeat at equal targets: (figures, None) or (None, why not).
 
     Point i is compared with point i - ``period`` (the same target). Period j >= 1
