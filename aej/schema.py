@@ -11,9 +11,11 @@ from __future__ import annotations
 import keyword
 import math
 import re
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
+from .errors import SpecError
 from .robot import RESERVED_NAMES
 from .yamlio import Document
 
@@ -33,20 +35,20 @@ def _show(value):
 class Field:
     """The value at one key path of a document."""
 
-    def __init__(self, document: Document, keys=(), value=_MISSING):
+    def __init__(self, document: Document, keys: Iterable = (), value: object = _MISSING):
         self.document = document
         self.keys = tuple(keys)
         self.value = document.data if value is _MISSING and not keys else value
 
     # -- navigation -------------------------------------------------------
-    def error(self, message):
+    def error(self, message: str) -> SpecError:
         return self.document.error(self.keys, message)
 
     @property
-    def present(self):
+    def present(self) -> bool:
         return self.value is not _MISSING
 
-    def mapping(self, required=(), optional=()):
+    def mapping(self, required: Sequence[str] = (), optional: Sequence[str] = ()) -> Field:
         """Check this is a mapping with only the allowed keys and all required ones."""
         if not isinstance(self.value, dict):
             raise self.error(f"expected a mapping, got {_show(self.value)}")
@@ -60,16 +62,16 @@ class Field:
                 raise self.error(f"missing key '{key}'")
         return self
 
-    def __getitem__(self, key):
+    def __getitem__(self, key: str) -> Field:
         value = self.value.get(key, _MISSING) if isinstance(self.value, dict) else _MISSING
         return Field(self.document, self.keys + (key,), value)
 
-    def items(self):
+    def items(self) -> list[tuple[str, Field]]:
         if not isinstance(self.value, dict):
             raise self.error(f"expected a mapping, got {_show(self.value)}")
         return [(key, self[key]) for key in self.value]
 
-    def elements(self, min_length=0, max_length=None):
+    def elements(self, min_length: int = 0, max_length: int | None = None) -> list[Field]:
         if not isinstance(self.value, list):
             raise self.error(f"expected a list, got {_show(self.value)}")
         n = len(self.value)
@@ -81,11 +83,12 @@ class Field:
         return [Field(self.document, self.keys + (i,), v) for i, v in enumerate(self.value)]
 
     # -- scalars ----------------------------------------------------------
-    def default(self, value):
+    def default(self, value: object) -> Field:
         """This field, or ``value`` in its place when the key is absent."""
         return self if self.present else Field(self.document, self.keys, value)
 
-    def number(self, minimum=None, maximum=None, exclusive_minimum=None):
+    def number(self, minimum: float | None = None, maximum: float | None = None,
+               exclusive_minimum: float | None = None) -> float:
         value = self.value
         if isinstance(value, (bool, np.bool_)) or not isinstance(
                 value, (int, float, np.integer, np.floating)):
@@ -104,7 +107,7 @@ class Field:
             raise self.error(f"must be at most {maximum}, got {_show(self.value)}")
         return value
 
-    def integer(self, minimum=None, maximum=None):
+    def integer(self, minimum: int | None = None, maximum: int | None = None) -> int:
         value = self.value
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise self.error(f"expected a whole number, got {_show(value)}")
@@ -115,12 +118,12 @@ class Field:
             raise self.error(f"must be at most {maximum}, got {value}")
         return value
 
-    def boolean(self):
+    def boolean(self) -> bool:
         if not isinstance(self.value, bool):
             raise self.error(f"expected true or false, got {_show(self.value)}")
         return self.value
 
-    def string(self, choices=None, max_length=10_000):
+    def string(self, choices: Iterable[str] | None = None, max_length: int = 10_000) -> str:
         value = self.value
         if not isinstance(value, str):
             raise self.error(f"expected a string, got {_show(value)}")
@@ -130,7 +133,7 @@ class Field:
             raise self.error(f"got {_show(value)}; allowed: {', '.join(choices)}")
         return value
 
-    def name(self):
+    def name(self) -> str:
         """An identifier usable as a symbol: letters, digits, '_', not reserved."""
         value = self.value
         if not isinstance(value, str) or not _IDENTIFIER.fullmatch(value) or len(value) > MAX_NAME_LENGTH:
@@ -139,14 +142,14 @@ class Field:
         check_name(value, self.error)
         return value
 
-    def number_pair(self, increasing=True):
+    def number_pair(self, increasing: bool = True) -> tuple[float, float]:
         a, b = (item.number() for item in self.elements(2, 2))
         if increasing and not a < b:
             raise self.error(f"expected [low, high] with low < high, got {_show(self.value)}")
         return a, b
 
 
-def check_name(value, error):
+def check_name(value: str, error: Callable[[str], Exception]) -> None:
     """Refuse Python keywords and names the expression language reserves."""
     if keyword.iskeyword(value) or keyword.issoftkeyword(value):
         raise error(f"{value!r} is a Python keyword and cannot be a name")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import signal
 import threading
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 _state = {"signal": None, "deferring": 0, "pending": False, "count": 0}
@@ -25,7 +26,7 @@ def _handler(signum, frame):
     raise KeyboardInterrupt
 
 
-def install():
+def install() -> None:
     """Route SIGINT and SIGTERM through ``_handler`` (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         return
@@ -34,7 +35,7 @@ def install():
 
 
 @contextmanager
-def deferred():
+def deferred() -> Iterator[None]:
     """Record, not raise, an interrupt while the block runs; raise it once the block ends."""
     _state["deferring"] += 1
     try:
@@ -52,7 +53,7 @@ def _noted_interrupt(signum, frame):
 
 
 @contextmanager
-def watched():
+def watched() -> Iterator[Callable[[], bool]]:
     """Within the block, note every interrupt, where C code that runs it catches the
     ``KeyboardInterrupt`` it raises (CasADi's IPOPT interface takes it for an error and
     returns): yields a callable that tells whether one arrived. Python's own Ctrl-C handler
@@ -69,10 +70,10 @@ def watched():
             signal.signal(signal.SIGINT, replaced)
 
 
-def exit_code():
+def exit_code() -> int:
     """130 after SIGINT (or a KeyboardInterrupt of any origin), 143 after SIGTERM."""
     return 143 if _state["signal"] == signal.SIGTERM else 130
 
 
-def reset():
+def reset() -> None:
     _state.update(signal=None, pending=False)

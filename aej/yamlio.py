@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import yaml
@@ -40,7 +41,7 @@ class Document:
     data: object
     marks: dict = field(default_factory=dict)
 
-    def where(self, keys=()):
+    def where(self, keys: Iterable = ()) -> str:
         """``file:line:column`` of the value at ``keys`` (or its nearest parent)."""
         keys = tuple(keys)
         while keys and keys not in self.marks:
@@ -50,7 +51,7 @@ class Document:
             return self.path
         return f"{self.path}:{line}:{column}"
 
-    def error(self, keys, message):
+    def error(self, keys: Iterable, message: str) -> SpecError:
         """A ``SpecError`` pointing at ``keys``: ``file:line:col: a.b.c: message``."""
         return SpecError(f"{self.where(keys)}: {dotted(keys)}: {message}" if keys
                          else f"{self.where(keys)}: {message}")
@@ -59,7 +60,7 @@ class Document:
 _PLAIN_KEY = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
-def dotted(keys):
+def dotted(keys: Iterable) -> str:
     """Render a key path as ``coefficients.f4.range[1]`` (odd keys quoted, on one line)."""
     out = ""
     for key in keys:
@@ -116,7 +117,7 @@ class _Composer(yaml.SafeLoader):
         return node
 
 
-def read_text(path, what="YAML file"):
+def read_text(path: str | os.PathLike, what: str = "YAML file") -> str:
     """The UTF-8 text of the file at ``path`` (a regular file of at most MAX_BYTES)."""
     raw = read_regular(path, MAX_BYTES, what)
     try:
@@ -143,7 +144,7 @@ _Composer.add_constructor("tag:yaml.org,2002:int",
                           lambda loader, node: int(loader.construct_scalar(node), 10))
 
 
-def load_yaml(path, text=None):
+def load_yaml(path: str | os.PathLike, text: str | None = None) -> Document:
     """Read ``path`` (or ``text``, reported as ``path``) into a ``Document``."""
     path = os.fspath(path)
     if text is None:
