@@ -10,11 +10,17 @@ constraint rows A_0..A_p, since dh/dq is affine in f.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .conditioning import ci_of
 from .errors import SpecError
+
+if TYPE_CHECKING:
+    from .model import Model
+    from .robot import Coefficient
 
 TIE_TOLERANCE = 1e-12
 
@@ -22,7 +28,7 @@ TIE_TOLERANCE = 1e-12
 MAX_AXIS = 1_000_000
 
 
-def grid_count(low, high, step):
+def grid_count(low: float, high: float, step: float) -> int:
     """How many values ``grid_values`` gives, computed before anything is allocated."""
     count = (high - low) / step
     if not np.isfinite(count) or count > MAX_AXIS:
@@ -31,7 +37,7 @@ def grid_count(low, high, step):
     return int(np.floor(count + 1e-9)) + 2
 
 
-def grid_values(low, high, step):
+def grid_values(low: float, high: float, step: float) -> np.ndarray:
     """low, low + step, ... up to high, with high itself always included."""
     grid_count(low, high, step)
     count = int(np.floor((high - low) / step + 1e-9))
@@ -45,7 +51,8 @@ def grid_values(low, high, step):
 MAX_GRID = 2_000_000
 
 
-def coefficient_grid(coefficients, step=None):
+def coefficient_grid(coefficients: Sequence[Coefficient],
+                     step: float | None = None) -> np.ndarray:
     """All grid candidates, shape (N, p), in itertools.product order."""
     counts = [grid_count(c.low, c.high, step or c.step) for c in coefficients]
     size = float(np.prod(counts, dtype=float))
@@ -60,18 +67,18 @@ def coefficient_grid(coefficients, step=None):
 class GridSearch:
     """Exhaustive CI maximization over a fixed coefficient grid."""
 
-    def __init__(self, model, step=None):
+    def __init__(self, model: Model, step: float | None = None):
         self.model = model
         self.candidates = coefficient_grid(model.coefficients, step)
 
-    def best(self, J_q, rows):
+    def best(self, J_q: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, float]:
         """(f, CI) of the first grid maximum at the posture with these J_q and rows."""
         ci = ci_of(self.model, J_q, rows, self.candidates)
         k = first_maximum(ci)
         return self.candidates[k].copy(), float(ci[k])
 
 
-def first_maximum(ci, tie=TIE_TOLERANCE):
+def first_maximum(ci: np.ndarray, tie: float = TIE_TOLERANCE) -> int:
     """Index of the first value within ``tie`` of the maximum.
 
     Where a coefficient has no effect at a posture (its basis function's
@@ -86,7 +93,7 @@ NEAR_SINGULAR_CI = 1e-6     # an RMC step there amplifies a residual a million-f
 MAX_CHECKED = 100_000       # candidates ranked for the check at most
 
 
-def sampled_box(coefficients, seed=0):
+def sampled_box(coefficients: Sequence[Coefficient], seed: int = 0) -> np.ndarray:
     """A seeded sample of the coefficient box, 64 + 16 p uniform draws and the fixed
     coefficients last: the box's candidates where its grid is too large to rank whole."""
     rng = np.random.default_rng(seed)
@@ -97,7 +104,8 @@ def sampled_box(coefficients, seed=0):
                       [c.fixed for c in coefficients]])
 
 
-def best_ci_at(model, q, x, candidates=None):
+def best_ci_at(model: Model, q: np.ndarray, x: np.ndarray,
+               candidates: np.ndarray | None = None) -> float:
     """The highest CI at one posture over ``candidates`` (rows of coefficients; default the
     coefficient grid, or ``sampled_box`` where it has more than MAX_CHECKED candidates).
     Below NEAR_SINGULAR_CI no coefficient of the box helps there: the start warning and

@@ -28,6 +28,7 @@ import array
 import csv
 import io
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -59,14 +60,14 @@ class TaskPath:
     period_reason: str | None = "the path is not a closed one"
     lap: float | None = None
 
-    def phase(self, index):
+    def phase(self, index: int | np.ndarray) -> np.ndarray:
         """Fraction of a lap at point ``index`` (an int or an array)."""
         if self.lap is None:
             raise ValueError("an open path has no phase")
         return np.mod(np.asarray(index, dtype=float) / self.lap, 1.0)
 
 
-def path_kind(name):
+def path_kind(name: str) -> Callable[[Callable], Callable]:
     """Decorator: register ``reader(field, task, base_dir) -> TaskPath`` as path kind ``name``."""
     def decorate(reader):
         _KINDS[name] = reader
@@ -74,7 +75,7 @@ def path_kind(name):
     return decorate
 
 
-def read_path(field: Field, task, base_dir):
+def read_path(field: Field, task: Sequence[str], base_dir: Path) -> TaskPath:
     """The path of a task file's ``path`` section, for task coordinates ``task``."""
     if not isinstance(field.value, dict):
         raise field.error("expected a mapping with a 'kind' and its keys")
@@ -84,7 +85,8 @@ def read_path(field: Field, task, base_dir):
     return _KINDS[kind](field, list(task), base_dir)
 
 
-def raster(along, across, rows, per_row, constants, task):
+def raster(along: tuple, across: tuple, rows: int, per_row: int, constants: dict,
+           task: list[str]) -> np.ndarray:
     """Targets (rows * per_row, m) of a zig-zag raster; see module docstring."""
     xs = np.linspace(along[1][0], along[1][1], per_row)
     ys = np.linspace(across[1][0], across[1][1], rows)
@@ -99,7 +101,8 @@ def raster(along, across, rows, per_row, constants, task):
     return out
 
 
-def circle(center, radius, laps, points, plane):
+def circle(center: Sequence[float], radius: float, laps: float, points: int,
+           plane: tuple[int, int]) -> np.ndarray:
     """Targets (points, m) on a circle; ``plane`` holds the two coordinate indices."""
     angles = np.linspace(0.0, 2.0 * math.pi * laps, points)
     out = np.tile(np.asarray(center, dtype=float), (points, 1))
@@ -109,7 +112,7 @@ def circle(center, radius, laps, points, plane):
 
 
 @path_kind("raster")
-def read_raster(field, task, base_dir):
+def read_raster(field: Field, task: list[str], base_dir: Path) -> TaskPath:
     along, across, constants = None, None, {}
     allowed = set(task)
     # A two-coordinate task may use the keys x and y whatever its coordinates are called.
@@ -153,7 +156,7 @@ def read_raster(field, task, base_dir):
 
 
 @path_kind("circle")
-def read_circle(field, task, base_dir):
+def read_circle(field: Field, task: list[str], base_dir: Path) -> TaskPath:
     m = len(task)
     field.mapping(("kind", "center", "radius", "laps", "points"), ("plane",))
     center = [item.number() for item in field["center"].elements(m, m)]
@@ -177,7 +180,7 @@ def read_circle(field, task, base_dir):
     return TaskPath(targets, "circle", period, reason, lap=(points - 1) / laps)
 
 
-def circle_period(laps, points):
+def circle_period(laps: float, points: int) -> tuple[int | None, str | None]:
     """(P, None): the least P with P * laps / (points - 1) a whole number of laps, when
     P < points; else (None, why). ``laps`` is read as the decimal it is written as."""
     steps = points - 1
@@ -190,7 +193,7 @@ def circle_period(laps, points):
 
 
 @path_kind("points")
-def read_points(field, task, base_dir):
+def read_points(field: Field, task: list[str], base_dir: Path) -> TaskPath:
     m = len(task)
     field.mapping(("kind",), ("points", "file", "period"))
     if field["points"].present == field["file"].present:
