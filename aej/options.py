@@ -13,7 +13,12 @@ options with their defaults and documentation, for the docs and ``aej-run option
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .schema import Field
 
 
 @dataclass(frozen=True)
@@ -42,18 +47,18 @@ def option(default, doc, *, kind=None, minimum=None, maximum=None, exclusive_min
     return dataclasses.field(default=default, metadata={"option": meta})
 
 
-def options_of(cls):
+def options_of(cls: type) -> list[tuple[str, Option, object]]:
     """(name, Option, default) of every option field of ``cls``, in declaration order."""
     return [(f.name, f.metadata["option"], f.default) for f in dataclasses.fields(cls)
             if "option" in f.metadata]
 
 
-def option_keys(cls):
+def option_keys(cls: type) -> tuple[str, ...]:
     """Every key a mapping of ``cls``'s options may hold: their names and earlier names."""
     return tuple(key for name, spec, _ in options_of(cls) for key in (name,) + spec.aliases)
 
 
-def read_value(item, spec):
+def read_value(item: Field, spec: Option) -> object:
     """One option value from ``item`` (a ``schema.Field``), checked against ``spec``."""
     if spec.kind == "boolean":
         return item.boolean()
@@ -84,7 +89,8 @@ def read_options(cls, field, extra=(), **given):
     return cls(**values)
 
 
-def allowed(spec, quote=str, join=" | "):
+def allowed(spec: Option, quote: Callable[[object], str] = str,
+            join: str = " | ") -> list[str]:
     """What an option allows, as phrases: its bounds, and its choices (each ``quote``d)."""
     bounds = []
     if spec.minimum is not None:
@@ -98,7 +104,7 @@ def allowed(spec, quote=str, join=" | "):
     return bounds
 
 
-def describe(cls):
+def describe(cls: type) -> list[str]:
     """Lines ``name (kind, default): doc`` for every option of ``cls``."""
     lines = []
     for name, spec, default in options_of(cls):

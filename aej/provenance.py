@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 from .errors import SpecError
 from .files import read_regular
-from .yamlio import MAX_BYTES, load_yaml
+from .yamlio import MAX_BYTES, Document, load_yaml
 
 MAX_INCLUDED_BYTES = 4 << 20
 
@@ -44,21 +44,21 @@ class Header:
     module_sha256: str
 
 
-def plain_path(text):
+def plain_path(text: str) -> bool:
     """Whether ``text`` can stand in a header line (printable, no backquote, bounded)."""
     return bool(_PLAIN_PATH.fullmatch(text)) and text.isprintable()
 
 
-def digest(data):
+def digest(data: bytes | str) -> str:
     return hashlib.sha256(data if isinstance(data, bytes) else data.encode("utf-8")).hexdigest()
 
 
-def included_path(robot_file, name):
+def included_path(robot_file: str, name: str) -> str:
     """The file ``name`` a robot file refers to: as given if absolute, else beside it."""
     return name if os.path.isabs(name) else os.path.join(os.path.dirname(robot_file), name)
 
 
-def included_files(robot_file, document):
+def included_files(robot_file: str, document: Document) -> list[str]:
     """The files a robot file's model also comes from (a chain's URDF), resolved."""
     data = document.data if isinstance(document.data, dict) else {}
     chain = data.get("chain")
@@ -67,7 +67,7 @@ def included_files(robot_file, document):
     return []
 
 
-def source_digest(raw, robot_file, document):
+def source_digest(raw: bytes, robot_file: str, document: Document) -> str:
     """SHA-256 of the robot file's bytes ``raw`` and of every file it includes: the model
     is stale when any of them changes."""
     digest_of = hashlib.sha256(raw)
@@ -80,7 +80,7 @@ def source_digest(raw, robot_file, document):
     return digest_of.hexdigest()
 
 
-def robot_digest(robot_file):
+def robot_digest(robot_file: str) -> str:
     """``source_digest`` of the robot file at ``robot_file``, read from disk."""
     raw = read_regular(robot_file, MAX_BYTES, "robot file")
     try:
@@ -90,7 +90,7 @@ def robot_digest(robot_file):
     return source_digest(raw, robot_file, document)
 
 
-def with_header(body, source, template, source_sha256):
+def with_header(body: str, source: str, template: str, source_sha256: str) -> str:
     """The module text: the four header lines, then ``body``."""
     if not (plain_path(source) and plain_path(template)):
         raise ValueError("a header path must be plain printable text")
@@ -100,7 +100,7 @@ def with_header(body, source, template, source_sha256):
             f"# module-sha256: {digest(body)}\n" + body)
 
 
-def read_header(text, name):
+def read_header(text: str, name: str) -> Header:
     """The header of the module text ``text`` (called ``name`` in messages), checked."""
     lines = text.split("\n", 4)
     if len(lines) < 5:

@@ -14,6 +14,7 @@ chooses the same start in a fraction of the time.
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,10 +22,17 @@ from .driver import STOPPED, follow
 from .errors import SpecError
 from .tasks import auto_joints, initial_posture
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .methods.base import Method
+    from .model import Model
+    from .tasks import Task
+
 MAX_START_CANDIDATES = 10_000
 
 
-def check_search(task, model):
+def check_search(task: Task, model: Model) -> dict[str, tuple[float, float]]:
     """The search's joints and bounds, refused up front where it would be too large."""
     bounds = auto_joints(task, model)
     grid = task.initial_search.get("grid", 5)
@@ -40,7 +48,8 @@ def check_search(task, model):
 OUTSIDE_LIMITS = 2.0    # more than any score spans (a mean CI, in [0, 1])
 
 
-def search_start(task, model, targets, method, progress=None):
+def search_start(task: Task, model: Model, targets: np.ndarray, method: Method,
+                 progress: Callable[[int], None] | None = None) -> tuple[np.ndarray, dict]:
     """(q0, report) for the task's 'auto' joints, followed with ``method``."""
     bounds = check_search(task, model)
     names = list(bounds)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +43,7 @@ INITIAL_SEARCH_KEYS = ("bounds", "grid", "refinements")
 REFERENCE_METRICS = ("gci", "ci_min", "ci_max", "time_per_point_s")
 
 
-def solver_keys():
+def solver_keys() -> tuple[str, ...]:
     """Every key a task file's ``solver`` section may hold."""
     return ("method",) + option_keys(SolverSettings) + tuple(option_sections())
 
@@ -54,7 +54,7 @@ def _real(value):
             and not isinstance(value, (bool, np.bool_)))
 
 
-def targets_array(targets, name):
+def targets_array(targets: ArrayLike, name: str) -> np.ndarray:
     """``targets`` as a float array (points, m), by the rule task files follow: real numbers
     only (booleans, strings, complex values and ragged rows are refused, numpy's integers
     and floats taken), finite, at most ``MAX_POINTS`` rows; SpecError otherwise."""
@@ -157,7 +157,7 @@ class Task:
             self.settings = given_settings
 
     @classmethod
-    def from_file(cls, path):
+    def from_file(cls, path: str | os.PathLike) -> Task:
         """The task of a task file."""
         self = cls.__new__(cls)
         self._model, self._targets = None, None
@@ -241,7 +241,7 @@ class Task:
                 self.reference["methods"][name] = {k: v.number() for k, v in item.items()}
 
     @property
-    def searched_joints(self):
+    def searched_joints(self) -> list[str]:
         """The joints ``initial`` leaves to the start search ('auto'), in order."""
         return [j for j, v in self.initial.items() if v == "auto"]
 
@@ -251,7 +251,7 @@ class Task:
         return {j: v for j, v in self.initial.items() if v != "auto"}
 
     @property
-    def ci_warning(self):
+    def ci_warning(self) -> float:
         return self.settings.ci_warning
 
     def model(self, generated: str | os.PathLike | None = None) -> Model:
@@ -312,7 +312,7 @@ def load_task(path: str | os.PathLike) -> Task:
     return Task.from_file(path)
 
 
-def parse_methods(text, error):
+def parse_methods(text: str, error: Callable[[str], Exception]) -> list[str]:
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
         raise error("name at least one method")
@@ -322,7 +322,7 @@ def parse_methods(text, error):
     return names
 
 
-def auto_joints(task: Task, model):
+def auto_joints(task: Task, model: Model) -> dict[str, tuple[float, float]]:
     """The joints the task leaves to the start search, with their bounds."""
     names = task.searched_joints
     bounds = {}
@@ -343,8 +343,9 @@ def auto_joints(task: Task, model):
     return bounds
 
 
-def initial_posture(task: Task, model, first_target, tolerance=1e-12, max_iterations=100,
-                    assigned=None):
+def initial_posture(task: Task, model: Model, first_target: np.ndarray, tolerance: float = 1e-12,
+                    max_iterations: int = 100,
+                    assigned: Mapping[str, float] | None = None) -> np.ndarray:
     """q0: the given joints, the others solved from F(first target, q) = 0 by Newton.
 
     ``assigned`` gives values for the 'auto' joints (the start search sets them).
@@ -404,7 +405,7 @@ def _singular_free_joints(model, target, q, free, limit=1e-8):
             f"sigma_min/sigma_max = {ratio:.2g}" + (" (a singularity)" if ratio < limit else ""))
 
 
-def check_eliminate(model, q0, x0, task):
+def check_eliminate(model: Model, q0: np.ndarray, x0: np.ndarray, task: Task) -> None:
     """Refuse an ``eliminate`` set whose constraint block H_a is singular at the start."""
     if not model.eliminate:
         return
