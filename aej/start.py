@@ -20,7 +20,7 @@ import numpy as np
 
 from .driver import STOPPED, follow
 from .errors import SpecError
-from .tasks import auto_joints, initial_posture
+from .tasks import auto_joints, eliminated_block_singular, initial_posture
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -69,6 +69,11 @@ def search_start(task: Task, model: Model, targets: np.ndarray, method: Method,
         try:
             q0 = initial_posture(task, model, targets[0], assigned=dict(zip(names, values)))
         except SpecError:
+            q0 = None
+        # A start where the eliminated joints' block is singular is refused as a start
+        # (``check_eliminate``): never a candidate.
+        if q0 is None or eliminated_block_singular(model, q0, model.task_position(
+                q0, targets[0])):
             tried[key] = (-1.0 - OUTSIDE_LIMITS, None, None, None)
             return tried[key][0]
         # A start outside the joint limits ranks after every start within them.

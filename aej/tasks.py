@@ -405,13 +405,19 @@ def _singular_free_joints(model, target, q, free, limit=1e-8):
             f"sigma_min/sigma_max = {ratio:.2g}" + (" (a singularity)" if ratio < limit else ""))
 
 
-def check_eliminate(model: Model, q0: np.ndarray, x0: np.ndarray, task: Task) -> None:
-    """Refuse an ``eliminate`` set whose constraint block H_a is singular at the start."""
+def eliminated_block_singular(model: Model, q0: np.ndarray, x0: np.ndarray) -> bool:
+    """Whether the constraint block H_a of the eliminated joints (at the fixed coefficients)
+    is singular at the posture q0 (task position x0)."""
     if not model.eliminate:
-        return
+        return False
     _, _, rows = model.linearize(x0, q0)
     H_a = model.constraint_jacobian(rows, model.fixed_coefficients())[:, list(model.eliminate)]
-    if conditioning_index(H_a) > 1e-12:
+    return not conditioning_index(H_a) > 1e-12
+
+
+def check_eliminate(model: Model, q0: np.ndarray, x0: np.ndarray, task: Task) -> None:
+    """Refuse an ``eliminate`` set whose constraint block H_a is singular at the start."""
+    if not eliminated_block_singular(model, q0, x0):
         return
     source = resources.data_root() / model.module.SOURCE
     where = str(model.module.SOURCE)

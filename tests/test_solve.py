@@ -149,6 +149,27 @@ def test_the_start_search_prefers_starts_within_the_joint_limits():
     assert start.q[2] > high[2] and 0 < start.search["best_score"] <= 1
 
 
+def test_the_start_search_never_chooses_a_start_the_eliminated_block_refuses():
+    """On ten rows of the paper's rectangle, with the package defaults, the best-scoring
+    candidate of a 3 x 3 grid is d1 = 0, where the block H_a of the eliminated joints (d1, d3)
+    is singular: a start ``check_eliminate`` refuses. The search passes it over and chooses
+    among the others."""
+    from aej.tasks import eliminated_block_singular
+
+    robot = aej.load_robot("planar_4p")
+    task = aej.Task(robot, path={"kind": "raster", "x": [-0.2675, 1.3325], "y": [1.4, 0.2],
+                                 "rows": 10, "points_per_row": 40},
+                    initial={"d1": "auto", "d4": "auto"},
+                    initial_search={"bounds": {"d1": [-0.5, 0.5], "d4": [0.5, 1.5]},
+                                    "grid": 3, "refinements": 0})
+    start = aej.start_posture(task)
+    assert start.search["auto_joints"]["d1"] != 0.0
+    targets = task.path(robot).targets
+    assert not eliminated_block_singular(robot, start.q, robot.task_position(start.q,
+                                                                             targets[0]))
+    assert aej.solve(task, "adaptive", start=start).complete
+
+
 def test_a_start_that_stalls_at_a_singularity_says_so():
     # q1 = 0 puts joint 2 at (1, 0); the last two links reach 1.4, so (2.401, 0) is just
     # out of reach and Newton ends stretched out, q2 = q3 = 0, where their Jacobian is singular.
