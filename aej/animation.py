@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib import cm, colors
@@ -21,13 +22,16 @@ from PIL import Image
 
 from .atomic import atomic_file
 
+if TYPE_CHECKING:
+    from .result import Result
+
 MAX_FRAMES = 120
 FPS = 12
 DPI = 80
 MAX_PATH_POINTS = 2000
 
 
-def frames_of(result, count=MAX_FRAMES):
+def frames_of(result: Result, count: int = MAX_FRAMES) -> list[int]:
     step = max(1, math.ceil(result.solved / count))
     indices = list(range(0, result.solved, step))
     if indices and indices[-1] != result.solved - 1:
@@ -50,7 +54,8 @@ def _drawn(ax, artist):
     ax.draw_artist(artist)
 
 
-def write_animation(result, path, title="", count=MAX_FRAMES):
+def write_animation(result: Result, path: str | os.PathLike, title: str = "",
+                    count: int = MAX_FRAMES) -> bool:
     """Write ``path`` (a GIF) of ``result``'s mechanism moving; False where it cannot be drawn.
 
     The axes, the path and the points reached are drawn once onto a background that each

@@ -15,8 +15,10 @@ import os
 import secrets
 import tempfile
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import BinaryIO
 
 PREFIX = ".aej-partial-"
 SUFFIX = ".tmp"
@@ -76,7 +78,7 @@ _WORKS = {}
 
 
 @contextmanager
-def atomic_file(path):
+def atomic_file(path: str | os.PathLike) -> Iterator[BinaryIO]:
     """Yield a binary file object; on success it becomes ``path``, whole. An OSError on the
     way (a full disk, a size limit, a folder in the way) names ``path``."""
     try:
@@ -121,6 +123,6 @@ def _atomic_file(path):
             os.unlink(named)
 
 
-def write_text(path, text):
+def write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_file(path) as handle:
         handle.write(text.encode("utf-8"))

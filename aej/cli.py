@@ -78,7 +78,7 @@ def _run_parser():
     return p
 
 
-def run_main(argv):
+def run_main(argv: list[str]) -> int:
     if parallel.importing_in_worker():      # the figures' or Dask's worker
         raise SpecError("called while a worker process imported the calling "
                         "script; call it under `if __name__ == \"__main__\":`")
@@ -158,7 +158,7 @@ def _assignments(text, names, option):
     return values
 
 
-def ci_map_main(argv):
+def ci_map_main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(
         prog="aej-run ci-map",
         description="CI over the coefficient box at one posture (the paper's Fig. 1).",
@@ -224,7 +224,7 @@ def ci_map_main(argv):
     return 0
 
 
-def options_main(argv):
+def options_main(argv: list[str]) -> int:
     """Every solver option a task file may set, from its declaration."""
     argparse.ArgumentParser(prog="aej-run options", description=options_main.__doc__).parse_args(argv)
     print("solver:")
@@ -241,7 +241,7 @@ PAPER_TASKS = ("paper_test1", "paper_test2", "paper_test1_auto", "paper_test2_au
 PAPER_METHODS = "fixed,adaptive-grid,adaptive,optimal"
 
 
-def paper_main(argv):
+def paper_main(argv: list[str]) -> int:
     """The paper's case study: its two tests (the rectangle sweep, twelve laps of the
     circle), from Fig. 4's start posture and from a searched one, each with the classic
     fixed coefficients, the paper's adaptive grid search, adaptive and optimal. The tables
@@ -267,7 +267,7 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"aej-run: warning: {text[0] if text else category.__name__}", file=sys.stderr)
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     WRITTEN.clear()
     signals.reset()

@@ -7,6 +7,14 @@ points solved before it. Each carries a one-line message that names where the
 problem is and what is allowed.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+
 
 class AejError(Exception):
     """Base of every error aej reports to a user."""
@@ -40,7 +48,7 @@ class SolveError(AejError):
 class PointFailure(SolveError):
     """One target could not be reached; carries why, and the posture and iterations reached."""
 
-    def __init__(self, reason, q=None, iterations=0):
+    def __init__(self, reason: str, q: np.ndarray | None = None, iterations: int = 0):
         super().__init__(reason)
         self.reason = reason
         self.q = q

@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 
@@ -35,15 +36,20 @@ from .methods.adaptive import AdaptiveOptions, adaptive_point
 from .methods.base import SolverSettings
 from .methods.fixed import fixed_point
 
+if TYPE_CHECKING:
+    from .model import Model
 
-def point_solvers(model, tolerance=1e-10, hold="position"):
+
+def point_solvers(model: Model, tolerance: float = 1e-10,
+                  hold: str = "position") -> tuple[ca.Function, ca.Function]:
     """The fixed and adaptive per-point solvers that ``export_c`` writes: the kernels the
     ``fixed`` and ``adaptive`` methods run, at their default options."""
     return (fixed_point(model, tolerance, hold),
             adaptive_point(model, tolerance, AdaptiveOptions(), hold))
 
 
-def held_solvers(model, tolerance=1e-10, hold="position"):
+def held_solvers(model: Model, tolerance: float = 1e-10,
+                 hold: str = "position") -> tuple[ca.Function, ca.Function]:
     """The functions that go on with a fixed and an adaptive point from its iterate, with the
     coefficients and the level its start fixed held (``aej.kernels.point.held_point``)."""
     o = AdaptiveOptions()
@@ -175,7 +181,8 @@ int main(int argc, char** argv) {{
 """
 
 
-def export_c(model, directory, tolerance=1e-10, force=False):
+def export_c(model: Model, directory: str | os.PathLike, tolerance: float = 1e-10,
+             force: bool = False) -> list[str]:
     """Write the C library, its documented header, an example program and a Makefile into
     ``directory``; a file already there is refused (``SpecError``) unless ``force``. Every
     file is written whole under its name (``aej.atomic``): a link of that name is replaced,

@@ -15,7 +15,8 @@ import stat
 from .errors import SpecError
 
 
-def read_regular(path, limit, what="file", follow=True):
+def read_regular(path: str | os.PathLike, limit: int, what: str = "file",
+                 follow: bool = True) -> bytes:
     """The bytes of the regular file at ``path``, at most ``limit`` of them, or SpecError;
     with ``follow`` false a symbolic link at ``path`` is refused, not followed."""
     path = os.fspath(path)

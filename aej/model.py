@@ -11,6 +11,7 @@ the task position x(q).
 from __future__ import annotations
 
 import hashlib
+import os
 import types
 from pathlib import Path
 
@@ -42,7 +43,7 @@ def _wide_ci(J):
 class Model:
     """Numeric model of one robot, built from its generated module."""
 
-    def __init__(self, module, path=None):
+    def __init__(self, module: types.ModuleType, path: str | None = None):
         meta = module.METADATA
         self.module = module
         self.path = path
@@ -116,7 +117,7 @@ class Model:
         return length if np.isfinite(length) and length > 1e-9 else 1.0
 
     @property
-    def row_scale(self):
+    def row_scale(self) -> np.ndarray:
         """The closure's row factors: 1 / task_length for the translational rows of a pose
         task, 1 for the others (the generated closure's rows times these are the model's)."""
         return np.array([1.0 if i in self.orientation else 1.0 / self.task_length
@@ -263,7 +264,7 @@ def _robot_name_of(yaml_path):
     return root["name"].name()
 
 
-def module_of(text, name, filename):
+def module_of(text: str, name: str, filename: str) -> types.ModuleType:
     """The generated model module of robot ``name`` whose text is ``text``, run as it is:
     only aej-gen's own output, checked by the caller (``load_model`` checks its header)."""
     module = types.ModuleType(f"aej_generated_{name}")
@@ -296,7 +297,8 @@ def _not_generated(name, yaml_path, folders, generated_dir, task_file):
             f"`aej-gen {source}{out}`{hint}")
 
 
-def load_model(robot, generated_dir=None, check_source=True, task_file=None):
+def load_model(robot: str | os.PathLike, generated_dir: str | os.PathLike | None = None,
+               check_source: bool = True, task_file: str | os.PathLike | None = None) -> Model:
     """Load the model of ``robot``: a robot name, or the path of its YAML file.
 
     A robot file's model is looked for in ``generated_dir`` where given, else in its project's

@@ -25,6 +25,8 @@ from .conditioning import extended_jacobian
 from .errors import PointFailure
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
+
     from .model import Model
 
 
@@ -36,7 +38,7 @@ class Reached:
 
 
 def step_within_limits(model: Model, J_q: np.ndarray, F: np.ndarray, q: ArrayLike,
-                       moving) -> tuple[np.ndarray, bool]:
+                       moving: Iterable[int]) -> tuple[np.ndarray, bool]:
     """(q after the step, whether a joint was held): the least-norm step of the ``moving``
     joints with J_q dq = F (F(x, q + dq) ~ F - J_q dq, J_q = -dF/dq), where a joint inside
     its limits that the step would carry past one is held at it and the others take the
@@ -58,7 +60,8 @@ def step_within_limits(model: Model, J_q: np.ndarray, F: np.ndarray, q: ArrayLik
     return q, held
 
 
-def newton_on_closure(model: Model, target: np.ndarray, q: np.ndarray, free, tolerance: float,
+def newton_on_closure(model: Model, target: np.ndarray, q: np.ndarray, free: list[int],
+                      tolerance: float,
                       max_iterations: int, within_limits: bool = False) -> tuple:
     """(q, |F|, whether a joint was held at a limit, steps taken): Newton's least-norm steps
     on the ``free`` joints for F(target, q) = 0 (``step_within_limits`` within the limits),

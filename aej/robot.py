@@ -31,5 +31,5 @@ class Coefficient:
     fixed: float
 
     @property
-    def span(self):
+    def span(self) -> float:
         return self.high - self.low
