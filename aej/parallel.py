@@ -14,17 +14,18 @@ import atexit
 import multiprocessing
 import os
 import re
+from collections.abc import Callable
 
 import numpy as np
 
 from .errors import SpecError
-from .model import load_model
+from .model import Model, load_model
 
 _config = {"scheduler": None, "workers": None}
 _state = {"client": None, "cluster": None}
 
 
-def configure(scheduler=None, workers=None):
+def configure(scheduler: str | None = None, workers: int | None = None) -> None:
     _config.update(scheduler=scheduler, workers=workers)
 
 
@@ -34,13 +35,13 @@ _UNGUARDED = ("the Dask workers could not start ({}); a script that runs fixed-s
 _ADDRESS = re.compile(r"^(?:(?:tcp|tls)://)?[A-Za-z0-9.\-]+:[0-9]{1,5}$")
 
 
-def importing_in_worker():
+def importing_in_worker() -> bool:
     """Whether this process is a spawned worker still importing the calling script (a
     script that starts a run at import time would start it again there)."""
     return bool(getattr(multiprocessing.current_process(), "_inheriting", False))
 
 
-def client():
+def client() -> object:
     if _state["client"] is None:
         from distributed import Client, LocalCluster
 
@@ -73,7 +74,7 @@ def client():
     return _state["client"]
 
 
-def close():
+def close() -> None:
     if _state["client"] is not None:
         _state["client"].close()
         _state["client"] = None
@@ -82,7 +83,7 @@ def close():
         _state["cluster"] = None
 
 
-def run_all(function, items, *shared, **keywords):
+def run_all(function: Callable, items: list, *shared: object, **keywords: object) -> list:
     """[function(*shared, item, **keywords) for item in items], one Dask job per item.
 
     Arrays among ``shared`` are sent to every worker once, not once per job.
@@ -97,7 +98,7 @@ def run_all(function, items, *shared, **keywords):
 _models = {}
 
 
-def worker_model(robot, generated):
+def worker_model(robot: str, generated: str | None) -> Model:
     """The model of ``robot``, loaded once per worker process."""
     key = (robot, generated)
     if key not in _models:

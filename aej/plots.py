@@ -32,6 +32,7 @@ class Run(Protocol):
     ci: np.ndarray                     # (solved,) the CI of the method's own matrix
     solved: int                        # points solved
     failure: dict | None               # where and why the run stopped, None if complete
+    summary: dict                      # the run's summary (summary.json)
 
 
 def _axes(ax, count=1, figsize=(8, 4), **kw):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
@@ -60,7 +60,8 @@ def _worker_started():
     from . import animation, plots  # noqa: F401  (matplotlib's imports, while the first run solves)
 
 
-def draw_run(task_path, generated, run_dir, title, animate):
+def draw_run(task_path: str, generated: str | None, run_dir: str, title: str,
+             animate: bool) -> tuple[list[str], bool]:
     """Write the figures of the run in ``run_dir`` (and its animation where asked):
     (figure names, whether the animation was written)."""
     from . import plots
@@ -91,11 +92,12 @@ class Figures:
         self._pool = None
         self._broken = False
 
-    def start(self):
+    def start(self) -> None:
         """Spawn the worker now: its imports overlap the first method's setup and points."""
         self._call(int)
 
-    def submit(self, task_path, generated, run_dir, title, animate):
+    def submit(self, task_path: str | os.PathLike, generated: str | None,
+               run_dir: str | os.PathLike, title: str, animate: bool) -> Future | None:
         """A future of ``draw_run``, or None where no worker could start (draw in-process)."""
         return self._call(draw_run, str(task_path), str(generated) if generated else None,
                           str(run_dir), title, animate)
@@ -113,7 +115,7 @@ class Figures:
             self._broken = True
             return None
 
-    def stop(self):
+    def stop(self) -> None:
         """End the worker now: a drawing in progress is interrupted (its file removed), and
         a worker still busy after ``STOP_GRACE_S`` (in matplotlib's C code, which takes the
         signal only when it returns: 2-4 s on a 7-joint arm's first run, its kernels
@@ -132,7 +134,7 @@ class Figures:
         self._pool.shutdown(wait=True, cancel_futures=True)
         self._pool = None
 
-    def close(self):
+    def close(self) -> None:
         """End the worker once its drawings are done."""
         if self._pool is not None:
             self._pool.shutdown(wait=True)

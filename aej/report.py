@@ -11,18 +11,28 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .atomic import atomic_file, write_text
 from .metrics import TASK_CI_OF
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from pathlib import Path
+
+    from .plots import Run
+    from .tasks import Task
+    from .timing import Timed
+
 
 CSV_ROWS = 1 << 18      # rows formatted at a time: the CSV's memory, whatever the run's size
 
 
-def trajectory_columns(result, start, stop):
+def trajectory_columns(result: Run, start: int, stop: int) -> list[np.ndarray]:
     """{column: array} of ``trajectory.csv``'s rows ``start:stop``: index, target, joints,
     coefficients (empty for methods without), CI (of the method's own matrix), task CI (of
     the robot's task Jacobian), iterations, residual."""
@@ -40,7 +50,7 @@ def trajectory_columns(result, start, stop):
     return columns
 
 
-def write_trajectory_csv(path, result):
+def write_trajectory_csv(path: str | os.PathLike, result: Run) -> None:
     """``trajectory.csv``, atomically, a block of ``CSV_ROWS`` rows at a time. Floats are
     written in their shortest form that reads back to the same double (polars' writer: about
     40 times Python's own formatting)."""
@@ -57,7 +67,7 @@ def write_trajectory_csv(path, result):
             frame.write_csv(handle, include_header=start == 0)
 
 
-def write_timed_csv(path, timed, joints):
+def write_timed_csv(path: str | os.PathLike, timed: Timed, joints: Sequence[str]) -> None:
     """``timed.csv``: the point, its time in seconds and the joints (``aej.timing``)."""
     import polars as pl
 
@@ -67,7 +77,7 @@ def write_timed_csv(path, timed, joints):
         pl.DataFrame(columns).write_csv(handle)
 
 
-def finite_or_null(value):
+def finite_or_null(value: object) -> object:
     """``value`` with every non-finite float replaced by None (JSON null)."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
@@ -80,11 +90,11 @@ def finite_or_null(value):
     return value
 
 
-def to_json(value):
+def to_json(value: object) -> str:
     return json.dumps(finite_or_null(value), indent=2, allow_nan=False) + "\n"
 
 
-def trajectory_arrays(result):
+def trajectory_arrays(result: Run) -> dict[str, np.ndarray]:
     """The arrays of ``trajectory.npz``: the columns of ``trajectory.csv`` as arrays (every
     target of the path, the solved points' rows of the rest) and the names of their columns."""
     model = result.robot
@@ -105,13 +115,13 @@ def trajectory_arrays(result):
     }
 
 
-def write_npz(path, arrays):
+def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
     """``arrays`` as an uncompressed ``.npz`` (no pickled objects), atomically."""
     with atomic_file(path) as handle:
         np.savez(handle, **arrays)
 
 
-def write_run(directory, result):
+def write_run(directory: Path, result: Run) -> None:
     """``trajectory.csv``, ``trajectory.npz`` and ``summary.json`` of one run, in
     ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -131,7 +141,7 @@ class Comparison:
     rows: list
     notes: list
 
-    def text(self):
+    def text(self) -> str:
         width0 = max(len(label) for label, _ in self.rows)
         widths = [max(len(name), *(len(row[i]) for _, row in self.rows))
                   for i, name in enumerate(self.columns)]
@@ -155,7 +165,7 @@ def _fmt(value, kind="g"):
     return f"{value:.5g}"
 
 
-def comparison_cells(task, summaries) -> "Comparison":
+def comparison_cells(task: Task, summaries: list[dict]) -> Comparison:
     """The side-by-side table's cells: one column per method, and the task file's published
     figures beside."""
     reference = task.reference.get("methods", {}) if task.reference else {}
@@ -235,7 +245,7 @@ def _failure_lines(summaries):
     return lines
 
 
-def comparison_table(task, summaries):
+def comparison_table(task: Task, summaries: list[dict]) -> str:
     """The methods side by side as text: one column per method (and per published
     reference), one row per figure; then why each run that stopped did."""
     return comparison_cells(task, summaries).text()
@@ -274,7 +284,8 @@ _STYLE = ("body{font-family:sans-serif;margin:2em;color:#222}"
           "figcaption{font-size:0.8em;color:#555}")
 
 
-def html_report(task_name, robot, comparison: Comparison | None, runs, compare_figure=None):
+def html_report(task_name: str, robot: str, comparison: Comparison | None, runs: list,
+                compare_figure: bytes | None = None) -> str:
     """One self-contained page: the side-by-side table as an HTML table (one row per method,
     sorted by a click on a column's header), the methods' CI side by side, and every run's
     figures and animation, embedded.

@@ -15,6 +15,7 @@ import sys
 import time
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,11 @@ from .report import comparison_cells, html_report, to_json, write_run, write_tim
 from .start import check_search
 from .tasks import load_task
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from .result import Result
+
 
 class Progress:
     """A tqdm bar on a terminal. Elsewhere (a log, a pipe) plain lines: one when the points
@@ -37,7 +43,7 @@ class Progress:
 
     LOG_EVERY_S = 30.0
 
-    def __init__(self, label, total, quiet):
+    def __init__(self, label: str, total: int, quiet: bool):
         self.bar = None
         self.label = label
         self.quiet = quiet
@@ -48,7 +54,7 @@ class Progress:
             from tqdm import tqdm
             self.bar = tqdm(total=total, desc=label, unit="pt", leave=False, mininterval=0.2)
 
-    def building(self, name, level, upgrade):
+    def building(self, name: str, level: str, upgrade: bool) -> None:
         """A kernel's build starts (seconds, once: it is cached)."""
         if self.quiet:
             return
@@ -58,7 +64,7 @@ class Progress:
         else:
             print(line, file=sys.stderr, flush=True)
 
-    def setup(self, figures, builds=()):
+    def setup(self, figures: dict, builds: Sequence = ()) -> None:
         """The method's setup is done: say what its kernels cost where they were built, and
         which still build while its points run interpreted."""
         self.built = figures
@@ -90,7 +96,7 @@ class Progress:
                   file=sys.stderr, flush=True)
             self.logged = now
 
-    def close(self, result):
+    def close(self, result: Result) -> None:
         if self.bar is not None:
             self.bar.close()
         if not self.quiet:
@@ -106,8 +112,10 @@ class Progress:
                   f"{result.elapsed_s:.2f} s{extra} ({state})", file=sys.stderr)
 
 
-def run_task(task_path, methods, out_dir, figures=True, quiet=False, generated=None,
-             animate=False, drawer=None, reach=False, timed=False):
+def run_task(task_path: Path, methods: list[str] | None, out_dir: Path, figures: bool = True,
+             quiet: bool = False, generated: str | None = None, animate: bool = False,
+             drawer: render.Figures | None = None, reach: bool = False,
+             timed: bool = False) -> tuple[list[dict], bool, str]:
     """Solve one task with each method; returns (summaries, interrupted, table).
 
     An interrupt stops the current method where it is; what it solved is written
@@ -349,7 +357,7 @@ def _prebuild(task, model, methods, quiet):
         kernel_compile.BUILDS.on_start = None
 
 
-def finish_builds(quiet):
+def finish_builds(quiet: bool) -> None:
     """Once every run is written: the kernel builds still running are stopped, and the
     optimized builds of the kernels that ran below that level go to a background process
     (``aej.kernels.background``), so that this command exits now and the next run starts
@@ -361,8 +369,9 @@ def finish_builds(quiet):
               file=sys.stderr)
 
 
-def run_task_quietly(task_path, methods, out_dir, figures, generated, reach=False,
-                      timed=False):
+def run_task_quietly(task_path: str, methods: list[str] | None, out_dir: str, figures: bool,
+                     generated: str | None, reach: bool = False,
+                     timed: bool = False) -> tuple[list[dict], bool, str]:
     """A task as one Dask job: outputs written by the worker, the table returned (the
     worker's optimized builds handed to a background process)."""
     outcome = run_task(Path(task_path), methods, Path(out_dir), figures, True, generated,
@@ -421,7 +430,7 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 
 
-def output_dirs(tasks, out):
+def output_dirs(tasks: list[str], out: Path | None) -> list[Path]:
     """One output folder per task, never shared: DIR/<stem> (results/<stem> without --out),
     a stem that is not a plain name taking the name 'task', and a repeated one -2, -3, ..."""
     if out is not None and len(tasks) == 1:
@@ -440,7 +449,7 @@ LOCKS = []     # the output folders, open and locked until the process ends
 WRITTEN = []    # the method folders this process has written
 
 
-def check_output_dir(directory):
+def check_output_dir(directory: Path) -> None:
     """Refuse, before any work, a folder that is not one, cannot be written, or is being
     written by another aej-run (each run holds an advisory lock on the folder itself, so
     that nothing is left in it)."""
