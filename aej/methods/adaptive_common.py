@@ -10,6 +10,8 @@ method and makes one or the other from the options.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import time
 
 import numpy as np
@@ -27,6 +29,11 @@ from .base import Method, kept_function
 from .batched import BatchedMethod
 from .lock import PeriodLock
 
+if TYPE_CHECKING:
+    from ..model import Model
+    from ..paths import TaskPath
+    from .base import PointResult, SolverSettings
+
 
 class AdaptiveCommon(BatchedMethod):
     """The coefficients maximized at every point, compiled; what both algorithms share."""
@@ -35,7 +42,8 @@ class AdaptiveCommon(BatchedMethod):
     Options = AdaptiveOptions
     options_key = "adaptive"
 
-    def __init__(self, model, settings, options=None):
+    def __init__(self, model: Model, settings: SolverSettings,
+                 options: AdaptiveOptions | None = None):
         super().__init__(model, settings)
         o = self.options = options or settings.options_for(type(self))
         self._setup(o)
@@ -68,7 +76,7 @@ class AdaptiveCommon(BatchedMethod):
         self._reset()
 
     @property
-    def compiled(self):
+    def compiled(self) -> bool:
         """Whether every kernel runs compiled (by the end of a run whose kernels were built
         while its first points ran)."""
         return all(state.compiled for state in self._states)
@@ -95,11 +103,12 @@ class AdaptiveCommon(BatchedMethod):
         return point, psi, levels, closing
 
     @classmethod
-    def kernel_functions(cls, model, settings):
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         return [fn for fn in cls.bare(model, settings)._functions() if fn is not None]
 
     @classmethod
-    def bare(cls, model, settings, options=None):
+    def bare(cls, model: Model, settings: SolverSettings,
+             options: AdaptiveOptions | None = None) -> AdaptiveCommon:
         """An instance with what its kernels' functions depend on, and no kernels."""
         self = object.__new__(cls)
         Method.__init__(self, model, settings)
@@ -119,7 +128,8 @@ class AdaptiveCommon(BatchedMethod):
         self.best_ci = 0.0
         self.jumped = None          # why the last refused solution was refused
 
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: TaskPath | None = None) -> None:
         super().begin(targets, q0, path)
         self._reset()
         if self.levels is not None and path is not None and path.period:
@@ -170,7 +180,8 @@ class AdaptiveCommon(BatchedMethod):
         psi = np.ravel(self.psi(J_q, *rows)[0])
         return exact_ci_from_psi(psi) if self.exact_psi else psi
 
-    def global_pass(self, q, x, f_previous, count=1):
+    def global_pass(self, q: np.ndarray, x: np.ndarray, f_previous: np.ndarray,
+                    count: int = 1) -> list[np.ndarray]:
         """Start coefficients: the near-best candidates, nearest the previous f first."""
         model = self.model
         ci = self._candidate_ci(q, x)
@@ -221,7 +232,8 @@ class AdaptiveCommon(BatchedMethod):
             return self._continue(out, 0, target, f_start, budget)
         return None
 
-    def solve_points(self, q, x, k, f_previous):
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
         points = None
         if self.lock is not None and self.lock.scheduled(k):
             if self.lock.closing_at(k):
@@ -240,7 +252,7 @@ class AdaptiveCommon(BatchedMethod):
                     return points[:j + 1]    # the lock takes hold at the next point
         return points
 
-    def moved(self, k, point):
+    def moved(self, k: int, point: PointResult) -> None:
         if self.lock is not None:
             self.lock.observe(k, point.f, point.q)
 
@@ -414,7 +426,7 @@ class AdaptiveCommon(BatchedMethod):
         out.iterations[0, 0] = total
         return out
 
-    def report(self):
+    def report(self) -> dict:
         return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
                 "steering": (None if self.steering is None else self.steering._asdict()),
                 "worst_event_s": self.worst_event_s,

@@ -8,20 +8,29 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..grid import GridSearch
 from .base import ChoosingMethod
 from .registry import register
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ..model import Model
+    from .base import PointResult, SolverSettings
 
 
 @register("adaptive-grid")
 class AdaptiveGrid(ChoosingMethod):
     default_hold = "velocity"   # the paper's Eq. (4), exactly
 
-    def __init__(self, model, settings):
+    def __init__(self, model: Model, settings: SolverSettings):
         super().__init__(model, settings)
         self.search = GridSearch(model, settings.grid_step)
 
-    def choose(self, q, x, J_q, rows, f_previous):
+    def choose(self, q: np.ndarray, x: np.ndarray, J_q: np.ndarray, rows: np.ndarray,
+               f_previous: np.ndarray) -> np.ndarray:
         f, _ = self.search.best(J_q, rows)
         return f
 
@@ -30,6 +39,7 @@ class AdaptiveGrid(ChoosingMethod):
 class AdaptiveGridRmc(AdaptiveGrid):
     """The grid search repeated at every RMC iteration, not only once per point."""
 
-    def solve_point(self, q, x, target, f_previous):
+    def solve_point(self, q: np.ndarray, x: np.ndarray, target: np.ndarray,
+                    f_previous: np.ndarray) -> PointResult:
         return self.resolve_point(q, x, target, None,
                                   choose=lambda J_q, rows: self.search.best(J_q, rows)[0])

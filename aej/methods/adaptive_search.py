@@ -16,10 +16,18 @@ into sub-steps.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..kernels.point import extended_jacobian_point
 from .adaptive_common import AdaptiveCommon
+
+if TYPE_CHECKING:
+    import casadi as ca
+
+    from ..model import Model
+    from .adaptive_options import AdaptiveOptions
 
 
 class SearchAdaptive(AdaptiveCommon):
@@ -71,7 +79,8 @@ class SearchAdaptive(AdaptiveCommon):
         return self.global_pass(q, x, f, 3)
 
 
-def search_kernel_point(model, tolerance, options, hold):
+def search_kernel_point(model: Model, tolerance: float, options: AdaptiveOptions,
+                        hold: str) -> ca.Function:
     """The search's per-point kernel function (``aej.export`` writes it as C)."""
     o = options
     return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,

@@ -10,6 +10,8 @@ that choose coefficients at a posture and then run plain RMC.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import weakref
 from abc import ABC, abstractmethod
 from collections import OrderedDict
@@ -17,6 +19,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model import Model
+    from ..paths import TaskPath
 
 from ..conditioning import ci_of
 from ..limits import MODES as LIMIT_MODES
@@ -89,7 +95,7 @@ _BY_SOURCE = OrderedDict()     # a loaded model's source key -> {key: CasADi fun
 KEPT_SOURCES = 16              # the models' sources whose functions are kept, latest used
 
 
-def kept_function(model, key, build):
+def kept_function(model: Model, key: tuple, build: Callable[[], object]) -> object:
     """``build()``'s function, built once per ``model`` and ``key`` (a tuple naming the
     function and every setting it depends on).
 
@@ -112,7 +118,7 @@ def kept_function(model, key, build):
     return functions[key]
 
 
-def forget_kept_functions():
+def forget_kept_functions() -> None:
     """Every kept function is built again at its next use."""
     _FUNCTIONS.clear()
     _BY_SOURCE.clear()
@@ -137,13 +143,13 @@ class Method(ABC):
     default_hold = "position"   # None for methods without constraint rows
     start_is_free = False          # set where the task searched its start ('auto' joints)
 
-    def __init__(self, model, settings: SolverSettings):
+    def __init__(self, model: Model, settings: SolverSettings):
         self.model = model
         self.settings = settings
         self.hold = (settings.hold or self.default_hold) if self.default_hold else None
 
     @classmethod
-    def kernel_functions(cls, model, settings: SolverSettings) -> list:
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         """The CasADi functions this method compiles for ``model`` with ``settings`` (none by
         default), built once and kept with the model: ``aej-run`` starts building those of
         every method of a run side by side before the first (``aej.kernels.compile.prebuild``),
@@ -151,7 +157,7 @@ class Method(ABC):
         return []
 
     @classmethod
-    def check_task(cls, task, path) -> None:
+    def check_task(cls, task: object, path: TaskPath) -> None:
         """Refuse (``SpecError``) settings this method cannot run on this path, before any
         method of the run starts."""
 
@@ -161,7 +167,7 @@ class Method(ABC):
         return "S" if self.model.eliminate else "J_eq"
 
     def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
-              path: object | None = None) -> None:
+              path: TaskPath | None = None) -> None:
         """Called once before the first point with every target, the start and the path."""
         self.targets = np.asarray(targets, dtype=float)
         self.path = path

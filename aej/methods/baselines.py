@@ -19,6 +19,8 @@ G + lambda^2 I for dls.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..conditioning import conditioning_index_of_gram
@@ -30,6 +32,10 @@ from .base import PointResult, kept_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
+if TYPE_CHECKING:
+    from ..model import Model
+    from .base import SolverSettings
+
 
 class Baseline(BatchedMethod):
     """A classic solver: no constraint rows, no coefficients."""
@@ -39,7 +45,7 @@ class Baseline(BatchedMethod):
     rule = ""
 
     @classmethod
-    def kernel_functions(cls, model, settings):
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         s = settings
         # Every argument of the point function, and so every setting it depends on.
         arguments = (cls.rule, s.tolerance, BatchOptions().unroll, s.damping,
@@ -47,7 +53,7 @@ class Baseline(BatchedMethod):
         return [kept_function(model, ("baseline",) + arguments,
                               lambda: baseline_point(model, *arguments))]
 
-    def __init__(self, model, settings):
+    def __init__(self, model: Model, settings: SolverSettings):
         super().__init__(model, settings)
         options = BatchOptions()
         point, = self.kernel_functions(model, settings)
@@ -62,7 +68,7 @@ class Baseline(BatchedMethod):
                                                 settings.nullspace_objective))
 
     @property
-    def ci_matrix(self):
+    def ci_matrix(self) -> str:
         return "J_q J_q^T + lambda^2 I" if self.rule == "dls" else "J_q"
 
     def _ci(self, G, lam2):
@@ -73,7 +79,7 @@ class Baseline(BatchedMethod):
             return float((eig[0] + lam2) / (eig[-1] + lam2))
         return float(conditioning_index_of_gram(G))
 
-    def ci_at(self, q, x, f):
+    def ci_at(self, q: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
         _, J_q, _ = self.model.linearize(x, q)
         G = J_q @ J_q.T
         lam2 = 0.0
@@ -94,7 +100,8 @@ class Baseline(BatchedMethod):
                             int(out.iterations[0, j]), float(out.residual[0, j]))
                 for j in range(count)]
 
-    def solve_points(self, q, x, k, f_previous):
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
         out, good = self.solve_chunk(q, f_previous, x, k)
         kept = self._kept(out, good, k, f_previous)
         if kept is not None:

@@ -9,6 +9,8 @@ its iterate, with what its start fixed held (``_resume``), until it converges or
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +20,11 @@ from ..kernels.bundle import ChunkSpan, accepted, accepted_prefix, healthy
 from ..kernels.point import PSI_FLOOR
 from ..options import option
 from .base import Method, PointResult
+
+if TYPE_CHECKING:
+    from ..kernels.buffer import Outputs
+    from ..kernels.bundle import PointKernels
+    from ..paths import TaskPath
 
 
 @dataclass
@@ -36,11 +43,12 @@ class BatchedMethod(Method):
     resume = None       # a Kernel going on with a point from its iterate (``_resume``)
     _spans = None
 
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: TaskPath | None = None) -> None:
         super().begin(targets, q0, path)
         self._spans = None       # every run starts with whole chunks
 
-    def chunk_span(self, kernels=None):
+    def chunk_span(self, kernels: PointKernels | None = None) -> ChunkSpan:
         """The ``ChunkSpan`` of ``kernels`` (default ``self.kernels``) in this run."""
         kernels = kernels or self.kernels
         if self._spans is None:
@@ -49,7 +57,8 @@ class BatchedMethod(Method):
             self._spans[kernels] = ChunkSpan(kernels)
         return self._spans[kernels]
 
-    def solve_chunk(self, q, f, x, k):
+    def solve_chunk(self, q: np.ndarray, f: np.ndarray, x: np.ndarray,
+                    k: int) -> tuple[Outputs, int]:
         """The chained kernel from point ``k``: (results, how many leading points were
         accepted)."""
         span = self.chunk_span()

@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,8 +30,16 @@ from .base import ChoosingMethod, kept_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
+if TYPE_CHECKING:
+    import casadi as ca
 
-def fixed_point(model, tolerance, hold, unroll=BatchOptions().unroll):
+    from ..model import Model
+    from ..paths import TaskPath
+    from .base import PointResult, SolverSettings
+
+
+def fixed_point(model: Model, tolerance: float, hold: str,
+                unroll: int = BatchOptions().unroll) -> ca.Function:
     """The per-point kernel function ``fixed`` runs (``aej.export`` writes it as C)."""
     return extended_jacobian_point(model, tolerance, unroll, 0, hold=hold)
 
@@ -47,13 +57,14 @@ class Fixed(BatchedMethod, ChoosingMethod):
     options_key = "fixed"
 
     @classmethod
-    def kernel_functions(cls, model, settings):
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         o = settings.options_for(Fixed)
         hold = settings.hold or cls.default_hold
         return [kept_function(model, ("fixed", settings.tolerance, hold, o.unroll),
                               lambda: fixed_point(model, settings.tolerance, hold, o.unroll))]
 
-    def __init__(self, model, settings, coefficients=None):
+    def __init__(self, model: Model, settings: SolverSettings,
+                 coefficients: np.ndarray | None = None):
         super().__init__(model, settings)
         o = self.options = settings.options_for(Fixed)
         point, = self.kernel_functions(model, settings)
@@ -63,14 +74,16 @@ class Fixed(BatchedMethod, ChoosingMethod):
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
 
-    def solve_points(self, q, x, k, f_previous):
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
         out, good = self.solve_chunk(q, self.f, x, k)
         kept = self._kept(out, good, k, self.f)
         if kept is not None:
             return kept
         return [self.solve_point(q, x, self.targets[k], self.f)]
 
-    def choose(self, q, x, J_q, rows, f_previous):
+    def choose(self, q: np.ndarray, x: np.ndarray, J_q: np.ndarray, rows: np.ndarray,
+               f_previous: np.ndarray) -> np.ndarray:
         return self.f
 
 
@@ -78,14 +91,16 @@ class Fixed(BatchedMethod, ChoosingMethod):
 class FixedPlain(ChoosingMethod):
     """Fixed coefficients through the plain numpy RMC (the reference for ``fixed``)."""
 
-    def choose(self, q, x, J_q, rows, f_previous):
+    def choose(self, q: np.ndarray, x: np.ndarray, J_q: np.ndarray, rows: np.ndarray,
+               f_previous: np.ndarray) -> np.ndarray:
         return self.model.fixed_coefficients()
 
 
 _searching = {}     # this worker's search: its "key" (robot, generated, settings), "method"
 
 
-def score_fixed(robot, generated, targets, q0, coefficients, settings):
+def score_fixed(robot: str, generated: str | None, targets: np.ndarray, q0: np.ndarray,
+                coefficients: np.ndarray, settings: SolverSettings) -> tuple[float, int]:
     """Follow the whole task with fixed ``coefficients``: (sum of CI / points, solved).
 
     A worker builds one ``Fixed`` per robot and settings and gives each candidate its
@@ -104,7 +119,8 @@ def score_fixed(robot, generated, targets, q0, coefficients, settings):
 class FixedSearch(Fixed):
     """The paper's choice of fixed coefficients (footnote 4): the grid point with the best GCI."""
 
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: TaskPath | None = None) -> None:
         super().begin(targets, q0, path)
         candidates = coefficient_grid(self.model.coefficients, self.settings.grid_step)
         generated = str(self.model.path.parent) if self.model.path else None
@@ -117,5 +133,5 @@ class FixedSearch(Fixed):
                               "coefficients": {c.name: float(v) for c, v in
                                                zip(self.model.coefficients, self.f)}}
 
-    def report(self):
+    def report(self) -> dict:
         return {"fixed_search": getattr(self, "search_report", None)}

@@ -49,15 +49,24 @@ then the lock is given up and the method runs free).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from ..model import Model
+    from ..paths import TaskPath
 
 MAX_RESTARTS = 4
 
 
 class PeriodLock:
-    def __init__(self, path, model, points, after=1, join=False):
+    def __init__(self, path: TaskPath, model: Model, points: int, after: int = 1,
+                 join: bool = False):
         self.model = model
         self.period = path.period
         self.join = join
@@ -90,7 +99,7 @@ class PeriodLock:
         self.blend = self.closing if self.join else self.lap
         self.deadline = None
 
-    def restart(self, k):
+    def restart(self, k: int) -> None:
         """Point ``k`` of the lock was not reached: lock again from the next point."""
         if self.restarts >= MAX_RESTARTS:
             self.abandoned_at = k
@@ -100,7 +109,7 @@ class PeriodLock:
         else:
             self._blend_from(k + 1)
 
-    def observe(self, k, f, q):
+    def observe(self, k: int, f: np.ndarray, q: np.ndarray) -> None:
         """Keep point ``k``'s coefficients and posture (the schedule repeats them).
 
         Only the last two periods are kept (the points from k + 1 on are scheduled from
@@ -125,11 +134,11 @@ class PeriodLock:
                 if not self.blending or older != self.blend_start - 1:
                     self.f.pop(older, None)
 
-    def scheduled(self, k):
+    def scheduled(self, k: int) -> bool:
         return (self.usable and self.abandoned_at is None and self.blend_start is not None
                 and k >= self.blend_start)
 
-    def free_until(self, k):
+    def free_until(self, k: int) -> int | None:
         """How far the free run may go from ``k`` before the lock is due (None: no bound)."""
         if self.blend_start is not None and k < self.blend_start:
             return self.blend_start
@@ -137,19 +146,19 @@ class PeriodLock:
             return self.deadline
         return None
 
-    def weight(self, k):
+    def weight(self, k: int) -> float:
         s = min(1.0, (k - self.blend_start + 1) / self.blend)
         return 0.5 * (1.0 - math.cos(math.pi * s))
 
-    def closing_at(self, k):
+    def closing_at(self, k: int) -> bool:
         """Point ``k`` is on a steered run's closing (``aim`` says where it goes)."""
         return self.join and self.blending and self.weight(k) < 1.0
 
-    def closing_left(self, k):
+    def closing_left(self, k: int) -> int:
         """How many points of the closing are left from point ``k`` on (w < 1)."""
         return self.blend_start + self.blend - 1 - k
 
-    def aim(self, indices):
+    def aim(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The closing's points ``indices``: the coefficients and postures one period
         earlier at their targets (the record), and their weights w."""
         P = self.period
@@ -157,7 +166,8 @@ class PeriodLock:
                 np.array([self.q[k - P] for k in indices]),
                 np.array([self.weight(k) for k in indices]))
 
-    def schedule(self, indices):
+    def schedule(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                       np.ndarray]:
         """Coefficients, target levels h_f(q_(k-P)), weights w and the postures q_(k-P)
         (the roots Newton starts from once locked) for ``indices``.
 
@@ -174,7 +184,7 @@ class PeriodLock:
             roots.append(self.q[k - P])
         return np.array(f), np.array(levels), np.array(weights), np.array(roots)
 
-    def report(self):
+    def report(self) -> dict:
         locked = (None if not self.usable or self.abandoned_at is not None
                   or self.blend_start is None
                   else self.blend_start + (self.blend if self.blending else 0))

@@ -63,6 +63,8 @@ at the level in the environment variable ``AEJ_IPOPT_PRINT`` (default 0: none).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import dataclasses
 import math
 
@@ -82,6 +84,11 @@ from .optimal_program import (CONVERGED, SOLVED, WARM_INITIALIZATION, Outcome,  
                               largest_step, layout, path_step, solve_program)
 from .registry import register
 
+if TYPE_CHECKING:
+    from ..model import Model
+    from ..paths import TaskPath
+    from .base import SolverSettings
+
 
 def _said(outcome):
     """What the summary keeps of one solve of a staged program."""
@@ -89,7 +96,7 @@ def _said(outcome):
             "solve_s": outcome.solve_s}
 
 
-def default_steering(settings):
+def default_steering(settings: SolverSettings) -> AdaptiveOptions | None:
     """adaptive's options of the task, steered by the package defaults' measure and speed,
     or None where the task steers by them already (the second warm start, see ``begin``)."""
     options, defaults = settings.options_for(Adaptive), AdaptiveOptions()
@@ -108,7 +115,7 @@ class Optimal(Method):
     options_key = "optimal"
 
     @classmethod
-    def check_task(cls, task, path):
+    def check_task(cls, task: object, path: TaskPath) -> None:
         if task.settings.options_for(cls).cyclic and not path.period:
             document = getattr(task, "document", None)
             where = (document.where(("solver", "optimal", "cyclic")) if document is not None
@@ -117,12 +124,13 @@ class Optimal(Method):
                             f"repeat ({path.period_reason}); set it false or leave it out")
 
     @classmethod
-    def kernel_functions(cls, model, settings):
+    def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         # Its warm start's, and the point Hessian's, built side by side with them.
         weight = settings.options_for(cls).task_weight
         return Adaptive.kernel_functions(model, settings) + [kept_point_hessian(model, weight)]
 
-    def __init__(self, model, settings, options=None):
+    def __init__(self, model: Model, settings: SolverSettings,
+                 options: OptimalOptions | None = None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive(model, settings)
@@ -140,7 +148,8 @@ class Optimal(Method):
         self.stats = {}
         self.retry = False
 
-    def begin(self, targets, q0=None, path=None):
+    def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
+              path: TaskPath | None = None) -> None:
         super().begin(targets, q0, path)
         self.q0 = np.asarray(q0, dtype=float)
         warm = follow(self.model, self.warm, self.targets, self.q0, path=path)
@@ -449,11 +458,12 @@ class Optimal(Method):
                 for q, t, f, ci, it, r in zip(run.q, self.targets, run.f, run.ci,
                                                run.iterations, run.residual)]
 
-    def solve_points(self, q, x, k, f_previous):
+    def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
+                     f_previous: np.ndarray) -> list[PointResult]:
         return self.solution[k:]
 
-    def finish(self):
+    def finish(self) -> str | None:
         return self.failure_reason
 
-    def report(self):
+    def report(self) -> dict:
         return {"optimal": self.stats}
