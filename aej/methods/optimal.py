@@ -17,7 +17,7 @@ Frobenius-norm index k / (|S|_F |S^-1|_F), within [CI, k CI]: so its mean is the
 GCI's proxy), S the number of steps, and a = ``smoothness``, b =
 ``coefficient_smoothness``. mu is taken of det(H_a) S
 (``scaled_conditioning_matrix_sx``: S's CI, no division, finite where H_a loses
-rank), with a floor PSI_FLOOR that keeps it smooth where S is singular, since
+rank), with a floor MEASURE_FLOOR that keeps it smooth where S is singular, since
 IPOPT's iterates may pass such postures. The
 smoothness terms are regularizers, not goals: each is a mean of squared steps
 measured in their own natural unit (the step bound, the coefficient box), so a

@@ -35,7 +35,8 @@ STEP_FACTOR = 4.0          # the default step bound: room for self-motion over t
 STALL_WINDOW = 20          # iterations ...
 STALL_CHANGE = 1e-8        # ... over which the objective improves by less than this (relative)
 FEASIBLE = 1e-8            # while every constraint holds to this
-PSI_FLOOR = 1e-6           # the measure's floor (smooth_kci_sx): smooth where S is singular
+MEASURE_FLOOR = 1e-6       # the smooth measure's floor (smooth_kci_sx): smooth where S is singular;
+                           # not the acceptance floor of a step, aej.kernels.point.PSI_FLOOR
 # IPOPT's own warm-start initialization: the start taken as it is, nothing pushed off its
 # bounds, a small barrier (a cold start re-centres it: bound_push 1e-2, mu_init 0.1)
 WARM_INITIALIZATION = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
@@ -125,7 +126,7 @@ def point_function(model: Model, task: bool = False,
     q, f, x = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
     _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
-    measure = smooth_kci_sx(S, PSI_FLOOR)
+    measure = smooth_kci_sx(S, MEASURE_FLOOR)
     task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
     if task_weight is not None:
         measure = (1 - task_weight) * measure + task_weight * task_index
