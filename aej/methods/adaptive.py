@@ -45,7 +45,7 @@ class Adaptive(AdaptiveCommon):
     @classmethod
     def algorithm(cls, settings: SolverSettings, options: AdaptiveOptions) -> type[AdaptiveCommon]:
         """The class of the algorithm the options ask for."""
-        hold = settings.hold or cls.default_hold
+        hold = cls.hold_for(settings)
         return SteeredAdaptive if steers(options, hold) else SearchAdaptive
 
     @classmethod

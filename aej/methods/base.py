@@ -146,7 +146,13 @@ class Method(ABC):
     def __init__(self, model: Model, settings: SolverSettings):
         self.model = model
         self.settings = settings
-        self.hold = (settings.hold or self.default_hold) if self.default_hold else None
+        self.hold = self.hold_for(settings)
+
+    @classmethod
+    def hold_for(cls, settings: SolverSettings) -> str | None:
+        """The hold this method runs at with ``settings``: the task's, else the method's
+        ``default_hold`` (None for a method without constraint rows)."""
+        return (settings.hold or cls.default_hold) if cls.default_hold else None
 
     @classmethod
     def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:

@@ -59,7 +59,7 @@ class Fixed(BatchedMethod, ChoosingMethod):
     @classmethod
     def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         o = settings.options_for(Fixed)
-        hold = settings.hold or cls.default_hold
+        hold = cls.hold_for(settings)
         return [kept_function(model, ("fixed", settings.tolerance, hold, o.unroll),
                               lambda: fixed_point(model, settings.tolerance, hold, o.unroll))]
 
