@@ -330,7 +330,7 @@ def control_loop(t, mode_options):
     path = t.path(model)
     q = aej.start_posture(t).q
     options = dataclasses.replace(mode_options, chunk=1)
-    method = Adaptive(model, t.settings, options)
+    method = Adaptive.create(model, t.settings, options)
     method.begin(path.targets, q, path)
     f, x = model.fixed_coefficients(), model.task_position(q)
     times, ci = [], []

@@ -61,7 +61,7 @@ def test_fallback_recovers_a_point_the_first_choice_cannot_reach(model):
         resolve(model, q, targets[k], stuck, 1e-10, 100, x)
     # Without coefficient steps the kernel keeps f as given: the first choice fails.
     options = dataclasses.replace(AdaptiveOptions(), coefficient_steps=0, steer=False)
-    method = Adaptive(model, task.settings, options)
+    method = Adaptive.create(model, task.settings, options)
     method.begin(targets)
     point = method.solve_points(q, x, k, stuck)[0]
     assert np.linalg.norm(model.closure(targets[k], point.q)) <= 1e-9
@@ -203,7 +203,7 @@ def test_results_do_not_depend_on_the_chunk(model):
     for chunk in (64, 5):
         options = dataclasses.replace(task.settings.options_for(Adaptive), chunk=chunk,
                                       unroll=3)
-        runs.append(follow(model, Adaptive(model, task.settings, options), targets, q0))
+        runs.append(follow(model, Adaptive.create(model, task.settings, options), targets, q0))
     a, b = runs
     assert a.complete and b.complete
     assert max(a.iterations) > 3                            # some calls were cut short
@@ -285,7 +285,7 @@ def test_results_do_not_depend_on_whether_the_candidates_are_unrolled(model, mon
     for budget in (point.UNROLL_BUDGET, 0):
         monkeypatch.setattr(point, "UNROLL_BUDGET", budget)
         forget_kept_functions()         # the kernels built anew under this budget
-        method = Adaptive(model, task.settings)
+        method = Adaptive.create(model, task.settings)
         sizes.append(method.kernel_functions(model, task.settings)[0].n_instructions())
         runs.append(follow(model, method, targets, q0))
     forget_kept_functions()

@@ -170,13 +170,13 @@ def test_a_method_run_twice_gives_the_same_joints_and_figures(model):
     task = aej.Task(model, path=SMALL, initial=FIG4)
     path = task.path(model)
     q0 = aej.start_posture(task).q
-    single = Adaptive(model, task.settings)
+    single = Adaptive.create(model, task.settings)
     fresh = follow(model, single, path.targets, q0, path=path)
     def untimed(report):
         return {k: v for k, v in report.items() if k != "worst_event_s"}
 
     expected = untimed(single.report())
-    method = Adaptive(model, task.settings)
+    method = Adaptive.create(model, task.settings)
     good = aej.start_posture(task.with_initial({"d1": 2.0, "d4": 0.5})).q   # CI near 1
     follow(model, method, path.targets, good, path=path)
     again = follow(model, method, path.targets, q0, path=path)

@@ -35,10 +35,13 @@ def adaptive_point(model: Model, tolerance: float, options: AdaptiveOptions,
 
 @register("adaptive")
 class Adaptive(AdaptiveCommon):
-    """``adaptive``: makes the steered method or the search, as the options say."""
+    """``adaptive``: the name, its options and its kernels; ``create`` makes the steered
+    method or the search, as the options say (the registry's factory for this name)."""
 
-    def __new__(cls, model: Model, settings: SolverSettings,
-                options: AdaptiveOptions | None = None) -> AdaptiveCommon:
+    @classmethod
+    def create(cls, model: Model, settings: SolverSettings,
+               options: AdaptiveOptions | None = None) -> AdaptiveCommon:
+        """The algorithm the options ask for, made for ``model`` and ``settings``."""
         o = options or settings.options_for(cls)
         return cls.algorithm(settings, o)(model, settings, o)
 

@@ -133,7 +133,7 @@ class Optimal(Method):
                  options: OptimalOptions | None = None):
         super().__init__(model, settings)
         self.options = options or settings.options_for(type(self))
-        self.warm = Adaptive(model, settings)
+        self.warm = Adaptive.create(model, settings)
         self.point = kept_point(model, self.options.task_weight)
         # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
         # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
@@ -165,7 +165,7 @@ class Optimal(Method):
             # at the package defaults' steering too, and the better of the two is kept. Built
             # here: most programs never need it.
             first, again = self._solved_again_from(
-                Adaptive(self.model, self.settings, steering), path, free)
+                Adaptive.create(self.model, self.settings, steering), path, free)
             if not (again.complete and self._better_than(first)):
                 self._restore(first)
             self.stats["task_steering_warm_start"] = {

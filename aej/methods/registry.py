@@ -61,4 +61,7 @@ def option_sections() -> dict[str, type]:
 
 
 def make_method(name: str, model: Model, settings: SolverSettings) -> Method:
-    return method_class(name)(model, settings)
+    """The method ``name`` made for ``model`` and ``settings``: by the class's ``create``
+    where it has one (a name that stands for several algorithms), else the class itself."""
+    cls = method_class(name)
+    return getattr(cls, "create", cls)(model, settings)
