@@ -277,18 +277,18 @@ def test_candidates_in_a_loop_rank_as_unrolled_and_keep_the_code_small(monkeypat
 def test_results_do_not_depend_on_whether_the_candidates_are_unrolled(model, monkeypatch):
     import aej.kernels.point as point
 
-    from aej.methods.base import forget_kept_functions
+    from aej.methods.base import forget_cached_functions
 
     task, targets, q0 = _paper(model, "paper_test2")
     targets = targets[:400]
     runs, sizes = [], []
     for budget in (point.UNROLL_BUDGET, 0):
         monkeypatch.setattr(point, "UNROLL_BUDGET", budget)
-        forget_kept_functions()         # the kernels built anew under this budget
+        forget_cached_functions()         # the kernels built anew under this budget
         method = Adaptive.create(model, task.settings)
         sizes.append(method.kernel_functions(model, task.settings)[0].n_instructions())
         runs.append(follow(model, method, targets, q0))
-    forget_kept_functions()
+    forget_cached_functions()
     a, b = runs
     assert sizes[1] < sizes[0]          # the candidates did run in a loop
     assert a.complete and b.complete

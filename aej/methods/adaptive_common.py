@@ -25,7 +25,7 @@ from ..kernels.compile import prebuild
 from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_function)
 from ..kernels.symbolic import conditioning_size
 from .adaptive_options import AdaptiveOptions, global_candidates
-from .base import Method, kept_function
+from .base import Method, cached_function
 from .batched import BatchedMethod
 from .lock import PeriodLock
 
@@ -88,17 +88,17 @@ class AdaptiveCommon(BatchedMethod):
 
     def _functions(self):
         """(point, psi, levels or None, closing or None): the kernels' CasADi functions, built
-        once per model and settings (``kept_function``)."""
+        once per model and settings (``cached_function``)."""
         model, s, o = self.model, self.settings, self.options
         key = (type(self).__name__, repr(o), self.hold, s.tolerance)
         locks = o.lock and self.hold == "position"
-        point = kept_function(model, key + ("point",), self._point_function)
-        psi = kept_function(model, key + ("psi",),
+        point = cached_function(model, key + ("point",), self._point_function)
+        psi = cached_function(model, key + ("psi",),
                             lambda: psi_function(model, self.candidates.T))
-        levels = (kept_function(model, key + ("levels",),
+        levels = (cached_function(model, key + ("levels",),
                                 lambda: levels_point(model, s.tolerance, o.unroll))
                   if locks else None)
-        closing = (kept_function(model, key + ("closing",), self._closing_point)
+        closing = (cached_function(model, key + ("closing",), self._closing_point)
                    if locks else None)
         return point, psi, levels, closing
 

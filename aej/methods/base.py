@@ -92,10 +92,10 @@ class PointResult:
 
 _FUNCTIONS = weakref.WeakKeyDictionary()    # model -> {key: CasADi function}
 _BY_SOURCE = OrderedDict()     # a loaded model's source key -> {key: CasADi function}
-KEPT_SOURCES = 16              # the models' sources whose functions are kept, latest used
+CACHED_SOURCES = 16            # the models' sources whose functions are cached, latest used
 
 
-def kept_function(model: Model, key: tuple, build: Callable[[], object]) -> object:
+def cached_function(model: Model, key: tuple, build: Callable[[], object]) -> object:
     """``build()``'s function, built once per ``model`` and ``key`` (a tuple naming the
     function and every setting it depends on).
 
@@ -104,22 +104,22 @@ def kept_function(model: Model, key: tuple, build: Callable[[], object]) -> obje
     its functions are made of: the same robot loaded again, as each ``aej.Task`` naming it
     does, finds the functions (and their compiled or shared forms) already built. Where a
     test or a script changes how kernels are built (a module constant, say),
-    ``forget_kept_functions`` clears them."""
+    ``forget_cached_functions`` clears them."""
     source = getattr(model, "source_key", None)
     if source is None:
         functions = _FUNCTIONS.setdefault(model, {})
     else:
         functions = _BY_SOURCE.setdefault(source, {})
         _BY_SOURCE.move_to_end(source)
-        while len(_BY_SOURCE) > KEPT_SOURCES:
+        while len(_BY_SOURCE) > CACHED_SOURCES:
             _BY_SOURCE.popitem(last=False)
     if key not in functions:
         functions[key] = build()
     return functions[key]
 
 
-def forget_kept_functions() -> None:
-    """Every kept function is built again at its next use."""
+def forget_cached_functions() -> None:
+    """Every cached function is built again at its next use."""
     _FUNCTIONS.clear()
     _BY_SOURCE.clear()
 

@@ -28,7 +28,7 @@ from ..errors import PointFailure
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import PSI_FLOOR, baseline_point
-from .base import PointResult, kept_function
+from .base import PointResult, cached_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
@@ -50,7 +50,7 @@ class Baseline(BatchedMethod):
         # Every argument of the point function, and so every setting it depends on.
         arguments = (cls.rule, s.tolerance, BatchOptions().unroll, s.damping,
                      s.adaptive_damping, s.nullspace_gain or 0.0, s.nullspace_objective)
-        return [kept_function(model, ("baseline",) + arguments,
+        return [cached_function(model, ("baseline",) + arguments,
                               lambda: baseline_point(model, *arguments))]
 
     def __init__(self, model: Model, settings: SolverSettings):

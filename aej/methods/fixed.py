@@ -26,7 +26,7 @@ from ..grid import coefficient_grid, first_maximum
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import extended_jacobian_point, held_point
-from .base import ChoosingMethod, kept_function
+from .base import ChoosingMethod, cached_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
 
@@ -60,7 +60,7 @@ class Fixed(BatchedMethod, ChoosingMethod):
     def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         o = settings.options_for(Fixed)
         hold = cls.hold_for(settings)
-        return [kept_function(model, ("fixed", settings.tolerance, hold, o.unroll),
+        return [cached_function(model, ("fixed", settings.tolerance, hold, o.unroll),
                               lambda: fixed_point(model, settings.tolerance, hold, o.unroll))]
 
     def __init__(self, model: Model, settings: SolverSettings,

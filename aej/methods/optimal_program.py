@@ -27,7 +27,7 @@ from ..limits import any_outside
 from ..kernels.symbolic import (constraint_rows, log_order_index_sx, rows_matrix,
                                 scaled_conditioning_matrix_sx, smooth_kci_sx)
 from .adaptive_options import AdaptiveOptions, steering
-from .base import kept_function
+from .base import cached_function
 
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stalled_Feasible")
 CONVERGED = SOLVED[:2]     # solved, not stalled
@@ -136,15 +136,15 @@ def point_function(model: Model, task: bool = False,
 
 
 def kept_point(model: Model, task_weight: float | None = None) -> ca.Function:
-    """``point_function`` of ``model``, built once per weight (``kept_function``)."""
-    return kept_function(model, ("optimal", "point", task_weight),
+    """``point_function`` of ``model``, built once per weight (``cached_function``)."""
+    return cached_function(model, ("optimal", "point", task_weight),
                          lambda: point_function(model, steering(model, AdaptiveOptions()).task,
                                                 task_weight))
 
 
 def kept_point_hessian(model: Model, task_weight: float | None = None) -> ca.Function:
-    """``point_hessian`` of ``model``'s point, built once per weight (``kept_function``)."""
-    return kept_function(model, ("optimal", "point_hessian", task_weight),
+    """``point_hessian`` of ``model``'s point, built once per weight (``cached_function``)."""
+    return cached_function(model, ("optimal", "point_hessian", task_weight),
                          lambda: point_hessian(model, kept_point(model, task_weight)))
 
 
