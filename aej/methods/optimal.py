@@ -135,10 +135,9 @@ class Optimal(Method):
         self.options = options or settings.options_for(type(self))
         self.warm = Adaptive.create(model, settings)
         self.point = kept_point(model, self.options.task_weight)
-        # The point Hessian, compiled: IPOPT evaluates it at every iteration, and on a 7-joint
-        # arm's position task interpreted it took 0.116 s over 400 columns, compiled 0.0045 s
-        # (12 s of compiler, once). Its build starts now, beside the warm start's run; the
-        # first program waits for it (``_lagrangian_hessian``).
+        # The point Hessian is compiled, as IPOPT evaluates it at every iteration
+        # (docs/development/design-notes.md has the figures); its build starts now, beside
+        # the warm start's run, and the first program waits for it.
         self._point_hessian = kept_point_hessian(model, self.options.task_weight)
         prebuild([self._point_hessian], settings.compile, wait=False,
                  optimized=settings.compile_wait)
