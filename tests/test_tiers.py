@@ -176,3 +176,21 @@ def test_kernels_whose_optimized_builds_are_short_are_built_optimized_at_once(
     kernel_compile.prebuild([small], wait=False)
     kernel_compile.wait_all(kernel_compile.pending())
     assert _library(small, "-O0").exists() and not _library(small, "-O1").exists()
+
+
+def test_a_background_build_that_cannot_start_leaves_the_command_as_it_was(
+        model, two_levels, monkeypatch):
+    """Where the cache cannot take the build's folder (a full disk, say), nothing is handed
+    over and nothing is raised: the command's answer stands, a later run builds the kernel."""
+    point, targets, q0, x = _case(model)
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
+    kernels = PointKernels(point, 16)
+    kernel_compile.wait_all(kernel_compile.pending())
+    kernels.run(kernels.chunk, q0, model.fixed_coefficients(), x, targets)
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(background.tempfile, "mkdtemp", full)
+    assert kernel_compile.optimize_later() is None
+    assert kernel_compile.checked_bytes(_library(point, "-O1")) is None

@@ -74,17 +74,25 @@ def hand_over(wanted: list[tuple[ca.Function, Path, str]]) -> Handed | None:
     if not wanted or builds.compiler() is None:
         return None
     wanted.sort(key=lambda item: -item[0].n_nodes())
-    folder = Path(tempfile.mkdtemp(prefix=".background-", dir=wanted[0][1].parent))
-    entries = []
-    for k, (function, library, level) in enumerate(wanted):
-        saved = f"kernel{k}.casadi"
-        function.save(str(folder / saved))
-        entries.append({"function": saved, "library": library.name, "level": level})
-    (folder / MANIFEST).write_text(json.dumps(entries))
-    process = subprocess.Popen([sys.executable, "-m", __name__, str(folder)],
-                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True,
-                               close_fds=True)
+    folder = None
+    try:
+        folder = Path(tempfile.mkdtemp(prefix=".background-", dir=wanted[0][1].parent))
+        entries = []
+        for k, (function, library, level) in enumerate(wanted):
+            saved = f"kernel{k}.casadi"
+            function.save(str(folder / saved))
+            entries.append({"function": saved, "library": library.name, "level": level})
+        (folder / MANIFEST).write_text(json.dumps(entries))
+        process = subprocess.Popen([sys.executable, "-m", __name__, str(folder)],
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL, start_new_session=True,
+                                   close_fds=True)
+    except (OSError, RuntimeError, subprocess.SubprocessError):
+        # A cache that cannot be written, a process that cannot start: the command's
+        # answer stands, and a later run builds what it lacks.
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+        return None
     for _, library, _ in wanted:
         try:
             marker(library).write_text(f"{process.pid}")
