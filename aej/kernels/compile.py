@@ -100,8 +100,14 @@ def _ran_below(function: ca.Function, library: Path) -> None:
 
 
 def _optimize_at_exit() -> None:
-    if OPTIMIZE_AT_EXIT:
+    """``optimize_later`` at the interpreter's exit; whatever goes wrong there is left
+    unsaid (an exit prints no traceback: a later run builds what is missing)."""
+    if not OPTIMIZE_AT_EXIT:
+        return
+    try:
         optimize_later()
+    except Exception:   # noqa: BLE001 - nothing at exit may fail the program
+        pass
 
 
 def optimize_later() -> background.Handed | None:
