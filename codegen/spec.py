@@ -256,28 +256,27 @@ def _eliminated(root, joints, r) -> tuple:
     return tuple(names)
 
 
-def _joint_ranges(section, joints, document) -> dict:
-    """{joint: (low, high)} of a ``limits`` or ``workspace`` section ({} where absent)."""
-    ranges = {}
+def _per_joint(section, joints, document, read) -> dict:
+    """{joint: read(item)} of a section keyed by joint ({} where absent)."""
+    values = {}
     if section.present:
         for key, item in section.items():
             if key not in joints:
                 raise Field(document, item.keys).error(
                     f"'{key}' is not a joint; joints: {', '.join(joints)}")
-            ranges[key] = item.number_pair()
-    return ranges
+            values[key] = read(item)
+    return values
+
+
+def _joint_ranges(section, joints, document) -> dict:
+    """{joint: (low, high)} of a ``limits`` or ``workspace`` section ({} where absent)."""
+    return _per_joint(section, joints, document, lambda item: item.number_pair())
 
 
 def _joint_rates(section, joints, document) -> dict:
     """{joint: limit} of a ``velocity_limits`` or ``acceleration_limits`` section (each > 0)."""
-    rates = {}
-    if section.present:
-        for key, item in section.items():
-            if key not in joints:
-                raise Field(document, item.keys).error(
-                    f"'{key}' is not a joint; joints: {', '.join(joints)}")
-            rates[key] = item.number(exclusive_minimum=0.0)
-    return rates
+    return _per_joint(section, joints, document,
+                      lambda item: item.number(exclusive_minimum=0.0))
 
 
 def _chain(root, joints, task, numbers, x_syms, configurations, robot_file, definitions):
