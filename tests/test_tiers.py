@@ -130,11 +130,16 @@ def test_what_ran_below_the_optimized_level_is_built_optimized_in_the_background
     assert kernel_compile.optimize_later() is None      # nothing below the level now
     third = fixed_point(model, 1e-8, "position")
     library = _library(third, "-O1")
+    stale, fresh = cache / ".background-stale", cache / ".background-fresh"
+    stale.mkdir()
+    fresh.mkdir()
+    os.utime(stale, (0, 0))                                   # a killed build's, long ago
     background.marker(library).write_text(f"{os.getpid()}")   # a live builder's marker
     assert background.hand_over([(third, library, "-O1")]) is None
     background.marker(library).write_text("999999999")        # a dead one's: handed over
     handed = background.hand_over([(third, library, "-O1")])
     assert handed is not None and handed.process.wait(timeout=240) == 0
+    assert not stale.exists() and fresh.exists()              # the stale folder swept
 
 
 def test_a_function_waited_for_takes_the_quick_library_until_its_charged_calls_pay(

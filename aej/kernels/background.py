@@ -10,7 +10,7 @@ compiler per core, largest kernel first; it skips a library the cache holds by t
 each exactly as a run would (``aej.kernels.builds.build_library``: written whole, its
 digest beside it), and removes its folder when done. While it runs, each library it is to
 build has a marker ``<library>.building`` naming its process: another command does not hand
-the same library over again.
+the same library over again. A build folder a killed build left is removed after a day.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import NamedTuple
@@ -33,6 +34,7 @@ from . import builds, cache
 
 MANIFEST = "builds.json"
 PRIORITY = 10               # the background builds' niceness: runs come first
+STALE_AFTER_S = 86400.0     # a build folder this old was left by a killed build: removed
 
 
 def marker(library: Path) -> Path:
@@ -74,6 +76,7 @@ def hand_over(wanted: list[tuple[ca.Function, Path, str]]) -> Handed | None:
     if not wanted or builds.compiler() is None:
         return None
     wanted.sort(key=lambda item: -item[0].n_nodes())
+    _sweep(wanted[0][1].parent)
     folder = None
     try:
         folder = Path(tempfile.mkdtemp(prefix=".background-", dir=wanted[0][1].parent))
@@ -99,6 +102,18 @@ def hand_over(wanted: list[tuple[ca.Function, Path, str]]) -> Handed | None:
         except OSError:
             pass
     return Handed(process, [fn.name() for fn, _, _ in wanted])
+
+
+def _sweep(directory: Path) -> None:
+    """Remove the build folders of killed background builds (older than a day)."""
+    now = time.time()
+    try:
+        stale = [p for p in directory.glob(".background-*")
+                 if now - p.stat().st_mtime > STALE_AFTER_S]
+    except OSError:
+        return
+    for folder in stale:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _build_one(cc: str, name: str, source: bytes, library: Path, level: str) -> None:
