@@ -48,6 +48,11 @@ def _kill(process: subprocess.Popen) -> None:
         pass
 
 
+def _kill_all() -> None:
+    for process in list(_RUNNING):
+        _kill(process)
+
+
 def run_compiler(command: list[str], timeout: float | None = None) -> None:
     """Run the compiler in a process group of its own; on a timeout, an interrupt or any
     other exception the whole group is killed (the driver's own children, cc1 and as,
@@ -195,8 +200,7 @@ class Builds:
                 except BUILD_ERRORS:
                     continue                # said where the kernel takes it
         except BaseException:
-            for process in list(_RUNNING):
-                _kill(process)
+            _kill_all()
             raise
 
     def stop(self) -> None:
@@ -208,8 +212,7 @@ class Builds:
         try:
             for build in self.by_library.values():
                 build._future.cancel()
-            for process in list(_RUNNING):
-                _kill(process)
+            _kill_all()
             for library, build in list(self.by_library.items()):
                 try:
                     build._future.result()

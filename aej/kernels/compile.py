@@ -211,10 +211,17 @@ def prebuild(functions: Iterable[ca.Function], enabled: bool = True, wait: bool 
         BUILDS.wait(builds)
 
 
-def _calls_paid_for_build(function: ca.Function, instructions: int | None = None) -> bool:
+def _charge(library: Path, seconds: float) -> None:
+    """``seconds`` of calls below ``OPTIMIZED``, counted towards the build of ``library``."""
+    _SLOW_S[library] = _SLOW_S.get(library, 0.0) + seconds
+
+
+def _calls_paid_for_build(function: ca.Function, instructions: int | None = None,
+                          library: Path | None = None) -> bool:
     """``function``'s calls below ``OPTIMIZED`` in this process have taken as long as its
-    ``OPTIMIZED`` build is expected to."""
-    return _SLOW_S.get(_optimized(function), 0.0) >= expected_build_s(function, instructions)
+    ``OPTIMIZED`` build (``library``, where the caller knows it) is expected to."""
+    library = _optimized(function) if library is None else library
+    return _SLOW_S.get(library, 0.0) >= expected_build_s(function, instructions)
 
 
 def charge(function: ca.Function, seconds: float, enabled: bool = True) -> None:
@@ -225,7 +232,7 @@ def charge(function: ca.Function, seconds: float, enabled: bool = True) -> None:
         return
     library = _optimized(function)
     if not library.exists():
-        _SLOW_S[library] = _SLOW_S.get(library, 0.0) + seconds
+        _charge(library, seconds)
 
 
 class Upgrade:
@@ -248,7 +255,7 @@ class Upgrade:
         """A call's seconds, counted where it ran a library below ``OPTIMIZED`` (what the
         optimized build would make faster; an interpreted call is the quick build's)."""
         if self.level is not None:
-            _SLOW_S[self._optimized] = _SLOW_S.get(self._optimized, 0.0) + seconds
+            _charge(self._optimized, seconds)
 
     def _reached(self, level: str) -> None:
         self.level, self.final = level, level == OPTIMIZED
@@ -268,8 +275,7 @@ class Upgrade:
                 return None
             self._reached(build.level)
             return native
-        if _SLOW_S.get(self._optimized, 0.0) < expected_build_s(self.function,
-                                                                 self._instructions):
+        if not _calls_paid_for_build(self.function, self._instructions, self._optimized):
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process

@@ -260,13 +260,12 @@ class AdaptiveCommon(BatchedMethod):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
         span = self.chunk_span(self.levels)
         # At most what one period earlier holds.
+        # A chain of exactly ``count`` points (``ChunkSpan.count``: the longest that fits).
         count = span.count(min(len(self.targets) - k, self.lock.period))
-        size = self.levels.chain_size(count)
         # Once locked, Newton starts at each target's root: the posture one period earlier.
         f, c, w, roots = self.lock.schedule(range(k, k + count))
-        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
-        out = self.levels.spans[size].named(q, x, f[pad].T, c[pad].T, w[pad][None, :],
-                                            roots[pad].T, self.targets[k + pad].T)
+        out = self.levels.spans[count].named(q, x, f.T, c.T, w[None, :], roots.T,
+                                             self.targets[k:k + count].T)
         good = accepted_prefix(out, count, self.settings.max_iterations)
         span.done(good, count)
         if good:

@@ -85,12 +85,11 @@ class SteeredAdaptive(AdaptiveCommon):
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
         span = self.chunk_span(self.closer)
+        # A chain of exactly ``count`` points (``ChunkSpan.count``: the longest that fits).
         count = span.count(min(len(self.targets) - k, self.lock.closing_left(k)))
-        size = self.closer.chain_size(count)
         f, q_record, w = self.lock.aim(range(k, k + count))
-        pad = np.r_[np.arange(count), np.full(size - count, count - 1)]   # repeat the last point
-        out = self.closer.spans[size].named(q, f_previous, x, f[pad].T, q_record[pad].T,
-                                            w[pad][None, :], self.targets[k + pad].T)
+        out = self.closer.spans[count].named(q, f_previous, x, f.T, q_record.T, w[None, :],
+                                             self.targets[k:k + count].T)
         good = accepted_prefix(out, count, self.settings.max_iterations)
         span.done(good, count)
         if good:

@@ -74,7 +74,7 @@ from ..conditioning import ci_of
 from ..driver import follow
 from ..errors import PointFailure, SpecError
 from ..kernels.compile import charge, compile_function, prebuild
-from ..rmc import newton_on_closure
+from ..limits import bounded_closure
 from .adaptive import Adaptive, AdaptiveOptions
 from .adaptive_grid import AdaptiveGrid
 from .base import Method, PointResult
@@ -439,17 +439,13 @@ class Optimal(Method):
         return [points[v] for v in column]
 
     def _onto_closure(self, q, target, steps=20):
-        """Gauss-Newton on F(target, q) = 0 alone within the joint limits
-        (``aej.rmc.newton_on_closure``): the nearest posture that meets the closure to
-        rounding, from one that meets it to IPOPT's tolerance. IPOPT may end a few 1e-9
-        past a limit its solution rests on, so the posture is first brought back onto it."""
-        model = self.model
-        q = np.clip(np.array(q, dtype=float), model.lower_limits, model.upper_limits)
-        q, _, _, taken = newton_on_closure(model, target, q, list(range(model.n)),
-                                           1e-13 * (1.0 + np.max(np.abs(q))), steps,
-                                           within_limits=True)
-        met = np.all(np.isfinite(q)) and np.linalg.norm(model.closure(target, q)) <= 1e-10
-        return (q, taken) if met else (None, taken)
+        """The nearest posture within the joint limits that meets the closure to rounding,
+        from one that meets it to IPOPT's tolerance (IPOPT may end a few 1e-9 past a limit
+        its solution rests on): the limits' bounded Newton (``aej.limits.bounded_closure``);
+        (None, steps) where it ends above 1e-10."""
+        found = bounded_closure(self.model, target, q, steps)
+        met = bool(np.all(np.isfinite(found.q))) and found.residual <= 1e-10
+        return (found.q, found.steps) if met else (None, found.steps)
 
     def _warm_points(self):
         run = self.warm_run

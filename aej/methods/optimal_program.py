@@ -127,11 +127,10 @@ def point_function(model: Model, task: bool = False,
     _, J_q = model.functions["jacobians"](x, q)
     S = scaled_conditioning_matrix_sx(model, J_q, rows_matrix(constraint_rows(model, q), f))
     measure = smooth_kci_sx(S, MEASURE_FLOOR)
-    task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
-    if task_weight is not None:
-        measure = (1 - task_weight) * measure + task_weight * task_index
-    elif task:
-        measure = task_index + 0.01 * ca.log(measure)
+    if task_weight is not None or task:
+        task_index = ca.exp(log_order_index_sx(model.task_jacobian_sx(x, q)))
+        measure = ((1 - task_weight) * measure + task_weight * task_index
+                   if task_weight is not None else task_index + 0.01 * ca.log(measure))
     return ca.Function("point", [q, f, x], [model.functions["closure"](x, q), measure])
 
 
