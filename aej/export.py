@@ -31,6 +31,7 @@ import casadi as ca
 from .atomic import write_text
 from .errors import SpecError
 from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
+from .kernels.settings import Coefficients, Iterations
 from .kernels.symbolic import conditioning_size
 from .methods.adaptive import AdaptiveOptions, adaptive_point
 from .methods.base import SolverSettings
@@ -53,9 +54,10 @@ def held_solvers(model: Model, tolerance: float = 1e-10,
     """The functions that go on with a fixed and an adaptive point from its iterate, with the
     coefficients and the level its start fixed held (``aej.kernels.point.held_point``)."""
     o = AdaptiveOptions()
-    return (held_point(model, tolerance, o.unroll, hold,
-                       name=f"{model.name}_fixed_held_point"),
-            held_point(model, tolerance, o.unroll, hold, o.final_steps, o.newton_limit,
+    rmc = Iterations(tolerance, o.unroll)
+    return (held_point(model, rmc, hold, name=f"{model.name}_fixed_held_point"),
+            held_point(model, rmc, hold,
+                       Coefficients(newton_limit=o.newton_limit, final_steps=o.final_steps),
                        name=f"{model.name}_steered_held_point"))
 
 

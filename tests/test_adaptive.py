@@ -13,6 +13,7 @@ from aej.errors import PointFailure
 from aej.grid import coefficient_grid
 from aej.kernels.bundle import ChunkSpan, PointKernels
 from aej.kernels.point import extended_jacobian_point, maximizer_function
+from aej.kernels.settings import Coefficients, Iterations
 from aej.methods import SolverSettings, make_method
 from aej.methods.adaptive import Adaptive, AdaptiveOptions
 from aej.rmc import resolve
@@ -73,7 +74,7 @@ def test_compiled_and_interpreted_kernels_agree(model, compiled):
     """The compiled library and the interpreted kernel evaluate the same shared form of the
     point function: the same numbers, to the last bit."""
     _, targets, q0 = _paper(model, "paper_test1")
-    point = extended_jacobian_point(model, 1e-10, 6, 2, 6, 3, 2, 1e-3)
+    point = extended_jacobian_point(model, Iterations(1e-10, 6), Coefficients(2, 6, 2, 1e-3, 3))
     native = PointKernels(point, 64, compile=True, wait=True)
     interpreted = PointKernels(point, 64, compile=False)
     assert native.compiled and not interpreted.compiled
@@ -101,7 +102,7 @@ def test_a_run_takes_its_compiled_kernels_as_they_are_built(model, compiled, tmp
 
     monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
     _, targets, q0 = _paper(model, "paper_test1")
-    point = extended_jacobian_point(model, 1e-10, 6, 2, 6, 3, 2, 1e-3)
+    point = extended_jacobian_point(model, Iterations(1e-10, 6), Coefficients(2, 6, 2, 1e-3, 3))
     kernels = PointKernels(point, 16, compile=True)
     assert not kernels.compiled and kernel_compile.pending()     # building, not waited for
     f, x = np.array([0.5, -1.0]), model.task_position(q0)

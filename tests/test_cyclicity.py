@@ -148,13 +148,14 @@ def test_a_locked_point_starts_from_its_own_root(model):
     # Once locked (w = 1), Newton starts at the posture that defined the levels, whatever
     # posture is chained in: a posture far along the self-motion still gives that root.
     from aej.kernels.point import levels_point
+    from aej.kernels.settings import Iterations
     task = aej.Task(model, path=SMALL, initial=FIG4)
     root = aej.start_posture(task).q
     target = task.path(model).targets[0]
     f = model.fixed_coefficients()
     levels = model.constraints(root, f)
     far = root + np.array([0.3, 0.0, -0.2, 0.0])
-    kernel = levels_point(model, 1e-10, 6)
+    kernel = levels_point(model, Iterations(1e-10, 6))
     out = kernel(q=far, x_guess=target, f=f, c=levels, w=1.0, q_root=root, target=target)
     assert np.abs(out["q_next"].full().ravel() - root).max() <= 1e-12
     # with w < 1 the chained posture is where Newton starts and whose levels it blends

@@ -84,8 +84,9 @@ def private_cache(tmp_path, monkeypatch, compiled):
 def _compile_small(model):
     from aej.kernels.compile import compile_function
     from aej.kernels.point import extended_jacobian_point
+    from aej.kernels.settings import Iterations
 
-    return compile_function(extended_jacobian_point(model, 1e-10, 2, 0))
+    return compile_function(extended_jacobian_point(model, Iterations(1e-10, 2)))
 
 
 def test_a_bad_cache_entry_is_rebuilt_never_loaded(model, private_cache, tmp_path):
@@ -124,6 +125,7 @@ def test_a_cached_kernel_is_found_without_writing_its_c(model, private_cache, mo
         pytest.skip("no C compiler on this machine")
     from aej.kernels import compile as kernel_compile
     from aej.kernels.point import extended_jacobian_point
+    from aej.kernels.settings import Iterations
 
     assert _compile_small(model)[1]
     before = sorted(private_cache.glob("*.so"))
@@ -133,7 +135,7 @@ def test_a_cached_kernel_is_found_without_writing_its_c(model, private_cache, mo
                         lambda fn: generated.append(fn.name()) or original(fn))
     function, compiled = _compile_small(model)
     assert compiled and generated == [] and sorted(private_cache.glob("*.so")) == before
-    other = kernel_compile.compile_function(extended_jacobian_point(model, 1e-9, 2, 0))
+    other = kernel_compile.compile_function(extended_jacobian_point(model, Iterations(1e-9, 2)))
     assert other[1] and len(generated) == 1 and len(list(private_cache.glob("*.so"))) == 2
 
 

@@ -27,6 +27,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ..model import Model
 
+from .settings import FIXED, BaselineRule, Coefficients, Iterations, SelfMotion
 from .steering import steered_level, steering_measure
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
                        constraint_rows, improve, log_psi_of_f, log_psi_sx, objective_function,
@@ -57,6 +58,26 @@ def _guarded_step(model, J_x, J_q, H, task_error, lower):
     return psi, dq
 
 
+def _iterate(model, q, x, rmc, step, carried=None):
+    """The RMC loop every point function runs: up to ``rmc.unroll`` iterations from q, each
+    ``step(iteration, q, x, J_x, J_q, active, carried) -> (psi, dq, carried)`` at the
+    iterate (x its task position); a step is taken while the point is active, and the point
+    stops once max|dq| <= ``rmc.tolerance``. ``carried`` is what a step passes to the next
+    (the coefficients it improved, say). Returns (q, x at q, iterations, still active,
+    smallest psi on the way, carried)."""
+    fn = model.functions
+    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    for iteration in range(rmc.unroll):
+        x = task_position_sx(model, q, x)
+        J_x, J_q = fn["jacobians"](x, q)
+        psi, dq, carried = step(iteration, q, x, J_x, J_q, active, carried)
+        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
+        q = q + active * dq
+        iterations = iterations + active
+        active = active * (ca.mmax(ca.fabs(dq)) > rmc.tolerance)
+    return q, task_position_sx(model, q, x), iterations, active, psi_min, carried
+
+
 def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
     """The outputs every extended-Jacobian point function ends with, and their names: the
     CI (k <= 2) or psi of the conditioning matrix at the posture reached, the iterations,
@@ -69,73 +90,67 @@ def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
             ["ci" if exact else "psi", "iterations", "converged", "psi_min", "residual", "S"])
 
 
-def extended_jacobian_point(model: Model, tolerance: float, unroll: int,
-                            coefficient_steps: int, newton_limit: int = 6,
-                            improve_iterations: int | None = None, final_steps: int = 0,
-                            proximal: float = 0.0, hold: str = "velocity") -> ca.Function:
+def extended_jacobian_point(model: Model, rmc: Iterations, coefficients: Coefficients = FIXED,
+                            hold: str = "velocity") -> ca.Function:
     """RMC on J_eq dq = [J_x (target - x); lower] with the coefficients improved on the way.
 
-    Before each of the first ``improve_iterations`` iterations, ``coefficient_steps``
-    projected ascent steps on log psi at the current iterate (none: fixed
-    coefficients); after the last, ``final_steps`` more at the posture reached.
+    Before each of the first ``coefficients.improve_iterations`` iterations,
+    ``coefficients.steps`` projected ascent steps on log psi at the current iterate (none:
+    fixed coefficients); after the last, ``final_steps`` more at the posture reached.
     ``hold`` (see ``aej.rmc``): lower = 0 (velocity) or h_f(q_start) - h_f(q)
     (position, with the current f), q_start being the input posture.
     """
     n, m, r, p = model.n, model.m, model.r, model.p
     fn = model.functions
+    c = coefficients
     q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     low, high = coefficient_box(model)
-    newton = model.p <= newton_limit
-    objective = objective_function(model, newton, proximal) if coefficient_steps else None
-
-    q, f, x = q0, f0, x_guess
-    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
+    newton = c.uses_newton(p)
+    objective = objective_function(model, newton, c.proximal) if c.steps else None
     zeros = ca.DM.zeros(r)
-    improve_iterations = unroll if improve_iterations is None else improve_iterations
-    for iteration in range(unroll):
-        x = task_position_sx(model, q, x)
-        J_x, J_q = fn["jacobians"](x, q)
+    improving = rmc.unroll if c.improve_iterations is None else c.improve_iterations
+
+    def step(iteration, q, x, J_x, J_q, active, carried):
+        f = carried[0]
         rows = constraint_rows(model, q)
-        if coefficient_steps and iteration < improve_iterations:
+        if c.steps and iteration < improving:
             f = ca.if_else(active, improve(objective, f, psi_context(model, J_q, rows), low,
-                                           high, coefficient_steps, newton, f0), f)
+                                           high, c.steps, newton, f0), f)
         level = fn["constraints"](q0, f)
         lower = level - fn["constraints"](q, f) if hold == "position" else zeros
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(rows, f), target - x, lower)
-        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
-        q = q + active * dq
-        iterations = iterations + active
-        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
-    x = task_position_sx(model, q, x)
+        return psi, dq, (f, level)
+
+    q, x, iterations, active, psi_min, (f, level) = _iterate(model, q0, x_guess, rmc, step,
+                                                            (f0, None))
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
     held = f
-    if coefficient_steps and final_steps:
+    if c.steps and c.final_steps:
         # Polish f at the posture reached: the coefficients the point reports and the
         # next point starts from.
-        f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
+        f = improve(objective, f, psi_context(model, J_q, rows), low, high, c.final_steps,
                     newton, f0)
-    name = f"{model.name}_{'adaptive' if coefficient_steps else 'fixed'}_{hold}_point"
+    name = f"{model.name}_{'adaptive' if c.steps else 'fixed'}_{hold}_point"
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(name, [q0, f0, x_guess, target], [q, f, x] + values + [held, level],
                        ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def held_point(model: Model, tolerance: float, unroll: int, hold: str = "position",
-               final_steps: int = 0, newton_limit: int = 6, proximal: float = 0.0,
-               name: str | None = None) -> ca.Function:
+def held_point(model: Model, rmc: Iterations, hold: str = "position",
+               polish: Coefficients = FIXED, name: str | None = None) -> ca.Function:
     """A point gone on from an iterate, with what its start fixed held.
 
     (q, f, x_guess, c, anchor, target) -> the outputs of ``extended_jacobian_point``:
-    up to ``unroll`` RMC iterations from the iterate q with the coefficients f held, the
-    lower rows ``c - h_f(q)`` (``hold`` position; 0 for velocity), then
-    ``final_steps`` projected Newton steps on f at the posture reached (with the proximal
-    term about ``anchor``, the f the point started from), as the point's own kernel
-    polishes. A point function's ``f_held`` and ``level`` outputs (the coefficients of its
-    last RMC step and the level its lower rows aim at, h_f(q_start) or the steered level)
-    are this function's ``f`` and ``c``: a point that needs more iterations than one
+    up to ``rmc.unroll`` RMC iterations from the iterate q with the coefficients f held,
+    the lower rows ``c - h_f(q)`` (``hold`` position; 0 for velocity), then
+    ``polish.final_steps`` projected Newton steps on f at the posture reached (with the
+    proximal term about ``anchor``, the f the point started from), as the point's own
+    kernel polishes. A point function's ``f_held`` and ``level`` outputs (the coefficients
+    of its last RMC step and the level its lower rows aim at, h_f(q_start) or the steered
+    level) are this function's ``f`` and ``c``: a point that needs more iterations than one
     call holds goes on to the same answer, whichever way its iterations are cut.
     """
     n, m, r, p = model.n, model.m, model.r, model.p
@@ -144,17 +159,16 @@ def held_point(model: Model, tolerance: float, unroll: int, hold: str = "positio
     level, anchor = ca.SX.sym("level", r), ca.SX.sym("anchor", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     q, x, iterations, active, psi_min = _rmc_to_level(
-        model, q0, x_guess, f, level if hold == "position" else None, target, tolerance,
-        unroll)
+        model, q0, x_guess, f, level if hold == "position" else None, target, rmc)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
     f_out = f
-    if final_steps:
+    if polish.final_steps:
         low, high = coefficient_box(model)
-        newton = p <= newton_limit
-        objective = objective_function(model, newton, proximal)
-        f_out = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps,
-                        newton, anchor)
+        newton = polish.uses_newton(p)
+        objective = objective_function(model, newton, polish.proximal)
+        f_out = improve(objective, f, psi_context(model, J_q, rows), low, high,
+                        polish.final_steps, newton, anchor)
     values, names = _reached(model, q, f_out, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(name or f"{model.name}_held_{hold}_point",
                        [q0, f, x_guess, level, anchor, target], [q, f_out, x] + values + [f, level],
@@ -162,24 +176,20 @@ def held_point(model: Model, tolerance: float, unroll: int, hold: str = "positio
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def _rmc_to_level(model, q, x, f, level, target, tolerance, unroll):
-    """Up to ``unroll`` guarded RMC steps from q towards F(target, q) = 0, h_f(q) = level
-    (f held; ``level`` None: the lower rows 0, the velocity hold): (q, x at q,
-    iterations, still active, smallest psi on the way)."""
+def _rmc_to_level(model, q, x, f, level, target, rmc):
+    """Up to ``rmc.unroll`` guarded RMC steps from q towards F(target, q) = 0,
+    h_f(q) = level (f held; ``level`` None: the lower rows 0, the velocity hold): (q, x at
+    q, iterations, still active, smallest psi on the way)."""
     fn = model.functions
-    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
-    for _ in range(unroll):
-        x = task_position_sx(model, q, x)
-        J_x, J_q = fn["jacobians"](x, q)
+
+    def step(iteration, q, x, J_x, J_q, active, carried):
         lower = (ca.DM.zeros(model.r) if level is None
                  else level - fn["constraints"](q, f))
         psi, dq = _guarded_step(model, J_x, J_q, rows_matrix(constraint_rows(model, q), f),
                                 target - x, lower)
-        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
-        q = q + active * dq
-        iterations = iterations + active
-        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
-    return q, task_position_sx(model, q, x), iterations, active, psi_min
+        return psi, dq, carried
+
+    return _iterate(model, q, x, rmc, step)[:5]
 
 
 TIE = 1e-9     # the mean of tied candidates counts as theirs within this of log psi
@@ -221,59 +231,57 @@ def _chosen_coefficients(model, objective, J_q0, rows0, candidates, warm, coeffi
     return improve(objective, f, context0, low, high, coefficient_steps, newton)
 
 
-def steered_point(model: Model, tolerance: float, unroll: int, candidates: np.ndarray,
-                  coefficient_steps: int, newton_limit: int = 6, final_steps: int = 0,
-                  measure: str = "extended", speed: float = 1.0, limits: bool | float = False,
-                  task: bool = False) -> ca.Function:
+def steered_point(model: Model, rmc: Iterations, coefficients: Coefficients,
+                  motion: SelfMotion) -> ca.Function:
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
     the posture, then RMC at position level.
 
     At the input posture q: the coefficients are the better (by psi) of the best of
-    ``candidates`` (p x count, a grid or a seeded sample of the box; ``_box_best`` among
-    ties) and the previous f improved by ``coefficient_steps`` projected Newton steps,
-    improved again. The self-motion then climbs the steering measure (``measure`` and
-    ``limits``, see ``steering_measure``): its gradient g is projected onto the self-motion
+    ``coefficients.candidates`` (count x p, a grid or a seeded sample of the box;
+    ``_box_best`` among ties) and the previous f improved by ``coefficients.steps``
+    projected Newton steps, improved again. The self-motion then climbs the steering
+    measure (``motion``, see ``steering_measure``): its gradient g is projected onto the self-motion
     through the constraint rows, w = (J_eq^-T g)[m:], v = J_eq^-1 [0; w] (J_q v = 0), and
     the levels move by s w, with s the maximizer of the measure's quadratic model along v,
-    capped so that the self-motion is at most ``speed`` times the joint motion the target
-    step asks for (no target motion, no self-motion) and covers at most half the distance
-    to each joint limit ahead (``aej.kernels.steering.within_limits``). RMC then solves
-    [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``final_steps`` polish f at the posture
-    reached (the f the point reports and the next starts from).
+    capped so that the self-motion is at most ``motion.speed`` times the joint motion the
+    target step asks for (no target motion, no self-motion) and covers at most half the
+    distance to each joint limit ahead (``aej.kernels.steering.within_limits``). RMC then
+    solves [F; h_f(q) - h_f(q_in) - s w] = 0 with these f. ``coefficients.final_steps``
+    polish f at the posture reached (the f the point reports and the next starts from).
     """
     n, m, p = model.n, model.m, model.p
     fn = model.functions
+    c = coefficients
     q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     low, high = coefficient_box(model)
-    newton = p <= newton_limit
+    newton = c.uses_newton(p)
     objective = objective_function(model, newton)
-    gradient = steering_measure(model, measure, limits, task)
+    gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
     rows0 = constraint_rows(model, q0)
-    f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0],
-                             coefficient_steps, newton)
+    f = _chosen_coefficients(model, objective, J_q0, rows0, c.candidates, [f0], c.steps,
+                             newton)
     level = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                           speed)
+                           motion.speed)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
-                                                      tolerance, unroll)
+                                                      rmc)
     _, J_q = fn["jacobians"](x, q)
     rows = constraint_rows(model, q)
     held = f
-    if final_steps:
-        f = improve(objective, f, psi_context(model, J_q, rows), low, high, final_steps, newton)
+    if c.final_steps:
+        f = improve(objective, f, psi_context(model, J_q, rows), low, high, c.final_steps,
+                    newton)
     values, names = _reached(model, q, f, J_q, rows, target, iterations, active, psi_min)
     return ca.Function(f"{model.name}_steered_point", [q0, f0, x_guess, target],
                        [q, f, x] + values + [held, level], ["q", "f", "x_guess", "target"],
                        ["q_next", "f_next", "x_next"] + names + HELD_OUTPUTS)
 
 
-def blend_point(model: Model, tolerance: float, unroll: int, candidates: np.ndarray,
-                coefficient_steps: int, newton_limit: int = 6, measure: str = "extended",
-                speed: float = 1.0, limits: bool | float = False,
-                task: bool = False) -> ca.Function:
+def blend_point(model: Model, rmc: Iterations, coefficients: Coefficients,
+                motion: SelfMotion) -> ca.Function:
     """A point of a steered run's closing onto the period it recorded (``aej.methods.lock``).
 
     (q, f, x_guess, f_record, q_record, w, target) -> the outputs of ``steered_point`` and
@@ -293,20 +301,20 @@ def blend_point(model: Model, tolerance: float, unroll: int, candidates: np.ndar
     q0, f0, f_record = ca.SX.sym("q", n), ca.SX.sym("f", p), ca.SX.sym("f_record", p)
     q_record, w = ca.SX.sym("q_record", n), ca.SX.sym("w")
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
-    newton = p <= newton_limit
+    newton = coefficients.uses_newton(p)
     objective = objective_function(model, newton)
-    gradient = steering_measure(model, measure, limits, task)
+    gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
     rows0 = constraint_rows(model, q0)
-    f = _chosen_coefficients(model, objective, J_q0, rows0, candidates, [f0, f_record],
-                             coefficient_steps, newton)
+    f = _chosen_coefficients(model, objective, J_q0, rows0, coefficients.candidates,
+                             [f0, f_record], coefficients.steps, newton)
     steered = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                             speed)
+                             motion.speed)
     level = (1 - w) * steered + w * fn["constraints"](q_record, f)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
-                                                      tolerance, unroll)
+                                                      rmc)
     _, J_q = fn["jacobians"](x, q)
     values, names = _reached(model, q, f, J_q, constraint_rows(model, q), target, iterations,
                              active, psi_min)
@@ -317,7 +325,7 @@ def blend_point(model: Model, tolerance: float, unroll: int, candidates: np.ndar
                        ["q_next", "f_next", "x_next"] + names + ["level"])
 
 
-def levels_point(model: Model, tolerance: float, unroll: int) -> ca.Function:
+def levels_point(model: Model, rmc: Iterations) -> ca.Function:
     """RMC to a target with coefficients and constraint levels given with the point.
 
     (q, x_guess, f, c, w, q_root, target) -> ``q_next``, ``x_next``, ``f_next`` (= f)
@@ -335,7 +343,7 @@ def levels_point(model: Model, tolerance: float, unroll: int) -> ca.Function:
     w, q_root = ca.SX.sym("w"), ca.SX.sym("q_root", n)
     level = (1 - w) * fn["constraints"](q0, f) + w * c
     q, x, iterations, active, psi_min = _rmc_to_level(
-        model, ca.if_else(w >= 1, q_root, q0), x_guess, f, level, target, tolerance, unroll)
+        model, ca.if_else(w >= 1, q_root, q0), x_guess, f, level, target, rmc)
     _, J_q = fn["jacobians"](x, q)
     values, names = _reached(model, q, f, J_q, constraint_rows(model, q), target, iterations,
                              active, psi_min)
@@ -344,10 +352,10 @@ def levels_point(model: Model, tolerance: float, unroll: int) -> ca.Function:
                        ["q_next", "x_next", "f_next"] + names)
 
 
-def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, damping: float,
-                   adaptive_damping: bool, gain: float, objective: str) -> ca.Function:
+def baseline_point(model: Model, rmc: Iterations, baseline: BaselineRule) -> ca.Function:
     """The classic solvers' iterations (see ``aej.methods.baselines``), outputs ``G``, ``lambda2``."""
     n, m, p = model.n, model.m, model.p
+    rule, damping, gain = baseline.rule, baseline.damping, baseline.gain
     fn = model.functions
     q0, f0 = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
@@ -355,7 +363,7 @@ def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, dampi
     def damping_squared(G):
         if rule != "dls":
             return ca.SX(0)
-        if not adaptive_damping:
+        if not baseline.adaptive_damping:
             return ca.SX(damping ** 2)
         estimate = ca.det(G) / (ca.trace(G) / m) ** (m - 1)
         ratio = estimate / damping ** 2
@@ -367,7 +375,7 @@ def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, dampi
         x_w = task_position_sx(model, q_sym, x_guess)
         _, J_w = fn["jacobians"](x_w, q_sym)
         G_w = ca.mtimes(J_w, J_w.T)
-        if objective == "manipulability":
+        if baseline.objective == "manipulability":
             # log of the manipulability sqrt(det G): the same maximizer, a gradient
             # free of the Jacobian's scale
             w = 0.5 * ca.log(ca.fmax(ca.det(G_w), 0) + 1e-300)
@@ -375,16 +383,11 @@ def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, dampi
             w = log_psi_sx(J_w.T)[1] if m <= n else log_psi_sx(J_w)[1]
         gradient = ca.Function("grad_w", [q_sym, x_guess], [ca.gradient(w, q_sym)])
 
-    q, x = q0, x_guess
-    active, iterations, psi_min = ca.SX(1), ca.SX(0), ca.SX(1)
-    for iteration in range(unroll):
-        x = task_position_sx(model, q, x)
-        J_x, J_q = fn["jacobians"](x, q)
+    def step(iteration, q, x, J_x, J_q, active, carried):
         G = ca.mtimes(J_q, J_q.T)
         lam2 = damping_squared(G)
         M = G + lam2 * ca.DM.eye(m)
         _, psi, _ = log_psi_sx(M)
-        psi_min = ca.if_else(active, ca.fmin(psi_min, psi), psi_min)
         dq = ca.mtimes(J_q.T, ca.solve(M, ca.mtimes(J_x, target - x)))
         if gradient is not None and iteration == 0:
             # once per point, as a discrete-time gradient projection; the next
@@ -393,10 +396,9 @@ def baseline_point(model: Model, rule: str, tolerance: float, unroll: int, dampi
             projected = gain * (g - ca.mtimes(J_q.T, ca.solve(G, ca.mtimes(J_q, g))))
             size = ca.mmax(ca.fabs(projected))
             dq = dq + projected * ca.fmin(1, MAX_SECONDARY_STEP / (size + 1e-300))
-        q = q + active * dq
-        iterations = iterations + active
-        active = active * (ca.mmax(ca.fabs(dq)) > tolerance)
-    x = task_position_sx(model, q, x)
+        return psi, dq, carried
+
+    q, x, iterations, active, psi_min, _ = _iterate(model, q0, x_guess, rmc, step)
     _, J_q = fn["jacobians"](x, q)
     G = ca.mtimes(J_q, J_q.T)
     lam2 = damping_squared(G)

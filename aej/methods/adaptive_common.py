@@ -22,7 +22,8 @@ from ..kernels.buffer import Kernel
 from ..kernels.bundle import (PointKernels, accepted, accepted_mask, accepted_prefix, healthy,
                              kernel)
 from ..kernels.compile import prebuild
-from ..kernels.point import (exact_ci_from_psi, held_point, levels_point, psi_function)
+from ..kernels.point import exact_ci_from_psi, held_point, levels_point, psi_function
+from ..kernels.settings import Coefficients, Iterations
 from ..kernels.symbolic import conditioning_size
 from .adaptive_options import AdaptiveOptions, global_candidates
 from .base import Method, cached_function
@@ -60,8 +61,10 @@ class AdaptiveCommon(BatchedMethod):
         # A point that needs more than one call goes on with its coefficients and level held
         # (interpreted: it runs only for such points).
         final_steps, proximal = self._held_steps()
-        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold,
-                                        final_steps, o.newton_limit, proximal))
+        self.resume = Kernel(held_point(
+            model, Iterations(settings.tolerance, o.unroll), self.hold,
+            Coefficients(newton_limit=o.newton_limit, final_steps=final_steps,
+                         proximal=proximal)))
         self.psi, psi_state = kernel(psi, settings.compile, wait)
         self._states = [self.kernels.state, psi_state]
         self.levels = self.closer = None
@@ -96,7 +99,7 @@ class AdaptiveCommon(BatchedMethod):
         psi = cached_function(model, key + ("psi",),
                             lambda: psi_function(model, self.candidates.T))
         levels = (cached_function(model, key + ("levels",),
-                                lambda: levels_point(model, s.tolerance, o.unroll))
+                                lambda: levels_point(model, Iterations(s.tolerance, o.unroll)))
                   if locks else None)
         closing = (cached_function(model, key + ("closing",), self._closing_point)
                    if locks else None)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..kernels.point import extended_jacobian_point
+from ..kernels.settings import Coefficients, Iterations
 from .adaptive_common import AdaptiveCommon
 
 if TYPE_CHECKING:
@@ -83,6 +84,7 @@ def search_kernel_point(model: Model, tolerance: float, options: AdaptiveOptions
                         hold: str) -> ca.Function:
     """The search's per-point kernel function (``aej.export`` writes it as C)."""
     o = options
-    return extended_jacobian_point(model, tolerance, o.unroll, o.coefficient_steps,
-                                   o.newton_limit, o.improve_iterations, o.final_steps,
-                                   o.proximal, hold)
+    return extended_jacobian_point(
+        model, Iterations(tolerance, o.unroll),
+        Coefficients(o.coefficient_steps, o.newton_limit, o.final_steps, o.proximal,
+                     o.improve_iterations), hold)

@@ -24,10 +24,11 @@ if TYPE_CHECKING:
     import casadi as ca
 
     from ..model import Model
-    from .adaptive_options import AdaptiveOptions
+    from .adaptive_options import AdaptiveOptions, Steering
 
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
+from ..kernels.settings import Coefficients, Iterations, SelfMotion
 from ..limits import OUT_OF_REACH, OUTSIDE
 from .adaptive_common import AdaptiveCommon
 from .adaptive_options import global_candidates, steering
@@ -77,10 +78,10 @@ class SteeredAdaptive(AdaptiveCommon):
     def _closing_point(self):
         """The closing's point (``blend_point``)."""
         o = self.options
-        measure, task, speed = self.steering
-        return blend_point(self.model, self.settings.tolerance, o.unroll, self.candidates,
-                           o.coefficient_steps, o.newton_limit, measure, speed,
-                           limit_term(o), task)
+        return blend_point(self.model, Iterations(self.settings.tolerance, o.unroll),
+                           Coefficients(o.coefficient_steps, o.newton_limit,
+                                        candidates=self.candidates),
+                           self_motion(self.steering, o))
 
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
@@ -119,6 +120,12 @@ def widened_at_limits(method: SteeredAdaptive, failure: dict) -> SteeredAdaptive
                         dataclasses.replace(o, steer_limit_margin=margin))
 
 
+def self_motion(steering: Steering, options: AdaptiveOptions) -> SelfMotion:
+    """What the kernels' self-motion climbs: the resolved ``steering`` and the limits'
+    term (``limit_term``)."""
+    return SelfMotion(steering.measure, steering.speed, limit_term(options), steering.task)
+
+
 def limit_term(options: AdaptiveOptions) -> bool | float:
     """The limits' term of the steering measure (``steering_measure``'s ``limits``): True for
     the full barrier (``steer_limits``), else the near-limit margin, False where it is 0."""
@@ -129,7 +136,7 @@ def steered_kernel_point(model: Model, tolerance: float,
                          options: AdaptiveOptions) -> ca.Function:
     """The steered per-point kernel function (``aej.export`` writes it as C)."""
     o = options
-    measure, task, speed = steering(model, o)
-    return steered_point(model, tolerance, o.unroll, global_candidates(model, o),
-                         o.coefficient_steps, o.newton_limit, o.final_steps,
-                         measure, speed, limit_term(o), task)
+    return steered_point(model, Iterations(tolerance, o.unroll),
+                         Coefficients(o.coefficient_steps, o.newton_limit, o.final_steps,
+                                      candidates=global_candidates(model, o)),
+                         self_motion(steering(model, o), o))

@@ -28,6 +28,7 @@ from ..errors import PointFailure
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import PSI_FLOOR, baseline_point
+from ..kernels.settings import BaselineRule, Iterations
 from .base import PointResult, cached_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
@@ -47,11 +48,12 @@ class Baseline(BatchedMethod):
     @classmethod
     def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
         s = settings
-        # Every argument of the point function, and so every setting it depends on.
-        arguments = (cls.rule, s.tolerance, BatchOptions().unroll, s.damping,
-                     s.adaptive_damping, s.nullspace_gain or 0.0, s.nullspace_objective)
-        return [cached_function(model, ("baseline",) + arguments,
-                              lambda: baseline_point(model, *arguments))]
+        # Every setting the point function depends on.
+        rmc = Iterations(s.tolerance, BatchOptions().unroll)
+        rule = BaselineRule(cls.rule, s.damping, s.adaptive_damping, s.nullspace_gain or 0.0,
+                        s.nullspace_objective)
+        return [cached_function(model, ("baseline", rmc, rule),
+                                lambda: baseline_point(model, rmc, rule))]
 
     def __init__(self, model: Model, settings: SolverSettings):
         super().__init__(model, settings)
@@ -63,9 +65,9 @@ class Baseline(BatchedMethod):
             # The secondary step belongs to a point's first iteration: a point that needs
             # more than one call goes on with the pseudoinverse steps alone (interpreted:
             # it runs only for such points).
-            self.resume = Kernel(baseline_point(model, "pinv", settings.tolerance,
-                                                options.unroll, settings.damping, False, 0.0,
-                                                settings.nullspace_objective))
+            self.resume = Kernel(baseline_point(
+                model, Iterations(settings.tolerance, options.unroll),
+                BaselineRule("pinv", settings.damping, False, 0.0, settings.nullspace_objective)))
 
     @property
     def ci_matrix(self) -> str:

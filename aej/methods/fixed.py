@@ -26,6 +26,7 @@ from ..grid import coefficient_grid, first_maximum
 from ..kernels.buffer import Kernel
 from ..kernels.bundle import PointKernels
 from ..kernels.point import extended_jacobian_point, held_point
+from ..kernels.settings import Iterations
 from .base import ChoosingMethod, cached_function
 from .batched import BatchedMethod, BatchOptions
 from .registry import register
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
 def fixed_point(model: Model, tolerance: float, hold: str,
                 unroll: int = BatchOptions().unroll) -> ca.Function:
     """The per-point kernel function ``fixed`` runs (``aej.export`` writes it as C)."""
-    return extended_jacobian_point(model, tolerance, unroll, 0, hold=hold)
+    return extended_jacobian_point(model, Iterations(tolerance, unroll), hold=hold)
 
 
 @dataclass
@@ -70,7 +71,8 @@ class Fixed(BatchedMethod, ChoosingMethod):
         point, = self.kernel_functions(model, settings)
         self.kernels = PointKernels(point, o.chunk, settings.compile, wait=settings.compile_wait)
         # Interpreted: it runs only for points that need more than one call.
-        self.resume = Kernel(held_point(model, settings.tolerance, o.unroll, self.hold))
+        self.resume = Kernel(held_point(model, Iterations(settings.tolerance, o.unroll),
+                                        self.hold))
         self.f = (model.fixed_coefficients() if coefficients is None
                   else np.asarray(coefficients, dtype=float))
 
