@@ -19,15 +19,14 @@ import numpy as np
 from ..errors import PointFailure
 from ..grid import NEAR_SINGULAR_CI, best_ci_at
 from ..kernels.buffer import Kernel
-from ..kernels.bundle import (PointKernels, accepted, accepted_mask, accepted_prefix, healthy,
-                             kernel)
+from ..kernels.bundle import (PointKernels, accepted, accepted_mask, accepted_prefix, kernel)
 from ..kernels.compile import prebuild
 from ..kernels.point import exact_ci_from_psi, held_point, levels_point, psi_function
 from ..kernels.settings import Coefficients, Iterations
 from ..kernels.symbolic import conditioning_size
 from .adaptive_options import AdaptiveOptions, global_candidates
 from .base import Method, cached_function
-from .batched import BatchedMethod
+from .batched import BatchedMethod, go_on
 from .lock import PeriodLock
 
 if TYPE_CHECKING:
@@ -231,9 +230,7 @@ class AdaptiveCommon(BatchedMethod):
         out = self.kernels.one(q, f_start, x, target)
         if accepted(out, max_iterations=budget):
             return out
-        if healthy(out):
-            return self._continue(out, 0, target, f_start, budget)
-        return None
+        return self._continue(out, 0, target, f_start, budget)
 
     def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
                      f_previous: np.ndarray) -> list[PointResult]:
@@ -276,22 +273,17 @@ class AdaptiveCommon(BatchedMethod):
         # The first point stopped short: go on iterating it to the level it aimed at from
         # where it started, (1 - w) h_f(q) + w c, held.
         level = (1 - w[0]) * self.model.constraints(q, f[0]) + w[0] * c[0]
-        return self._go_on(out, f[0], level, k)
+        return self._to_level(out, f[0], level, k)
 
-    def _go_on(self, out, f, level, k):
-        """Point ``k``, stopped short in ``out``, iterated on from there with the levels
-        kernel (coefficients f and the constraint ``level`` the point aimed at, held) within
+    def _to_level(self, out, f, level, k):
+        """Point ``k``, stopped short in ``out``, gone on from its iterate (``go_on``) with
+        the levels kernel at w = 1 (coefficients f and the constraint ``level`` the point
+        aimed at, held; the iterate is also the root Newton starts from) within
         ``max_iterations``; [] where it is not reached."""
-        total = 0
-        while healthy(out) and total < self.settings.max_iterations:
-            total += int(out.iterations[0, 0])
-            qk, xk = out.q_next[:, 0], out.x_next[:, 0]
-            # Go on from the iterate reached (it is also the root to start from once locked).
-            out = self.levels.single.named(qk, xk, f, level, 1.0, qk, self.targets[k])
-            if accepted(out, max_iterations=self.settings.max_iterations - total):
-                out.iterations[0, 0] += total
-                return self._chunk_results(out, 1)
-        return []
+        target = self.targets[k]
+        more = go_on(lambda q, x: self.levels.single.named(q, x, f, level, 1.0, q, target),
+                     out, 0, self.settings.max_iterations)
+        return self._chunk_results(more, 1) if more is not None else []
 
     def _free(self, q, x, k, f_previous):
         o = self.options

@@ -97,7 +97,7 @@ class SteeredAdaptive(AdaptiveCommon):
             return self._chunk_results(out, good)
         # The first point stopped short: go on to the same levels with the same coefficients
         # (levels_point at w = 1).
-        return self._go_on(out, out.f_next[:, 0], out.level[:, 0], k)
+        return self._to_level(out, out.f_next[:, 0], out.level[:, 0], k)
 
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from collections.abc import Callable
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +36,33 @@ class BatchOptions:
     unroll: int = option(6, "RMC iterations inside one kernel call", minimum=1, maximum=64)
     chunk: int = option(64, "points per kernel call at most (after a call cut short, 4, then "
                                 "doubled at every clean call)", minimum=1, maximum=4096)
+
+
+def go_on(call: Callable[[np.ndarray, np.ndarray], Outputs], out: Outputs, j: int,
+          budget: int) -> Outputs | None:
+    """The one continuation of a point: point ``j`` of ``out``, stopped short of
+    convergence with nothing wrong on the way (``healthy``), iterated on by ``call(q, x)``
+    (one kernel call from the iterate q, x its task position, with what the point's start
+    fixed held) within ``budget`` RMC iterations in all. Returns the accepted call's
+    outputs with its iterations the total, or None: the point was not healthy, a call met
+    a singular matrix or a non-finite posture, or the budget ran out."""
+    if not healthy(out, j):
+        return None
+    q, x = out.q_next[:, j], out.x_next[:, j]
+    total = int(out.iterations[0, j])
+    while total < budget:
+        step = call(q, x)
+        taken = int(step.iterations[0, 0])
+        total += taken
+        if step.psi_min[0, 0] <= PSI_FLOOR or not np.isfinite(step.q_next).all():
+            return None
+        if accepted(step) and total <= budget:
+            step.iterations[0, 0] = total
+            return step
+        if taken == 0:          # a call that takes no step would never end the loop
+            return None
+        q, x = step.q_next[:, 0], step.x_next[:, 0]
+    return None
 
 
 class BatchedMethod(Method):
@@ -74,11 +103,8 @@ class BatchedMethod(Method):
         of it; None when neither."""
         if good:
             return self._chunk_results(out, good)
-        if healthy(out, 0):
-            more = self._continue(out, 0, self.targets[k], anchor)
-            if more is not None:
-                return self._chunk_results(more, 1)
-        return None
+        more = self._continue(out, 0, self.targets[k], anchor)
+        return self._chunk_results(more, 1) if more is not None else None
 
     def _resume(self, out, j, anchor):
         """The kernel that goes on with point ``j`` of ``out`` from its iterate, and the
@@ -91,25 +117,12 @@ class BatchedMethod(Method):
         return self.resume or self.kernels.single, out.f_next[:, j], ()
 
     def _continue(self, out, j, target, anchor, budget=None):
-        """Go on iterating point ``j`` of a chained result from where the kernel stopped,
-        within ``budget`` iterations in all (default ``max_iterations``), with what the
-        point's start fixed held (``_resume``)."""
+        """Point ``j`` of a chained result gone on from where the kernel stopped
+        (``go_on``) within ``budget`` iterations in all (default ``max_iterations``), with
+        what the point's start fixed held (``_resume``)."""
         budget = self.settings.max_iterations if budget is None else budget
         kernel, f, held = self._resume(out, j, anchor)
-        q, x = out.q_next[:, j], out.x_next[:, j]
-        total = int(out.iterations[0, j])
-        while total < budget:
-            step = kernel.named(q, f, x, *held, target)
-            total += int(step.iterations[0, 0])
-            if step.psi_min[0, 0] <= PSI_FLOOR or not np.isfinite(step.q_next).all():
-                return None
-            if accepted(step) and total <= budget:
-                step.iterations[0, 0] = total
-                return step
-            if step.iterations[0, 0] == 0:
-                return None
-            q, x = step.q_next[:, 0], step.x_next[:, 0]
-        return None
+        return go_on(lambda q, x: kernel.named(q, f, x, *held, target), out, j, budget)
 
     def _chunk_results(self, out, count):
         if "ci" in out:
