@@ -184,7 +184,8 @@ class Tracker:
             self._begun = True
         key = np.round(target / TARGET_TOLERANCE).tobytes()
         gap = self._period_of(key, target)
-        lock_before = getattr(self.method, "lock", None)
+        run = self.method.run
+        lock_before = run.lock if run is not None else None
         self._follow_period(gap, target)
         try:
             point = self._repeated(key, target)
@@ -192,8 +193,8 @@ class Tracker:
                 point = self._solved(target)
             point = self._within_speed(point, target)
         except PointFailure:
-            if hasattr(self.method, "lock"):
-                self.method.lock = lock_before
+            if run is not None:
+                run.lock = lock_before
             raise
         self._keep(key, target, point)
         self.q, self.x, self.f = point.q, point.x, point.f
@@ -213,19 +214,19 @@ class Tracker:
         """Give the method a period lock where the targets repeat (the module's rule), or
         drop it where they no longer repeat with its period."""
         method = self.method
-        if getattr(method, "levels", None) is None or not hasattr(method, "lock"):
+        if method.run is None or method.levels is None:
             return
-        lock = method.lock
+        lock = method.run.lock
         if lock is not None:
             if self.k >= lock.period and not self._repeats(lock.period, target):
-                method.lock = None                  # the targets left the period
+                method.run.lock = None              # the targets left the period
             return
         want = self.period if self.period is not None else gap
         if want is None:
             return
         if self.period is not None and self.k > 0 and gap != want:
             return
-        method.lock = self._new_lock(want)
+        method.run.lock = self._new_lock(want)
 
     def _repeats(self, period, target):
         """Whether ``target`` (this step's) is that of ``period`` steps before."""

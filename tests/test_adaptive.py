@@ -66,7 +66,7 @@ def test_fallback_recovers_a_point_the_first_choice_cannot_reach(model):
     method.begin(targets)
     point = method.solve_points(q, x, k, stuck)[0]
     assert np.linalg.norm(model.closure(targets[k], point.q)) <= 1e-9
-    assert method.fallbacks["global_pass"] == 1
+    assert method.run.fallbacks["global_pass"] == 1
     assert not np.allclose(point.f, stuck)
 
 

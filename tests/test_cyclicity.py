@@ -83,7 +83,7 @@ def _settles(result, period, lap):
     assert figures["last_period"] <= 1e-9
     # every posture from the lock on is repeated one period later
     locked = lock["locked_from_point"]
-    assert lock["record"] == [locked - period, locked] or lock["join"] in ("blend", "close")
+    assert lock["record"] == [locked - period, locked] or lock["onto_record"] in ("blended", "closed")
     assert figures["settled_from_point"] <= locked
     differences = np.abs(result.joints[locked:] - result.joints[locked - period:-period])
     assert differences.max() <= 1e-9
@@ -95,7 +95,7 @@ def _settles(result, period, lap):
 def test_adaptive_settles_on_a_closed_path_within_two_laps(model):
     result = aej.solve(aej.Task(model, path=SMALL, initial=FIG4), "adaptive")
     lock, figures = _settles(result, 100, 100)
-    assert lock["join"] == "join" and figures["transient_points"] <= 200
+    assert lock["onto_record"] == "returned" and figures["transient_points"] <= 200
 
 
 def test_the_searching_adaptive_settles_by_its_blend(model):
@@ -103,7 +103,7 @@ def test_the_searching_adaptive_settles_by_its_blend(model):
         method_options={"adaptive": AdaptiveOptions(steer=False)})
     result = aej.solve(task, "adaptive")
     lock, _ = _settles(result, 100, 100)
-    assert lock["join"] == "blend"
+    assert lock["onto_record"] == "blended"
     # the record is the period just before the blend (after a restart, the last blend's)
     start = lock["locked_from_point"] - lock["blend_points"]
     assert lock["record"] == [start - 100, start]
@@ -123,7 +123,7 @@ def test_a_run_that_does_not_come_back_by_itself_is_closed_within_two_laps(model
     free = aej.solve(task.with_settings(
         method_options={"adaptive": AdaptiveOptions(lock=False, **options)}), "adaptive")
     lock, figures = _settles(closed, 100, 100)
-    assert lock["join"] == "close" and lock["record"] == [100, 200]
+    assert lock["onto_record"] == "closed" and lock["record"] == [100, 200]
     assert lock["blend_points"] == 100 and lock["locked_from_point"] == 300
     assert figures["transient_points"] <= 200
     assert closed.ci[200:300].min() >= 0.9

@@ -59,10 +59,10 @@ def test_a_lock_is_dropped_where_the_targets_leave_the_period():
     targets = task.path(model).targets[:1333]
     tracker = aej.Tracker(task, method="adaptive")
     _tracked(tracker, np.vstack([targets, targets]))
-    assert tracker.method.lock is not None
+    assert tracker.method.run.lock is not None
     shifted = targets[:200] + np.array([0.0, -0.05])
     joints = _tracked(tracker, shifted)
-    assert tracker.method.lock is None
+    assert tracker.method.run.lock is None
     for target, q in zip(shifted, joints):
         assert np.linalg.norm(model.closure(target, q)) <= 1e-9
 

@@ -40,8 +40,8 @@ MAX_SECONDARY_STEP = 0.05
 # What an extended-Jacobian point's start fixes, for ``held_point`` to go on with.
 HELD_OUTPUTS = ["f_held", "level"]
 # Instructions of unrolled candidate code (_PsiOfCandidates) above which the candidates run
-# in a loop instead: up to about this size the C compiler's time grows in step with the
-# code (3.5 s for 22,000 instructions here), beyond it faster (113 s for 356,000).
+# in a loop instead: about the size up to which the C compiler's time grows in step with the
+# code, and faster beyond it (the figures: docs/concepts/adaptive.md).
 UNROLL_BUDGET = 20_000
 
 
@@ -56,6 +56,12 @@ def _guarded_step(model, J_x, J_q, H, task_error, lower):
         psi = ca.fmin(psi, psi_full / PSI_FULL_SCALE)
     dq = ca.solve(ca.vertcat(J_q, H), ca.vertcat(ca.mtimes(J_x, task_error), lower))
     return psi, dq
+
+
+def reports_exact_ci(model: Model) -> bool:
+    """Whether ``model``'s extended-Jacobian point functions report the exact CI of S
+    (output ``ci``: S is at most 2 x 2) or psi (output ``psi``, a smooth ranking proxy)."""
+    return conditioning_size(model) <= 2
 
 
 def _iterate(model, q, x, rmc, step, carried=None):
@@ -84,7 +90,7 @@ def _reached(model, q, f, J_q, rows, target, iterations, active, psi_min):
     whether it converged, the smallest psi on the way, |F(target, q)| and S flattened."""
     S = conditioning_matrix_sx(model, J_q, rows_matrix(rows, f))
     _, psi, ci = log_psi_sx(S)
-    exact = conditioning_size(model) <= 2
+    exact = reports_exact_ci(model)
     return ([ci if exact else psi, iterations, 1 - active, psi_min,
              ca.norm_2(model.functions["closure"](target, q)), ca.reshape(S, S.numel(), 1)],
             ["ci" if exact else "psi", "iterations", "converged", "psi_min", "residual", "S"])

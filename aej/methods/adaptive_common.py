@@ -10,10 +10,13 @@ method and makes one or the other from the options.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
+
+from dataclasses import dataclass, field
 
 import time
 
+import casadi as ca
 import numpy as np
 
 from ..errors import PointFailure
@@ -25,7 +28,7 @@ from ..kernels.point import exact_ci_from_psi, held_point, levels_point, psi_fun
 from ..kernels.settings import Coefficients, Iterations
 from ..kernels.symbolic import conditioning_size
 from .adaptive_options import AdaptiveOptions, global_candidates
-from .base import Method, cached_function
+from .base import cached_function
 from .batched import BatchedMethod, go_on
 from .lock import PeriodLock
 
@@ -33,6 +36,35 @@ if TYPE_CHECKING:
     from ..model import Model
     from ..paths import TaskPath
     from .base import PointResult, SolverSettings
+
+
+def _no_fallbacks() -> dict[str, int]:
+    return {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
+
+
+@dataclass
+class AdaptiveRun:
+    """What one run of ``adaptive`` carries from point to point (``begin`` starts a new
+    one; the constructor's arguments and the kernels stay)."""
+
+    lock: PeriodLock | None = None      # the period lock, on a closed path
+    first_f: np.ndarray | None = None   # the box's best at the start posture (steered)
+    fallbacks: dict[str, int] = field(default_factory=_no_fallbacks)   # times each was tried
+    worst_event_s: float = 0.0          # the longest point solved alone
+    quiet_until: int = 0                # search: no global pass before this point
+    pass_due: bool = False              # search: a global pass at the next point
+    next_periodic: int = 0              # the next point of a periodic pass
+    best_ci: float = 0.0                # search: the best CI reached so far
+    jumped: str | None = None           # why the last refused solution was refused
+
+
+class KernelFunctions(NamedTuple):
+    """``adaptive``'s CasADi functions (``AdaptiveCommon.functions``)."""
+
+    point: ca.Function                  # the per-point kernel the chunks chain
+    psi: ca.Function                    # psi of every candidate of the box at a posture
+    levels: ca.Function | None          # the locked schedule's point (a position hold)
+    closing: ca.Function | None         # the closing's point (steered, a position hold)
 
 
 class AdaptiveCommon(BatchedMethod):
@@ -50,7 +82,7 @@ class AdaptiveCommon(BatchedMethod):
         # Every kernel's function first, built side by side where the cache lacks them (on
         # two cores the longest two at once), while the points run interpreted (or before the
         # first point, with compile_wait).
-        point, psi, levels, closing = self._functions()
+        point, psi, levels, closing = self.functions(model, settings, o)
         locks = levels is not None
         wait = settings.compile_wait
         prebuild([fn for fn in (point, psi, levels, closing) if fn is not None], settings.compile,
@@ -66,15 +98,15 @@ class AdaptiveCommon(BatchedMethod):
                          proximal=proximal)))
         self.psi, psi_state = kernel(psi, settings.compile, wait)
         self._states = [self.kernels.state, psi_state]
-        self.levels = self.closer = None
+        self.levels = self.closing_kernels = None
         if locks:
             # Built with the other kernels: a run on a closed path may lock (aej.methods.lock).
             self.levels = PointKernels(levels, o.chunk, settings.compile, accumulate=2, wait=wait)
             self._states.append(self.levels.state)
             if closing is not None:
                 # The closing's kernels, built with the others (not when a run first closes).
-                self.closer = PointKernels(closing, o.chunk, settings.compile, wait=wait)
-                self._states.append(self.closer.state)
+                self.closing_kernels = PointKernels(closing, o.chunk, settings.compile, wait=wait)
+                self._states.append(self.closing_kernels.state)
         self._reset()
 
     @property
@@ -88,47 +120,34 @@ class AdaptiveCommon(BatchedMethod):
         self.candidates = global_candidates(self.model, options)
         self.exact_psi = conditioning_size(self.model) == 2
 
-    def _functions(self):
-        """(point, psi, levels or None, closing or None): the kernels' CasADi functions, built
-        once per model and settings (``cached_function``)."""
-        model, s, o = self.model, self.settings, self.options
-        key = (type(self).__name__, repr(o), self.hold, s.tolerance)
-        locks = o.lock and self.hold == "position"
-        point = cached_function(model, key + ("point",), self._point_function)
+    @classmethod
+    def functions(cls, model: Model, settings: SolverSettings,
+                  options: AdaptiveOptions | None = None) -> KernelFunctions:
+        """The kernels' CasADi functions for ``model``, ``settings`` and ``options``
+        (default: the settings'), built once per model and settings (``cached_function``)."""
+        o = options or settings.options_for(cls)
+        hold = cls.hold_for(settings)
+        key = (cls.__name__, repr(o), hold, settings.tolerance)
+        locks = o.lock and hold == "position"
+        point = cached_function(model, key + ("point",),
+                                lambda: cls._point_function(model, settings, o))
         psi = cached_function(model, key + ("psi",),
-                            lambda: psi_function(model, self.candidates.T))
-        levels = (cached_function(model, key + ("levels",),
-                                lambda: levels_point(model, Iterations(s.tolerance, o.unroll)))
-                  if locks else None)
-        closing = (cached_function(model, key + ("closing",), self._closing_point)
-                   if locks else None)
-        return point, psi, levels, closing
+                              lambda: psi_function(model, global_candidates(model, o).T))
+        levels = closing = None
+        if locks:
+            rmc = Iterations(settings.tolerance, o.unroll)
+            levels = cached_function(model, key + ("levels",), lambda: levels_point(model, rmc))
+            closing = cached_function(model, key + ("closing",),
+                                      lambda: cls._closing_point(model, settings, o))
+        return KernelFunctions(point, psi, levels, closing)
 
     @classmethod
     def kernel_functions(cls, model: Model, settings: SolverSettings) -> list:
-        return [fn for fn in cls.bare(model, settings)._functions() if fn is not None]
-
-    @classmethod
-    def bare(cls, model: Model, settings: SolverSettings,
-             options: AdaptiveOptions | None = None) -> AdaptiveCommon:
-        """An instance with what its kernels' functions depend on, and no kernels."""
-        self = object.__new__(cls)
-        Method.__init__(self, model, settings)
-        self.options = options or settings.options_for(cls)
-        self._setup(self.options)
-        return self
+        return [fn for fn in cls.functions(model, settings) if fn is not None]
 
     def _reset(self):
-        """The state of one run: a run never depends on the runs before it."""
-        self.lock = None
-        self.first_f = None
-        self.fallbacks = {"global_pass": 0, "candidates": 0, "plain_rmc": 0, "substeps": 0}
-        self.worst_event_s = 0.0
-        self.quiet_until = 0
-        self.pass_due = False
-        self.next_periodic = 0
-        self.best_ci = 0.0
-        self.jumped = None          # why the last refused solution was refused
+        """A new run's state: a run never depends on the runs before it."""
+        self.run = AdaptiveRun()
 
     def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
               path: TaskPath | None = None) -> None:
@@ -137,12 +156,14 @@ class AdaptiveCommon(BatchedMethod):
         if self.levels is not None and path is not None and path.period:
             lock = PeriodLock(path, self.model, len(self.targets), join=self.joins)
             if lock.usable:
-                self.lock = lock
+                self.run.lock = lock
 
     # -- what the steered method and the search each give (adaptive_steered, adaptive_search)
     joins = False           # the lock joins a run onto its record (steered) or blends it
 
-    def _point_function(self):
+    @classmethod
+    def _point_function(cls, model: Model, settings: SolverSettings,
+                        options: AdaptiveOptions) -> ca.Function:
         """The per-point kernel function of the chunks."""
         raise NotImplementedError
 
@@ -154,7 +175,9 @@ class AdaptiveCommon(BatchedMethod):
         """(final Newton steps on f, proximal weight) of the held continuation."""
         raise NotImplementedError
 
-    def _closing_point(self):
+    @classmethod
+    def _closing_point(cls, model: Model, settings: SolverSettings,
+                       options: AdaptiveOptions) -> ca.Function | None:
         """The closing's point function, or None where the method has no closing."""
         return None
 
@@ -212,7 +235,7 @@ class AdaptiveCommon(BatchedMethod):
         padded = (list(starts) + [starts[-1]] * count)[:count]
         out = kernels.look_all.named(np.tile(q, (count, 1)).T, np.array(padded).T,
                                      np.tile(x, (count, 1)).T, np.tile(block, (1, count)))
-        quality = out.ci if "ci" in out else out.psi
+        quality = out.ci if self.exact_ci else out.psi
         scores = []
         for c in range(len(starts)):
             columns = slice(c * length, c * length + horizon)
@@ -235,35 +258,35 @@ class AdaptiveCommon(BatchedMethod):
     def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
                      f_previous: np.ndarray) -> list[PointResult]:
         points = None
-        if self.lock is not None and self.lock.scheduled(k):
-            if self.lock.closing_at(k):
+        if self.run.lock is not None and self.run.lock.scheduled(k):
+            if self.run.lock.closing_at(k):
                 points = self._closing(q, x, k, f_previous)
             else:
                 points = self._scheduled(q, x, k)
             if not points:
-                self.lock.restart(k)         # point k is solved free; the blend starts again
+                self.run.lock.restart(k)         # point k is solved free; the blend starts again
                 points = self._free(q, x, k, f_previous)[:1]
         if not points:
             points = self._free(q, x, k, f_previous)
-        if self.lock is not None:
+        if self.run.lock is not None:
             for j, point in enumerate(points):
-                self.lock.observe(k + j, point.f, point.q)
-                if self.lock.scheduled(k + j + 1) and not self.lock.scheduled(k):
+                self.run.lock.observe(k + j, point.f, point.q)
+                if self.run.lock.scheduled(k + j + 1) and not self.run.lock.scheduled(k):
                     return points[:j + 1]    # the lock takes hold at the next point
         return points
 
     def moved(self, k: int, point: PointResult) -> None:
-        if self.lock is not None:
-            self.lock.observe(k, point.f, point.q)
+        if self.run.lock is not None:
+            self.run.lock.observe(k, point.f, point.q)
 
     def _scheduled(self, q, x, k):
         """Points from ``k`` on the locked schedule of coefficients and levels."""
         span = self.chunk_span(self.levels)
         # At most what one period earlier holds.
         # A chain of exactly ``count`` points (``ChunkSpan.count``: the longest that fits).
-        count = span.count(min(len(self.targets) - k, self.lock.period))
+        count = span.count(min(len(self.targets) - k, self.run.lock.period))
         # Once locked, Newton starts at each target's root: the posture one period earlier.
-        f, c, w, roots = self.lock.schedule(range(k, k + count))
+        f, c, w, roots = self.run.lock.schedule(range(k, k + count))
         out = self.levels.spans[count].named(q, x, f.T, c.T, w[None, :], roots.T,
                                              self.targets[k:k + count].T)
         good = accepted_prefix(out, count, self.settings.max_iterations)
@@ -287,14 +310,14 @@ class AdaptiveCommon(BatchedMethod):
 
     def _free(self, q, x, k, f_previous):
         o = self.options
-        if o.lookahead_every and k >= self.next_periodic:
-            self.pass_due = True
-            self.next_periodic = k + o.lookahead_every
-        if k > 0 and not self.pass_due:
+        if o.lookahead_every and k >= self.run.next_periodic:
+            self.run.pass_due = True
+            self.run.next_periodic = k + o.lookahead_every
+        if k > 0 and not self.run.pass_due:
             count = len(self.targets) - k
             if o.lookahead_every:
-                count = min(count, self.next_periodic - k)
-            due = self.lock.free_until(k) if self.lock is not None else None
+                count = min(count, self.run.next_periodic - k)
+            due = self.run.lock.free_until(k) if self.run.lock is not None else None
             if due is not None:
                 count = min(count, due - k)
             span = self.chunk_span()
@@ -312,14 +335,14 @@ class AdaptiveCommon(BatchedMethod):
                 if jump:
                     return kept[:jump]
                 return [self._event(q, x, k, f_previous)]   # the first point jumped
-        self.pass_due = False
+        self.run.pass_due = False
         return [self._event(q, x, k, f_previous)]
 
     def _event(self, q, x, k, f_previous):
         """Global pass + lookahead, then the fallbacks, for the point ``k``."""
         start = time.perf_counter()
         target = self.targets[k]
-        self.jumped = None
+        self.run.jumped = None
         starts = self._starts(q, x, k, f_previous)
         first = self._lookahead(q, x, k, starts)
         out = self._single(q, x, target, first)
@@ -333,9 +356,9 @@ class AdaptiveCommon(BatchedMethod):
                 f"not reached with the adaptive kernel from {len(starts)} coefficient "
                 f"start(s), plain RMC with the previous and the fixed coefficients, or up to "
                 f"{self.options.max_substeps} sub-steps{self._singular_here(q, x)}"
-                f"{'; ' + self.jumped if self.jumped else ''}", q, 0)
-        self.quiet_until = k + 1 + self.options.cooldown
-        self.worst_event_s = max(self.worst_event_s, time.perf_counter() - start)
+                f"{'; ' + self.run.jumped if self.run.jumped else ''}", q, 0)
+        self.run.quiet_until = k + 1 + self.options.cooldown
+        self.run.worst_event_s = max(self.run.worst_event_s, time.perf_counter() - start)
         return result
 
     def _singular_here(self, q, x):
@@ -368,7 +391,7 @@ class AdaptiveCommon(BatchedMethod):
             step = np.abs(point.q - previous)
             if np.any(step[limited] > span[limited]):
                 worst = int(np.argmax(np.where(limited, step - span, -np.inf)))
-                self.jumped = (f"a solution moved {self.model.joints[worst]} by "
+                self.run.jumped = (f"a solution moved {self.model.joints[worst]} by "
                                f"{step[worst]:.3g} in one point, more than its whole range "
                                f"({span[worst]:.3g}); refused")
                 return j
@@ -377,7 +400,7 @@ class AdaptiveCommon(BatchedMethod):
 
     def _from_candidates(self, q, x, target, f_previous, starts):
         for f_start in starts:
-            self.fallbacks["candidates"] += 1
+            self.run.fallbacks["candidates"] += 1
             out = self._single(q, x, target, f_start)
             if out is not None:
                 return self._chunk_results(out, 1)[0]
@@ -385,7 +408,7 @@ class AdaptiveCommon(BatchedMethod):
 
     def _plain(self, q, x, target, f_previous, starts):
         for f_fixed in (f_previous, self.model.fixed_coefficients()):
-            self.fallbacks["plain_rmc"] += 1
+            self.run.fallbacks["plain_rmc"] += 1
             try:
                 return self.resolve_point(q, x, target, f_fixed)
             except PointFailure:
@@ -395,7 +418,7 @@ class AdaptiveCommon(BatchedMethod):
     def _split(self, q, x, target, f_previous, starts):
         pieces = 2
         while pieces <= self.options.max_substeps:
-            self.fallbacks["substeps"] += 1
+            self.run.fallbacks["substeps"] += 1
             out = self._substeps(q, x, target, f_previous, pieces)
             if out is not None:
                 return self._chunk_results(out, 1)[0]
@@ -421,7 +444,7 @@ class AdaptiveCommon(BatchedMethod):
         return out
 
     def report(self) -> dict:
-        return {"fallbacks": dict(self.fallbacks), "compiled": self.compiled,
+        return {"fallbacks": dict(self.run.fallbacks), "compiled": self.compiled,
                 "steering": (None if self.steering is None else self.steering._asdict()),
-                "worst_event_s": self.worst_event_s,
-                "lock": self.lock.report() if self.lock is not None else None}
+                "worst_event_s": self.run.worst_event_s,
+                "lock": self.run.lock.report() if self.run.lock is not None else None}

@@ -121,8 +121,8 @@ class Steering(NamedTuple):
 
 LINEAR_STEER_SPEED = 10.0    # steer_speed's default where the constraint rows are constant
 # ... and where they depend on the posture: the least of 1, 2, 3 at which both of the paper's
-# tests ran whole from Fig. 4's posture moved by up to 1e-9 over 20 seeded starts (1: 39 of
-# 40; 3: the rectangle stopped at 1511; docs/results/front.md).
+# tests run whole from Fig. 4's posture moved by up to 1e-9 over 20 seeded starts (the
+# figures: docs/concepts/steering.md).
 POSTURE_STEER_SPEED = 2.0
 
 

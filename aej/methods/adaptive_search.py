@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
     from ..model import Model
     from .adaptive_options import AdaptiveOptions
+    from .base import SolverSettings
 
 
 class SearchAdaptive(AdaptiveCommon):
@@ -36,9 +37,10 @@ class SearchAdaptive(AdaptiveCommon):
 
     steering = None
 
-    def _point_function(self):
-        return search_kernel_point(self.model, self.settings.tolerance, self.options,
-                                   self.hold)
+    @classmethod
+    def _point_function(cls, model: Model, settings: SolverSettings,
+                        options: AdaptiveOptions) -> ca.Function:
+        return search_kernel_point(model, settings.tolerance, options, cls.hold_for(settings))
 
     def _lookahead_length(self):
         return self.options.lookahead if self.options.coefficient_steps else 0
@@ -54,22 +56,22 @@ class SearchAdaptive(AdaptiveCommon):
         """The search: how many of a chunk's ``good`` points to keep when the CI falls low
         (up to the low point; the global pass comes at the next one)."""
         o = self.options
-        ci = (out.ci[0, :good] if "ci" in out
+        ci = (out.ci[0, :good] if self.exact_ci
               else np.array([r.ci for r in self._chunk_results(out, good)]))
         # "low" is relative to the best CI this path has reached: robots whose CI is
         # small by nature (mixed units, say) are not searched again at every point.
-        self.best_ci = max(self.best_ci, float(np.max(ci, initial=0.0)))
-        low = np.flatnonzero(ci < o.global_below * self.best_ci)
-        low = low[low + k >= self.quiet_until]
+        self.run.best_ci = max(self.run.best_ci, float(np.max(ci, initial=0.0)))
+        low = np.flatnonzero(ci < o.global_below * self.run.best_ci)
+        low = low[low + k >= self.run.quiet_until]
         if low.size:
-            self.pass_due = True
+            self.run.pass_due = True
             return int(low[0]) + 1
         return good
 
 
     def _starts(self, q, x, k, f_previous):
         # A global pass: the near-best candidates, then the previous coefficients.
-        self.fallbacks["global_pass"] += 1
+        self.run.fallbacks["global_pass"] += 1
         return (self.global_pass(q, x, f_previous, self.options.lookahead_candidates)
                 + [np.array(f_previous, dtype=float)])
 

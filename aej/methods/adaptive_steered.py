@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
     from ..model import Model
     from .adaptive_options import AdaptiveOptions, Steering
+    from .base import SolverSettings
 
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
@@ -43,8 +44,10 @@ class SteeredAdaptive(AdaptiveCommon):
         super()._setup(options)
         self.steering = steering(self.model, options)
 
-    def _point_function(self):
-        return steered_kernel_point(self.model, self.settings.tolerance, self.options)
+    @classmethod
+    def _point_function(cls, model: Model, settings: SolverSettings,
+                        options: AdaptiveOptions) -> ca.Function:
+        return steered_kernel_point(model, settings.tolerance, options)
 
     def _held_steps(self):
         return self.options.final_steps, 0.0
@@ -55,16 +58,16 @@ class SteeredAdaptive(AdaptiveCommon):
         if q0 is not None:
             # The first point has no coefficients of its own: it starts from the box's best
             # at the start posture, chosen here, before the run.
-            self.fallbacks["global_pass"] += 1
-            self.first_f = self.global_pass(q0, self.model.task_position(q0, self.targets[0]),
+            self.run.fallbacks["global_pass"] += 1
+            self.run.first_f = self.global_pass(q0, self.model.task_position(q0, self.targets[0]),
                                             self.model.fixed_coefficients())[0]
 
     def _starts(self, q, x, k, f_previous):
         # The kernel ranks the box itself at every point; the first point starts from the
         # box's best at the start posture too.
         starts = [np.array(f_previous, dtype=float)]
-        if k == 0 and self.first_f is not None:
-            starts = [self.first_f] + starts
+        if k == 0 and self.run.first_f is not None:
+            starts = [self.run.first_f] + starts
         return starts
 
     def widened(self, failure: dict) -> SteeredAdaptive | None:
@@ -75,21 +78,23 @@ class SteeredAdaptive(AdaptiveCommon):
         # of the posture); plain RMC with other coefficients last.
         return (self._split, self._plain)
 
-    def _closing_point(self):
+    @classmethod
+    def _closing_point(cls, model: Model, settings: SolverSettings,
+                       options: AdaptiveOptions) -> ca.Function:
         """The closing's point (``blend_point``)."""
-        o = self.options
-        return blend_point(self.model, Iterations(self.settings.tolerance, o.unroll),
+        o = options
+        return blend_point(model, Iterations(settings.tolerance, o.unroll),
                            Coefficients(o.coefficient_steps, o.newton_limit,
-                                        candidates=self.candidates),
-                           self_motion(self.steering, o))
+                                        candidates=global_candidates(model, o)),
+                           self_motion(steering(model, o), o))
 
     def _closing(self, q, x, k, f_previous):
         """Points from ``k`` on a steered run's closing onto its record (``aej.methods.lock``)."""
-        span = self.chunk_span(self.closer)
+        span = self.chunk_span(self.closing_kernels)
         # A chain of exactly ``count`` points (``ChunkSpan.count``: the longest that fits).
-        count = span.count(min(len(self.targets) - k, self.lock.closing_left(k)))
-        f, q_record, w = self.lock.aim(range(k, k + count))
-        out = self.closer.spans[count].named(q, f_previous, x, f.T, q_record.T, w[None, :],
+        count = span.count(min(len(self.targets) - k, self.run.lock.closing_left(k)))
+        f, q_record, w = self.run.lock.aim(range(k, k + count))
+        out = self.closing_kernels.spans[count].named(q, f_previous, x, f.T, q_record.T, w[None, :],
                                              self.targets[k:k + count].T)
         good = accepted_prefix(out, count, self.settings.max_iterations)
         span.done(good, count)

@@ -132,7 +132,8 @@ class Method(ABC):
     or ``J_eq``), ``report`` (nothing), ``finish`` (no failure). Class attributes:
     ``uses_coefficients`` (False for methods without constraint rows, whose
     ``coefficients`` are then not reported), ``default_hold`` (``position``, ``velocity``,
-    or None for methods without constraint rows), and, for a method with options of its
+    or None for methods without constraint rows), ``levels`` (the kernels of a period
+    lock's schedule, None for a method without one), and, for a method with options of its
     own, ``options_key`` and ``Options`` (a dataclass of ``aej.options.option`` fields read
     from the task file's ``solver.<options_key>``). Register the class with
     ``@aej.register("name")``.
@@ -142,6 +143,9 @@ class Method(ABC):
     uses_coefficients = True
     default_hold = "position"   # None for methods without constraint rows
     start_is_free = False          # set where the task searched its start ('auto' joints)
+    levels = None                  # a period lock's kernels, where the method has one
+    run = None                     # what a run carries from point to point, where a method
+                                   # keeps it apart (``begin`` starts it), with its ``lock``
 
     def __init__(self, model: Model, settings: SolverSettings):
         self.model = model

@@ -43,6 +43,7 @@ class Baseline(BatchedMethod):
 
     uses_coefficients = False
     default_hold = None
+    holds_level = False
     rule = ""
 
     @classmethod

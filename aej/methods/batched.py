@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import functools
 from collections.abc import Callable
 
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ import numpy as np
 
 from ..conditioning import conditioning_index
 from ..kernels.bundle import ChunkSpan, accepted, accepted_prefix, healthy
-from ..kernels.point import PSI_FLOOR
+from ..kernels.point import PSI_FLOOR, reports_exact_ci
 from ..options import option
 from .base import Method, PointResult
 
@@ -70,7 +71,14 @@ class BatchedMethod(Method):
 
     kernels = None
     resume = None       # a Kernel going on with a point from its iterate (``_resume``)
+    holds_level = True  # its kernels report what a point's start fixed (HELD_OUTPUTS)
     _spans = None
+
+    @functools.cached_property
+    def exact_ci(self) -> bool:
+        """Whether the point kernels report the exact CI (``ci``) or psi
+        (``aej.kernels.point.reports_exact_ci``)."""
+        return reports_exact_ci(self.model)
 
     def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
               path: TaskPath | None = None) -> None:
@@ -112,7 +120,7 @@ class BatchedMethod(Method):
         extended-Jacobian point holds the coefficients and the level it aimed at
         (``held_point``), so that its answer does not depend on how its iterations are cut
         into calls; another point goes on with its own kernel, or ``self.resume``."""
-        if "level" in out:
+        if self.holds_level:
             return self.resume, out.f_held[:, j], (out.level[:, j], anchor)
         return self.resume or self.kernels.single, out.f_next[:, j], ()
 
@@ -125,7 +133,7 @@ class BatchedMethod(Method):
         return go_on(lambda q, x: kernel.named(q, f, x, *held, target), out, j, budget)
 
     def _chunk_results(self, out, count):
-        if "ci" in out:
+        if self.exact_ci:
             ci = out.ci[0, :count]
         else:
             # The exact CI of the conditioning matrices the kernel returns, in one batch.

@@ -49,7 +49,7 @@ then the lock is given up and the method runs free).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import math
 
@@ -64,6 +64,23 @@ if TYPE_CHECKING:
 MAX_RESTARTS = 4
 
 
+class Aim(NamedTuple):
+    """Where a closing's points go (``PeriodLock.aim``), a row a point."""
+
+    f: np.ndarray           # the record's coefficients at each point's target
+    q_record: np.ndarray    # the record's postures there
+    w: np.ndarray           # how far onto the record, 0 to 1
+
+
+class Schedule(NamedTuple):
+    """The locked points' equations (``PeriodLock.schedule``), a row a point."""
+
+    f: np.ndarray           # the coefficients
+    levels: np.ndarray      # the constraint levels the lower rows aim at, h_f(q_(k-P))
+    w: np.ndarray           # how far from the free run's levels onto those, 0 to 1
+    roots: np.ndarray       # the postures q_(k-P) Newton starts from once locked
+
+
 class PeriodLock:
     def __init__(self, path: TaskPath, model: Model, points: int, after: int = 1,
                  join: bool = False):
@@ -73,7 +90,7 @@ class PeriodLock:
         lap = path.lap if path.lap is not None else path.period
         self.lap = max(1, int(math.ceil(min(lap, path.period or 0))))
         # A steered run's closing: L points, from L + P on, so that it ends within two laps.
-        self.closing = max(1, int(math.floor(min(lap, path.period or 0))))
+        self.closing_points = max(1, int(math.floor(min(lap, path.period or 0))))
         self.record_start = 0 if join else after * (self.period or 0)
         self.usable = self.period is not None and points > self.record_start + self.period
         self.join_within = 0.0          # the first lap's largest joint step (join)
@@ -84,7 +101,7 @@ class PeriodLock:
             # A lap after a period to come back by itself, but closed early enough that the
             # path's last lap repeats the one before it where the path is long enough.
             period = self.period or 0
-            self._seek(max(period, min(self.closing + period, points - 2 * self.closing)))
+            self._seek(max(period, min(self.closing_points + period, points - 2 * self.closing_points)))
         else:
             self._blend_from(self.record_start + (self.period or 0))
 
@@ -96,7 +113,7 @@ class PeriodLock:
     def _blend_from(self, k):
         """Blend (steered: close) over a lap from point ``k`` onto the period before it."""
         self.blend_start, self.blending = k, True
-        self.blend = self.closing if self.join else self.lap
+        self.blend = self.closing_points if self.join else self.lap
         self.deadline = None
 
     def restart(self, k: int) -> None:
@@ -105,7 +122,7 @@ class PeriodLock:
             self.abandoned_at = k
         self.restarts += 1
         if self.join:
-            self._seek(k + 1 + self.closing)     # look for the return again, for a lap
+            self._seek(k + 1 + self.closing_points)     # look for the return again, for a lap
         else:
             self._blend_from(k + 1)
 
@@ -158,16 +175,15 @@ class PeriodLock:
         """How many points of the closing are left from point ``k`` on (w < 1)."""
         return self.blend_start + self.blend - 1 - k
 
-    def aim(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def aim(self, indices: Iterable[int]) -> Aim:
         """The closing's points ``indices``: the coefficients and postures one period
         earlier at their targets (the record), and their weights w."""
         P = self.period
-        return (np.array([self.f[k - P] for k in indices]),
-                np.array([self.q[k - P] for k in indices]),
-                np.array([self.weight(k) for k in indices]))
+        return Aim(np.array([self.f[k - P] for k in indices]),
+                   np.array([self.q[k - P] for k in indices]),
+                   np.array([self.weight(k) for k in indices]))
 
-    def schedule(self, indices: Iterable[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                       np.ndarray]:
+    def schedule(self, indices: Iterable[int]) -> Schedule:
         """Coefficients, target levels h_f(q_(k-P)), weights w and the postures q_(k-P)
         (the roots Newton starts from once locked) for ``indices``.
 
@@ -182,7 +198,7 @@ class PeriodLock:
             levels.append(self.model.constraints(self.q[k - P], coefficients))
             weights.append(w)
             roots.append(self.q[k - P])
-        return np.array(f), np.array(levels), np.array(weights), np.array(roots)
+        return Schedule(np.array(f), np.array(levels), np.array(weights), np.array(roots))
 
     def report(self) -> dict:
         locked = (None if not self.usable or self.abandoned_at is not None
@@ -193,8 +209,8 @@ class PeriodLock:
         else:
             start = locked - self.period if locked is not None else self.record_start
         record = [start, start + (self.period or 0)]
-        kind = ("close" if self.join else "blend") if self.blending else "join"
-        return {"period": self.period, "join": kind,
+        how = ("closed" if self.join else "blended") if self.blending else "returned"
+        return {"period": self.period, "onto_record": how,
                 "record": record, "blend_points": self.blend if self.blending else 0,
                 "join_within": self.join_within if self.join else None,
                 "locked_from_point": locked,

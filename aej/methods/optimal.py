@@ -228,10 +228,8 @@ class Optimal(Method):
             self._solve(np.array(run.q), np.array(run.f))
             self.stats["free_start"] = first
         if self.failure_reason:
-            # Neither initialization of IPOPT is better everywhere (``_initialization``): from
-            # its cold one a 5-joint chain's program ended below its warm start, from its
-            # warm-start one a six-lap circle's whole-task program did. A failure is solved
-            # again with each program's other initialization.
+            # Neither initialization of IPOPT is better everywhere (``_initialization``), so
+            # a failure is solved again with each program's other initialization.
             first = {"status": self.stats.get("status"), "reason": self.failure_reason}
             self.failure_reason, self.retry = None, True
             try:
