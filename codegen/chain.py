@@ -21,12 +21,19 @@ The closure is F = x - forward(q), so J_x = I and J_q = d forward / dq.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import sympy
 
 from aej.provenance import included_path
 
 from . import urdf
 from .expressions import ExpressionError, parse_expression
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from aej.schema import Field
 
 LINK_KEYS = ("a", "alpha", "d", "theta", "joint", "type")
 CHAIN_KEYS_REQUIRED = ("position",)
@@ -48,7 +55,8 @@ def _translate(x=0, y=0, z=0):
     return sympy.Matrix([[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
 
 
-def link_transform(a, alpha, d, theta, convention):
+def link_transform(a: sympy.Expr, alpha: sympy.Expr, d: sympy.Expr, theta: sympy.Expr,
+                   convention: str) -> sympy.Matrix:
     """The homogeneous transform of one DH row."""
     if convention == "modified":
         return _rot_x(alpha) * _translate(x=a) * _rot_z(theta) * _translate(z=d)
@@ -74,7 +82,8 @@ def _from_urdf(field, joints, q_syms, robot_file):
     return urdf.transforms(chain, q_syms), limits
 
 
-def read_chain(field, joints, numbers, robot_file="."):
+def read_chain(field: Field, joints: list[str], numbers: Mapping[str, float],
+               robot_file: str = ".") -> tuple:
     """(transforms, position names, orientation names, reference, joint symbols, limits)."""
     field.mapping(CHAIN_KEYS_REQUIRED, CHAIN_KEYS_OPTIONAL)
     q_syms = {j: sympy.Symbol(j, real=True) for j in joints}
@@ -147,8 +156,9 @@ def _task_names(field):
     return position, orientation, reference
 
 
-def expand(transforms, position, orientation, reference_rotation, origins=False,
-           definitions=None):
+def expand(transforms: list[sympy.Matrix], position: list[str], orientation: list[str],
+           reference_rotation: sympy.Matrix | None, origins: bool = False,
+           definitions: list | None = None) -> dict:
     """Forward map entries {task name: expression} of the chain (and, with ``origins``,
     the position of every frame's origin, base first).
 
@@ -182,7 +192,8 @@ def expand(transforms, position, orientation, reference_rotation, origins=False,
     return out
 
 
-def rotation_at(transforms, q_syms, configuration):
+def rotation_at(transforms: list[sympy.Matrix], q_syms: Mapping[str, sympy.Symbol],
+                configuration: Mapping[str, float]) -> sympy.Matrix:
     """The numeric rotation of the chain at a named configuration (for the reference)."""
     T = sympy.eye(4)
     for link in transforms:

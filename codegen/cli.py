@@ -33,7 +33,8 @@ from .verify import evaluate_at_home
 PROJECT_ROOT = resources.data_root()
 
 
-def generate(path, evaluate=False, out_dir=None):
+def generate(path: str | os.PathLike, evaluate: bool = False,
+             out_dir: str | os.PathLike | None = None) -> tuple[str, str]:
     """``(name, source text)`` of the generated module for the robot file at ``path``, to be
     written in ``out_dir`` (default: the robot file's project's ``generated/``).
 
@@ -56,11 +57,12 @@ def generate(path, evaluate=False, out_dir=None):
     return spec.name, text
 
 
-def robot_files(directory=None):
+def robot_files(directory: str | os.PathLike | None = None) -> list[Path]:
     return sorted(Path(directory or resources.robots_dir()).glob("*.yaml"))
 
 
-def check(files, out_dir=None, orphans=True):
+def check(files: list[Path], out_dir: str | os.PathLike | None = None,
+          orphans: bool = True) -> list[str]:
     """Names of modules that differ from what ``files`` generate, with reasons: in ``out_dir``,
     else each in its robot file's project; with ``orphans``, also the modules of ``out_dir``
     that no robot file generates."""
@@ -91,7 +93,7 @@ def check(files, out_dir=None, orphans=True):
     return stale
 
 
-def parser():
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="aej-gen", description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -122,7 +124,7 @@ def parser():
     return p
 
 
-def emit_c(files, out, force=False):
+def emit_c(files: list[Path], out: str | os.PathLike | None, force: bool = False) -> int:
     """The C library of each robot file, in ``out`` (the runtime's kernels, from the model as
     generated now: this mode alone loads CasADi's runtime side)."""
     from aej.export import export_c
@@ -139,7 +141,7 @@ def emit_c(files, out, force=False):
     return 0
 
 
-def from_urdf(args):
+def from_urdf(args: argparse.Namespace) -> int:
     if not (args.base and args.tip):
         raise SpecError("--from-urdf needs --base LINK and --tip LINK")
     shown = os.fspath(args.from_urdf)
@@ -184,7 +186,7 @@ def _shown(path):
     return relative if not relative.startswith("..") else os.path.abspath(path)
 
 
-def main(argv=None):
+def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     out_dir = args.out
     try:

@@ -35,14 +35,15 @@ class Derived:
     drawing: sympy.Matrix | None = None   # points (columns) of the mechanism to draw
     definitions: list = None              # (symbol, expression), in order (see RobotSpec)
 
-    def expanded(self, matrix):
+    def expanded(self, matrix: sympy.Matrix) -> sympy.Matrix:
         """``matrix`` with every defined symbol replaced by what it stands for."""
         for symbol, value in reversed(self.definitions or []):
             matrix = matrix.xreplace({symbol: value})
         return matrix
 
 
-def total_jacobian(matrix, variables, definitions):
+def total_jacobian(matrix: sympy.Matrix, variables: list[sympy.Symbol],
+                   definitions: list) -> sympy.Matrix:
     """d matrix / d variables through the definitions (forward mode), and the definitions
     of the derivatives it needs, appended to ``definitions``: linear in the chain's length."""
     gradient = {}                              # symbol -> [d symbol / d variable]

@@ -46,7 +46,7 @@ BOX = 2.0
 MARGIN = 1.0
 
 
-def rotation_rpy(roll, pitch, yaw):
+def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll), a URDF origin's rotation (numeric)."""
     cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
                               math.cos(yaw), math.sin(yaw))
@@ -67,7 +67,7 @@ def _axis_rotation(axis, angle):
 class UrdfArm:
     """The numeric forward map and geometric Jacobian of a URDF chain (``urdf.chain_joints``)."""
 
-    def __init__(self, chain):
+    def __init__(self, chain: list):
         self.chain = chain
         self.moving = [j for j in chain if j.kind in ("revolute", "continuous", "prismatic")]
         self.n = len(self.moving)
@@ -75,7 +75,7 @@ class UrdfArm:
         self.fixed_origins = [(rotation_rpy(*j.rpy), np.array(j.xyz, dtype=float))
                               for j in chain]
 
-    def frames(self, q):
+    def frames(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
         """(tip rotation, tip position, [(axis, origin) of each moving joint in the base])."""
         R, p, axes, k = np.eye(3), np.zeros(3), [], 0
         for joint, (R_o, p_o) in zip(self.chain, self.fixed_origins):
@@ -92,10 +92,10 @@ class UrdfArm:
             k += 1
         return R, p, axes
 
-    def tip(self, q):
+    def tip(self, q: np.ndarray) -> np.ndarray:
         return self.frames(q)[1]
 
-    def jacobian(self, q):
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The geometric Jacobian [J_v; J_w] (6 x n) of the tip at q, in the base frame."""
         _, tip, axes = self.frames(q)
         J = np.zeros((6, self.n))
@@ -108,7 +108,8 @@ class UrdfArm:
         return J
 
 
-def task_jacobian(arm, q, pose, length=None):
+def task_jacobian(arm: UrdfArm, q: np.ndarray, pose: bool,
+                  length: float | None = None) -> np.ndarray:
     """The task Jacobian the design conditions: the translational rows, and for a pose task
     the rotational rows too, the translational ones divided by the base-to-tip distance (at
     q unless ``length`` is given)."""
@@ -119,12 +120,12 @@ def task_jacobian(arm, q, pose, length=None):
     return np.vstack([J[:3] / length, J[3:]])
 
 
-def conditioning_index(matrix) -> float:
+def conditioning_index(matrix: np.ndarray) -> float:
     """The CI of one matrix (``aej.conditioning``'s, as a float)."""
     return float(ci_of_matrix(matrix))
 
 
-def search_box(limits, n):
+def search_box(limits: list[tuple[float, float] | None], n: int) -> tuple[np.ndarray, np.ndarray]:
     """Per joint, the box ``home`` is searched in: the middle half of its range (a range of
     2 pi or more, or none, taken as pi either side of its middle)."""
     low, high = np.empty(n), np.empty(n)
@@ -138,7 +139,8 @@ def search_box(limits, n):
     return low, high
 
 
-def find_home(arm, limits, pose):
+def find_home(arm: UrdfArm, limits: list[tuple[float, float] | None],
+              pose: bool) -> tuple[np.ndarray, float]:
     """The posture of largest task CI within ``search_box`` (seeded; see the module notes)."""
     low, high = search_box(limits, arm.n)
     rng = np.random.default_rng(SEED)
@@ -163,7 +165,7 @@ def find_home(arm, limits, pose):
     return best_q, best_score
 
 
-def pivoted_columns(M, count):
+def pivoted_columns(M: np.ndarray, count: int) -> list[int]:
     """``count`` column indices of M chosen by Gram-Schmidt with column pivoting: each the
     column of largest norm once the chosen ones are projected out."""
     R = np.array(M, dtype=float)
@@ -192,7 +194,7 @@ class Design:
     length: float             # the base-to-tip distance at home
 
 
-def design(arm, limits, m):
+def design(arm: UrdfArm, limits: list[tuple[float, float] | None], m: int) -> Design:
     """The design of the module notes for a task of ``m`` coordinates (3: position, 6: pose)."""
     pose = m == 6
     home, home_ci = find_home(arm, limits, pose)

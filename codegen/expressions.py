@@ -11,6 +11,8 @@ Nothing here calls ``eval``, ``exec``, ``sympify`` or ``parse_expr``.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import ast
 import math
 import warnings
@@ -18,6 +20,9 @@ import warnings
 import sympy
 
 from aej.robot import FORMULA_CONSTANTS, FORMULA_FUNCTIONS
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
 
 MAX_LENGTH = 5000
 MAX_NODES = 2000
@@ -41,7 +46,7 @@ _BINARY = {
 }
 
 
-def parse_expression(text, symbols):
+def parse_expression(text: str | int | float, symbols: Mapping[str, sympy.Basic]) -> sympy.Expr:
     """Parse ``text`` into a sympy expression over ``symbols`` (name -> sympy object).
 
     Raises ``ExpressionError`` with a short reason for anything outside the
@@ -83,7 +88,7 @@ def _defined(expr):
 MAX_CONSTANT = 1e300
 
 
-def check_constants(expr):
+def check_constants(expr: sympy.Expr) -> None:
     """Every constant part of ``expr`` must be a finite real number of at most 1e300 in
     magnitude: the generated code prints each as a float literal."""
     if expr.has(sympy.I):

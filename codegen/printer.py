@@ -8,6 +8,8 @@ the output is the same on every run. Floats print with ``repr`` (round-trip).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 
 import sympy
@@ -15,6 +17,9 @@ from sympy.printing.precedence import PRECEDENCE
 from sympy.printing.str import StrPrinter
 
 from aej.robot import FORMULA_FUNCTIONS
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
 
 # The formula functions under CasADi's names (sqrt prints as a power), and what sympy's
 # simplification may bring in besides.
@@ -25,7 +30,7 @@ _CASADI_FUNCTIONS = {**{name: f"ca.{name}" for name in FORMULA_FUNCTIONS if name
 class CasadiPrinter(StrPrinter):
     """sympy -> Python/CasADi source for one expression."""
 
-    def __init__(self, names):
+    def __init__(self, names: Mapping[sympy.Symbol, str]):
         super().__init__({"full_prec": True})
         self.names = names
 
@@ -84,7 +89,7 @@ def _literal(value):
     return repr(value)
 
 
-def needed(matrices, definitions):
+def needed(matrices: list[sympy.Matrix], definitions: list) -> list:
     """The definitions the entries of ``matrices`` depend on, in their order."""
     wanted = set().union(*(e.free_symbols for M in matrices for e in M)) if matrices else set()
     out = []
@@ -95,7 +100,8 @@ def needed(matrices, definitions):
     return out[::-1]
 
 
-def print_block(matrices, names, definitions=()):
+def print_block(matrices: list[sympy.Matrix], names: Mapping[sympy.Symbol, str],
+                definitions: Sequence = ()) -> tuple[list, list]:
     """Print a list of sympy matrices with shared subexpressions.
 
     Returns ``(temporaries, entries)``: ``temporaries`` is a list of

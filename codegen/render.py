@@ -23,7 +23,7 @@ TEMPLATE = "model.py.jinja"
 TEMPLATE_DIR = Path(__file__).parent / "templates"
 
 
-def environment():
+def environment() -> jinja2.Environment:
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(TEMPLATE_DIR),
         undefined=jinja2.StrictUndefined,
@@ -105,7 +105,7 @@ def render(derived: Derived, source: str) -> str:
     return with_header(body, source, template, spec.source_sha256)
 
 
-def display_path(path, root):
+def display_path(path: str | os.PathLike, root: str | os.PathLike) -> str:
     """``path`` relative to ``root`` with forward slashes when inside it, else its name."""
     path, root = Path(path).resolve(), Path(root).resolve()
     try:

@@ -62,19 +62,19 @@ class RobotSpec:
     acceleration_limits: dict = field(default_factory=dict)
 
     @property
-    def n(self):
+    def n(self) -> int:
         return len(self.joints)
 
     @property
-    def m(self):
+    def m(self) -> int:
         return len(self.task)
 
     @property
-    def r(self):
+    def r(self) -> int:
         return self.n - self.m
 
 
-def load_spec(path, text=None) -> RobotSpec:
+def load_spec(path: str | os.PathLike, text: str | None = None) -> RobotSpec:
     """Read and validate the robot file at ``path``."""
     path = os.fspath(path)
     if text is None:

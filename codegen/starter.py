@@ -11,14 +11,20 @@ home (its orientation coordinates 0: the reference is home).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 RADIUS = 0.05
 POINTS_PER_LAP = 100
 LAPS = 2
 
 
-def starter_task_yaml(robot_name, tip_at_home, orientation) -> tuple[str, float]:
+def starter_task_yaml(robot_name: str, tip_at_home: Sequence[float],
+                      orientation: int) -> tuple[str, float]:
     """(text, radius) of the starter task of robot ``robot_name`` whose tip is at
     ``tip_at_home`` (3 numbers), with ``orientation`` coordinates (0 or 3)."""
     tip = np.asarray(tip_at_home, dtype=float)

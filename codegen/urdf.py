@@ -14,6 +14,8 @@ element and what is allowed.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import json
 import math
 import os
@@ -29,6 +31,9 @@ from aej.errors import SpecError
 from aej.files import read_regular
 
 from .design import UrdfArm, design, rotation_rpy
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
 
 MAX_URDF_BYTES = 4 << 20
 # Lengths, angles and limits beyond this are no robot's, and would overflow the printer.
@@ -63,7 +68,7 @@ class _Lines(ElementTree.TreeBuilder):
         return element
 
 
-def parse(path):
+def parse(path: str | os.PathLike) -> tuple[ElementTree.Element, dict]:
     """(root element, line of each element) of the URDF at ``path``."""
     if os.fspath(path).endswith(".xacro"):
         raise SpecError(f"{path}: a xacro file, not a URDF: run xacro first "
@@ -112,7 +117,7 @@ def _numbers(path, lines, element, attribute, count, default=None, bounded=True)
     return tuple(values)
 
 
-def chain_joints(path, base, tip):
+def chain_joints(path: str | os.PathLike, base: str, tip: str) -> tuple[list[UrdfJoint], str]:
     """The joints from ``base`` to ``tip``, in order, and the robot's name."""
     root, lines = parse(path)
     by_child = _joints_by_child(root, path, lines)
@@ -250,7 +255,8 @@ def _axis_rotation(axis, angle):
                          [z * x * C - y * s, z * y * C + x * s, c + z * z * C]])
 
 
-def transforms(joints, q_syms):
+def transforms(joints: list[UrdfJoint],
+               q_syms: Mapping[str, sympy.Symbol]) -> list[sympy.Matrix]:
     """The homogeneous transform of every joint of the chain, its motion included."""
     out = []
     for joint in joints:
@@ -270,14 +276,15 @@ TASKS = {"position": 3, "pose": 6}
 SINGULAR_CI = 1e-9      # a home search's best task CI at or below this: singular everywhere
 
 
-def plain_name(text) -> str:
+def plain_name(text: str) -> str:
     """``text`` as a robot name: ASCII letters, digits and _, starting with a letter."""
     name = "".join(c if c.isascii() and (c.isalnum() or c == "_") else "_" for c in text)
     name = name or "robot"
     return name if name[0].isalpha() else "robot_" + name
 
 
-def starter_yaml(path, base, tip, shown_path, task="position", name=None):
+def starter_yaml(path: str | os.PathLike, base: str, tip: str, shown_path: str,
+                 task: str = "position", name: str | None = None) -> tuple:
     """(text, design, tip at home, name) of a robot file for the chain of ``path`` from
     ``base`` to ``tip``: its moving joints (limits from the URDF), a ``position`` or ``pose``
     task, and the constraint basis, coefficient box, eliminated joints and ``home`` of

@@ -7,12 +7,17 @@ the robot's ``home`` configuration, is refused at generation (exit 2), so that
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 
 from aej.errors import SpecError
 
+if TYPE_CHECKING:
+    from .spec import RobotSpec
 
-def evaluate_at_home(text, spec, where):
+
+def evaluate_at_home(text: str, spec: RobotSpec, where: str) -> None:
     """Build the rendered module ``text`` and evaluate every function at ``home``."""
     import casadi as ca
     import numpy as np
