@@ -35,6 +35,7 @@ import aej  # noqa: E402
 from aej.kernels import buffer  # noqa: E402
 from aej.kernels import point as points  # noqa: E402
 from aej.kernels import steering as steering_kernels  # noqa: E402
+from aej.kernels.settings import Iterations  # noqa: E402
 from aej.kernels.cache import shared_form  # noqa: E402
 from aej.kernels.compile import compile_function  # noqa: E402
 from aej.kernels.symbolic import constraint_rows, objective_function, task_position_sx  # noqa: E402
@@ -113,7 +114,7 @@ def steered_pieces(task):
                                          newton)
     steered = steering_kernels.steered_level(model, q, f, x_guess, target, x, J_x, J_q, rows,
                                     gradient, speed)
-    rmc = points._rmc_to_level(model, q, x_guess, f, level, target, 1e-10, o.unroll)
+    rmc = points._rmc_to_level(model, q, x_guess, f, level, target, Iterations(1e-10, o.unroll))
     return {
         "coefficients' choice": instructions(ca.Function("choice", [q, f, x_guess], [chosen])),
         "steering gradient": instructions(gradient),
