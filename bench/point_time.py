@@ -96,11 +96,13 @@ def instructions(function):
 
 def steered_pieces(task):
     """Instructions of the steered point's pieces: the coefficients' choice, the self-motion's
-    level (the steering gradient and its secant), and the RMC iterations."""
+    level (the steering gradient and the curvature along the self-motion), and the RMC
+    iterations."""
     model = task.model()
     o = make_method("adaptive", model, task.settings).options
     measure, task_term, speed = steering(model, o)
     gradient = steering_kernels.steering_measure(model, measure, limit_term(o), task_term)
+    value = steering_kernels.steering_value(model, measure, limit_term(o), task_term)
     n, m, p = model.n, model.m, model.p
     q, f = ca.SX.sym("q", n), ca.SX.sym("f", p)
     target, x_guess, level = ca.SX.sym("target", m), ca.SX.sym("x_guess", m), ca.SX.sym(
@@ -113,12 +115,12 @@ def steered_pieces(task):
                                          global_candidates(model, o), [f], o.coefficient_steps,
                                          newton)
     steered = steering_kernels.steered_level(model, q, f, x_guess, target, x, J_x, J_q, rows,
-                                    gradient, speed)
+                                    value, gradient, speed)
     rmc = points._rmc_to_level(model, q, x_guess, f, level, target, Iterations(1e-10, o.unroll))
     return {
         "coefficients' choice": instructions(ca.Function("choice", [q, f, x_guess], [chosen])),
         "steering gradient": instructions(gradient),
-        "self-motion level (gradient, secant)": instructions(
+        "self-motion level (gradient, curvature)": instructions(
             ca.Function("level", [q, f, x_guess, target], [steered])),
         f"RMC, {o.unroll} iterations": instructions(
             ca.Function("rmc", [q, f, x_guess, level, target], list(rmc))),

@@ -402,25 +402,39 @@ def test_the_steering_measures_gradient_is_that_of_its_definition(model, kind):
 
 
 def test_the_steering_curvature_is_the_second_derivative_along_the_self_motion(model):
-    """The secant of the gradient along v (what sizes the self-motion) against the second
-    derivative of the measure along v by central differences of its gradient at a step a
-    hundred times longer: within 1e-5 of it, relative to the Hessian's scale along v."""
+    """The second difference of the measure along v (what sizes the self-motion) against the
+    second derivative of the measure along v by central differences of its gradient: within
+    1e-5 of it, relative to the Hessian's scale along v; the same rule with a step of 0.1
+    is not."""
     import casadi as ca
 
-    from aej.kernels.steering import secant_curvature, steering_measure
+    from aej.kernels import steering
 
-    gradient = steering_measure(model, "eliminated", limits=0.1, task=True)
+    kind = ("eliminated", 0.1, True)
+    gradient = steering.steering_measure(model, *kind)
+    measure = steering.steering_value(model, *kind)
     rng = np.random.default_rng(11)
+    coarse_misses = 0
     for q, f, x_guess in _postures_near(model, "feasible", 0.1, seed=5):
         v = rng.normal(size=model.n)
         g = gradient(q, f, x_guess)
-        secant = float(secant_curvature(gradient, ca.DM(q), ca.DM(f), ca.DM(x_guess),
-                                        ca.DM(v), g))
+
+        def curvature():
+            return float(steering.curvature_along(measure, ca.DM(q), ca.DM(f), ca.DM(x_guess),
+                                                  ca.DM(v), g))
+
         h = 1e-5 / np.abs(v).max()
         exact = float(ca.dot(gradient(q + h * v, f, x_guess) - gradient(q - h * v, f, x_guess),
                              ca.DM(v))) / (2 * h)
         scale = np.abs(exact) + np.linalg.norm(g.full()) * np.linalg.norm(v)
-        assert abs(secant - exact) <= 1e-5 * scale
+        assert abs(curvature() - exact) <= 1e-5 * scale
+        step = steering.CURVATURE_STEP
+        try:
+            steering.CURVATURE_STEP = 0.1
+            coarse_misses += abs(curvature() - exact) > 1e-5 * scale
+        finally:
+            steering.CURVATURE_STEP = step
+    assert coarse_misses
 
 
 def test_the_steering_measure_and_speed_choose_the_run(model):

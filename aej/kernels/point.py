@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from ..model import Model
 
 from .settings import FIXED, BaselineRule, Coefficients, Iterations, SelfMotion
-from .steering import steered_level, steering_measure
+from .steering import steered_level, steering_measure, steering_value
 from .symbolic import (coefficient_box, conditioning_matrix_sx, conditioning_size,
                        constraint_rows, improve, log_psi_of_f, log_psi_sx, objective_function,
                        psi_context, rows_matrix, symbols, task_position_sx)
@@ -263,6 +263,7 @@ def steered_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     low, high = coefficient_box(model)
     newton = c.uses_newton(p)
     objective = objective_function(model, newton)
+    measure = steering_value(model, motion.measure, motion.limits, motion.task)
     gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
 
     x0 = task_position_sx(model, q0, x_guess)
@@ -270,8 +271,8 @@ def steered_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, c.candidates, [f0], c.steps,
                              newton)
-    level = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                           motion.speed)
+    level = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, measure,
+                          gradient, motion.speed)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       rmc)
     _, J_q = fn["jacobians"](x, q)
@@ -309,6 +310,7 @@ def blend_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     newton = coefficients.uses_newton(p)
     objective = objective_function(model, newton)
+    measure = steering_value(model, motion.measure, motion.limits, motion.task)
     gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
 
     x0 = task_position_sx(model, q0, x_guess)
@@ -316,8 +318,8 @@ def blend_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     rows0 = constraint_rows(model, q0)
     f = _chosen_coefficients(model, objective, J_q0, rows0, coefficients.candidates,
                              [f0, f_record], coefficients.steps, newton)
-    steered = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, gradient,
-                             motion.speed)
+    steered = steered_level(model, q0, f, x_guess, target, x0, J_x0, J_q0, rows0, measure,
+                            gradient, motion.speed)
     level = (1 - w) * steered + w * fn["constraints"](q_record, f)
     q, x, iterations, active, psi_min = _rmc_to_level(model, q0, x_guess, f, level, target,
                                                       rmc)

@@ -4,8 +4,8 @@
 where joints are eliminated, of a second matrix; optionally the robot's own task Jacobian's
 index and the joint limits' barrier); ``steered_level`` turns it into the constraint levels
 a steered point's RMC aims at: the gradient projected onto the self-motion, its length the
-maximizer of the measure's quadratic model along it (the curvature from a secant of the
-gradient), capped by the task step and by the joint limits ahead.
+maximizer of the measure's quadratic model along it (the curvature from a second
+difference of the measure), capped by the task step and by the joint limits ahead.
 """
 
 from __future__ import annotations
@@ -27,12 +27,33 @@ STEER_MEASURES = ("extended", "eliminated", "task")
 
 def steering_measure(model: Model, kind: str = "extended", limits: bool | float = False,
                      task: bool = False) -> ca.Function:
-    """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs: log psi
-    of the conditioning matrix S and, where joints are eliminated (S alone does not see the
-    eliminated block H_a degenerate), of a second matrix, alike: ``extended``, J_eq, the
-    matrix RMC solves, log(psi(S) psi(J_eq)); ``eliminated``, H_a, the other matrix J_eq's
-    block elimination inverts, log(psi(S) psi(H_a)). Without eliminated joints S is J_eq
-    and both are log psi(J_eq).
+    """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs
+    (``measure_sx``)."""
+    q, f, x_guess = _symbols(model)
+    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
+                       [ca.gradient(measure_sx(model, q, f, x_guess, kind, limits, task), q)])
+
+
+def steering_value(model: Model, kind: str = "extended", limits: bool | float = False,
+                   task: bool = False) -> ca.Function:
+    """(q, f, x_guess) -> the measure the self-motion climbs (``measure_sx``)."""
+    q, f, x_guess = _symbols(model)
+    return ca.Function(f"{model.name}_steer_measure", [q, f, x_guess],
+                       [measure_sx(model, q, f, x_guess, kind, limits, task)])
+
+
+def _symbols(model):
+    return (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x_guess", model.m))
+
+
+def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "extended",
+               limits: bool | float = False, task: bool = False) -> ca.SX:
+    """The measure the self-motion climbs at q: log psi of the conditioning matrix S and,
+    where joints are eliminated (S alone does not see the eliminated block H_a degenerate),
+    of a second matrix, alike: ``extended``, J_eq, the matrix RMC solves,
+    log(psi(S) psi(J_eq)); ``eliminated``, H_a, the other matrix J_eq's block elimination
+    inverts, log(psi(S) psi(H_a)). Without eliminated joints S is J_eq and both are
+    log psi(J_eq).
 
     With ``limits``, each joint with limits [low, high] adds log of its distance measure
     (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
@@ -42,8 +63,6 @@ def steering_measure(model: Model, kind: str = "extended", limits: bool | float 
     extended Jacobian's."""
     if kind not in STEER_MEASURES:
         raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
-    q, f, x_guess = (ca.SX.sym("q", model.n), ca.SX.sym("f", model.p),
-                     ca.SX.sym("x_guess", model.m))
     x = task_position_sx(model, q, x_guess)
     _, J_q = model.functions["jacobians"](x, q)
     H = rows_matrix(constraint_rows(model, q), f)
@@ -63,24 +82,27 @@ def steering_measure(model: Model, kind: str = "extended", limits: bool | float 
         measure = measure + limit_measure_sx(model, q)
     elif limits:        # a margin: only near a limit
         measure = measure + near_limit_measure_sx(model, q, float(limits))
-    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
-                       [ca.gradient(measure, q)])
+    return measure
 
 
-# The secant's step along the self-motion direction (scaled to a largest joint motion of 1):
-# about the square root of the machine epsilon times a joint's scale, where a forward
-# difference of the gradient loses the fewest digits to rounding and to the third derivative.
-SECANT_STEP = 1e-7
+# The central second difference's step along the self-motion direction (scaled to a largest
+# joint motion of 1): the fourth root of the machine epsilon times a joint's scale, where it
+# loses the fewest digits to rounding (eps / t^2) and to the fourth derivative (t^2).
+CURVATURE_STEP = float(np.finfo(float).eps) ** (1 / 4)
 
 
-def secant_curvature(gradient: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX, v: ca.SX,
-                     g: ca.SX) -> ca.SX:
-    """v^T H v of the steering measure at q along v, from its gradient ``g`` at q and at
-    q + t v (a forward difference of the gradient, t = ``SECANT_STEP`` / max |v|): one more
-    gradient in place of the exact second derivative, a third of the operations on a 7-joint
-    pose arm, and the same choice of the self-motion's length to about 1e-7 of it."""
-    t = SECANT_STEP / (ca.mmax(ca.fabs(v)) + 1e-300)
-    return ca.dot(gradient(q + t * v, f, x_guess) - g, v) / t
+def curvature_along(measure: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX, v: ca.SX,
+                    g: ca.SX) -> ca.SX:
+    """v^T H v of the steering measure at q along v, from its values at q - t v, q and
+    q + t v: (m(q + t v) + m(q - t v) - 2 m(q)) / t^2, t = ``CURVATURE_STEP`` / max |v|
+    (``g``, the gradient at q, is not needed). Two values of the measure (the one at q
+    shares the gradient's forward sweep) in place of the exact second derivative or a
+    second gradient: on a 7-joint pose arm a tenth fewer instructions in the steered point
+    than a forward difference of the gradient, and the curvature to about 1e-7 of the
+    Hessian's scale along v."""
+    t = CURVATURE_STEP / (ca.mmax(ca.fabs(v)) + 1e-300)
+    return (measure(q + t * v, f, x_guess) + measure(q - t * v, f, x_guess)
+            - 2 * measure(q, f, x_guess)) / t ** 2
 
 
 def task_measure_sx(model: Model, x: ca.SX, q: ca.SX) -> ca.SX:
@@ -139,8 +161,8 @@ def within_limits(model: Model, q: ca.SX, v: ca.SX, s: ca.SX) -> ca.SX:
 
 
 def steered_level(model: Model, q0: ca.SX, f: ca.SX, x_guess: ca.SX, target: ca.SX, x0: ca.SX,
-                  J_x0: ca.SX, J_q0: ca.SX, rows0: list, gradient: ca.Function,
-                  speed: float) -> ca.SX:
+                  J_x0: ca.SX, J_q0: ca.SX, rows0: list, measure: ca.Function,
+                  gradient: ca.Function, speed: float) -> ca.SX:
     """The levels of ``steered_point``'s self-motion at q0: h_f(q0) + s w."""
     m, r = model.m, model.r
     # Self-motion up the steering measure, no faster than the task moves the joints.
@@ -150,7 +172,7 @@ def steered_level(model: Model, q0: ca.SX, f: ca.SX, x_guess: ca.SX, target: ca.
     v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
     task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
     reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
-    bend = secant_curvature(gradient, q0, f, x_guess, v, g)
+    bend = curvature_along(measure, q0, f, x_guess, v, g)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     s = within_limits(model, q0, v, s)
     return model.functions["constraints"](q0, f) + s * w
