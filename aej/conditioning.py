@@ -48,6 +48,11 @@ def conditioning_index_of_gram(G: ArrayLike) -> np.ndarray:
     the square root of the ratio of G's extreme eigenvalues (a few times faster than the SVD
     on many small matrices); 0 where G is not finite or J is zero."""
     G = np.asarray(G)
+    if G.ndim == 2:                       # one matrix: the same arithmetic, fewer calls
+        if not np.isfinite(G).all():
+            return np.float64(0.0)
+        w = np.linalg.eigvalsh(G)
+        return np.sqrt(max(w[0], 0.0) / w[-1]) if w[-1] > 0 else np.float64(0.0)
     finite = np.all(np.isfinite(G), axis=(-2, -1))
     w = np.linalg.eigvalsh(np.where(finite[..., None, None], G, 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -40,13 +40,18 @@ class Kernel:
             if function.nnz_in(i) != function.numel_in(i):
                 raise ValueError(f"{self.name}: input {i} must be dense")
             self.inputs.append(np.zeros(function.numel_in(i)))
-        self.outputs, self._flat, self._sizes = [], [], []
-        for i in range(function.n_out()):
-            rows, cols = function.size_out(i)
-            self._sizes.append((rows, cols))
+        self.outputs, self._flat, self._sizes, self._slices = [], [], [], []
+        sizes = [function.size_out(i) for i in range(function.n_out())]
+        # Every output in one block, so that ``named`` copies them all at once.
+        self._block = np.zeros(sum(rows * cols for rows, cols in sizes))
+        start = 0
+        for i, (rows, cols) in enumerate(sizes):
             if function.nnz_out(i) != rows * cols:
                 raise ValueError(f"{self.name}: output {i} must be dense")
-            flat = np.zeros(rows * cols)
+            self._sizes.append((rows, cols))
+            self._slices.append(slice(start, start + rows * cols))
+            flat = self._block[self._slices[-1]]
+            start += rows * cols
             self._flat.append(flat)
             # CasADi stores column by column: view the flat buffer as (rows, cols).
             self.outputs.append(flat.reshape(cols, rows).T if cols > 1 else flat)
@@ -79,6 +84,11 @@ class Kernel:
 
     def named(self, *args: np.ndarray) -> Outputs:
         """Evaluate at ``args``; fresh copies of the outputs as 2-D arrays, by name."""
-        out = self(*args)
-        return Outputs((name, np.array(o, copy=True).reshape(size, order="F"))
-                       for name, o, size in zip(self.output_names, out, self._sizes))
+        self(*args)
+        block = self._block.copy()
+        # Column-major (rows, cols): a vector reshaped as it is, a matrix through its
+        # transpose (views, as ``reshape(order="F")`` gives, at a third of its cost).
+        return Outputs((name, block[part].reshape(cols, rows).T if rows > 1 and cols > 1
+                        else block[part].reshape(rows, cols))
+                       for name, part, (rows, cols) in zip(self.output_names, self._slices,
+                                                           self._sizes))

@@ -188,13 +188,17 @@ def accepted_mask(out: Outputs, columns: slice, max_iterations: int | None = Non
 
 def accepted_prefix(out: Outputs, limit: int, max_iterations: int | None = None) -> int:
     """How many leading points of a chained result were solved cleanly."""
+    if limit == 1:
+        return int(accepted(out, 0, max_iterations))
     bad = np.flatnonzero(~accepted_mask(out, slice(0, limit), max_iterations))
     return int(bad[0]) if bad.size else limit
 
 
 def accepted(out: Outputs, j: int = 0, max_iterations: int | None = None) -> bool:
-    """Point ``j`` of a result was solved cleanly."""
-    return bool(accepted_mask(out, slice(j, j + 1), max_iterations)[0])
+    """Point ``j`` of a result was solved cleanly (``accepted_mask``'s test, of one point)."""
+    return bool(out["converged"][0, j] > 0.5 and out["psi_min"][0, j] > PSI_FLOOR
+                and out["residual"][0, j] <= RESIDUAL_BOUND
+                and (max_iterations is None or out["iterations"][0, j] <= max_iterations))
 
 
 def healthy(out: Outputs, j: int = 0) -> bool:
