@@ -33,7 +33,8 @@ SPANS = (4, 8, 16, 32)
 
 class Rebinder:
     """Moves the kernels made from one function along its ``Upgrade`` (the library in
-    flight once built, the optimized one once their calls have paid for it): asked before
+    flight once built, the optimized one once their calls have taken as long as its
+    expected build): asked before
     each of their calls (``Kernel.upgrade``), it rebinds every one of them, each to its own
     form of the new library (``derive``: the point itself, a chain of it, ...), and is
     charged the calls' time; it is asked no more once the last level is reached. Interpreted and compiled

@@ -216,8 +216,8 @@ def _charge(library: Path, seconds: float) -> None:
     _SLOW_S[library] = _SLOW_S.get(library, 0.0) + seconds
 
 
-def _calls_paid_for_build(function: ca.Function, instructions: int | None = None,
-                          library: Path | None = None) -> bool:
+def _calls_outlast_build(function: ca.Function, instructions: int | None = None,
+                         library: Path | None = None) -> bool:
     """``function``'s calls below ``OPTIMIZED`` in this process have taken as long as its
     ``OPTIMIZED`` build (``library``, where the caller knows it) is expected to."""
     library = _optimized(function) if library is None else library
@@ -275,7 +275,7 @@ class Upgrade:
                 return None
             self._reached(build.level)
             return native
-        if not _calls_paid_for_build(self.function, self._instructions, self._optimized):
+        if not _calls_outlast_build(self.function, self._instructions, self._optimized):
             return None
         build, native = _obtained(self.cc, self.function, OPTIMIZED)
         if native is not None:              # built meanwhile by another kernel of the process
@@ -335,9 +335,9 @@ def compile_function(function: ca.Function, enabled: bool = True,
     """(function, compiled): a library of ``function``, built now where the cache lacks it,
     or its interpreted ``shared_form``. With ``optimized`` at ``OPTIMIZED``; without, the
     ``OPTIMIZED`` library where the cache holds it or where the function's calls (``charge``)
-    have paid for it, else the ``QUICK`` one."""
+    have taken as long as its expected build, else the ``QUICK`` one."""
     if (optimized or not _wanted(enabled) or compiler() is None
-            or _calls_paid_for_build(function)):
+            or _calls_outlast_build(function)):
         native, compiled, _ = kernel_function(function, enabled, wait=True)
         return native, compiled
     native, compiled, upgrade = kernel_function(function, enabled)
