@@ -1,5 +1,5 @@
-"""A kernel's libraries by level: the quick one first, the optimized one once paid for, or
-built in the background once the command has its answer."""
+"""A kernel's libraries by level: the quick one first, the optimized one once its calls have
+taken as long as its build, or built in the background once the command has its answer."""
 
 import os
 
@@ -19,7 +19,7 @@ def two_levels(compiled, tmp_path, monkeypatch):
     """An empty cache, and two levels (the ``compiled`` fixture sets both to -O0)."""
     monkeypatch.setenv("AEJ_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(kernel_compile, "OPTIMIZED", "-O1")
-    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 0.0)     # small kernels tier too
+    monkeypatch.setattr(kernel_compile, "QUICK_FROM_S", 0.0)     # small kernels start quick too
     monkeypatch.setattr(kernel_compile, "_BELOW", {})            # this test's kernels only
     monkeypatch.setattr(kernel_compile, "_SLOW_S", {})
 
@@ -35,16 +35,16 @@ def _library(point, level):
     return kernel_compile._library(point, level)[1]
 
 
-def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it(
+def test_a_kernel_moves_to_the_optimized_library_once_its_calls_outlast_its_build(
         model, two_levels, monkeypatch):
     """Interpreted while the quick library builds, then the quick library for as long as
-    the optimized build is not paid for, then the optimized one: the same results, bit for
+    the optimized build has not been outlasted, then the optimized one: the same results, bit for
     bit, at every stage, and nothing left to move to at the end."""
     point, targets, q0, x = _case(model)
     f = model.fixed_coefficients()
     reference = PointKernels(point, 16, compile=False)
     expected = reference.run(reference.chunk, q0, f, x, targets)
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never outlasted
     said = []
     monkeypatch.setattr(kernel_compile.BUILDS, "on_start", lambda *told: said.append(told))
     kernels = PointKernels(point, 16)
@@ -57,7 +57,7 @@ def test_a_kernel_moves_to_the_optimized_library_once_its_calls_have_paid_for_it
     rebinder = kernels.chunk.upgrade
     assert kernels.compiled and rebinder.upgrade.level == "-O0"
     assert rebinder.upgrade.build is None and not _library(point, "-O1").exists()
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 0.0)   # paid at once
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 0.0)   # outlasted at once
     kernels.run(kernels.chunk, q0, f, x, targets)
     assert rebinder.upgrade.build.level == "-O1"
     rebinder.upgrade.build.wait()
@@ -78,7 +78,7 @@ def test_a_kernel_waited_for_is_built_optimized_only(model, two_levels):
     assert _library(point, "-O1").exists() and not _library(point, "-O0").exists()
 
 
-def test_a_cached_quick_library_is_loaded_and_no_build_starts_before_it_is_paid_for(
+def test_a_cached_quick_library_is_loaded_and_no_build_starts_before_its_calls_outlast_it(
         model, two_levels):
     point, targets, q0, x = _case(model)
     kernel_compile.prebuild([point], wait=False)
@@ -105,7 +105,7 @@ def test_what_ran_below_the_optimized_level_is_built_optimized_in_the_background
     point, targets, q0, x = _case(model)
     other = fixed_point(model, 1e-9, "position")
     f = model.fixed_coefficients()
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never outlasted
     kernels = PointKernels(point, 16)
     kernel_compile.wait_all(kernel_compile.pending())
     quick = kernels.run(kernels.chunk, q0, f, x, targets)
@@ -188,7 +188,7 @@ def test_a_background_build_that_cannot_start_leaves_the_command_as_it_was(
     """Where the cache cannot take the build's folder (a full disk, say), nothing is handed
     over and nothing is raised: the command's answer stands, a later run builds the kernel."""
     point, targets, q0, x = _case(model)
-    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never paid
+    monkeypatch.setattr(kernel_compile, "OPTIMIZED_S_PER_INSTRUCTION", 1e9)   # never outlasted
     kernels = PointKernels(point, 16)
     kernel_compile.wait_all(kernel_compile.pending())
     kernels.run(kernels.chunk, q0, model.fixed_coefficients(), x, targets)
