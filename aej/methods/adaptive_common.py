@@ -386,17 +386,18 @@ class AdaptiveCommon(BatchedMethod):
         limited = np.isfinite(span)
         if not limited.any():
             return None
-        previous = np.asarray(q, dtype=float)
-        for j, point in enumerate(points):
-            step = np.abs(point.q - previous)
-            if np.any(step[limited] > span[limited]):
-                worst = int(np.argmax(np.where(limited, step - span, -np.inf)))
-                self.run.jumped = (f"a solution moved {self.model.joints[worst]} by "
-                               f"{step[worst]:.3g} in one point, more than its whole range "
-                               f"({span[worst]:.3g}); refused")
-                return j
-            previous = point.q
-        return None
+        postures = np.vstack([np.asarray(q, dtype=float)] + [point.q for point in points])
+        steps = np.abs(np.diff(postures, axis=0))
+        over = np.flatnonzero((steps[:, limited] > span[limited]).any(axis=1))
+        if not over.size:
+            return None
+        j = int(over[0])
+        step = steps[j]
+        worst = int(np.argmax(np.where(limited, step - span, -np.inf)))
+        self.run.jumped = (f"a solution moved {self.model.joints[worst]} by {step[worst]:.3g} "
+                           f"in one point, more than its whole range ({span[worst]:.3g}); "
+                           f"refused")
+        return j
 
     def _from_candidates(self, q, x, target, f_previous, starts):
         for f_start in starts:

@@ -95,12 +95,22 @@ class Baseline(BatchedMethod):
                 lam2 = lam2 * (1 - ratio) if ratio < 1 else 0.0
         return self._ci(G, lam2)
 
+    def _cis(self, G, lam2):
+        """``_ci`` of each of a chunk's matrices G (count, m, m) at once, with the same
+        arithmetic (one matrix at a time where one is not finite)."""
+        if not np.isfinite(G).all():
+            return [self._ci(g, float(damping)) for g, damping in zip(G, lam2)]
+        if self.rule == "dls":
+            eig = np.linalg.eigvalsh(G)
+            return ((eig[:, 0] + lam2) / (eig[:, -1] + lam2)).tolist()
+        return conditioning_index_of_gram(G).tolist()
+
     def _chunk_results(self, out, count):
         m = self.model.m
+        ci = self._cis(out.G[:, :count].T.reshape(count, m, m), out.lambda2[0, :count])
         return [PointResult(out.q_next[:, j].copy(), out.x_next[:, j].copy(),
-                            out.f_next[:, j].copy(),
-                            self._ci(out.G[:, j].reshape(m, m), float(out.lambda2[0, j])),
-                            int(out.iterations[0, j]), float(out.residual[0, j]))
+                            out.f_next[:, j].copy(), ci[j], int(out.iterations[0, j]),
+                            float(out.residual[0, j]))
                 for j in range(count)]
 
     def solve_points(self, q: np.ndarray, x: np.ndarray, k: int,
