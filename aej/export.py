@@ -12,11 +12,15 @@
 - ``aej_<robot>_solver.h``: the sizes (joints, task coordinates, coefficients)
   and, for every function, its inputs, outputs and the work-buffer sizes the
   caller provides: the calls allocate nothing;
-- ``example.c``: a program that follows the targets of a CSV file from a start
-  posture with either solver and prints the postures as CSV; ``Makefile``.
+- ``aej_<robot>_tracker.c`` / ``.h``: the Tracker, one target at a time
+  (``aej_tracker_init``, ``aej_tracker_step``, ``aej_tracker_reset``; ``aej.c_tracker``
+  says what a step does and what stays in Python);
+- ``example.c``: a loop of Tracker steps over the targets of a CSV file, printing the
+  postures as CSV and the steps' times; ``Makefile``.
 
-Fallbacks and the period lock stay in Python: the exported ``adaptive`` step is
-the kernel ``adaptive`` runs between them.
+The solvers are built with a task's solver settings where one is given (its tolerance,
+``max_iterations`` and ``solver.adaptive``), else the package's; each kernel is the form
+``aej.solve`` compiles (``shared_form``), so the C steps run the same operations.
 """
 
 from __future__ import annotations
@@ -30,10 +34,13 @@ import casadi as ca
 
 from .atomic import write_text
 from .errors import SpecError
-from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
+from . import c_tracker
+from .kernels.cache import shared_form
+from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point, psi_function
 from .kernels.settings import Coefficients, Iterations
-from .kernels.symbolic import conditioning_size
+from .kernels.symbolic import conditioning_size, task_position_sx
 from .methods.adaptive import AdaptiveOptions, adaptive_point
+from .methods.adaptive_options import global_candidates, steers
 from .methods.base import SolverSettings
 from .methods.fixed import fixed_point
 
@@ -41,24 +48,43 @@ if TYPE_CHECKING:
     from .model import Model
 
 
-def point_solvers(model: Model, tolerance: float = 1e-10,
+def _options(settings: SolverSettings) -> AdaptiveOptions:
+    from .methods.adaptive import Adaptive
+    return settings.options_for(Adaptive)
+
+
+def point_solvers(model: Model, settings: SolverSettings | None = None,
                   hold: str = "position") -> tuple[ca.Function, ca.Function]:
     """The fixed and adaptive per-point solvers that ``export_c`` writes: the kernels the
-    ``fixed`` and ``adaptive`` methods run, at their default options."""
-    return (fixed_point(model, tolerance, hold),
-            adaptive_point(model, tolerance, AdaptiveOptions(), hold))
+    ``fixed`` and ``adaptive`` methods run with ``settings`` (default: the package's)."""
+    settings = settings or SolverSettings()
+    return (fixed_point(model, settings.tolerance, hold),
+            adaptive_point(model, settings.tolerance, _options(settings), hold))
 
 
-def held_solvers(model: Model, tolerance: float = 1e-10,
+def held_solvers(model: Model, settings: SolverSettings | None = None,
                  hold: str = "position") -> tuple[ca.Function, ca.Function]:
     """The functions that go on with a fixed and an adaptive point from its iterate, with the
-    coefficients and the level its start fixed held (``aej.kernels.point.held_point``)."""
-    o = AdaptiveOptions()
-    rmc = Iterations(tolerance, o.unroll)
+    coefficients and the level its start fixed held (``aej.kernels.point.held_point``), as
+    the methods' own continuations hold them."""
+    settings = settings or SolverSettings()
+    o = _options(settings)
+    rmc = Iterations(settings.tolerance, o.unroll)
     return (held_point(model, rmc, hold, name=f"{model.name}_fixed_held_point"),
             held_point(model, rmc, hold,
                        Coefficients(newton_limit=o.newton_limit, final_steps=o.final_steps),
                        name=f"{model.name}_steered_held_point"))
+
+
+def tracker_functions(model: Model, settings: SolverSettings | None = None) -> list[ca.Function]:
+    """What the C Tracker calls besides the model's functions: the task position from a
+    guess, and psi of every candidate of the coefficient box (the first step's global pass)."""
+    settings = settings or SolverSettings()
+    q, x_guess = ca.SX.sym("q", model.n), ca.SX.sym("x_guess", model.m)
+    position = ca.Function(f"{model.name}_task_position", [q, x_guess],
+                           [task_position_sx(model, q, x_guess)], ["q", "x_guess"], ["x"])
+    psi = psi_function(model, global_candidates(model, _options(settings)).T)
+    return [position, psi]
 
 
 def _describe(function):
@@ -79,129 +105,35 @@ def _describe(function):
     return "\n".join(lines)
 
 
-EXAMPLE = r"""/* Follow the targets of a CSV file with aej's exported point solver for {robot}.
- *
- *   cc -O2 -std=c99 -o example example.c aej_{robot}.c -lm
- *   ./example fixed|adaptive targets.csv q_1 ... q_{n} [f_1 ... f_{p}] > postures.csv
- *
- * targets.csv holds {m} numbers a line (a header line that is not numbers is skipped).
- * Each target is solved from the posture reached at the one before; a point the solver
- * does not finish within its {unroll} iterations goes on from where it stopped with the
- * held solver (the coefficients and the constraint level its start fixed, held), up to
- * MAX_ITERATIONS iterations in all; a point is accepted, as in aej, when it converged
- * with |F(target, q)| <= {residual_bound} and psi above {psi_floor} on the way, else the
- * program stops there (exit 1). Output: index, then the {n} joints, the {p} coefficients,
- * the iterations. All buffers are static: no allocation while solving.
- */
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-#include "aej_{robot}.h"
-#include "aej_{robot}_solver.h"
-
-#define MAX_ITERATIONS {max_iterations}
-
-typedef int (*point_function)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
-
-#define MAX2(a, b) ((a) > (b) ? (a) : (b))
-static casadi_real w_fixed[MAX2({fixed_upper}_SZ_W, {fixed_held_upper}_SZ_W)],
-    w_adaptive[MAX2({adaptive_upper}_SZ_W, {adaptive_held_upper}_SZ_W)];
-static casadi_int iw_fixed[MAX2({fixed_upper}_SZ_IW, {fixed_held_upper}_SZ_IW) + 1],
-    iw_adaptive[MAX2({adaptive_upper}_SZ_IW, {adaptive_held_upper}_SZ_IW) + 1];
-
-int main(int argc, char** argv) {{
-  if (argc < 3 + AEJ_N) {{
-    fprintf(stderr, "usage: %s fixed|adaptive targets.csv q_1 ... q_%d [f_1 ... f_%d]\n",
-            argv[0], AEJ_N, AEJ_P);
-    return 2;
-  }}
-  int adaptive = strcmp(argv[1], "adaptive") == 0;
-  point_function point = adaptive ? {adaptive_name} : {fixed_name};
-  point_function held = adaptive ? {adaptive_held_name} : {fixed_held_name};
-  casadi_real* w = adaptive ? w_adaptive : w_fixed;
-  casadi_int* iw = adaptive ? iw_adaptive : iw_fixed;
-  casadi_real q[AEJ_N], f[AEJ_P], x[AEJ_M], target[AEJ_M], f_start[AEJ_P];
-  casadi_real q_next[AEJ_N], f_next[AEJ_P], x_next[AEJ_M], ci[1], iterations[1], converged[1],
-      psi_min[1], residual[1], S[AEJ_K * AEJ_K], f_held[AEJ_P], level[AEJ_R],
-      f_held_next[AEJ_P], level_next[AEJ_R];
-  static const casadi_real f_fixed[AEJ_P] = AEJ_FIXED_COEFFICIENTS;
-  for (int j = 0; j < AEJ_N; ++j) q[j] = atof(argv[3 + j]);
-  for (int j = 0; j < AEJ_P; ++j) f[j] = argc > 3 + AEJ_N + j ? atof(argv[3 + AEJ_N + j]) : f_fixed[j];
-  FILE* in = fopen(argv[2], "r");
-  if (!in) {{ fprintf(stderr, "cannot read %s\n", argv[2]); return 2; }}
-  char line[4096];
-  int first = 1, started = 0, index = 0;
-  while (fgets(line, sizeof line, in)) {{
-    char* cursor = line;
-    int count = 0;
-    for (; count < AEJ_M; ++count) {{
-      char* end;
-      target[count] = strtod(cursor, &end);
-      if (end == cursor) break;
-      cursor = end;
-      while (*cursor == ',' || *cursor == ' ') ++cursor;
-    }}
-    if (count < AEJ_M) {{ if (first) {{ first = 0; continue; }} break; }}
-    first = 0;
-    if (!started) {{ for (int j = 0; j < AEJ_M; ++j) x[j] = target[j]; started = 1; }}
-    int total = 0;
-    memcpy(f_start, f, sizeof f);
-    for (int call = 0;; ++call) {{
-      /* The first call solves the point from its start; a point not finished goes on from
-       * the iterate with the coefficients and the level its start fixed held. */
-      const casadi_real* arg[{arg_size}] = {{q, f, x, target}};
-      const casadi_real* held_arg[{arg_size}] = {{q, f_held, x, level, f_start, target}};
-      casadi_real* res[{res_size}] = {{q_next, f_next, x_next, ci, iterations, converged,
-                                       psi_min, residual, S, f_held_next, level_next}};
-      int failed = call == 0 ? point(arg, res, iw, w, 0) : held(held_arg, res, iw, w, 0);
-      if (failed) {{ fprintf(stderr, "point %d: evaluation failed\n", index); return 1; }}
-      total += (int)iterations[0];
-      memcpy(q, q_next, sizeof q); memcpy(f, f_next, sizeof f); memcpy(x, x_next, sizeof x);
-      memcpy(f_held, f_held_next, sizeof f_held); memcpy(level, level_next, sizeof level);
-      if (converged[0] > 0.5) {{
-        if (!(residual[0] <= {residual_bound}) || !(psi_min[0] > {psi_floor})) {{
-          fprintf(stderr, "point %d: not reached (|F| = %g, psi_min = %g)\n", index, residual[0],
-                  psi_min[0]);
-          return 1;
-        }}
-        break;
-      }}
-      if (total >= MAX_ITERATIONS || iterations[0] == 0) {{
-        fprintf(stderr, "point %d: not reached in %d iterations\n", index, total);
-        return 1;
-      }}
-    }}
-    printf("%d", index);
-    for (int j = 0; j < AEJ_N; ++j) printf(",%.17g", q[j]);
-    for (int j = 0; j < AEJ_P; ++j) printf(",%.17g", f[j]);
-    printf(",%d\n", total);
-    ++index;
-  }}
-  fclose(in);
-  return 0;
-}}
-"""
-
-
-def export_c(model: Model, directory: str | os.PathLike, tolerance: float = 1e-10,
-             force: bool = False) -> list[str]:
-    """Write the C library, its documented header, an example program and a Makefile into
-    ``directory``; a file already there is refused (``SpecError``) unless ``force``. Every
-    file is written whole under its name (``aej.atomic``): a link of that name is replaced,
-    never followed."""
+def export_c(model: Model, directory: str | os.PathLike,
+             settings: SolverSettings | None = None, force: bool = False) -> list[str]:
+    """Write the C library, its documented header, the Tracker, an example program and a
+    Makefile into ``directory``, the solvers built with ``settings`` (a task's; default: the
+    package's); a file already there is refused (``SpecError``) unless ``force``. Every file
+    is written whole under its name (``aej.atomic``): a link of that name is replaced, never
+    followed."""
+    settings = settings or SolverSettings()
+    o = _options(settings)
+    if not steers(o, settings.hold or "position"):
+        raise SpecError("--emit c: the C Tracker has adaptive's steered method; "
+                        "solver.adaptive.steer: false (the search) is not exported")
     directory = Path(directory)
     name = f"aej_{model.name}"
-    names = [f"{name}.c", f"{name}.h", f"{name}_solver.h", "example.c", "Makefile"]
+    names = [f"{name}.c", f"{name}.h", f"{name}_solver.h", f"{name}_tracker.c",
+             f"{name}_tracker.h", "example.c", "Makefile"]
     existing = [n for n in names if os.path.lexists(directory / n)]
     if existing and not force:
         raise SpecError(f"--out {directory}: {', '.join(existing)} already there; aej-gen "
                         f"does not overwrite files (--force to replace them)")
     directory.mkdir(parents=True, exist_ok=True)
-    fixed, adaptive = point_solvers(model, tolerance)
-    fixed_held, adaptive_held = held_solvers(model, tolerance)
+    fixed, adaptive = (shared_form(fn) for fn in point_solvers(model, settings))
+    fixed_held, adaptive_held = (shared_form(fn) for fn in held_solvers(model, settings))
+    position, psi = (shared_form(fn) for fn in tracker_functions(model, settings))
     functions = [model.functions[key] for key in ("closure", "jacobians", "constraints",
-                                                   "forward") if key in model.functions]
-    functions += [fixed, adaptive, fixed_held, adaptive_held]
+                                                   "constraint_rows", "forward")
+                 if key in model.functions]
+    solvers = [fixed, adaptive, fixed_held, adaptive_held]
+    functions += solvers + [position, psi]
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": "double"})
     for function in functions:
         generator.add(function)
@@ -211,6 +143,22 @@ def export_c(model: Model, directory: str | os.PathLike, tolerance: float = 1e-1
         generator.generate(private + os.sep)
         for generated in (f"{name}.c", f"{name}.h"):
             write_text(directory / generated, (Path(private) / generated).read_text())
+    write_text(directory / f"{name}_solver.h", _solver_header(model, functions))
+    fields = _tracker_fields(model, settings, o, fixed, adaptive, fixed_held, adaptive_held,
+                             position, psi)
+    write_text(directory / f"{name}_tracker.h", c_tracker.TRACKER_H.substitute(fields))
+    write_text(directory / f"{name}_tracker.c", c_tracker.TRACKER_C.substitute(fields))
+    write_text(directory / "example.c", c_tracker.EXAMPLE.substitute(fields))
+    # -ffp-contract=off: no fused multiply-add, the arithmetic of aej's own kernels.
+    write_text(directory / "Makefile",
+               f"CFLAGS ?= -O2\n"
+               f"SOURCES = example.c {name}.c {name}_tracker.c\n"
+               f"example: $(SOURCES) {name}.h {name}_solver.h {name}_tracker.h\n"
+               f"\t$(CC) $(CFLAGS) -ffp-contract=off -std=c99 -o example $(SOURCES) -lm\n")
+    return names
+
+
+def _solver_header(model, functions):
     k = conditioning_size(model)
     fixed_coefficients = ", ".join(repr(float(c.fixed)) for c in model.coefficients)
     header = [f"/* aej: sizes and work buffers of the exported solvers of the robot {model.name}.",
@@ -223,24 +171,44 @@ def export_c(model: Model, directory: str | os.PathLike, tolerance: float = 1e-1
               f"#define AEJ_P {model.p}   /* coefficients: "
               f"{', '.join(c.name for c in model.coefficients)} */",
               f"#define AEJ_K {k}   /* the conditioning matrix is K x K */",
-              f"#define AEJ_FIXED_COEFFICIENTS {{{fixed_coefficients}}}", ""]
+              "#define AEJ_P1 (AEJ_P > 0 ? AEJ_P : 1)   /* array sizes */",
+              "#define AEJ_R1 (AEJ_R > 0 ? AEJ_R : 1)",
+              f"#define AEJ_FIXED_COEFFICIENTS {{{fixed_coefficients}}}",
+              "/* The Tracker's work buffers: the largest any function it calls needs. */"]
+    header += [f"#define AEJ_TRACKER_SZ_{what.upper()} "
+               f"{max(getattr(fn, f'sz_{what}')() for fn in functions)}"
+               for what in ("arg", "res", "iw", "w")]
+    header.append("")
     header += [_describe(function) + "\n" for function in functions]
     header.append("#endif")
-    write_text(directory / f"{name}_solver.h", "\n".join(header) + "\n")
-    solvers = (fixed, adaptive, fixed_held, adaptive_held)
-    write_text(directory / "example.c", EXAMPLE.format(
-        robot=model.name, n=model.n, m=model.m, p=model.p, unroll=AdaptiveOptions().unroll,
-        residual_bound=f"{RESIDUAL_BOUND:g}", psi_floor=f"{PSI_FLOOR:g}",
-        max_iterations=SolverSettings().max_iterations,
-        fixed_name=fixed.name(), adaptive_name=adaptive.name(),
-        fixed_held_name=fixed_held.name(), adaptive_held_name=adaptive_held.name(),
-        fixed_upper=fixed.name().upper(), adaptive_upper=adaptive.name().upper(),
-        fixed_held_upper=fixed_held.name().upper(),
-        adaptive_held_upper=adaptive_held.name().upper(),
-        arg_size=max(s.sz_arg() for s in solvers),
-        res_size=max(s.sz_res() for s in solvers)))
-    write_text(directory / "Makefile",
-               f"CFLAGS ?= -O2\n"
-               f"example: example.c {name}.c {name}.h {name}_solver.h\n"
-               f"\t$(CC) $(CFLAGS) -std=c99 -o example example.c {name}.c -lm\n")
-    return names
+    return "\n".join(header) + "\n"
+
+
+def _c_list(values):
+    return ", ".join(repr(float(v)).replace("inf", "HUGE_VAL") for v in values)
+
+
+def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adaptive_held,
+                    position, psi):
+    """The values ``aej.c_tracker``'s templates are filled in with."""
+    candidates = global_candidates(model, options)
+    spans = [c.high - c.low for c in model.coefficients] or [1.0]
+    described = (f"tolerance {settings.tolerance:g}, max_iterations {settings.max_iterations}, "
+                 f"solver.adaptive {options}")
+    return {
+        "robot": model.name, "upper": model.name.upper(), "n": model.n, "m": model.m,
+        "p": model.p, "settings": described.replace("*/", "* /"),
+        "psi_floor": repr(PSI_FLOOR), "residual_bound": repr(RESIDUAL_BOUND),
+        "max_iterations": settings.max_iterations, "max_substeps": options.max_substeps,
+        "near_best": repr(float(options.near_best)), "candidate_count": len(candidates),
+        "exact_from_psi": int(conditioning_size(model) == 2),
+        "candidates": ", ".join("{" + _c_list(row) + "}" for row in candidates),
+        "spans": _c_list(spans),
+        "fixed_coefficients": _c_list(model.fixed_coefficients() if model.p else [0.0]),
+        "lower": _c_list(model.lower_limits), "upper_limits": _c_list(model.upper_limits),
+        "joints": ", ".join(f'"{j}"' for j in model.joints),
+        "fixed": fixed.name(), "fixed_held": fixed_held.name(), "steered": adaptive.name(),
+        "steered_held": adaptive_held.name(), "psi": psi.name(),
+        "task_position": (f"arg[0] = t->q; arg[1] = guess; res[0] = x; "
+                          f"{position.name()}(arg, res, t->iw, t->w, 0);"),
+    }

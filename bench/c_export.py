@@ -1,13 +1,16 @@
-"""Benchmark: the exported C solvers beside the same solvers called from Python.
+"""Benchmark: the exported C Tracker beside aej.Tracker in Python and aej.solve.
 
-    python bench/c_export.py [--repeats 5] [--page docs/results/c-export.md]
+    python bench/c_export.py [--tasks paper_test1,panda_pose_circle] [--page docs/results/c-export.md]
 
-For the paper's two tests and the Panda circle, exports the robot (aej-gen --emit c),
-compiles the example program with the system compiler (-O2), and times it following
-the task's targets with the fixed and the adaptive point solver (median of --repeats
-runs of the whole program, start-up included, divided by the points); beside it the
-same CasADi point function compiled by aej and called point by point from Python (the
-buffer interface), with the same loop. Both must give the same postures (checked).
+For each task (the paper's two tests, the Panda pose circle, the Panda from its URDF), the
+robot is exported with the task's solver settings (``aej-gen --emit c --task-file``) and
+built with the system compiler at the Makefile's -O2; its example program steps through the
+task's targets from the task's start (one ``aej_tracker_step`` a target, timed in C). Beside
+it, in the same run: ``aej.Tracker`` stepping through the same targets in Python, and
+``aej.solve``'s time a point. Printed: points followed, the steps' median, p99 and largest
+time in microseconds (C and Python), solve's time a point, and how far the C postures follow
+solve's: to 1e-9 up to which point (the whole path, or where solve's period lock takes hold:
+the C Tracker has no lock).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import re
 import shutil
 import subprocess
 import sys
@@ -28,89 +32,88 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import aej  # noqa: E402
-from aej.export import point_solvers  # noqa: E402
-from aej.kernels.buffer import Kernel  # noqa: E402
-from aej.kernels.compile import compile_function  # noqa: E402
 from codegen import cli as gen_cli  # noqa: E402
 from page import page  # noqa: E402
 
-TASKS = ("paper_test1", "paper_test2", "panda_position_circle")
+TASKS = ("paper_test1", "paper_test2", "panda_pose_circle", "panda_urdf_circle")
+METHODS = ("fixed", "adaptive")
+STEPS = re.compile(r"median ([0-9.]+) us, p99 ([0-9.]+) us, max ([0-9.]+) us")
 
 
-def python_loop(kernel, q, f, targets):
-    x, out = np.array(targets[0]), []
-    q, f = q.copy(), f.copy()
+def c_steps(out, method, targets, q0, folder):
+    """(postures, (median, p99, max) in us) of the example program's steps."""
+    csv = folder / "targets.csv"
+    csv.write_text("\n".join(",".join(repr(float(v)) for v in t) for t in targets) + "\n")
+    done = subprocess.run([str(out / "example"), method, str(csv), *(repr(float(v)) for v in q0)],
+                          capture_output=True, text=True)
+    n = len(q0)
+    q = np.array([[float(v) for v in line.split(",")[1:1 + n]]
+                  for line in done.stdout.splitlines()]).reshape(-1, n)
+    found = STEPS.search(done.stderr)
+    return q, tuple(float(v) for v in found.groups()) if found else (np.nan,) * 3
+
+
+def python_steps(task, method, targets):
+    """(median, p99, max) in us of aej.Tracker's steps through ``targets``."""
+    tracker = aej.Tracker(task, method=method)
+    times = []
     for target in targets:
-        total = 0
-        while True:
-            res = kernel(q, f, x, target)
-            q, f, x = res[0].copy(), res[1].copy(), res[2].copy()
-            total += int(res[4][0])
-            if res[5][0] > 0.5 or total >= 100 or res[4][0] == 0:
-                break
-        if not (res[5][0] > 0.5 and res[7][0] <= 1e-10 and res[6][0] > 1e-8):
-            break                                  # not reached: the run stops, as in C
-        out.append(np.r_[q, f])
-    return np.array(out)
+        started = time.perf_counter()
+        try:
+            tracker.step(target)
+        except aej.PointFailure:
+            break
+        times.append(time.perf_counter() - started)
+    times = np.array(times) * 1e6
+    return np.median(times), np.percentile(times, 99), times.max()
 
 
-def main():
+def followed(c, joints):
+    """The points up to which the C postures are solve's to 1e-9."""
+    count = min(len(c), len(joints))
+    apart = np.flatnonzero(np.abs(c[:count] - joints[:count]).max(axis=1) > 1e-9)
+    return int(apart[0]) if apart.size else count
+
+
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--tasks", default=",".join(TASKS))
     p.add_argument("--page", default=None, help="also write the table as this docs page")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     if not shutil.which("cc"):
         print("no C compiler: nothing to measure")
         return
-    with page(args.page, "The C library"):
-        measure(args)
+    with page(args.page, "The C Tracker"):
+        print("One target a step, from the task's start: the exported C Tracker (example.c, "
+              "-O2) and aej.Tracker in Python, each step timed; aej.solve's time a point in "
+              "the same run. Steps in microseconds (median / p99 / max).\n")
+        print("| task | method | C points | C step | Python step | solve a point | "
+              "C is solve's to 1e-9 up to |")
+        print("|---|---|---|---|---|---|---|")
+        with tempfile.TemporaryDirectory() as folder:
+            for name in args.tasks.split(","):
+                measure(name, Path(folder))
 
 
-def measure(args):
-    print("The exported C library beside the same CasADi point function compiled by aej and "
-          "called point by point from Python: whole program runs, start-up included, median of "
-          f"{args.repeats}, divided by the points solved. Where the C program stops, it stops "
-          "where the point solver alone cannot go on (adaptive's fallbacks stay in Python).\n")
-    print("| task | solver | points | C us/point | Python us/point | Python / C | same postures |")
-    print("|---|---|---|---|---|---|---|")
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for name in TASKS:
-            task = aej.load_task(ROOT / "tasks" / f"{name}.yaml")
-            model = task.model()
-            targets = task.path(model).targets
-            q0 = aej.start_posture(task).q
-            out = tmp / name
-            with contextlib.redirect_stdout(io.StringIO()):
-                gen_cli.main(["--emit", "c", "--out", str(out),
-                              str(ROOT / "robots" / f"{model.name}.yaml")])
-            subprocess.run(["make", "-s"], cwd=out, check=True, capture_output=True)
-            csv = tmp / f"{name}.csv"
-            csv.write_text("\n".join(",".join(repr(float(v)) for v in t) for t in targets) + "\n")
-            fixed, adaptive = point_solvers(model)
-            for solver, function in (("fixed", fixed), ("adaptive", adaptive)):
-                c_times, lines = [], None
-                for _ in range(args.repeats):
-                    start = time.perf_counter()
-                    done = subprocess.run([str(out / "example"), solver, str(csv),
-                                           *(repr(float(v)) for v in q0)],
-                                          capture_output=True, text=True)
-                    c_times.append(time.perf_counter() - start)
-                    lines = done.stdout.splitlines()
-                c = np.array([[float(v) for v in line.split(",")[1:-1]] for line in lines])
-                kernel = Kernel(compile_function(function)[0])
-                py_times, python = [], None
-                for _ in range(args.repeats):
-                    start = time.perf_counter()
-                    python = python_loop(kernel, q0, model.fixed_coefficients(), targets)
-                    py_times.append(time.perf_counter() - start)
-                solved = len(c)
-                same = (solved == len(python[:solved]) and
-                        np.allclose(c, python[:solved], atol=1e-10, rtol=0))
-                tc = np.median(c_times) / max(solved, 1) * 1e6
-                tp = np.median(py_times) / max(len(python), 1) * 1e6
-                print(f"| {name} | {solver} | {solved}/{len(targets)} | {tc:.1f} | {tp:.1f} | "
-                      f"{tp / tc:.1f}x | {'yes' if same else 'NO'} |", flush=True)
+def measure(name, folder):
+    task = aej.load_task(ROOT / "tasks" / f"{name}.yaml").with_settings(compile_wait=True)
+    model = task.model()
+    targets = task.path(model).targets
+    q0 = aej.start_posture(task).q
+    out = folder / name
+    with contextlib.redirect_stdout(io.StringIO()):
+        gen_cli.main(["--emit", "c", "--out", str(out), "--task-file",
+                      str(ROOT / "tasks" / f"{name}.yaml"),
+                      str(ROOT / "robots" / f"{model.name}.yaml")])
+    subprocess.run(["make", "-s"], cwd=out, check=True, capture_output=True)
+    for method in METHODS:
+        solved = aej.solve(task, method)
+        c, (c_med, c_p99, c_max) = c_steps(out, method, targets, q0, folder)
+        py_med, py_p99, py_max = python_steps(task, method, targets[:solved.solved])
+        per_point = solved.summary["time_per_point_s"] * 1e6
+        print(f"| {name} | {method} | {len(c)}/{len(targets)} | {c_med:.1f} / {c_p99:.1f} / "
+              f"{c_max:.0f} | {py_med:.1f} / {py_p99:.1f} / {py_max:.0f} | {per_point:.1f} | "
+              f"{followed(c, solved.joints)} of {solved.solved} |", flush=True)
 
 
 if __name__ == "__main__":

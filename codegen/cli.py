@@ -109,6 +109,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--emit", choices=("python", "c"), default="python",
                    help="python: the model module (default); c: a self-contained C99 library "
                         "of the model and its point solvers, with an example program, in --out")
+    p.add_argument("--task-file", type=Path, default=None, metavar="FILE",
+                   help="--emit c: build the solvers with this task file's solver settings "
+                        "(tolerance, max_iterations, solver.adaptive; default: the package's)")
     p.add_argument("--force", action="store_true",
                    help="--emit c: replace the files of an earlier export in --out (refused "
                         "otherwise)")
@@ -124,19 +127,23 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def emit_c(files: list[Path], out: str | os.PathLike | None, force: bool = False) -> int:
+def emit_c(files: list[Path], out: str | os.PathLike | None, force: bool = False,
+           task_file: Path | None = None) -> int:
     """The C library of each robot file, in ``out`` (the runtime's kernels, from the model as
-    generated now: this mode alone loads CasADi's runtime side)."""
+    generated now: this mode alone loads CasADi's runtime side), its solvers built with
+    ``task_file``'s solver settings where one is given."""
     from aej.export import export_c
     from aej.model import Model, module_of
+    from aej.tasks import load_task
 
     if out is None:
         raise SpecError("--emit c needs --out DIR")
+    settings = load_task(task_file).settings if task_file is not None else None
     for path in files:
         name, text = generate(path, evaluate=True)      # codegen's own output, just rendered
         directory = Path(out) / name if len(files) > 1 else Path(out)
         written = export_c(Model(module_of(text, name, os.fspath(path))), directory,
-                           force=force)
+                           settings, force=force)
         print(f"wrote {', '.join(written)} in {directory}")
     return 0
 
@@ -205,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
             raise SpecError(f"--out {out_dir}: not a directory")
         if args.emit == "c":
-            return emit_c(files, args.out, args.force)
+            return emit_c(files, args.out, args.force, args.task_file)
         if args.check:
             stale = check(files, out_dir, orphans=args.all or not args.robots)
             for line in stale:

@@ -7,67 +7,78 @@ import numpy as np
 import pytest
 
 import aej
-from aej.export import held_solvers, point_solvers
 from codegen import cli as gen_cli
 
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 
 
-def _python_postures(function, held, q, f, targets, max_iterations=100):
-    """The example program's loop, in Python, on the same CasADi functions: a point's first
-    call from its start, then the held function from the iterate with the coefficients and
-    the level the point's start fixed."""
-    x, out = np.array(targets[0], dtype=float), []
-    q, f = np.array(q, dtype=float), np.array(f, dtype=float)
-    for target in targets:
-        total, f_start = 0, f
-        res = function(q, f, x, target)
-        while True:
-            q, f, x = (np.ravel(np.array(r)) for r in res[:3])
-            f_held, level = (np.ravel(np.array(r)) for r in res[-2:])
-            total += int(res[4])
-            if float(res[5]) > 0.5:
-                break
-            assert total < max_iterations and int(res[4]) > 0
-            res = held(q, f_held, x, level, f_start, target)
-        out.append(np.r_[q, f])
-    return np.array(out)
+def _follow(out, method, targets, q0, tmp_path):
+    """The example program's postures (one Tracker step a target) and its stderr."""
+    (tmp_path / "targets.csv").write_text(
+        "x,y\n" + "\n".join(",".join(repr(float(v)) for v in t) for t in targets) + "\n")
+    done = subprocess.run([str(out / "example"), method, str(tmp_path / "targets.csv"),
+                           *(repr(float(v)) for v in q0)], capture_output=True, text=True)
+    rows = [[float(v) for v in line.split(",")[1:-1]] for line in done.stdout.splitlines()]
+    return np.array(rows), done
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory, root):
-    """The planar_4p library and its example program, built once for the module (at -O0, the
-    Makefile's CFLAGS given: the same IEEE arithmetic as its -O2, in a quarter of the time)."""
+    """The planar_4p library, its Tracker and example program, with the paper's rectangle
+    task's solver settings, built once for the module (at -O0, the Makefile's CFLAGS given:
+    the same IEEE arithmetic as its -O2, in a tenth of the time)."""
     out = tmp_path_factory.mktemp("export") / "c"
-    assert gen_cli.main(["--emit", "c", "--out", str(out),
+    assert gen_cli.main(["--emit", "c", "--out", str(out), "--task-file",
+                         str(root / "tasks" / "paper_test1.yaml"),
                          str(root / "robots" / "planar_4p.yaml")]) == 0
     subprocess.run(["make", "-s", "CFLAGS=-O0"], cwd=out, check=True, capture_output=True)
     return out
 
 
 @pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
-@pytest.mark.parametrize("solver", ["fixed", "adaptive"])
-def test_the_exported_solver_follows_a_shipped_task_as_python_does(tmp_path, root, built,
-                                                                   solver):
-    out = built
+def test_the_c_tracker_follows_the_rectangle_with_solves_adaptive_postures(tmp_path, root,
+                                                                           built):
+    """Fig. 4's posture, the paper's rectangle, one C step a target: every point, and
+    aej.solve's adaptive joints to 1e-9 (the global pass at the first point, the steered
+    kernel and its continuation, in C)."""
+    task = aej.load_task(root / "tasks" / "paper_test1.yaml")
+    model = task.model()
+    targets = task.path(model).targets
+    c, done = _follow(built, "adaptive", targets, aej.start_posture(task).q, tmp_path)
+    assert done.returncode == 0, done.stderr
+    solved = aej.solve(task, "adaptive")
+    assert solved.complete and c.shape == (1600, model.n + model.p)
+    np.testing.assert_allclose(c[:, :model.n], solved.joints, atol=1e-9, rtol=0)
+    assert "steps: median" in done.stderr
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+def test_the_c_tracker_with_fixed_coefficients_is_solves_fixed(tmp_path, root, built):
     task = aej.load_task(root / "tasks" / "paper_test2.yaml")
     model = task.model()
-    targets = task.path(model).targets[:300]
-    q0 = aej.start_posture(task).q
-    (tmp_path / "targets.csv").write_text(
-        "x,y\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in targets) + "\n")
-    done = subprocess.run([str(out / "example"), solver, str(tmp_path / "targets.csv"),
-                           *(repr(float(v)) for v in q0)], capture_output=True, text=True, check=True)
-    c = np.array([[float(v) for v in line.split(",")[1:-1]] for line in done.stdout.splitlines()])
-    fixed, adaptive = point_solvers(model)
-    fixed_held, adaptive_held = held_solvers(model)
-    python = _python_postures(*((adaptive, adaptive_held) if solver == "adaptive"
-                                else (fixed, fixed_held)), q0, model.fixed_coefficients(),
-                              targets)
-    assert c.shape == python.shape == (300, model.n + model.p)
-    np.testing.assert_allclose(c, python, atol=1e-10, rtol=0)
+    targets = task.path(model).targets[:600]
+    c, done = _follow(built, "fixed", targets, aej.start_posture(task).q, tmp_path)
+    assert done.returncode == 0, done.stderr
+    solved = aej.solve(task, "fixed")
+    np.testing.assert_allclose(c[:, :model.n], solved.joints[:600], atol=1e-9, rtol=0)
     for target, q in zip(targets, c[:, :model.n]):
         assert np.linalg.norm(model.closure(target, q)) <= 1e-9
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+def test_a_target_the_c_tracker_cannot_reach_stops_the_example_with_the_reason(
+        tmp_path, root, built):
+    """A target out of the mechanism's reach halfway: the steps before it are solve's, the
+    step at it is refused with its reason (every fallback tried), exit 1."""
+    task = aej.load_task(root / "tasks" / "paper_test1.yaml")
+    model = task.model()
+    targets = np.array(task.path(model).targets[:40])
+    targets[20] = [40.0, 40.0]
+    c, done = _follow(built, "adaptive", targets, aej.start_posture(task).q, tmp_path)
+    assert done.returncode == 1 and len(c) == 20
+    assert "point 20: not reached with the adaptive kernel" in done.stderr
+    solved = aej.solve(task, "adaptive")
+    np.testing.assert_allclose(c[:, :model.n], solved.joints[:20], atol=1e-9, rtol=0)
 
 
 def test_an_export_refuses_files_already_there_and_replaces_links_without_following(
