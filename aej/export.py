@@ -36,7 +36,7 @@ from .atomic import write_text
 from .errors import SpecError
 from . import c_tracker
 from .kernels.cache import shared_form
-from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point, psi_function
+from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
 from .kernels.settings import Coefficients, Iterations
 from .kernels.symbolic import conditioning_size, task_position_sx
 from .methods.adaptive import AdaptiveOptions, adaptive_point
@@ -76,15 +76,19 @@ def held_solvers(model: Model, settings: SolverSettings | None = None,
                        name=f"{model.name}_steered_held_point"))
 
 
-def tracker_functions(model: Model, settings: SolverSettings | None = None) -> list[ca.Function]:
-    """What the C Tracker calls besides the model's functions: the task position from a
-    guess, and psi of every candidate of the coefficient box (the first step's global pass)."""
+def tracker_functions(model: Model, settings: SolverSettings | None = None) -> list:
+    """What the C Tracker calls besides the model's functions and the point solvers: the task
+    position from a guess, psi of every candidate of the coefficient box (the first step's
+    global pass), and the period lock's closing and locked points (None where
+    ``solver.adaptive.lock`` is off): the functions ``adaptive`` itself builds."""
+    from .methods.adaptive_steered import SteeredAdaptive
+
     settings = settings or SolverSettings()
     q, x_guess = ca.SX.sym("q", model.n), ca.SX.sym("x_guess", model.m)
     position = ca.Function(f"{model.name}_task_position", [q, x_guess],
                            [task_position_sx(model, q, x_guess)], ["q", "x_guess"], ["x"])
-    psi = psi_function(model, global_candidates(model, _options(settings)).T)
-    return [position, psi]
+    kernels = SteeredAdaptive.functions(model, settings, _options(settings))
+    return [position, kernels.psi, kernels.closing, kernels.levels]
 
 
 def _describe(function):
@@ -128,12 +132,13 @@ def export_c(model: Model, directory: str | os.PathLike,
     directory.mkdir(parents=True, exist_ok=True)
     fixed, adaptive = (shared_form(fn) for fn in point_solvers(model, settings))
     fixed_held, adaptive_held = (shared_form(fn) for fn in held_solvers(model, settings))
-    position, psi = (shared_form(fn) for fn in tracker_functions(model, settings))
+    position, psi, blend, levels = (shared_form(fn) if fn is not None else None
+                                    for fn in tracker_functions(model, settings))
     functions = [model.functions[key] for key in ("closure", "jacobians", "constraints",
                                                    "constraint_rows", "forward")
                  if key in model.functions]
     solvers = [fixed, adaptive, fixed_held, adaptive_held]
-    functions += solvers + [position, psi]
+    functions += solvers + [fn for fn in (position, psi, blend, levels) if fn is not None]
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": "double"})
     for function in functions:
         generator.add(function)
@@ -145,7 +150,7 @@ def export_c(model: Model, directory: str | os.PathLike,
             write_text(directory / generated, (Path(private) / generated).read_text())
     write_text(directory / f"{name}_solver.h", _solver_header(model, functions))
     fields = _tracker_fields(model, settings, o, fixed, adaptive, fixed_held, adaptive_held,
-                             position, psi)
+                             position, psi, blend, levels)
     write_text(directory / f"{name}_tracker.h", c_tracker.TRACKER_H.substitute(fields))
     write_text(directory / f"{name}_tracker.c", c_tracker.TRACKER_C.substitute(fields))
     write_text(directory / "example.c", c_tracker.EXAMPLE.substitute(fields))
@@ -189,7 +194,7 @@ def _c_list(values):
 
 
 def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adaptive_held,
-                    position, psi):
+                    position, psi, blend, levels):
     """The values ``aej.c_tracker``'s templates are filled in with."""
     candidates = global_candidates(model, options)
     spans = [c.high - c.low for c in model.coefficients] or [1.0]
@@ -209,6 +214,9 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
         "joints": ", ".join(f'"{j}"' for j in model.joints),
         "fixed": fixed.name(), "fixed_held": fixed_held.name(), "steered": adaptive.name(),
         "steered_held": adaptive_held.name(), "psi": psi.name(),
+        "has_lock": int(blend is not None and levels is not None),
+        "blend": blend.name() if blend is not None else "0",
+        "levels": levels.name() if levels is not None else "0",
         "task_position": (f"arg[0] = t->q; arg[1] = guess; res[0] = x; "
                           f"{position.name()}(arg, res, t->iw, t->w, 0);"),
     }

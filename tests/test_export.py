@@ -12,12 +12,13 @@ from codegen import cli as gen_cli
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 
 
-def _follow(out, method, targets, q0, tmp_path):
+def _follow(out, method, targets, q0, tmp_path, more=()):
     """The example program's postures (one Tracker step a target) and its stderr."""
     (tmp_path / "targets.csv").write_text(
         "x,y\n" + "\n".join(",".join(repr(float(v)) for v in t) for t in targets) + "\n")
     done = subprocess.run([str(out / "example"), method, str(tmp_path / "targets.csv"),
-                           *(repr(float(v)) for v in q0)], capture_output=True, text=True)
+                           *(repr(float(v)) for v in q0), *more], capture_output=True,
+                          text=True)
     rows = [[float(v) for v in line.split(",")[1:-1]] for line in done.stdout.splitlines()]
     return np.array(rows), done
 
@@ -66,6 +67,28 @@ def test_the_c_tracker_with_fixed_coefficients_is_solves_fixed(tmp_path, root, b
 
 
 @pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+@pytest.mark.parametrize("period", [None, 1333])
+def test_the_c_tracker_keeps_the_circle_cyclic_as_the_python_tracker_does(tmp_path, root,
+                                                                         built, period):
+    """The paper's circle, three periods of 1333 points, the period found in the targets or
+    given: the C steps are aej.Tracker's to 1e-9 at every point (its period lock, closing
+    and locked points, and its memory of answers, in C), and the last period repeats the
+    one before to 1e-9."""
+    task = aej.load_task(root / "tasks" / "paper_test2.yaml")
+    model = task.model()
+    targets = task.path(model).targets
+    q0 = aej.start_posture(task).q
+    c, done = _follow(built, "adaptive", targets, q0, tmp_path,
+                      [] if period is None else [str(period)])
+    assert done.returncode == 0, done.stderr
+    tracker = aej.Tracker(task, method="adaptive", period=period)
+    python = np.array([tracker.step(target) for target in targets])
+    assert tracker.repeated > 0 and c.shape == (4000, model.n + model.p)
+    np.testing.assert_allclose(c[:, :model.n], python, atol=1e-9, rtol=0)
+    assert np.abs(c[2666:3999, :model.n] - c[1333:2666, :model.n]).max() <= 1e-9
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
 def test_a_target_the_c_tracker_cannot_reach_stops_the_example_with_the_reason(
         tmp_path, root, built):
     """A target out of the mechanism's reach halfway: the steps before it are solve's, the
@@ -99,3 +122,44 @@ def test_an_export_refuses_files_already_there_and_replaces_links_without_follow
     assert elsewhere.read_text() == "not aej's\n"
     assert not (out / "aej_planar_4p.c").is_symlink()
     assert "casadi" in (out / "aej_planar_4p.c").read_text()
+
+
+PROBE = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "aej_planar_4p_tracker.h"
+static aej_tracker t;
+int main(int argc, char** argv) {
+  casadi_real q[AEJ_N], target[AEJ_M];
+  for (int j = 0; j < AEJ_N; ++j) q[j] = atof(argv[1 + j]);
+  aej_tracker_init(&t, AEJ_ADAPTIVE, q);
+  while (scanf("%lf,%lf", &target[0], &target[1]) == 2) {
+    if (aej_tracker_step(&t, target, q)) { printf("refused %ld: %s\n", t.k, t.reason); continue; }
+    printf("%.17g,%.17g,%.17g,%.17g\n", q[0], q[1], q[2], q[3]);
+  }
+  return 0;
+}
+"""
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+def test_a_refused_c_step_leaves_the_tracker_as_it_was(tmp_path, root, built):
+    """A target out of reach between two of the rectangle's: refused with its reason, and the
+    steps after it are those of the path without it (solve's joints to 1e-9)."""
+    (tmp_path / "probe.c").write_text(PROBE)
+    subprocess.run([COMPILER, "-O0", "-std=c99", "-I", str(built), "-o", str(tmp_path / "probe"),
+                    str(tmp_path / "probe.c"), str(built / "aej_planar_4p.c"),
+                    str(built / "aej_planar_4p_tracker.c"), "-lm"], check=True,
+                   capture_output=True)
+    task = aej.load_task(root / "tasks" / "paper_test1.yaml")
+    targets = task.path(task.model()).targets[:60]
+    lines = [f"{a!r},{b!r}" for a, b in targets.tolist()]
+    lines.insert(30, "40.0,40.0")
+    done = subprocess.run([str(tmp_path / "probe"), *(repr(float(v)) for v in
+                                                      aej.start_posture(task).q)],
+                          input="\n".join(lines) + "\n", capture_output=True, text=True,
+                          check=True)
+    out = done.stdout.splitlines()
+    assert out[30].startswith("refused 30: not reached with the adaptive kernel")
+    c = np.array([[float(v) for v in line.split(",")] for line in out[:30] + out[31:]])
+    np.testing.assert_allclose(c, aej.solve(task, "adaptive").joints[:60], atol=1e-9, rtol=0)
