@@ -9,8 +9,8 @@ task's targets from the task's start (one ``aej_tracker_step`` a target, timed i
 it, in the same run: ``aej.Tracker`` stepping through the same targets in Python, and
 ``aej.solve``'s time a point. Printed: points followed, the steps' median, p99 and largest
 time in microseconds (C and Python), solve's time a point, and how far the C postures follow
-solve's: to 1e-9 up to which point (the whole path, or where solve's period lock takes hold:
-the C Tracker has no lock).
+solve's and the Python Tracker's: to 1e-9 up to which point (on a closed path the Trackers
+lock onto the period they find in the targets, where solve locks onto the one it knows).
 """
 
 from __future__ import annotations
@@ -54,18 +54,18 @@ def c_steps(out, method, targets, q0, folder):
 
 
 def python_steps(task, method, targets):
-    """(median, p99, max) in us of aej.Tracker's steps through ``targets``."""
+    """(joints, (median, p99, max) in us) of aej.Tracker's steps through ``targets``."""
     tracker = aej.Tracker(task, method=method)
-    times = []
+    times, joints = [], []
     for target in targets:
         started = time.perf_counter()
         try:
-            tracker.step(target)
+            joints.append(tracker.step(target))
         except aej.PointFailure:
             break
         times.append(time.perf_counter() - started)
     times = np.array(times) * 1e6
-    return np.median(times), np.percentile(times, 99), times.max()
+    return np.array(joints), (np.median(times), np.percentile(times, 99), times.max())
 
 
 def followed(c, joints):
@@ -88,8 +88,8 @@ def main(argv=None):
               "-O2) and aej.Tracker in Python, each step timed; aej.solve's time a point in "
               "the same run. Steps in microseconds (median / p99 / max).\n")
         print("| task | method | C points | C step | Python step | solve a point | "
-              "C is solve's to 1e-9 up to |")
-        print("|---|---|---|---|---|---|---|")
+              "C is solve's to 1e-9 up to | C is the Python Tracker's to 1e-9 up to |")
+        print("|---|---|---|---|---|---|---|---|")
         with tempfile.TemporaryDirectory() as folder:
             for name in args.tasks.split(","):
                 measure(name, Path(folder))
@@ -109,11 +109,12 @@ def measure(name, folder):
     for method in METHODS:
         solved = aej.solve(task, method)
         c, (c_med, c_p99, c_max) = c_steps(out, method, targets, q0, folder)
-        py_med, py_p99, py_max = python_steps(task, method, targets[:solved.solved])
+        python, (py_med, py_p99, py_max) = python_steps(task, method, targets)
         per_point = solved.summary["time_per_point_s"] * 1e6
         print(f"| {name} | {method} | {len(c)}/{len(targets)} | {c_med:.1f} / {c_p99:.1f} / "
               f"{c_max:.0f} | {py_med:.1f} / {py_p99:.1f} / {py_max:.0f} | {per_point:.1f} | "
-              f"{followed(c, solved.joints)} of {solved.solved} |", flush=True)
+              f"{followed(c, solved.joints)} of {solved.solved} | "
+              f"{followed(c, python)} of {len(python)} |", flush=True)
 
 
 if __name__ == "__main__":

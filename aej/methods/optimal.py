@@ -107,6 +107,19 @@ def default_steering(settings: SolverSettings) -> AdaptiveOptions | None:
                                steer_speed=defaults.steer_speed)
 
 
+@dataclasses.dataclass(frozen=True)
+class Solve:
+    """What one solve of the whole-task program leaves the method with: the warm start's
+    run, the solution (or None), its figures, why it failed (or None), and whether the
+    start posture was free in it."""
+
+    warm_run: object
+    solution: object
+    stats: dict
+    failure_reason: str | None
+    start_is_free: bool
+
+
 @register("optimal")
 class Optimal(Method):
     """Every point of the task at once: the best-conditioned joint path IPOPT finds."""
@@ -168,8 +181,8 @@ class Optimal(Method):
             if not (again.complete and self._better_than(first)):
                 self._restore(first)
             self.stats["task_steering_warm_start"] = {
-                "status": first["stats"].get("status"), "gci_reached": first["stats"].get("gci"),
-                "failure": first["failure_reason"]}
+                "status": first.stats.get("status"), "gci_reached": first.stats.get("gci"),
+                "failure": first.failure_reason}
             self.stats["warm_start"] = ("adaptive, the package defaults' steering"
                                         if self.warm_run is again else "adaptive")
         if self.options.grid_warm_start:
@@ -197,24 +210,25 @@ class Optimal(Method):
             self._optimize_from(run)
         return first, run
 
-    _OUTCOME = ("warm_run", "solution", "stats", "failure_reason", "start_is_free")
+    def _outcome(self) -> Solve:
+        """What the last program's solve left behind, to compare and restore."""
+        return Solve(self.warm_run, self.solution, self.stats, self.failure_reason,
+                     self.start_is_free)
 
-    def _outcome(self):
-        """What one program's solve leaves behind, to compare and restore."""
-        return {name: getattr(self, name) for name in self._OUTCOME}
+    def _restore(self, outcome: Solve) -> None:
+        """The method back at an earlier solve's outcome."""
+        (self.warm_run, self.solution, self.stats, self.failure_reason,
+         self.start_is_free) = (outcome.warm_run, outcome.solution, outcome.stats,
+                                outcome.failure_reason, outcome.start_is_free)
 
-    def _restore(self, outcome):
-        for name, value in outcome.items():
-            setattr(self, name, value)
-
-    def _better_than(self, other):
+    def _better_than(self, other: Solve) -> bool:
         """Whether the program just solved beat ``other`` (an ``_outcome``): solved where it
         failed, or a higher mean of the measure the program maximizes."""
         if self.failure_reason:
             return False
-        if other["failure_reason"]:
+        if other.failure_reason:
             return True
-        return self.stats.get("mean_measure", -1.0) > other["stats"].get("mean_measure", -1.0)
+        return self.stats.get("mean_measure", -1.0) > other.stats.get("mean_measure", -1.0)
 
     def _optimize_from(self, run):
         """The program from ``run``'s joints and coefficients, and its retries."""
