@@ -26,13 +26,21 @@ def _follow(out, method, targets, q0, tmp_path, more=()):
 @pytest.fixture(scope="module")
 def built(tmp_path_factory, root):
     """The planar_4p library, its Tracker and example program, with the paper's rectangle
-    task's solver settings, built once for the module (at -O0, the Makefile's CFLAGS given:
+    task's solver settings, built once for the module (at -O0, with the Makefile's flags:
     the same IEEE arithmetic as its -O2, in a tenth of the time)."""
     out = tmp_path_factory.mktemp("export") / "c"
     assert gen_cli.main(["--emit", "c", "--out", str(out), "--task-file",
                          str(root / "tasks" / "paper_test1.yaml"),
                          str(root / "robots" / "planar_4p.yaml")]) == 0
-    subprocess.run(["make", "-s", "CFLAGS=-O0"], cwd=out, check=True, capture_output=True)
+    if COMPILER is not None:
+        # The library and the Tracker as objects (probes link them too), and the example;
+        # the Makefile itself is run by the c_export example's test.
+        flags = ["-O0", "-std=c99", "-ffp-contract=off"]
+        subprocess.run([COMPILER, *flags, "-c", "aej_planar_4p.c", "aej_planar_4p_tracker.c"],
+                       cwd=out, check=True, capture_output=True)
+        subprocess.run([COMPILER, *flags, "-o", "example", "example.c", "aej_planar_4p.o",
+                        "aej_planar_4p_tracker.o", "-lm"], cwd=out, check=True,
+                       capture_output=True)
     return out
 
 
@@ -148,8 +156,8 @@ def test_a_refused_c_step_leaves_the_tracker_as_it_was(tmp_path, root, built):
     steps after it are those of the path without it (solve's joints to 1e-9)."""
     (tmp_path / "probe.c").write_text(PROBE)
     subprocess.run([COMPILER, "-O0", "-std=c99", "-I", str(built), "-o", str(tmp_path / "probe"),
-                    str(tmp_path / "probe.c"), str(built / "aej_planar_4p.c"),
-                    str(built / "aej_planar_4p_tracker.c"), "-lm"], check=True,
+                    str(tmp_path / "probe.c"), str(built / "aej_planar_4p.o"),
+                    str(built / "aej_planar_4p_tracker.o"), "-lm"], check=True,
                    capture_output=True)
     task = aej.load_task(root / "tasks" / "paper_test1.yaml")
     targets = task.path(task.model()).targets[:60]
