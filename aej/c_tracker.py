@@ -20,7 +20,9 @@ Cyclicity online as the Python Tracker keeps it: a period found in the targets (
 locked points in C); a step whose target, starting posture and coefficients equal an
 earlier step's returns that step's answer. A posture outside the joint limits is refused
 (the step returns 1, its reason in ``reason``, the state unchanged), where the Python Tracker
-first looks for one inside them near it; and there is no ``dt`` (the joints' speeds).
+first looks for one inside them near it. With a tick ``dt``, a step faster than a joint's
+velocity limit is solved again without a self-motion (plain RMC, the coefficients held), and
+refused where that too is too fast, as in Python.
 """
 
 from string import Template
@@ -75,6 +77,9 @@ typedef struct {
   long k;                                      /* steps taken since init or reset */
   int method;
   long period;          /* the targets' period in steps where known (0: found in them) */
+  double dt;            /* the tick in seconds (0: none): a step faster than a joint's
+                           velocity limit is solved again without a self-motion, else refused */
+  long slowed;          /* steps solved again without a self-motion, for the speeds */
   int iterations;                              /* RMC iterations of the last step */
   long repeated;                               /* steps answered from the memory */
   char reason[AEJ_REASON_SIZE];                /* why the last step was refused */
@@ -126,6 +131,7 @@ static const casadi_real F_FIXED[AEJ_P1] = {${fixed_coefficients}};
 static const casadi_real LOWER[AEJ_N] = {${lower}};
 static const casadi_real UPPER[AEJ_N] = {${upper_limits}};
 static const char* const JOINT[AEJ_N] = {${joints}};
+static const casadi_real MAX_SPEED[AEJ_N] = {${max_speeds}};
 
 /* A point function's outputs. */
 typedef struct {
@@ -535,10 +541,49 @@ static int outside(aej_tracker* t, const point* o) {
   return 0;
 }
 
+/* Why moving to q within one tick passes a joint's velocity limit (into t->reason), or 0. */
+static int too_fast(aej_tracker* t, const casadi_real* q) {
+  if (!(t->dt > 0)) return 0;
+  int worst = -1;
+  double ratio = 0;
+  for (int j = 0; j < AEJ_N; ++j) {
+    double speed = fabs(q[j] - t->q[j]) / t->dt;
+    if (speed > MAX_SPEED[j] && (worst < 0 || speed / MAX_SPEED[j] > ratio)) {
+      worst = j;
+      ratio = speed / MAX_SPEED[j];
+    }
+  }
+  if (worst < 0) return 0;
+  snprintf(t->reason, AEJ_REASON_SIZE, "too fast for one tick of %g s: %s would move at %.4g "
+           "per second, above its velocity limit %g", t->dt, JOINT[worst],
+           fabs(q[worst] - t->q[worst]) / t->dt, MAX_SPEED[worst]);
+  return 1;
+}
+
+/* The step's answer where it keeps within the velocity limits over dt; else the step solved
+ * again without a self-motion (plain RMC, the coefficients held), where that keeps within
+ * them and the limits; else refused (Tracker._within_speed). */
+static int within_speed(aej_tracker* t, const casadi_real* target, point* o) {
+  if (!too_fast(t, o->q)) return 1;
+  char why[AEJ_REASON_SIZE];
+  memcpy(why, t->reason, sizeof why);
+  point held;
+  if (single(t, ${fixed}, ${fixed_held}, t->q, t->x, target, t->f, MAX_ITERATIONS, &held)
+      && finite(held.q, AEJ_N) && !too_fast(t, held.q) && !outside(t, &held)) {
+    *o = held;
+    if (t->locked) observe(t, t->k, o->q);
+    t->slowed += 1;
+    return 1;
+  }
+  memcpy(t->reason, why, sizeof why);
+  return 0;
+}
+
 int aej_tracker_init(aej_tracker* t, int method, const casadi_real* q0) {
   if (method != AEJ_FIXED && method != AEJ_ADAPTIVE) return 2;
   t->method = method;
   t->period = 0;
+  t->dt = 0;
   aej_tracker_reset(t, q0);
   return 0;
 }
@@ -549,6 +594,7 @@ void aej_tracker_reset(aej_tracker* t, const casadi_real* q) {
   t->k = 0;
   t->iterations = 0;
   t->repeated = 0;
+  t->slowed = 0;
   t->reason[0] = 0;
   t->locked = 0;
   t->rebuilt = 0;
@@ -595,6 +641,7 @@ int aej_tracker_step(aej_tracker* t, const casadi_real* target, casadi_real* q_o
     }
     if (solved && outside(t, &o)) solved = 0;
   }
+  if (solved && !within_speed(t, target, &o)) solved = 0;
   if (!solved) {
     if (changed) { t->locked = locked_before; t->lock = lock_before; }
     return 1;
@@ -617,14 +664,16 @@ int aej_tracker_step(aej_tracker* t, const casadi_real* target, casadi_real* q_o
 
 EXAMPLE = Template(r"""/* Follow the targets of a CSV file with aej's Tracker for ${robot}: a loop of steps.
  *
- *   make && ./example fixed|adaptive targets.csv q_1 ... q_${n} [period] > postures.csv
+ *   make && ./example fixed|adaptive targets.csv q_1 ... q_${n} [period=P] [dt=S] > postures.csv
  *
- * period: the targets' period in steps where it is known (default: found in the targets).
+ * period=P: the targets' period in steps where it is known (default: found in the targets);
+ * dt=S: the tick in seconds, for the joints' velocity limits (default: none).
  * targets.csv holds ${m} numbers a line (a header line that is not numbers is skipped). Each
  * line is one step from the posture the step before reached (aej_tracker_step); the program
  * stops at the first target a step refuses (exit 1, the reason on stderr). Output: index,
  * then the ${n} joints, the ${p} coefficients, the iterations; and on stderr the steps'
- * median, p99 and largest time in microseconds. No allocation while stepping.
+ * count (answered from the memory, slowed for the speeds), median, p99 and largest time in
+ * microseconds. No allocation while stepping.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -643,8 +692,8 @@ static int by_value(const void* a, const void* b) {
 
 int main(int argc, char** argv) {
   if (argc < 3 + AEJ_N) {
-    fprintf(stderr, "usage: %s fixed|adaptive targets.csv q_1 ... q_%d [period]\n", argv[0],
-            AEJ_N);
+    fprintf(stderr, "usage: %s fixed|adaptive targets.csv q_1 ... q_%d [period=P] [dt=S]\n",
+            argv[0], AEJ_N);
     return 2;
   }
   static aej_tracker tracker;
@@ -652,7 +701,11 @@ int main(int argc, char** argv) {
   for (int j = 0; j < AEJ_N; ++j) q[j] = atof(argv[3 + j]);
   if (aej_tracker_init(&tracker, strcmp(argv[1], "adaptive") == 0 ? AEJ_ADAPTIVE : AEJ_FIXED,
                        q)) return 2;
-  if (argc > 3 + AEJ_N) tracker.period = atol(argv[3 + AEJ_N]);
+  for (int i = 3 + AEJ_N; i < argc; ++i) {
+    if (strncmp(argv[i], "period=", 7) == 0) tracker.period = atol(argv[i] + 7);
+    else if (strncmp(argv[i], "dt=", 3) == 0) tracker.dt = atof(argv[i] + 3);
+    else { fprintf(stderr, "%s: period=P or dt=S\n", argv[i]); return 2; }
+  }
   FILE* in = fopen(argv[2], "r");
   if (!in) { fprintf(stderr, "cannot read %s\n", argv[2]); return 2; }
   char line[4096];
@@ -688,8 +741,9 @@ int main(int argc, char** argv) {
   fclose(in);
   if (index) {
     qsort(elapsed, index, sizeof elapsed[0], by_value);
-    fprintf(stderr, "%d steps: median %.2f us, p99 %.2f us, max %.2f us\n", index,
-            elapsed[index / 2], elapsed[(int)(0.99 * (index - 1))], elapsed[index - 1]);
+    fprintf(stderr, "%d steps (%ld from the memory, %ld slowed): median %.2f us, p99 %.2f us, "
+            "max %.2f us\n", index, tracker.repeated, tracker.slowed, elapsed[index / 2],
+            elapsed[(int)(0.99 * (index - 1))], elapsed[index - 1]);
   }
   return status;
 }

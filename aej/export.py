@@ -211,6 +211,7 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
         "spans": _c_list(spans),
         "fixed_coefficients": _c_list(model.fixed_coefficients() if model.p else [0.0]),
         "lower": _c_list(model.lower_limits), "upper_limits": _c_list(model.upper_limits),
+        "max_speeds": _c_list(model.max_speeds),
         "joints": ", ".join(f'"{j}"' for j in model.joints),
         "fixed": fixed.name(), "fixed_held": fixed_held.name(), "steered": adaptive.name(),
         "steered_held": adaptive_held.name(), "psi": psi.name(),

@@ -37,7 +37,7 @@ from page import page  # noqa: E402
 
 TASKS = ("paper_test1", "paper_test2", "panda_pose_circle", "panda_urdf_circle")
 METHODS = ("fixed", "adaptive")
-STEPS = re.compile(r"median ([0-9.]+) us, p99 ([0-9.]+) us, max ([0-9.]+) us")
+STEPS = re.compile(r"median ([0-9.]+) us, p99 ([0-9.]+) us, max ([0-9.]+) us")  # example.c's
 
 
 def c_steps(out, method, targets, q0, folder):

@@ -58,7 +58,7 @@ def test_the_c_tracker_follows_the_rectangle_with_solves_adaptive_postures(tmp_p
     solved = aej.solve(task, "adaptive")
     assert solved.complete and c.shape == (1600, model.n + model.p)
     np.testing.assert_allclose(c[:, :model.n], solved.joints, atol=1e-9, rtol=0)
-    assert "steps: median" in done.stderr
+    assert "steps (0 from the memory, 0 slowed): median" in done.stderr
 
 
 @pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
@@ -87,7 +87,7 @@ def test_the_c_tracker_keeps_the_circle_cyclic_as_the_python_tracker_does(tmp_pa
     targets = task.path(model).targets
     q0 = aej.start_posture(task).q
     c, done = _follow(built, "adaptive", targets, q0, tmp_path,
-                      [] if period is None else [str(period)])
+                      [] if period is None else [f"period={period}"])
     assert done.returncode == 0, done.stderr
     tracker = aej.Tracker(task, method="adaptive", period=period)
     python = np.array([tracker.step(target) for target in targets])
@@ -171,3 +171,63 @@ def test_a_refused_c_step_leaves_the_tracker_as_it_was(tmp_path, root, built):
     assert out[30].startswith("refused 30: not reached with the adaptive kernel")
     c = np.array([[float(v) for v in line.split(",")] for line in out[:30] + out[31:]])
     np.testing.assert_allclose(c, aej.solve(task, "adaptive").joints[:60], atol=1e-9, rtol=0)
+
+
+@pytest.fixture(scope="module")
+def paced(tmp_path_factory, root):
+    """The paper's robot with velocity limits of 0.12 per second (paced_4p): its folder, with
+    the model and the C library built with the rectangle task's settings."""
+    folder = tmp_path_factory.mktemp("paced")
+    text = (root / "robots" / "planar_4p.yaml").read_text().replace(
+        "name: planar_4p", "name: paced_4p").replace(
+        "joints: [d1, d3, d4, d6]\n", "joints: [d1, d3, d4, d6]\n"
+        "velocity_limits: {d1: 0.12, d3: 0.12, d4: 0.12, d6: 0.12}\n", 1)
+    (folder / "paced_4p.yaml").write_text(text)
+    assert gen_cli.main([str(folder / "paced_4p.yaml"), "--out", str(folder)]) == 0
+    assert gen_cli.main(["--emit", "c", "--out", str(folder / "c"), "--task-file",
+                         str(root / "tasks" / "paper_test1.yaml"),
+                         str(folder / "paced_4p.yaml")]) == 0
+    if COMPILER is not None:
+        subprocess.run([COMPILER, "-O0", "-std=c99", "-ffp-contract=off", "-o", "example",
+                        "example.c", "aej_paced_4p.c", "aej_paced_4p_tracker.c", "-lm"],
+                       cwd=folder / "c", check=True, capture_output=True)
+    return folder
+
+
+@pytest.mark.skipif(COMPILER is None, reason="no C compiler on this machine")
+@pytest.mark.parametrize("dt", [1.0, 2 / 3])
+def test_with_a_tick_the_c_tracker_keeps_the_joints_speeds_as_python_does(tmp_path, root,
+                                                                           paced, dt):
+    """The paper's robot with velocity limits of 0.12, the rectangle: the Python Tracker's
+    joints (same dt) to 1e-9 up to the first step solved again without a self-motion (there
+    C runs the fixed-coefficient kernel where Python runs numpy's RMC: equal to rounding,
+    which the steering then carries); at one step a second every step within the limits and
+    on the target, a few of them slowed; at 2/3 s the step that cannot be slowed enough is
+    refused with Python's reason."""
+    limit = 0.12
+    paper = aej.load_task(root / "tasks" / "paper_test1.yaml")
+    robot = aej.load_robot(str(paced / "paced_4p.yaml"), paced)
+    task = aej.Task(robot, path={"kind": "raster", "x": [-0.2675, 1.3325], "y": [1.4, 0.2],
+                                 "rows": 40, "points_per_row": 40},
+                    solver=paper.settings, initial={"d1": 1.065, "d4": 0.0})
+    targets = task.path(robot).targets
+    c, done = _follow(paced / "c", "adaptive", targets, aej.start_posture(task).q, tmp_path,
+                      [f"dt={dt!r}"])
+    tracker, python, first_slowed = aej.Tracker(task, method="adaptive", dt=dt), [], None
+    for target in targets:
+        try:
+            python.append(tracker.step(target))
+        except aej.PointFailure as refused:
+            assert done.returncode == 1
+            assert f"point {len(python)}: {refused.reason}" in done.stderr
+            break
+        if tracker.slowed and first_slowed is None:
+            first_slowed = len(python) - 1
+    assert len(c) == len(python) and (dt < 1) == (len(python) < len(targets))
+    assert first_slowed is not None and (dt < 1 or " 0 slowed" not in done.stderr)
+    np.testing.assert_allclose(c[:first_slowed + 1, :robot.n], python[:first_slowed + 1],
+                               atol=1e-9, rtol=0)
+    q = np.vstack([aej.start_posture(task).q, c[:, :robot.n]])
+    assert np.all(np.abs(np.diff(q, axis=0)) / dt <= limit)
+    for target, posture in zip(targets, c[:, :robot.n]):
+        assert np.linalg.norm(robot.closure(target, posture)) <= 1e-9
