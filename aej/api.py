@@ -147,8 +147,9 @@ def solve(task: Task, method: str | None = None, start: Start | None = None,
 def _run_again(model, solver, run, start, progress, path):
     """(run, method, the other runs' records): where a method can follow the path again
     another way after its stop (``Method.widened``: adaptive widens its near-limit barrier
-    where it stopped at the joint limits), it does, while each run gets further than the one
-    before; the run that got furthest is kept, its time counting every run's."""
+    where it stopped at the joint limits, and slows its self-motion where it stopped at a
+    target it could reach from another posture), it does, while each run gets further than
+    the one before; the run that got furthest is kept, its time counting every run's."""
     runs = [(run, solver)]
     while not run.complete and (wider := solver.widened(run.failure)) is not None:
         solver = wider
@@ -161,7 +162,8 @@ def _run_again(model, solver, run, start, progress, path):
     run, solver = runs[kept]
     run.elapsed_s += sum(r.elapsed_s for r in others)
     return run, solver, [{"stopped_at": r.failure["point"], "reason": r.failure["reason"],
-                          "elapsed_s": r.elapsed_s} for r in others if r.failure]
+                          "elapsed_s": r.elapsed_s, "method": s.variant}
+                         for i, (r, s) in enumerate(runs) if i != kept and r.failure]
 
 
 def solve_checked(task: Task, name: str, path: TaskPath, start: Start | None = None,
@@ -201,6 +203,7 @@ def solve_checked(task: Task, name: str, path: TaskPath, start: Start | None = N
     summary.update(solver.report())
     if again:
         summary["runs_again"] = again
+        summary["run_kept"] = solver.variant
     if start.search is not None:
         summary["initial_search"] = start.search
     uses_f = getattr(solver, "uses_coefficients", True)

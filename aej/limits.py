@@ -31,6 +31,8 @@ if TYPE_CHECKING:
 MODES = ("bounds", "report")      # solver.limits: held as bounds, or only reported
 OUTSIDE = "outside the joint limits"   # how the reason of a stop at the limits begins
 OUT_OF_REACH = "the target is out of reach inside the limits"   # what its reach clause says
+# ... and where a seeded start reaches the target, though not from the robot's posture
+REACHED_ELSEWHERE = "it can be reached inside the limits from another posture"
 NEWTON_STEPS = 40                 # bounded Newton steps a recovery may take
 REACH_STARTS = 16                 # seeded postures inside the limits tried by ``reachable``
 REACH_SEED = 0
@@ -217,7 +219,7 @@ class LimitGuard:
         if not self.explain:
             return ""
         if reachable(self.model, target):
-            return ("; it can be reached inside the limits from another posture (a seeded "
+            return (f"; {REACHED_ELSEWHERE} (a seeded "
                     "start found one), not from where the robot is")
         return (f"; {OUT_OF_REACH} ({REACH_STARTS} seeded "
                 f"starts inside them found none)")

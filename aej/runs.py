@@ -239,9 +239,12 @@ def _said_of_run(task, name, result):
     again = summary.get("runs_again") or []
     if again:
         stops = ", ".join(str(r["stopped_at"]) for r in again)
-        print(f"{task.name} {name}: ran the path {len(again) + 1} times after a stop at the "
-              f"joint limits (adaptive: a wider near-limit barrier each time); kept the run "
-              f"that got furthest ({result.solved} points), the others stopped at {stops}")
+        kept = summary.get("run_kept") or "the method as given"
+        print(f"{task.name} {name}: ran the path {len(again) + 1} times after a stop "
+              f"(adaptive: a wider near-limit barrier after a stop at the joint limits, a "
+              f"slower self-motion after one where the target was in reach from another "
+              f"posture); kept the run that got furthest ({result.solved} points, {kept}), "
+              f"the others stopped at {stops}")
     held = summary.get("limits") or {}
     if held.get("points_held"):
         print(f"{task.name} {name}: {held['points_held']} point(s) moved inside the joint "

@@ -199,6 +199,32 @@ def test_a_method_widened_after_a_stop_runs_the_path_again(model, monkeypatch):
     assert result.summary["time_per_point_s"] * 4 >= before["elapsed_s"]
 
 
+def test_adaptive_slows_its_self_motion_where_a_run_is_stranded(model, root):
+    """adaptive's variant after a stop at a target a posture inside the limits reaches, not
+    from the robot's: the self-motion three quarters as fast, down to 0.5; none after a stop
+    with another reason. On the paper's rectangle with the package defaults from a start one
+    1e-9 off Fig. 4's posture (a seeded start: the first run stops at point 1530), the run
+    again at speed 1.5 is whole, and the summary says so."""
+    from aej.limits import REACHED_ELSEWHERE
+    from aej.methods import make_method
+
+    stop = {"point": 3, "reason": f"not reached with the adaptive kernel; {REACHED_ELSEWHERE}"}
+    method = make_method("adaptive", model, aej.SolverSettings(compile=False))
+    speeds = []
+    while (method := method.widened(stop)) is not None:
+        speeds.append(method.steering.speed)
+    assert speeds == [1.5, 1.125, 0.84375, 0.6328125, 0.5]
+    paper = aej.load_task(root / "tasks" / "paper_test1.yaml")
+    defaults = paper.with_settings(method_options={}, compile=False).with_initial(
+        {"d1": 1.065000000594139, "d4": -6.41300943125585e-11})
+    result = aej.solve(defaults, "adaptive")
+    assert result.complete
+    (before,) = result.summary["runs_again"]
+    assert before["stopped_at"] == 1530 and before["method"] is None
+    assert REACHED_ELSEWHERE in before["reason"]
+    assert result.summary["run_kept"] == "the self-motion at speed 1.5"
+
+
 def test_adaptive_widens_its_near_limit_barrier_a_tenth_at_a_time(model):
     """adaptive's variant after a stop at the joint limits: the barrier 0.1 wider, up to
     0.45, and none after another stop, with the full barrier or with the barrier off."""

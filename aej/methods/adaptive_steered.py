@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 from ..kernels.bundle import accepted_prefix
 from ..kernels.point import blend_point, steered_point
 from ..kernels.settings import Coefficients, Iterations, SelfMotion
-from ..limits import OUT_OF_REACH, OUTSIDE
+from ..limits import OUT_OF_REACH, OUTSIDE, REACHED_ELSEWHERE
 from .adaptive_common import AdaptiveCommon
 from .adaptive_options import global_candidates, steering
 
@@ -71,7 +71,7 @@ class SteeredAdaptive(AdaptiveCommon):
         return starts
 
     def widened(self, failure: dict) -> SteeredAdaptive | None:
-        return widened_at_limits(self, failure)
+        return widened_at_limits(self, failure) or slowed_when_stranded(self, failure)
 
     def _fallback_order(self):
         # The fallbacks that keep the method's own kernel come first (its point is a function
@@ -121,14 +121,37 @@ def widened_at_limits(method: SteeredAdaptive, failure: dict) -> SteeredAdaptive
             or o.steer_limits or not 0 < o.steer_limit_margin < LIMIT_MARGIN_MAX):
         return None
     margin = min(round(o.steer_limit_margin + LIMIT_MARGIN_STEP, 10), LIMIT_MARGIN_MAX)
-    return type(method)(method.model, method.settings,
-                        dataclasses.replace(o, steer_limit_margin=margin))
+    wider = type(method)(method.model, method.settings,
+                         dataclasses.replace(o, steer_limit_margin=margin))
+    wider.variant = f"a near-limit barrier of {margin:g} of the range"
+    return wider
 
 
 def self_motion(steering: Steering, options: AdaptiveOptions) -> SelfMotion:
     """What the kernels' self-motion climbs: the resolved ``steering`` and the limits'
     term (``limit_term``)."""
     return SelfMotion(steering.measure, steering.speed, limit_term(options), steering.task)
+
+
+SLOWER = 0.75               # a stranded run's next self-motion speed, of its own
+SLOWEST = 0.5               # no slower than this
+
+
+def slowed_when_stranded(method: SteeredAdaptive, failure: dict) -> SteeredAdaptive | None:
+    """``SteeredAdaptive.widened``, after ``widened_at_limits``: where a run stopped at a
+    target that a posture inside the limits reaches, though not from the robot's (the
+    self-motion has carried it where the path leaves its reach), the same method with the
+    self-motion three quarters as fast, while it is faster than ``SLOWEST``: a slower
+    self-motion trades some of the conditioning it climbs for the room to come back."""
+    reason = str((failure or {}).get("reason", ""))
+    speed = method.steering.speed
+    if reason.startswith(OUTSIDE) or REACHED_ELSEWHERE not in reason or speed <= SLOWEST:
+        return None
+    slower = max(round(speed * SLOWER, 10), SLOWEST)
+    again = type(method)(method.model, method.settings,
+                         dataclasses.replace(method.options, steer_speed=slower))
+    again.variant = f"the self-motion at speed {slower:g}"
+    return again
 
 
 def limit_term(options: AdaptiveOptions) -> bool | float:

@@ -202,9 +202,12 @@ class Method(ABC):
         """The driver replaced the method's point ``k`` by ``point`` (moved inside the joint
         limits, ``aej.limits``): the method's state follows it. The base keeps none."""
 
+    variant = None      # what a variant made by ``widened`` changed, in words
+
     def widened(self, failure: dict) -> Method | None:
         """A variant of this method to follow the path again after a run that stopped with
-        ``failure`` (the run's failure record), or None: the base has none."""
+        ``failure`` (the run's failure record), its ``variant`` saying what it changed, or
+        None: the base has none."""
         return None
 
     def ci_at(self, q: np.ndarray, x: np.ndarray, f: np.ndarray) -> float:
