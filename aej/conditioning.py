@@ -35,6 +35,11 @@ def schur_complement(J_q: np.ndarray, H: np.ndarray, eliminate: Sequence[int],
 def conditioning_index(matrix: ArrayLike) -> np.ndarray:
     """sigma_min / sigma_max of each matrix (0 where it is singular or not finite)."""
     matrix = np.asarray(matrix)
+    if matrix.ndim == 2:                  # one matrix: the same arithmetic, fewer calls
+        if not np.isfinite(matrix).all():
+            return np.float64(0.0)
+        sigma = np.linalg.svd(matrix, compute_uv=False)
+        return sigma[-1] / sigma[0] if sigma[0] > 0 else np.float64(0.0)
     finite = np.all(np.isfinite(matrix), axis=(-2, -1))
     safe = np.where(finite[..., None, None], matrix, 0.0)
     sigma = np.linalg.svd(safe, compute_uv=False)

@@ -386,8 +386,11 @@ class AdaptiveCommon(BatchedMethod):
         limited = np.isfinite(span)
         if not limited.any():
             return None
-        postures = np.vstack([np.asarray(q, dtype=float)] + [point.q for point in points])
-        steps = np.abs(np.diff(postures, axis=0))
+        if len(points) == 1:             # one point (a Tracker's step): the same arithmetic
+            steps = np.abs(points[0].q - np.asarray(q, dtype=float))[None, :]
+        else:
+            postures = np.vstack([np.asarray(q, dtype=float)] + [point.q for point in points])
+            steps = np.abs(np.diff(postures, axis=0))
         over = np.flatnonzero((steps[:, limited] > span[limited]).any(axis=1))
         if not over.size:
             return None
