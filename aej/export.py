@@ -40,7 +40,7 @@ from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
 from .kernels.settings import Coefficients, Iterations
 from .kernels.symbolic import conditioning_size, task_position_sx
 from .methods.adaptive import AdaptiveOptions, adaptive_point
-from .methods.adaptive_options import global_candidates, steers
+from .methods.adaptive_options import global_candidates, steering, steers
 from .methods.base import SolverSettings
 from .methods.fixed import fixed_point
 
@@ -198,11 +198,14 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
     """The values ``aej.c_tracker``'s templates are filled in with."""
     candidates = global_candidates(model, options)
     spans = [c.high - c.low for c in model.coefficients] or [1.0]
+    steer = steering(model, options)
     described = (f"tolerance {settings.tolerance:g}, max_iterations {settings.max_iterations}, "
-                 f"solver.adaptive {options}")
+                 f"adaptive's self-motion up {steer.measure}"
+                 f"{' and the task Jacobian' if steer.task and steer.measure != 'task' else ''}"
+                 f" at speed {steer.speed:g}, near-limit margin {options.steer_limit_margin:g}")
     return {
         "robot": model.name, "upper": model.name.upper(), "n": model.n, "m": model.m,
-        "p": model.p, "settings": described.replace("*/", "* /"),
+        "p": model.p, "settings": described.replace("*/", "* /").replace('"', "'"),
         "psi_floor": repr(PSI_FLOOR), "residual_bound": repr(RESIDUAL_BOUND),
         "max_iterations": settings.max_iterations, "max_substeps": options.max_substeps,
         "near_best": repr(float(options.near_best)), "candidate_count": len(candidates),

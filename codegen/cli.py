@@ -145,6 +145,9 @@ def emit_c(files: list[Path], out: str | os.PathLike | None, force: bool = False
         written = export_c(Model(module_of(text, name, os.fspath(path))), directory,
                            settings, force=force)
         print(f"wrote {', '.join(written)} in {directory}")
+    if task_file is None:
+        print("the solvers have the package's settings; --task-file TASK gives them a task's "
+              "(its tolerance, max_iterations and solver.adaptive)")
     return 0
 
 
