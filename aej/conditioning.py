@@ -35,11 +35,6 @@ def schur_complement(J_q: np.ndarray, H: np.ndarray, eliminate: Sequence[int],
 def conditioning_index(matrix: ArrayLike) -> np.ndarray:
     """sigma_min / sigma_max of each matrix (0 where it is singular or not finite)."""
     matrix = np.asarray(matrix)
-    if matrix.ndim == 2:                  # one matrix: the same arithmetic, fewer calls
-        if not np.isfinite(matrix).all():
-            return np.float64(0.0)
-        sigma = np.linalg.svd(matrix, compute_uv=False)
-        return sigma[-1] / sigma[0] if sigma[0] > 0 else np.float64(0.0)
     finite = np.all(np.isfinite(matrix), axis=(-2, -1))
     safe = np.where(finite[..., None, None], matrix, 0.0)
     sigma = np.linalg.svd(safe, compute_uv=False)
@@ -53,11 +48,6 @@ def conditioning_index_of_gram(G: ArrayLike) -> np.ndarray:
     the square root of the ratio of G's extreme eigenvalues (a few times faster than the SVD
     on many small matrices); 0 where G is not finite or J is zero."""
     G = np.asarray(G)
-    if G.ndim == 2:                       # one matrix: the same arithmetic, fewer calls
-        if not np.isfinite(G).all():
-            return np.float64(0.0)
-        w = np.linalg.eigvalsh(G)
-        return np.sqrt(max(w[0], 0.0) / w[-1]) if w[-1] > 0 else np.float64(0.0)
     finite = np.all(np.isfinite(G), axis=(-2, -1))
     w = np.linalg.eigvalsh(np.where(finite[..., None, None], G, 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):

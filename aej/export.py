@@ -37,9 +37,9 @@ from .errors import SpecError
 from . import c_tracker
 from .kernels.cache import shared_form
 from .kernels.point import PSI_FLOOR, RESIDUAL_BOUND, held_point
-from .kernels.settings import Coefficients, Iterations
+from .kernels.settings import Iterations
 from .kernels.symbolic import conditioning_size, task_position_sx
-from .methods.adaptive import AdaptiveOptions, adaptive_point
+from .methods.adaptive import AdaptiveOptions
 from .methods.adaptive_options import global_candidates, steering, steers
 from .methods.base import SolverSettings
 from .methods.fixed import fixed_point
@@ -53,27 +53,29 @@ def _options(settings: SolverSettings) -> AdaptiveOptions:
     return settings.options_for(Adaptive)
 
 
-def point_solvers(model: Model, settings: SolverSettings | None = None,
-                  hold: str = "position") -> tuple[ca.Function, ca.Function]:
+def point_solvers(model: Model,
+                  settings: SolverSettings | None = None) -> tuple[ca.Function, ca.Function]:
     """The fixed and adaptive per-point solvers that ``export_c`` writes: the kernels the
-    ``fixed`` and ``adaptive`` methods run with ``settings`` (default: the package's)."""
+    ``fixed`` and ``adaptive`` (steered) methods run with ``settings`` (default: the
+    package's)."""
     settings = settings or SolverSettings()
-    return (fixed_point(model, settings.tolerance, hold),
-            adaptive_point(model, settings.tolerance, _options(settings), hold))
+    return (fixed_point(model, settings.tolerance, "position"),
+            _adaptive_functions(model, settings).point)
 
 
-def held_solvers(model: Model, settings: SolverSettings | None = None,
-                 hold: str = "position") -> tuple[ca.Function, ca.Function]:
+def held_solvers(model: Model,
+                 settings: SolverSettings | None = None) -> tuple[ca.Function, ca.Function]:
     """The functions that go on with a fixed and an adaptive point from its iterate, with the
-    coefficients and the level its start fixed held (``aej.kernels.point.held_point``), as
-    the methods' own continuations hold them."""
+    coefficients and the level its start fixed held, as the methods' own continuations
+    (``aej.kernels.point.held_point``, ``AdaptiveCommon.held_function``)."""
+    from .methods.adaptive_steered import SteeredAdaptive
+
     settings = settings or SolverSettings()
     o = _options(settings)
-    rmc = Iterations(settings.tolerance, o.unroll)
-    return (held_point(model, rmc, hold, name=f"{model.name}_fixed_held_point"),
-            held_point(model, rmc, hold,
-                       Coefficients(newton_limit=o.newton_limit, final_steps=o.final_steps),
-                       name=f"{model.name}_steered_held_point"))
+    return (held_point(model, Iterations(settings.tolerance, o.unroll), "position",
+                       name=f"{model.name}_fixed_held_point"),
+            SteeredAdaptive.held_function(model, settings, o,
+                                          name=f"{model.name}_steered_held_point"))
 
 
 def tracker_functions(model: Model, settings: SolverSettings | None = None) -> list:
@@ -81,14 +83,20 @@ def tracker_functions(model: Model, settings: SolverSettings | None = None) -> l
     position from a guess, psi of every candidate of the coefficient box (the first step's
     global pass), and the period lock's closing and locked points (None where
     ``solver.adaptive.lock`` is off): the functions ``adaptive`` itself builds."""
-    from .methods.adaptive_steered import SteeredAdaptive
-
     settings = settings or SolverSettings()
     q, x_guess = ca.SX.sym("q", model.n), ca.SX.sym("x_guess", model.m)
     position = ca.Function(f"{model.name}_task_position", [q, x_guess],
                            [task_position_sx(model, q, x_guess)], ["q", "x_guess"], ["x"])
-    kernels = SteeredAdaptive.functions(model, settings, _options(settings))
+    kernels = _adaptive_functions(model, settings)
     return [position, kernels.psi, kernels.closing, kernels.levels]
+
+
+def _adaptive_functions(model, settings):
+    """The steered method's kernel functions (``AdaptiveCommon.functions``), built once per
+    model and settings."""
+    from .methods.adaptive_steered import SteeredAdaptive
+
+    return SteeredAdaptive.functions(model, settings, _options(settings))
 
 
 def _describe(function):
@@ -221,6 +229,5 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
         "has_lock": int(blend is not None and levels is not None),
         "blend": blend.name() if blend is not None else "0",
         "levels": levels.name() if levels is not None else "0",
-        "task_position": (f"arg[0] = t->q; arg[1] = guess; res[0] = x; "
-                          f"{position.name()}(arg, res, t->iw, t->w, 0);"),
+        "task_position": position.name(),
     }

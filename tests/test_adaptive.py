@@ -421,7 +421,7 @@ def test_the_steering_curvature_is_the_second_derivative_along_the_self_motion(m
 
         def curvature():
             return float(steering.curvature_along(measure, ca.DM(q), ca.DM(f), ca.DM(x_guess),
-                                                  ca.DM(v), g))
+                                                  ca.DM(v)))
 
         h = 1e-5 / np.abs(v).max()
         exact = float(ca.dot(gradient(q + h * v, f, x_guess) - gradient(q - h * v, f, x_guess),

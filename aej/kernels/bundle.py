@@ -177,9 +177,11 @@ class ChunkSpan:
             self.span = min(2 * self.span, self.kernels.chunk_size)
 
 
-def accepted_mask(out: Outputs, columns: slice, max_iterations: int | None = None) -> np.ndarray:
+def accepted_mask(out: Outputs, columns: slice | int,
+                  max_iterations: int | None = None) -> np.ndarray:
     """Which points of ``columns`` were solved cleanly (within ``max_iterations`` where given:
-    a kernel call runs up to its ``unroll`` iterations, which may be more)."""
+    a kernel call runs up to its ``unroll`` iterations, which may be more); for one column
+    (an int), whether it was."""
     clean = ((out.converged[0, columns] > 0.5) & (out.psi_min[0, columns] > PSI_FLOOR)
              & (out.residual[0, columns] <= RESIDUAL_BOUND))
     if max_iterations is not None:
@@ -196,10 +198,8 @@ def accepted_prefix(out: Outputs, limit: int, max_iterations: int | None = None)
 
 
 def accepted(out: Outputs, j: int = 0, max_iterations: int | None = None) -> bool:
-    """Point ``j`` of a result was solved cleanly (``accepted_mask``'s test, of one point)."""
-    return bool(out["converged"][0, j] > 0.5 and out["psi_min"][0, j] > PSI_FLOOR
-                and out["residual"][0, j] <= RESIDUAL_BOUND
-                and (max_iterations is None or out["iterations"][0, j] <= max_iterations))
+    """Point ``j`` of a result was solved cleanly (``accepted_mask`` of that column)."""
+    return bool(accepted_mask(out, j, max_iterations))
 
 
 def healthy(out: Outputs, j: int = 0) -> bool:

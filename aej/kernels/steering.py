@@ -91,11 +91,11 @@ def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "ex
 CURVATURE_STEP = float(np.finfo(float).eps) ** (1 / 4)
 
 
-def curvature_along(measure: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX, v: ca.SX,
-                    g: ca.SX) -> ca.SX:
+def curvature_along(measure: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX,
+                    v: ca.SX) -> ca.SX:
     """v^T H v of the steering measure at q along v, from its values at q - t v, q and
-    q + t v: (m(q + t v) + m(q - t v) - 2 m(q)) / t^2, t = ``CURVATURE_STEP`` / max |v|
-    (``g``, the gradient at q, is not needed). Two values of the measure (the one at q
+    q + t v: (m(q + t v) + m(q - t v) - 2 m(q)) / t^2, t = ``CURVATURE_STEP`` / max |v|.
+    Two values of the measure (the one at q
     shares the gradient's forward sweep) in place of the exact second derivative or a
     second gradient: on a 7-joint pose arm a tenth fewer instructions in the steered point
     than a forward difference of the gradient, and the curvature to about 1e-7 of the
@@ -172,7 +172,7 @@ def steered_level(model: Model, q0: ca.SX, f: ca.SX, x_guess: ca.SX, target: ca.
     v = ca.solve(J_eq, ca.vertcat(ca.DM.zeros(m), w))
     task_step = ca.solve(J_eq, ca.vertcat(ca.mtimes(J_x0, target - x0), ca.DM.zeros(r)))
     reach = speed * (ca.mmax(ca.fabs(task_step)) / (ca.mmax(ca.fabs(v)) + 1e-300))
-    bend = curvature_along(measure, q0, f, x_guess, v, g)
+    bend = curvature_along(measure, q0, f, x_guess, v)
     s = ca.if_else(bend < 0, ca.fmin(reach, -ca.dot(g, v) / bend), reach)
     s = within_limits(model, q0, v, s)
     return model.functions["constraints"](q0, f) + s * w

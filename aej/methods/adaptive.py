@@ -14,23 +14,13 @@ from typing import TYPE_CHECKING
 from .adaptive_common import AdaptiveCommon
 from .adaptive_options import (AdaptiveOptions, constant_rows, global_candidates,  # noqa: F401
                                steering, steers)
-from .adaptive_search import SearchAdaptive, search_kernel_point
-from .adaptive_steered import SteeredAdaptive, steered_kernel_point
+from .adaptive_search import SearchAdaptive
+from .adaptive_steered import SteeredAdaptive
 from .registry import register
 
 if TYPE_CHECKING:
-    import casadi as ca
-
     from ..model import Model
     from .base import SolverSettings
-
-
-def adaptive_point(model: Model, tolerance: float, options: AdaptiveOptions,
-                   hold: str) -> ca.Function:
-    """The per-point kernel function ``adaptive`` runs (``aej.export`` writes it as C)."""
-    if steers(options, hold):
-        return steered_kernel_point(model, tolerance, options)
-    return search_kernel_point(model, tolerance, options, hold)
 
 
 @register("adaptive")

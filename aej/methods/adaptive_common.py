@@ -91,11 +91,7 @@ class AdaptiveCommon(BatchedMethod):
                                     o.lookahead_candidates + 1, wait=wait)
         # A point that needs more than one call goes on with its coefficients and level held
         # (interpreted: it runs only for such points).
-        final_steps, proximal = self._held_steps()
-        self.resume = Kernel(held_point(
-            model, Iterations(settings.tolerance, o.unroll), self.hold,
-            Coefficients(newton_limit=o.newton_limit, final_steps=final_steps,
-                         proximal=proximal)))
+        self.resume = Kernel(self.held_function(model, settings, o))
         self.psi, psi_state = kernel(psi, settings.compile, wait)
         self._states = [self.kernels.state, psi_state]
         self.levels = self.closing_kernels = None
@@ -171,9 +167,22 @@ class AdaptiveCommon(BatchedMethod):
         """Points the lookahead kernel follows from each candidate (0: none)."""
         return 0
 
-    def _held_steps(self):
+    @classmethod
+    def _held_steps(cls, options: AdaptiveOptions) -> tuple[int, float]:
         """(final Newton steps on f, proximal weight) of the held continuation."""
         raise NotImplementedError
+
+    @classmethod
+    def held_function(cls, model: Model, settings: SolverSettings, options: AdaptiveOptions,
+                      name: str | None = None) -> ca.Function:
+        """The function that goes on with a point its kernel left short, from its iterate,
+        with the coefficients and the level its start fixed held (``held_point``, with this
+        algorithm's final steps and proximal weight)."""
+        final_steps, proximal = cls._held_steps(options)
+        return held_point(model, Iterations(settings.tolerance, options.unroll),
+                          cls.hold_for(settings),
+                          Coefficients(newton_limit=options.newton_limit,
+                                       final_steps=final_steps, proximal=proximal), name=name)
 
     @classmethod
     def _closing_point(cls, model: Model, settings: SolverSettings,
@@ -386,11 +395,8 @@ class AdaptiveCommon(BatchedMethod):
         limited = np.isfinite(span)
         if not limited.any():
             return None
-        if len(points) == 1:             # one point (a Tracker's step): the same arithmetic
-            steps = np.abs(points[0].q - np.asarray(q, dtype=float))[None, :]
-        else:
-            postures = np.vstack([np.asarray(q, dtype=float)] + [point.q for point in points])
-            steps = np.abs(np.diff(postures, axis=0))
+        postures = np.vstack([np.asarray(q, dtype=float)] + [point.q for point in points])
+        steps = np.abs(np.diff(postures, axis=0))
         over = np.flatnonzero((steps[:, limited] > span[limited]).any(axis=1))
         if not over.size:
             return None

@@ -45,9 +45,9 @@ class SearchAdaptive(AdaptiveCommon):
     def _lookahead_length(self):
         return self.options.lookahead if self.options.coefficient_steps else 0
 
-    def _held_steps(self):
-        o = self.options
-        return (o.final_steps if o.coefficient_steps else 0), o.proximal
+    @classmethod
+    def _held_steps(cls, options: AdaptiveOptions) -> tuple[int, float]:
+        return (options.final_steps if options.coefficient_steps else 0), options.proximal
 
     def _kept_count(self, out, good, k):
         return self._up_to_low(out, good, k)

@@ -49,8 +49,9 @@ class SteeredAdaptive(AdaptiveCommon):
                         options: AdaptiveOptions) -> ca.Function:
         return steered_kernel_point(model, settings.tolerance, options)
 
-    def _held_steps(self):
-        return self.options.final_steps, 0.0
+    @classmethod
+    def _held_steps(cls, options: AdaptiveOptions) -> tuple[int, float]:
+        return options.final_steps, 0.0
 
     def begin(self, targets: np.ndarray, q0: np.ndarray | None = None,
               path: object | None = None) -> None:

@@ -139,7 +139,7 @@ class BatchedMethod(Method):
             # The exact CI of the conditioning matrices the kernel returns, in one batch.
             k = int(round(np.sqrt(out.S.shape[0])))
             S = out.S[:, :count].T.reshape(count, k, k).transpose(0, 2, 1)
-            ci = conditioning_index(S) if count > 1 else [conditioning_index(S[0])]
+            ci = conditioning_index(S)
         # One transposed copy per chunk; each point's arrays are rows (views) of it.
         q, x, f = (np.ascontiguousarray(a[:, :count].T) for a in (out.q_next, out.x_next,
                                                                    out.f_next))
