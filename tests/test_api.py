@@ -202,9 +202,9 @@ def test_a_method_widened_after_a_stop_runs_the_path_again(model, monkeypatch):
 def test_adaptive_slows_its_self_motion_where_a_run_is_stranded(model, root):
     """adaptive's variant after a stop at a target a posture inside the limits reaches, not
     from the robot's: the self-motion three quarters as fast, down to 0.5; none after a stop
-    with another reason. On the paper's rectangle with the package defaults from a start one
-    1e-9 off Fig. 4's posture (a seeded start: the first run stops at point 1530), the run
-    again at speed 1.5 is whole, and the summary says so."""
+    with another reason. On the paper's rectangle with the package defaults from a start a few
+    hundredths off Fig. 4's posture (a seeded start within 0.05: the first run stops at point
+    1530), the run again at speed 1.5 is whole, and the summary says so."""
     from aej.limits import REACHED_ELSEWHERE
     from aej.methods import make_method
 
@@ -216,7 +216,7 @@ def test_adaptive_slows_its_self_motion_where_a_run_is_stranded(model, root):
     assert speeds == [1.5, 1.125, 0.84375, 0.6328125, 0.5]
     paper = aej.load_task(root / "tasks" / "paper_test1.yaml")
     defaults = paper.with_settings(method_options={}, compile=False).with_initial(
-        {"d1": 1.065000000594139, "d4": -6.41300943125585e-11})
+        {"d1": 1.0235649167143623, "d4": -0.02631894934039003})
     result = aej.solve(defaults, "adaptive")
     assert result.complete
     (before,) = result.summary["runs_again"]

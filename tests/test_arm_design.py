@@ -169,3 +169,36 @@ def test_the_steered_task_measure_is_within_its_bound_of_the_ci():
                 assert ci * (1 - 1e-9) <= kappa <= m ** (1 / TASK_INDEX_ORDER) * ci * (1 + 1e-9)
         equal = np.hstack([2.5 * np.eye(m), np.zeros((m, n - m))])
         assert abs(float(index(equal))) <= 1e-12
+
+
+def test_the_task_terms_closed_form_gradient_is_the_derivative_of_its_value(root):
+    """The steering gradient takes the task term's derivative in closed form (-M J_t) and
+    differentiates only J_t's expression: it equals CasADi's derivative of the measure's
+    value, through every squaring, for a matrix (any shape, any scale) and for the steering
+    measure of the shipped Panda pose task (its eliminated block, the near-limit barrier and
+    the task term together) at postures about home."""
+    import casadi as ca
+
+    from aej.kernels import steering
+    from aej.kernels.symbolic import log_order_index_sx, log_order_index_with_slope
+
+    rng = np.random.default_rng(11)
+    for m, n in ((3, 7), (6, 7), (2, 3)):
+        J = ca.SX.sym("J", m, n)
+        value, slope = log_order_index_with_slope(J)
+        both = ca.Function("both", [J], [slope, ca.jacobian(log_order_index_sx(J), J)])
+        for scale in (1e-3, 1.0, 1e4):
+            A = scale * rng.normal(size=(m, n))
+            closed, derived = (np.array(v).reshape(-1, order="F") for v in both(A))
+            assert np.max(np.abs(closed - derived)) <= 1e-9 * np.max(np.abs(derived))
+    model = aej.load_task(root / "tasks" / "panda_pose_circle.yaml").model()
+    gradient = steering.steering_measure(model, "eliminated", 0.1, True)
+    value = steering.steering_value(model, "eliminated", 0.1, True)
+    q, f, x_guess = ca.SX.sym("q", model.n), ca.SX.sym("f", model.p), ca.SX.sym("x", model.m)
+    derived = ca.Function("derived", [q, f, x_guess], [ca.gradient(value(q, f, x_guess), q)])
+    home = np.array(model.configurations["home"])
+    for _ in range(5):
+        at = (home + rng.uniform(-0.3, 0.3, model.n), model.fixed_coefficients(),
+              np.zeros(model.m))
+        closed, expected = np.array(gradient(*at)), np.array(derived(*at))
+        assert np.max(np.abs(closed - expected)) <= 1e-10 * np.max(np.abs(expected))

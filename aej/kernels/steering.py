@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from ..model import Model
 
 from .symbolic import (conditioning_matrix_sx, constraint_rows, log_order_index_sx,
-                       log_psi_sx, rows_matrix, task_position_sx)
+                       log_order_index_with_slope, log_psi_sx, rows_matrix, task_position_sx)
 
 
 STEER_MEASURES = ("extended", "eliminated", "task")
@@ -28,10 +28,15 @@ STEER_MEASURES = ("extended", "eliminated", "task")
 def steering_measure(model: Model, kind: str = "extended", limits: bool | float = False,
                      task: bool = False) -> ca.Function:
     """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs
-    (``measure_sx``)."""
+    (``measure_sx``); the task term's through its closed-form derivative in the task
+    Jacobian (``log_order_index_with_slope``) and the Jacobian's own reverse sweep."""
     q, f, x_guess = _symbols(model)
-    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess],
-                       [ca.gradient(measure_sx(model, q, f, x_guess, kind, limits, task), q)])
+    rest, J_t = _measure_parts(model, q, f, x_guess, kind, limits, task)
+    gradient = ca.gradient(rest, q)
+    if J_t is not None:
+        slope = log_order_index_with_slope(J_t)[1]
+        gradient = gradient + ca.jtimes(ca.vec(J_t), q, ca.vec(slope), True)
+    return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess], [gradient])
 
 
 def steering_value(model: Model, kind: str = "extended", limits: bool | float = False,
@@ -58,18 +63,31 @@ def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "ex
     With ``limits``, each joint with limits [low, high] adds log of its distance measure
     (q - low)(high - q) / ((high - low) / 2)^2: like psi, 1 at its best (mid-range) and 0
     where the joint must not go, so the measure is the log of a product of such factors
-    (``limit_measure_sx``). With ``task``, it also climbs log psi of the robot's own task
-    Jacobian (``task_measure_sx``): the distance from the robot's singularities, beside the
-    extended Jacobian's."""
+    (``limit_measure_sx``). With ``task`` (and for ``kind`` task, alone), it also climbs
+    log kappa_k of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
+    translational rows divided by ``model.task_length``), k = ``TASK_INDEX_ORDER``
+    (``log_order_index_sx``): the distance from the robot's singularities, the common
+    measure's (the CI of J_t) through an index within 6^(1/32) of it that stays smooth where
+    J_t's two smallest singular values cross (log psi rises there while the CI falls); 0
+    where J_t's singular values are equal, -inf where it loses rank."""
+    rest, J_t = _measure_parts(model, q, f, x_guess, kind, limits, task)
+    return rest + log_order_index_sx(J_t) if J_t is not None else rest
+
+
+def _measure_parts(model, q, f, x_guess, kind, limits, task):
+    """``measure_sx`` as (its terms but the task term, the task Jacobian J_t whose index is
+    the task term, or None)."""
     if kind not in STEER_MEASURES:
         raise ValueError(f"steering measure {kind!r}: one of {', '.join(STEER_MEASURES)}")
     x = task_position_sx(model, q, x_guess)
     _, J_q = model.functions["jacobians"](x, q)
     H = rows_matrix(constraint_rows(model, q), f)
+    J_t = None
     if kind == "task":
         # The robot's own task Jacobian alone: the coefficients, chosen at every point,
         # keep the extended Jacobian conditioned; the self-motion climbs the robot's.
-        measure = task_measure_sx(model, x, q)
+        measure = ca.SX(0.0)
+        J_t = model.task_jacobian_sx(x, q)
     else:
         measure = log_psi_sx(conditioning_matrix_sx(model, J_q, H))[0]
         if model.eliminate:
@@ -77,12 +95,12 @@ def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "ex
                       else H[:, list(model.eliminate)])
             measure = measure + log_psi_sx(second)[0]
         if task:
-            measure = measure + task_measure_sx(model, x, q)
+            J_t = model.task_jacobian_sx(x, q)
     if limits is True:
         measure = measure + limit_measure_sx(model, q)
     elif limits:        # a margin: only near a limit
         measure = measure + near_limit_measure_sx(model, q, float(limits))
-    return measure
+    return measure, J_t
 
 
 # The central second difference's step along the self-motion direction (scaled to a largest
@@ -103,17 +121,6 @@ def curvature_along(measure: ca.Function, q: ca.SX, f: ca.SX, x_guess: ca.SX,
     t = CURVATURE_STEP / (ca.mmax(ca.fabs(v)) + 1e-300)
     return (measure(q + t * v, f, x_guess) + measure(q - t * v, f, x_guess)
             - 2 * measure(q, f, x_guess)) / t ** 2
-
-
-def task_measure_sx(model: Model, x: ca.SX, q: ca.SX) -> ca.SX:
-    """log kappa_k of the robot's task Jacobian J_t = J_x^-1 J_q (m x n; a pose task's
-    translational rows divided by ``model.task_length``), k = ``TASK_INDEX_ORDER``
-    (``log_order_index_sx``): the self-motion climbs the common measure, the CI of J_t,
-    through an index within 6^(1/32) of it that stays smooth where J_t's two smallest
-    singular values cross (log psi, the geometric over the arithmetic mean of the squared
-    singular values, rises there while the CI falls). 0 where J_t's singular values are
-    equal, -inf where it loses rank."""
-    return log_order_index_sx(model.task_jacobian_sx(x, q))
 
 
 def limit_measure_sx(model: Model, q: ca.SX) -> ca.SX:

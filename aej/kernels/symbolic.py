@@ -112,19 +112,46 @@ def smooth_kci_sx(S: ca.SX, floor: float) -> ca.SX:
 TASK_INDEX_ORDER = 32     # the order k of the task Jacobian's index: within 6^(1/32) = 1.06 of CI
 
 
-def _log_trace_power(A, squarings):
-    """log tr(A^(2^squarings)) of a symmetric positive definite A, squared with its trace
-    taken out at every step (the entries stay within [0, 1]: no overflow where A is far from
-    the identity)."""
+def _gram(J):
+    """J J^T, each entry below the diagonal the one above it (m (m + 1) / 2 dot products)."""
+    m = J.shape[0]
+    G = ca.SX(m, m)
+    for i in range(m):
+        for j in range(i, m):
+            G[i, j] = G[j, i] = ca.dot(J[i, :].T, J[j, :].T)
+    return G
+
+
+def _symmetric_square(B):
+    """B B of a symmetric B, each entry below the diagonal the one above it."""
+    m = B.shape[0]
+    out = ca.SX(m, m)
+    for i in range(m):
+        for j in range(i, m):
+            out[i, j] = out[j, i] = ca.dot(B[i, :].T, B[:, j])
+    return out
+
+
+def _normalized_power(A, squarings):
+    """(A^k / tr(A^k), log tr(A^k)), k = 2^squarings, of a symmetric positive definite A,
+    squared with its trace taken out at every step (the entries stay within [0, 1]: no
+    overflow where A is far from the identity)."""
     scale = ca.trace(A) + 1e-300
     log_scale = ca.log(scale)
     B = A / scale
     for _ in range(squarings):
-        B = ca.mtimes(B, B)
+        B = _symmetric_square(B)
         trace = ca.trace(B) + 1e-300
         log_scale = 2 * log_scale + ca.log(trace)
         B = B / trace
-    return log_scale
+    return B, log_scale
+
+
+def _squarings(order):
+    squarings = int(round(np.log2(order)))
+    if 2 ** squarings != order:
+        raise ValueError(f"order {order}: a power of 2")
+    return squarings
 
 
 def log_order_index_sx(J: ca.SX, order: int = TASK_INDEX_ORDER) -> ca.SX:
@@ -133,14 +160,25 @@ def log_order_index_sx(J: ca.SX, order: int = TASK_INDEX_ORDER) -> ca.SX:
     J's singular values are equal, within [CI, m^(1/k) CI] (CI = sigma_min / sigma_max), and
     smooth where the two smallest or largest singular values cross, where CI is not: k = 1 is
     the Frobenius-norm index, and as k grows kappa_k tends to CI itself."""
+    return log_order_index_with_slope(J, order)[0]
+
+
+def log_order_index_with_slope(J: ca.SX, order: int = TASK_INDEX_ORDER) -> tuple[ca.SX, ca.SX]:
+    """(log kappa_k(J), its derivative in J), the derivative in closed form: with
+    P = G^k / tr(G^k) and N = G^-k / tr(G^-k), d log tr(G^k) = k tr(P G^-1 dG) and
+    d log tr(G^-k) = -k tr(N G^-1 dG), so d log kappa_k = -tr(M dG) / 2 with the symmetric
+    M = (P - N) G^-1, and as dG = dJ J^T + J dJ^T, the derivative is -M J (m x n). A chain
+    rule through J's own expression then gives the derivative in whatever J depends on, at
+    the cost of J's reverse sweep alone, where differentiating the squarings costs twice
+    their own instructions."""
     m = J.shape[0]
-    squarings = int(round(np.log2(order)))
-    if 2 ** squarings != order:
-        raise ValueError(f"order {order}: a power of 2")
-    G = ca.mtimes(J, J.T)
+    squarings = _squarings(order)
+    G = _gram(J)
     inverse = ca.solve(G, ca.SX.eye(m))
-    return (np.log(m) - 0.5 * (_log_trace_power(G, squarings)
-                               + _log_trace_power(inverse, squarings))) / order
+    P, log_trace = _normalized_power(G, squarings)
+    N, log_trace_inverse = _normalized_power(inverse, squarings)
+    value = (np.log(m) - 0.5 * (log_trace + log_trace_inverse)) / order
+    return value, -ca.mtimes(ca.mtimes(P - N, inverse), J)
 
 
 def log_psi_sx(S: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
