@@ -94,6 +94,10 @@ class Tracker:
         period: the targets' period in steps, where it is known (default: found in the
             targets, the module's rule).
         memory: recent steps kept for cyclicity online, the longest period found (0: none).
+        compiled: step with the robot's C Tracker (``aej.c_library``; fixed and adaptive,
+            built once with these settings into the kernel cache, which needs a C compiler):
+            the same step without Python between the kernels, except that a posture outside
+            the joint limits is refused where this Tracker first looks for one inside them.
         **settings: solver settings (``aej-run options``) over the task's.
 
     Raises:
@@ -104,7 +108,7 @@ class Tracker:
     def __init__(self, task_or_robot: Task | Model | str | os.PathLike,
                  q0: ArrayLike | None = None, method: str | None = None,
                  dt: float | None = None, period: int | None = None, memory: int = MEMORY,
-                 **settings) -> None:
+                 compiled: bool = False, **settings) -> None:
         if isinstance(task_or_robot, Task):
             task = task_or_robot.with_settings(**settings) if settings else task_or_robot
         else:
@@ -137,7 +141,15 @@ class Tracker:
         q0 = np.array(q0, dtype=float).reshape(-1)
         if q0.shape != (model.n,) or not np.all(np.isfinite(q0)):
             raise SpecError(f"Tracker: q0 needs {model.n} finite joints ({', '.join(model.joints)})")
-        self.method = make_method(self.method_name, model, self.settings)
+        self._compiled = None
+        if compiled:
+            from .c_library import CompiledStep
+
+            self._compiled = CompiledStep(model, self.settings, self.method_name, self.memory,
+                                          period, dt)
+            self.method = None
+        else:
+            self.method = make_method(self.method_name, model, self.settings)
         self.reset(q0)
 
     def reset(self, q: ArrayLike) -> None:
@@ -145,6 +157,10 @@ class Tracker:
         q = np.array(q, dtype=float).reshape(-1)
         if q.shape != (self.model.n,) or not np.all(np.isfinite(q)):
             raise SpecError(f"Tracker.reset: q needs {self.model.n} finite joints")
+        if self._compiled is not None:
+            self._compiled.reset(q)
+            self._follow_compiled()
+            return
         self.q = q
         self.x = None
         self.f = self.model.fixed_coefficients()
@@ -172,9 +188,13 @@ class Tracker:
         """
         model = self.model
         target = np.array(target, dtype=float).reshape(-1)
-        if target.shape != (model.m,) or not np.all(np.isfinite(target)):
+        if target.shape != (model.m,) or not np.isfinite(target).all():
             raise SpecError(f"Tracker.step: a target is {model.m} finite task coordinates "
                             f"({', '.join(model.task)})")
+        if self._compiled is not None:
+            self._compiled.step(target)
+            self._follow_compiled()
+            return self.q.copy()
         if not self._begun:
             self._seen.k, self._seen.target = 0, target
             with np.errstate(all="ignore"):
@@ -200,6 +220,13 @@ class Tracker:
         self.q, self.x, self.f = point.q, point.x, point.f
         self.k += 1
         return np.array(self.q)
+
+    def _follow_compiled(self):
+        """The C Tracker's state as this Tracker's attributes."""
+        compiled = self._compiled
+        self.k, self.repeated, self.slowed = compiled.counts
+        self.q, self.f = compiled.q.copy(), compiled.f.copy()
+        self.x = compiled.x.copy() if self.k else None
 
     def _period_of(self, key, target):
         """P where this step's target is that of P steps before (within the memory), or

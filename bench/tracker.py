@@ -6,6 +6,8 @@ point) and then fed to a Tracker one target at a time, in the same process; prin
 step's median, p99 and max in microseconds, solve's time a point, their ratio, and the
 largest joint difference from solve's joints (0 where the Tracker follows solve exactly; after
 a period, adaptive's Tracker closes onto the period it finds in the targets, its own way).
+For fixed and adaptive also the Tracker with ``compiled=True`` (the robot's C Tracker, built
+once into the kernel cache before the steps are timed), as the method's "(C)" row.
 
     python bench/tracker.py [--tasks paper_test1,panda_pose_circle] [--methods pinv,adaptive]
 """
@@ -29,10 +31,13 @@ TASKS = ("paper_test1", "panda_pose_circle", "panda_urdf_circle")
 METHODS = ("fixed", "pinv", "nullspace", "adaptive")
 
 
-def measure(task_name, method):
+COMPILED = ("fixed", "adaptive")     # the methods of the C Tracker
+
+
+def measure(task_name, method, compiled=False):
     task = aej.load_task(ROOT / "tasks" / f"{task_name}.yaml").with_settings(compile_wait=True)
     result = aej.solve(task, method)
-    tracker = aej.Tracker(task, method=method)
+    tracker = aej.Tracker(task, method=method, compiled=compiled)
     steps, joints = [], []
     for target in result.targets[:result.solved]:
         started = time.perf_counter()
@@ -52,16 +57,19 @@ def main(argv=None):
     p.add_argument("--page", default=None, help="also write the table as this docs page")
     args = p.parse_args(argv)
     with page(args.page, "One target at a time: the Tracker's step", text=True):
-        print(f"{'task':20} {'method':10} {'points':>6} {'step med':>9} {'p99':>8} "
+        print(f"{'task':20} {'method':12} {'points':>6} {'step med':>9} {'p99':>8} "
               f"{'max':>8} {'solve/pt':>9} {'ratio':>6} {'max diff':>9} {'repeated':>8}")
         for task_name in args.tasks.split(","):
             for method in args.methods.split(","):
                 if task_name == "paper_test1" and method == "fixed":
                     continue           # the rectangle stops fixed at its first point
-                solved, med, p99, top, per_point, diff, repeated = measure(task_name, method)
-                print(f"{task_name:20} {method:10} {solved:>6} {med:9.1f} {p99:8.1f} "
-                      f"{top:8.1f} {per_point:9.1f} {med / per_point:6.2f} {diff:9.1e} "
-                      f"{repeated:>8}", flush=True)
+                for compiled in (False, True) if method in COMPILED else (False,):
+                    solved, med, p99, top, per_point, diff, repeated = measure(
+                        task_name, method, compiled)
+                    label = f"{method} (C)" if compiled else method
+                    print(f"{task_name:20} {label:12} {solved:>6} {med:9.1f} {p99:8.1f} "
+                          f"{top:8.1f} {per_point:9.1f} {med / per_point:6.2f} {diff:9.1e} "
+                          f"{repeated:>8}", flush=True)
     return 0
 
 

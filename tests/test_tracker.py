@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
 import aej
+from aej import c_library
 from aej.errors import SpecError
 from conftest import generated_robot, paper_task
 from test_limits import ARM, HIGH, LOW, outward_line
@@ -135,3 +138,33 @@ def test_a_step_too_fast_for_the_joints_gives_up_its_self_motion():
     assert np.all(speeds <= robot.max_speeds)
     for target, q in zip(targets, joints):
         assert np.linalg.norm(robot.closure(target, q)) <= 1e-9
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                    reason="no C compiler on this machine")
+def test_a_compiled_tracker_steps_as_the_python_tracker(monkeypatch):
+    """compiled=True steps with the robot's C Tracker (built at -O0 here: the arithmetic of
+    its -O2, no fused multiply-add). Over two and a half periods of the paper's circle its
+    joints are the Python Tracker's, bit for bit, and solve's over the first lap; it answers
+    as many steps from its memory; a target out of reach is refused with the C Tracker's
+    reason and changes nothing; a method the C Tracker does not have is refused."""
+    monkeypatch.setattr(c_library, "LEVEL", "-O0")
+    task = paper_task("paper_test2")
+    targets = task.path(task.model()).targets
+    steps = np.vstack([targets[:1333]] * 3)[:3333]
+    compiled = aej.Tracker(task, method="adaptive", compiled=True)
+    python = aej.Tracker(task, method="adaptive")
+    joints = _tracked(compiled, steps)
+    np.testing.assert_array_equal(joints, _tracked(python, steps))
+    solved = aej.solve(task, "adaptive")
+    np.testing.assert_allclose(joints[:333], solved.joints[:333], atol=1e-9, rtol=0)
+    assert compiled.repeated == python.repeated > 0 and compiled.k == 3333
+    np.testing.assert_array_equal(compiled.f, python.f)
+    with pytest.raises(aej.PointFailure) as caught:
+        compiled.step(targets[0] + 100.0)
+    assert caught.value.reason
+    assert compiled.k == 3333
+    np.testing.assert_array_equal(compiled.q, joints[-1])
+    np.testing.assert_array_equal(compiled.step(steps[-1]), python.step(steps[-1]))
+    with pytest.raises(SpecError, match="not in the C Tracker"):
+        aej.Tracker(task, method="pinv", compiled=True)
