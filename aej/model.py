@@ -29,7 +29,9 @@ from .robot import Coefficient
 from .schema import Field
 from .yamlio import load_yaml
 
-TASK_BLOCK = 1024        # points per call of the task Jacobian
+TASK_BLOCK = 1024        # points per call of the task Jacobian, at most
+SMALLEST_TASK_BLOCK = 16  # ... and at least: a power of two from here up, the least that
+                          # holds the points (a short run pays for its own points only)
 
 
 def _wide_ci(J):
@@ -93,7 +95,7 @@ class Model:
         self.drawing = meta.get("drawing")   # {"points": names, "links": [[i, j], ...]} or None
         self._drawing = Kernel(self.functions["drawing"]) if "drawing" in self.functions else None
         self._linearization = Kernel(self._linearization_function())
-        self._task_jacobians = None
+        self._task_jacobians = {}          # block size -> Kernel
 
     # -- composed CasADi functions ------------------------------------------
     def _linearization_function(self):
@@ -156,10 +158,12 @@ class Model:
     # -- numeric evaluation ----------------------------------------------------
     def _task_jacobian_blocks(self, x, q):
         """(slice, the task Jacobians of those points (size, m, n)) block by block."""
-        count = TASK_BLOCK
-        if self._task_jacobians is None:
-            self._task_jacobians = Kernel(self._task_jacobian_function(count))
-        kernel = self._task_jacobians
+        count = SMALLEST_TASK_BLOCK
+        while count < min(len(q), TASK_BLOCK):
+            count *= 2
+        if count not in self._task_jacobians:
+            self._task_jacobians[count] = Kernel(self._task_jacobian_function(count))
+        kernel = self._task_jacobians[count]
         xs, qs = np.empty((self.m, count)), np.empty((self.n, count))
         for start in range(0, len(q), count):
             block = slice(start, min(start + count, len(q)))

@@ -105,3 +105,24 @@ def test_closure_holds_at_named_configurations(pair):
         x = model.task_position(q)
         assert np.all(np.isfinite(x)), name
         assert np.linalg.norm(model.closure(x, q)) < 1e-10, name
+
+
+@pytest.mark.parametrize("count", [1, 37, 1030])
+def test_the_task_ci_of_a_run_is_each_postures(count):
+    """The task CI of a run (evaluated in blocks sized to the run) is, at every posture, the
+    CI of J_x^-1 J_q from the model's own Jacobians (numpy's SVD here), a pose task's
+    translational rows divided by its task length; across block boundaries too."""
+    import aej
+
+    model = aej.load_robot("panda_pose")
+    rng = np.random.default_rng(count)
+    home = np.array(model.configurations["home"])
+    q = home + rng.uniform(-0.4, 0.4, (count, model.n))
+    x = np.array([model.task_position(p) for p in q])
+    expected = []
+    for xi, qi in zip(x, q):
+        J_x, J_q, _ = model.linearize(xi, qi)
+        J = np.diag(model.row_scale) @ np.linalg.solve(J_x, J_q)
+        s = np.linalg.svd(J, compute_uv=False)
+        expected.append(s[-1] / s[0])
+    np.testing.assert_allclose(model.task_ci(x, q), expected, rtol=1e-9, atol=0)
