@@ -29,7 +29,7 @@ from .model import Model
 # The exported Makefile's arithmetic (no fused multiply-add, as aej's own kernels), at LEVEL.
 LEVEL = "-O2"
 FLAGS = ("-std=c99", "-ffp-contract=off", "-fPIC", "-shared")
-METHODS = {"fixed": 0, "adaptive": 1}     # AEJ_FIXED, AEJ_ADAPTIVE
+METHODS = {"fixed": 0, "adaptive": 1, "pinv": 2, "dls": 3, "nullspace": 4}   # AEJ_FIXED, ...
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 

@@ -13,7 +13,9 @@ same method, one target at a time:
   whose step moves a joint by more than its whole range, falls back to the step split into
   2, 4, ... ``max_substeps`` sub-steps, then to plain RMC with the previous and the fixed
   coefficients;
-- ``fixed``: the fixed coefficients' point and its continuation.
+- ``fixed``: the fixed coefficients' point and its continuation;
+- ``pinv``, ``dls``, ``nullspace``: the classic solver's point and its pseudoinverse
+  continuation (``aej.methods.baselines``).
 
 Cyclicity online as the Python Tracker keeps it: a period found in the targets (or given,
 ``period``) gives adaptive the period lock (``aej.methods.lock``, join: its closing and

@@ -78,6 +78,15 @@ def held_solvers(model: Model,
                                           name=f"{model.name}_steered_held_point"))
 
 
+def baseline_solvers(model: Model, settings: SolverSettings | None = None) -> list:
+    """The classic solvers' point functions (pinv, dls, nullspace) that ``export_c`` writes:
+    the kernels the methods run with ``settings``."""
+    from .methods.baselines import Dls, Nullspace, Pinv
+
+    settings = settings or SolverSettings()
+    return [cls.kernel_functions(model, settings)[0] for cls in (Pinv, Dls, Nullspace)]
+
+
 def tracker_functions(model: Model, settings: SolverSettings | None = None) -> list:
     """What the C Tracker calls besides the model's functions and the point solvers: the task
     position from a guess, psi of every candidate of the coefficient box (the first step's
@@ -145,7 +154,8 @@ def export_c(model: Model, directory: str | os.PathLike,
     functions = [model.functions[key] for key in ("closure", "jacobians", "constraints",
                                                    "constraint_rows", "forward")
                  if key in model.functions]
-    solvers = [fixed, adaptive, fixed_held, adaptive_held]
+    pinv, dls, nullspace = (shared_form(fn) for fn in baseline_solvers(model, settings))
+    solvers = [fixed, adaptive, fixed_held, adaptive_held, pinv, dls, nullspace]
     functions += solvers + [fn for fn in (position, psi, blend, levels) if fn is not None]
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": "double"})
     for function in functions:
@@ -159,6 +169,7 @@ def export_c(model: Model, directory: str | os.PathLike,
     write_text(directory / f"{name}_solver.h", _solver_header(model, functions))
     fields = _tracker_fields(model, settings, o, fixed, adaptive, fixed_held, adaptive_held,
                              position, psi, blend, levels)
+    fields.update(pinv=pinv.name(), dls=dls.name(), nullspace=nullspace.name())
     write_text(directory / f"{name}_tracker.h", c_tracker.TRACKER_H.substitute(fields))
     write_text(directory / f"{name}_tracker.c", c_tracker.TRACKER_C.substitute(fields))
     write_text(directory / "example.c", c_tracker.EXAMPLE.substitute(fields))

@@ -94,8 +94,9 @@ class Tracker:
         period: the targets' period in steps, where it is known (default: found in the
             targets, the module's rule).
         memory: recent steps kept for cyclicity online, the longest period found (0: none).
-        compiled: step with the robot's C Tracker (``aej.c_library``; fixed and adaptive,
-            built once with these settings into the kernel cache, which needs a C compiler):
+        compiled: step with the robot's C Tracker (``aej.c_library``; fixed, adaptive,
+            pinv, dls and nullspace; built once with these settings into the kernel cache,
+            which needs a C compiler):
             the same step without Python between the kernels, except that a posture outside
             the joint limits is refused where this Tracker first looks for one inside them.
         **settings: solver settings (``aej-run options``) over the task's.

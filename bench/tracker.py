@@ -6,7 +6,7 @@ point) and then fed to a Tracker one target at a time, in the same process; prin
 step's median, p99 and max in microseconds, solve's time a point, their ratio, and the
 largest joint difference from solve's joints (0 where the Tracker follows solve exactly; after
 a period, adaptive's Tracker closes onto the period it finds in the targets, its own way).
-For fixed and adaptive also the Tracker with ``compiled=True`` (the robot's C Tracker, built
+For every method also the Tracker with ``compiled=True`` (the robot's C Tracker, built
 once into the kernel cache before the steps are timed), as the method's "(C)" row.
 
     python bench/tracker.py [--tasks paper_test1,panda_pose_circle] [--methods pinv,adaptive]
@@ -31,7 +31,7 @@ TASKS = ("paper_test1", "panda_pose_circle", "panda_urdf_circle")
 METHODS = ("fixed", "pinv", "nullspace", "adaptive")
 
 
-COMPILED = ("fixed", "adaptive")     # the methods of the C Tracker
+COMPILED = ("fixed", "pinv", "dls", "nullspace", "adaptive")     # the C Tracker's methods
 
 
 def measure(task_name, method, compiled=False):

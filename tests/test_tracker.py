@@ -167,4 +167,32 @@ def test_a_compiled_tracker_steps_as_the_python_tracker(monkeypatch):
     np.testing.assert_array_equal(compiled.q, joints[-1])
     np.testing.assert_array_equal(compiled.step(steps[-1]), python.step(steps[-1]))
     with pytest.raises(SpecError, match="not in the C Tracker"):
-        aej.Tracker(task, method="pinv", compiled=True)
+        aej.Tracker(task, method="adaptive-grid", compiled=True)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                    reason="no C compiler on this machine")
+@pytest.mark.parametrize("task_name, method, count", [("paper_test1", "pinv", 800),
+                                                      ("paper_test1", "dls", 800),
+                                                      ("paper_test2", "nullspace", 1300)])
+def test_the_compiled_classic_solvers_step_as_the_python_tracker(monkeypatch, task_name,
+                                                                  method, count):
+    """pinv, dls and nullspace in the C Tracker: their joints are the Python Tracker's bit
+    for bit; where nullspace loses the paper's circle (no convergence at point 1238), the C
+    step is refused at the same target with the same reason."""
+    monkeypatch.setattr(c_library, "LEVEL", "-O0")
+    task = paper_task(task_name)
+    compiled = aej.Tracker(task, method=method, compiled=True)
+    python = aej.Tracker(task, method=method)
+    for k, target in enumerate(task.path(task.model()).targets[:count]):
+        try:
+            expected = python.step(target)
+        except aej.PointFailure as failure:
+            with pytest.raises(aej.PointFailure) as caught:
+                compiled.step(target)
+            assert failure.reason.startswith(caught.value.reason)
+            assert (task_name, k) == ("paper_test2", 1238)
+            break
+        np.testing.assert_array_equal(compiled.step(target), expected)
+    else:
+        assert task_name == "paper_test1"
