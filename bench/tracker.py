@@ -57,7 +57,7 @@ def main(argv=None):
     p.add_argument("--page", default=None, help="also write the table as this docs page")
     args = p.parse_args(argv)
     with page(args.page, "One target at a time: the Tracker's step", text=True):
-        print(f"{'task':20} {'method':12} {'points':>6} {'step med':>9} {'p99':>8} "
+        print(f"{'task':20} {'method':13} {'points':>6} {'step med':>9} {'p99':>8} "
               f"{'max':>8} {'solve/pt':>9} {'ratio':>6} {'max diff':>9} {'repeated':>8}")
         for task_name in args.tasks.split(","):
             for method in args.methods.split(","):
@@ -67,7 +67,7 @@ def main(argv=None):
                     solved, med, p99, top, per_point, diff, repeated = measure(
                         task_name, method, compiled)
                     label = f"{method} (C)" if compiled else method
-                    print(f"{task_name:20} {label:12} {solved:>6} {med:9.1f} {p99:8.1f} "
+                    print(f"{task_name:20} {label:13} {solved:>6} {med:9.1f} {p99:8.1f} "
                           f"{top:8.1f} {per_point:9.1f} {med / per_point:6.2f} {diff:9.1e} "
                           f"{repeated:>8}", flush=True)
     return 0
