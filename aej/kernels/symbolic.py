@@ -112,23 +112,15 @@ def smooth_kci_sx(S: ca.SX, floor: float) -> ca.SX:
 TASK_INDEX_ORDER = 32     # the order k of the task Jacobian's index: within 6^(1/32) = 1.06 of CI
 
 
-def _gram(J):
-    """J J^T, each entry below the diagonal the one above it (m (m + 1) / 2 dot products)."""
-    m = J.shape[0]
-    G = ca.SX(m, m)
-    for i in range(m):
-        for j in range(i, m):
-            G[i, j] = G[j, i] = ca.dot(J[i, :].T, J[j, :].T)
-    return G
-
-
-def _symmetric_square(B):
-    """B B of a symmetric B, each entry below the diagonal the one above it."""
-    m = B.shape[0]
+def _symmetric_product(A, B):
+    """A B where the product is symmetric (J J^T, or the square of a symmetric matrix): the
+    entries on and above the diagonal, each below it the one above (m (m + 1) / 2 dot
+    products of m^2)."""
+    m = A.shape[0]
     out = ca.SX(m, m)
     for i in range(m):
         for j in range(i, m):
-            out[i, j] = out[j, i] = ca.dot(B[i, :].T, B[:, j])
+            out[i, j] = out[j, i] = ca.dot(A[i, :].T, B[:, j])
     return out
 
 
@@ -140,7 +132,7 @@ def _normalized_power(A, squarings):
     log_scale = ca.log(scale)
     B = A / scale
     for _ in range(squarings):
-        B = _symmetric_square(B)
+        B = _symmetric_product(B, B)
         trace = ca.trace(B) + 1e-300
         log_scale = 2 * log_scale + ca.log(trace)
         B = B / trace
@@ -173,7 +165,7 @@ def log_order_index_with_slope(J: ca.SX, order: int = TASK_INDEX_ORDER) -> tuple
     their own instructions."""
     m = J.shape[0]
     squarings = _squarings(order)
-    G = _gram(J)
+    G = _symmetric_product(J, J.T)
     inverse = ca.solve(G, ca.SX.eye(m))
     P, log_trace = _normalized_power(G, squarings)
     N, log_trace_inverse = _normalized_power(inverse, squarings)
