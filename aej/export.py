@@ -221,6 +221,7 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
     described = (f"tolerance {settings.tolerance:g}, max_iterations {settings.max_iterations}, "
                  f"adaptive's self-motion up {steer.measure}"
                  f"{' and the task Jacobian' if steer.task and steer.measure != 'task' else ''}"
+                 f"{f' (its weight {steer.task_weight:g})' if steer.task_weight != 1 else ''}"
                  f" at speed {steer.speed:g}, near-limit margin {options.steer_limit_margin:g}")
     return {
         "robot": model.name, "upper": model.name.upper(), "n": model.n, "m": model.m,

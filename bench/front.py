@@ -10,8 +10,10 @@ defaults do) and the one with the higher mean measure kept: the front IPOPT find
 the paper's measure (the CI of S, the extended Jacobian's) and the robot's own (the CI of its
 task Jacobian J_x^-1 J_q). Beside it, each method as a user runs it: fixed, pinv, adaptive
 with the task files' steering, with the package defaults, and with the defaults' earlier
-steering (S and J_eq climbed at the target's pace). Prints a table per test and draws both
-tests in one figure.
+steering (S and J_eq climbed at the target's pace); and adaptive's front, the points its
+other steerings reach (``STEERINGS``: S and H_a with the task term weighed by
+``steer_task_weight``, or the task term alone, at several speeds). Prints a table per test
+and draws both tests in one figure.
 """
 
 from __future__ import annotations
@@ -34,6 +36,10 @@ from page import page  # noqa: E402
 TESTS = (("paper_test1", "the rectangle, 1600 points"),
          ("paper_test2", "twelve laps of the circle, 4000 points"))
 EARLIER = {"steer_measure": "extended", "steer_speed": 1.0}
+# adaptive's other steerings: (measure, the task term's weight, speed); interpreted kernels
+# (the same answers as compiled ones, no builds for a one-off run).
+STEERINGS = tuple(("eliminated", w, s) for w in (0.25, 0.5, 1.0) for s in (2.0, 3.0, 10.0)) + \
+    tuple(("task", 1.0, s) for s in (1.0, 3.0, 10.0))
 
 
 def _defaults(task):
@@ -63,6 +69,19 @@ def methods(task):
     return {name: _point(run) for name, run in runs.items()}
 
 
+def steerings(task):
+    """{(measure, weight, speed): point} of adaptive steered so, the rest the defaults."""
+    defaults = _defaults(task).with_settings(compile=False)
+    points = {}
+    for measure, weight, speed in STEERINGS:
+        options = AdaptiveOptions(steer_measure=measure, steer_task=True, steer_speed=speed,
+                                  steer_task_weight=weight)
+        result = aej.solve(defaults.with_settings(method_options={"adaptive": options}),
+                           "adaptive")
+        points[(measure, weight, speed)] = _point(result)
+    return points
+
+
 def front(task, weights):
     """{w: point} of optimal at each weight, the better of the two warm starts."""
     file_steering = task.settings.options_for(Adaptive)
@@ -88,6 +107,7 @@ def main(weights, figure):
         task = aej.load_task(ROOT / "tasks" / f"{name}.yaml")
         shown = methods(task)
         optimum = front(task, weights)
+        others = steerings(task)
         print(f"\n{name} ({title}), from Fig. 4's posture:\n")
         print("| run | solved | GCI of S | task GCI | task CI min |")
         print("|---|---|---|---|---|")
@@ -98,10 +118,18 @@ def main(weights, figure):
             gci = "-" if p["gci"] is None else f"{p['gci']:.4f}"
             print(f"| {label} | {p['solved']} | {gci} | {p['task_gci']:.4f} | "
                   f"{p['task_ci_min']:.4f} |")
+        for (measure, weight, speed), p in others.items():
+            print(f"| adaptive, {measure}, task weight {weight:g}, speed {speed:g} | "
+                  f"{p['solved']} | {p['gci']:.4f} | {p['task_gci']:.4f} | "
+                  f"{p['task_ci_min']:.4f} |")
         xs = [p["gci"] for p in optimum.values()]
         ys = [p["task_gci"] for p in optimum.values()]
         ax.plot(xs, ys, "-o", color="0.3", label="optimal, (1 - w) S + w task, w = "
                 + ", ".join(f"{w:g}" for w in optimum))
+        whole = [p for p in others.values() if p["complete"]]
+        ax.plot([p["gci"] for p in whole], [p["task_gci"] for p in whole], ".", color="0.55",
+                markersize=7, label=f"adaptive, {len(whole)} other steerings (S, H_a and the "
+                "task term weighed; the task term alone; speeds 1-10)")
         markers = {"fixed": "s", "adaptive, the task file's steering": "^",
                    "adaptive, the package defaults": "*",
                    "adaptive, the defaults' earlier steering": "v"}

@@ -83,7 +83,8 @@ def check_out_of_the_box(model, kind, per_lap):
     assert adaptive.residuals.max() <= 1e-9
     assert adaptive.summary["limit_violations"]["points"] == 0
     assert adaptive.ci.min() >= 0.01
-    assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True, "speed": 10.0}
+    assert adaptive.summary["steering"] == {"measure": "eliminated", "task": True, "speed": 10.0,
+                                          "task_weight": 1.0}
     q = adaptive.joints
     assert np.abs(q[-per_lap:] - q[-2 * per_lap:-per_lap]).max() <= 1e-9
     for method in ("pinv", "nullspace"):
@@ -202,3 +203,23 @@ def test_the_task_terms_closed_form_gradient_is_the_derivative_of_its_value(root
               np.zeros(model.m))
         closed, expected = np.array(gradient(*at)), np.array(derived(*at))
         assert np.max(np.abs(closed - expected)) <= 1e-10 * np.max(np.abs(expected))
+
+
+def test_the_task_terms_weight_scales_its_share_of_the_measure(root):
+    """steer_task_weight w: the measure is the other terms plus w times the task term, and
+    its gradient likewise (w = 0: the measure without the task term)."""
+    from aej.kernels import steering
+
+    model = aej.load_task(root / "tasks" / "panda_pose_circle.yaml").model()
+    home = np.array(model.configurations["home"])
+    at = (home + 0.2, model.fixed_coefficients(), np.zeros(model.m))
+    without = [float(steering.steering_value(model, "eliminated", 0.1, False)(*at))]
+    without.append(np.array(steering.steering_measure(model, "eliminated", 0.1, False)(*at)))
+    whole = [float(steering.steering_value(model, "eliminated", 0.1, True)(*at))]
+    whole.append(np.array(steering.steering_measure(model, "eliminated", 0.1, True)(*at)))
+    for w in (0.0, 0.3, 2.0):
+        value = float(steering.steering_value(model, "eliminated", 0.1, True, w)(*at))
+        gradient = np.array(steering.steering_measure(model, "eliminated", 0.1, True, w)(*at))
+        assert abs(value - (without[0] + w * (whole[0] - without[0]))) <= 1e-12
+        np.testing.assert_allclose(gradient, without[1] + w * (whole[1] - without[1]),
+                                   atol=1e-10, rtol=0)

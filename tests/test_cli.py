@@ -156,7 +156,7 @@ def test_the_summary_records_the_settings_used(tmp_path):
     assert settings["adaptive"]["steer_measure"] == "auto"
     # the paper robot's constraint rows depend on the posture: J_eq, no task term
     steering = json.loads((out / "adaptive" / "summary.json").read_text())["steering"]
-    assert steering == {"measure": "task", "task": False, "speed": 2.5}
+    assert steering == {"measure": "task", "task": False, "speed": 2.5, "task_weight": 1.0}
     assert "optimal" not in settings
 
 

@@ -237,6 +237,12 @@ def _chosen_coefficients(model, objective, J_q0, rows0, candidates, warm, coeffi
     return improve(objective, f, context0, low, high, coefficient_steps, newton)
 
 
+def _steering(model, motion):
+    """The steering measure's value and gradient functions for ``motion``."""
+    what = (motion.measure, motion.limits, motion.task, motion.task_weight)
+    return steering_value(model, *what), steering_measure(model, *what)
+
+
 def steered_point(model: Model, rmc: Iterations, coefficients: Coefficients,
                   motion: SelfMotion) -> ca.Function:
     """One point of ``adaptive``'s steered run: coefficients and self-motion as functions of
@@ -263,8 +269,7 @@ def steered_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     low, high = coefficient_box(model)
     newton = c.uses_newton(p)
     objective = objective_function(model, newton)
-    measure = steering_value(model, motion.measure, motion.limits, motion.task)
-    gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
+    measure, gradient = _steering(model, motion)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)
@@ -310,8 +315,7 @@ def blend_point(model: Model, rmc: Iterations, coefficients: Coefficients,
     target, x_guess = ca.SX.sym("target", m), ca.SX.sym("x_guess", m)
     newton = coefficients.uses_newton(p)
     objective = objective_function(model, newton)
-    measure = steering_value(model, motion.measure, motion.limits, motion.task)
-    gradient = steering_measure(model, motion.measure, motion.limits, motion.task)
+    measure, gradient = _steering(model, motion)
 
     x0 = task_position_sx(model, q0, x_guess)
     J_x0, J_q0 = fn["jacobians"](x0, q0)

@@ -55,12 +55,14 @@ class SelfMotion:
     """What a steered point's self-motion climbs (``aej.kernels.steering.steering_measure``)
     and how fast: ``measure``, the limits' term ``limits`` (True: the full barrier; a
     number: the near-limit margin; False: none), the robot's own task Jacobian too
-    (``task``), at most ``speed`` times the joint motion the target step asks for."""
+    (``task``, its term weighed by ``task_weight``), at most ``speed`` times the joint
+    motion the target step asks for."""
 
     measure: str = "extended"
     speed: float = 1.0
     limits: bool | float = False
     task: bool = False
+    task_weight: float = 1.0
 
 
 @dataclass(frozen=True)

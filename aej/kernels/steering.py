@@ -26,7 +26,7 @@ STEER_MEASURES = ("extended", "eliminated", "task")
 
 
 def steering_measure(model: Model, kind: str = "extended", limits: bool | float = False,
-                     task: bool = False) -> ca.Function:
+                     task: bool = False, task_weight: float = 1.0) -> ca.Function:
     """(q, f, x_guess) -> the gradient in q of the measure the self-motion climbs
     (``measure_sx``); the task term's through its closed-form derivative in the task
     Jacobian (``log_order_index_with_slope``) and the Jacobian's own reverse sweep."""
@@ -34,17 +34,22 @@ def steering_measure(model: Model, kind: str = "extended", limits: bool | float 
     rest, J_t = _measure_parts(model, q, f, x_guess, kind, limits, task)
     gradient = ca.gradient(rest, q)
     if J_t is not None:
-        slope = log_order_index_with_slope(J_t)[1]
+        slope = _weighed(log_order_index_with_slope(J_t)[1], task_weight)
         gradient = gradient + ca.jtimes(ca.vec(J_t), q, ca.vec(slope), True)
     return ca.Function(f"{model.name}_steer_gradient", [q, f, x_guess], [gradient])
 
 
 def steering_value(model: Model, kind: str = "extended", limits: bool | float = False,
-                   task: bool = False) -> ca.Function:
+                   task: bool = False, task_weight: float = 1.0) -> ca.Function:
     """(q, f, x_guess) -> the measure the self-motion climbs (``measure_sx``)."""
     q, f, x_guess = _symbols(model)
     return ca.Function(f"{model.name}_steer_measure", [q, f, x_guess],
-                       [measure_sx(model, q, f, x_guess, kind, limits, task)])
+                       [measure_sx(model, q, f, x_guess, kind, limits, task, task_weight)])
+
+
+def _weighed(term, weight):
+    """``weight`` times the task term (itself where the weight is 1: the same graph)."""
+    return term if weight == 1.0 else float(weight) * term
 
 
 def _symbols(model):
@@ -52,7 +57,8 @@ def _symbols(model):
 
 
 def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "extended",
-               limits: bool | float = False, task: bool = False) -> ca.SX:
+               limits: bool | float = False, task: bool = False,
+               task_weight: float = 1.0) -> ca.SX:
     """The measure the self-motion climbs at q: log psi of the conditioning matrix S and,
     where joints are eliminated (S alone does not see the eliminated block H_a degenerate),
     of a second matrix, alike: ``extended``, J_eq, the matrix RMC solves,
@@ -69,9 +75,12 @@ def measure_sx(model: Model, q: ca.SX, f: ca.SX, x_guess: ca.SX, kind: str = "ex
     (``log_order_index_sx``): the distance from the robot's singularities, the common
     measure's (the CI of J_t) through an index within 6^(1/32) of it that stays smooth where
     J_t's two smallest singular values cross (log psi rises there while the CI falls); 0
-    where J_t's singular values are equal, -inf where it loses rank."""
+    where J_t's singular values are equal, -inf where it loses rank. ``task_weight``
+    multiplies that term."""
     rest, J_t = _measure_parts(model, q, f, x_guess, kind, limits, task)
-    return rest + log_order_index_sx(J_t) if J_t is not None else rest
+    if J_t is None:
+        return rest
+    return rest + _weighed(log_order_index_sx(J_t), task_weight)
 
 
 def _measure_parts(model, q, f, x_guess, kind, limits, task):

@@ -93,6 +93,11 @@ class AdaptiveOptions(BatchOptions):
                                        "limited joint's distance to its limits, "
                                        "(q - low)(high - q) / (half range)^2, and so keeps "
                                        "off them (false: limits only cap its length)")
+    steer_task_weight: float = option(1.0, "steered: the weight of the task term (log "
+                                           "kappa_32 of the robot's own task Jacobian) "
+                                           "against the others in the measure the "
+                                           "self-motion climbs, where it is climbed",
+                                      minimum=0.0, maximum=100.0)
     steer_task: bool | None = option(None, "steered: the self-motion also climbs log psi of "
                                            "the robot's own task Jacobian J_x^-1 J_q (the "
                                            "distance from the robot's singularities); "
@@ -117,6 +122,7 @@ class Steering(NamedTuple):
     measure: str          # one of STEER_MEASURES
     task: bool            # the robot's own task Jacobian climbed too
     speed: float          # the self-motion at most this many times the target step's motion
+    task_weight: float    # the task term's weight in the measure
 
 
 LINEAR_STEER_SPEED = 10.0    # steer_speed's default where the constraint rows are constant
@@ -145,7 +151,7 @@ def steering(model: Model, options: AdaptiveOptions) -> Steering:
     speed = options.steer_speed
     if speed is None:
         speed = LINEAR_STEER_SPEED if linear else POSTURE_STEER_SPEED
-    return Steering(measure, bool(task), float(speed))
+    return Steering(measure, bool(task), float(speed), float(options.steer_task_weight))
 
 
 def constant_rows(model: Model) -> bool:

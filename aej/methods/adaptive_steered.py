@@ -131,7 +131,8 @@ def widened_at_limits(method: SteeredAdaptive, failure: dict) -> SteeredAdaptive
 def self_motion(steering: Steering, options: AdaptiveOptions) -> SelfMotion:
     """What the kernels' self-motion climbs: the resolved ``steering`` and the limits'
     term (``limit_term``)."""
-    return SelfMotion(steering.measure, steering.speed, limit_term(options), steering.task)
+    return SelfMotion(steering.measure, steering.speed, limit_term(options), steering.task,
+                      steering.task_weight)
 
 
 SLOWER = 0.75               # a stranded run's next self-motion speed, of its own
