@@ -128,8 +128,7 @@ def main(weights, figure):
                 + ", ".join(f"{w:g}" for w in optimum))
         whole = [p for p in others.values() if p["complete"]]
         ax.plot([p["gci"] for p in whole], [p["task_gci"] for p in whole], ".", color="0.55",
-                markersize=7, label=f"adaptive, {len(whole)} other steerings (S, H_a and the "
-                "task term weighed; the task term alone; speeds 1-10)")
+                markersize=7, label=f"adaptive, {len(whole)} other steerings (the table)")
         markers = {"fixed": "s", "adaptive, the task file's steering": "^",
                    "adaptive, the package defaults": "*",
                    "adaptive, the defaults' earlier steering": "v"}
