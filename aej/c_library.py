@@ -105,7 +105,6 @@ class CompiledStep:
         lib.aej_tracker_reason.argtypes = [ctypes.c_void_p]
         lib.aej_tracker_configure.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_double]
         lib.aej_tracker_init.argtypes = [ctypes.c_void_p, ctypes.c_int, _DOUBLE_P]
-        lib.aej_tracker_reset.argtypes = [ctypes.c_void_p, _DOUBLE_P]
         lib.aej_tracker_step.argtypes = [ctypes.c_void_p, _DOUBLE_P, _DOUBLE_P]
         lib.aej_tracker_state.argtypes = [ctypes.c_void_p, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
                                           ctypes.POINTER(ctypes.c_long)]
@@ -123,7 +122,7 @@ class CompiledStep:
         self._state_args = (self._struct, _pointer(self.q), _pointer(self._f),
                             _pointer(self.x), self._counts.ctypes.data_as(
                                 ctypes.POINTER(ctypes.c_long)))
-        self._step_args = (self._struct, _pointer(self._target), _pointer(np.zeros(model.n)))
+        self._step_args = (self._struct, _pointer(self._target), _pointer(self.q))
         self._method, self._period, self._dt = METHODS[method], period or 0, dt or 0.0
         self._step, self._state = lib.aej_tracker_step, lib.aej_tracker_state
 

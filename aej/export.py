@@ -154,8 +154,8 @@ def export_c(model: Model, directory: str | os.PathLike,
     functions = [model.functions[key] for key in ("closure", "jacobians", "constraints",
                                                    "constraint_rows", "forward")
                  if key in model.functions]
-    pinv, dls, nullspace = (shared_form(fn) for fn in baseline_solvers(model, settings))
-    solvers = [fixed, adaptive, fixed_held, adaptive_held, pinv, dls, nullspace]
+    baselines = [shared_form(fn) for fn in baseline_solvers(model, settings)]
+    solvers = [fixed, adaptive, fixed_held, adaptive_held, *baselines]
     functions += solvers + [fn for fn in (position, psi, blend, levels) if fn is not None]
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": True, "casadi_real": "double"})
     for function in functions:
@@ -168,8 +168,7 @@ def export_c(model: Model, directory: str | os.PathLike,
             write_text(directory / generated, (Path(private) / generated).read_text())
     write_text(directory / f"{name}_solver.h", _solver_header(model, functions))
     fields = _tracker_fields(model, settings, o, fixed, adaptive, fixed_held, adaptive_held,
-                             position, psi, blend, levels)
-    fields.update(pinv=pinv.name(), dls=dls.name(), nullspace=nullspace.name())
+                             baselines, position, psi, blend, levels)
     write_text(directory / f"{name}_tracker.h", c_tracker.TRACKER_H.substitute(fields))
     write_text(directory / f"{name}_tracker.c", c_tracker.TRACKER_C.substitute(fields))
     write_text(directory / "example.c", c_tracker.EXAMPLE.substitute(fields))
@@ -213,7 +212,7 @@ def _c_list(values):
 
 
 def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adaptive_held,
-                    position, psi, blend, levels):
+                    baselines, position, psi, blend, levels):
     """The values ``aej.c_tracker``'s templates are filled in with."""
     candidates = global_candidates(model, options)
     spans = [c.high - c.low for c in model.coefficients] or [1.0]
@@ -238,6 +237,7 @@ def _tracker_fields(model, settings, options, fixed, adaptive, fixed_held, adapt
         "joints": ", ".join(f'"{j}"' for j in model.joints),
         "fixed": fixed.name(), "fixed_held": fixed_held.name(), "steered": adaptive.name(),
         "steered_held": adaptive_held.name(), "psi": psi.name(),
+        **{rule: fn.name() for rule, fn in zip(("pinv", "dls", "nullspace"), baselines)},
         "has_lock": int(blend is not None and levels is not None),
         "blend": blend.name() if blend is not None else "0",
         "levels": levels.name() if levels is not None else "0",
